@@ -1,0 +1,62 @@
+"""Wrenches on the end-effector (paper eq. 1–3 and 5).
+
+Sign convention (`shared/spec/c4-model.md`): J T is the wrench the cables exert on the end-effector
+about its centre P, so static equilibrium (eq. 3) reads J T = w with
+w = −[F_R + m g ; M_R + r_CG × m g].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from c4drake.errors import InputError
+
+GRAVITY = 9.81
+#: The paper's end-effector: weight 1000 N.
+PAPER_MASS = 1000.0 / GRAVITY
+
+
+def gravity_vector(g: float = GRAVITY) -> np.ndarray:
+    """g = (0, 0, −g) (paper, after eq. 2)."""
+    return np.array([0.0, 0.0, -g])
+
+
+def _vec3(name, value):
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{name} = {value!r}: must be three finite numbers")
+    return v
+
+
+def gravity_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), g: float = GRAVITY) -> np.ndarray:
+    """The wrench of gravity about P, [m g ; r_CG × m g] (the weight terms of eq. 1–2)."""
+    if not (np.isfinite(mass) and mass > 0):
+        raise InputError(f"mass = {mass!r}: must be a positive number (kg)")
+    force = mass * gravity_vector(g)
+    return np.concatenate([force, np.cross(_vec3("cg_offset", cg_offset), force)])
+
+
+def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None,
+                    g: float = GRAVITY) -> np.ndarray:
+    """The right-hand side of eq. 3: w = −[F_R + m g ; M_R + r_CG × m g], so that J T = w.
+
+    `external_wrench` is W_R = [F_R ; M_R], the environment's wrench on the end-effector about P.
+    """
+    w = -gravity_wrench(mass, cg_offset, g)
+    if external_wrench is not None:
+        ext = np.asarray(external_wrench, dtype=float).reshape(-1)
+        if ext.shape != (6,) or not np.all(np.isfinite(ext)):
+            raise InputError(f"external_wrench = {external_wrench!r}: must be six finite numbers "
+                             "[F_R; M_R]")
+        w = w - ext
+    return w
+
+
+def torques_from_tensions(tensions, reel_radius: float) -> np.ndarray:
+    """Actuator torques τ = r T (eq. 5, all reels of radius r)."""
+    return reel_radius * np.asarray(tensions)
+
+
+def tensions_from_torques(torques, reel_radius: float) -> np.ndarray:
+    """Cable tensions T = τ / r, so that (1/r) J τ = w (eq. 5)."""
+    return np.asarray(torques) / reel_radius
