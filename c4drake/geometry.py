@@ -18,28 +18,29 @@ _J = np.array([2, 0, 1])
 
 
 def cross_rows(a, b):
-    """Row-wise cross product a_k × b_k of two (m, 3) arrays, without a per-row loop."""
-    return a[:, _I] * b[:, _J] - a[:, _J] * b[:, _I]
+    """Row-wise cross product a_k × b_k of two (..., 3) arrays, without a per-row loop."""
+    return a[..., _I] * b[..., _J] - a[..., _J] * b[..., _I]
 
 
 def cable_vectors(anchors, attachments):
-    """Vectors from each platform attachment point to its frame anchor (pulley), (m, 3)."""
+    """Vectors from each platform attachment point to its frame anchor (pulley), (..., m, 3)."""
     return anchors - attachments
 
 
 def unit_vectors(anchors, attachments):
     """Unit cable directions L̂_k, from the platform towards the pulley (paper eq. 1), and lengths."""
     v = cable_vectors(anchors, attachments)
-    lengths = np.sqrt((v * v).sum(axis=1))
-    return v / lengths[:, None], lengths
+    lengths = np.sqrt((v * v).sum(axis=-1))
+    return v / lengths[..., None], lengths
 
 
 def structure_matrix(unit, moment_arms):
     """The paper's Jacobian J = [L̂_k ; r_k × L̂_k] (eq. 4), 6 × m, columns in cable order.
 
-    `moment_arms` r_k are the attachment points relative to the end-effector centre P.
+    `unit` (..., m, 3) are the unit vectors L̂_k, `moment_arms` r_k the attachment points relative to
+    the end-effector centre P (broadcast against `unit`); a stack of poses gives (..., 6, m).
     """
-    return np.vstack([unit.T, cross_rows(moment_arms, unit).T])
+    return np.swapaxes(np.concatenate([unit, cross_rows(moment_arms, unit)], axis=-1), -1, -2)
 
 
 class CableRobotGeometry:
@@ -107,6 +108,13 @@ class CableRobotGeometry:
         """Structure matrix J (paper eq. 4), 6 × m, moments about the platform centre P."""
         r = self.moment_arms(R)
         unit, _ = unit_vectors(self.anchor_points(), np.asarray(p)[None, :] + r)
+        return structure_matrix(unit, r)
+
+    def jacobians(self, positions) -> np.ndarray:
+        """J at each of N translation-only poses (N, 3) at once, (N, 6, m)."""
+        r = self.body_points()
+        positions = np.asarray(positions, dtype=float)
+        unit, _ = unit_vectors(self.anchor_points(), positions[:, None, :] + r)
         return structure_matrix(unit, r)
 
 

@@ -1,0 +1,309 @@
+"""Tension distribution: the paper's methods (section 2.2) and a bounded QP.
+
+Every function takes the structure matrix J (6 × m, eq. 4) and the wrench w that the cables must
+supply (J T = w, the right-hand side of eq. 3, see `c4drake.statics.required_wrench`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
+
+from c4drake.errors import InputError
+
+#: Allowed `status` values, with the integer codes the Drake systems output.
+STATUS_CODES = {"ok": 0, "negative": 1, "above_max": 2, "infeasible": 3}
+
+
+@dataclasses.dataclass
+class TensionResult:
+    """A tension vector with its wrench residual ‖J T − w‖ and a status.
+
+    status: "ok" (all tensions within the method's bounds and J T = w), "negative" (some tension
+    below t_min or below zero), "above_max" (some tension above t_max) or "infeasible" (no tensions
+    within the bounds balance w: `tensions` then give the closest wrench within the bounds).
+    """
+
+    tensions: np.ndarray
+    residual: float
+    status: str
+    active_lower: np.ndarray | None = None
+    active_upper: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _check(J, w):
+    J = np.asarray(J, dtype=float)
+    w = np.asarray(w, dtype=float).reshape(-1)
+    if J.ndim != 2 or J.shape[0] != 6 or w.shape != (6,):
+        raise InputError(f"J must be 6 × m and w 6-vector; got J {J.shape} and w {w.shape}")
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(w))):
+        raise InputError("J and w must be finite (a NaN or inf reached the tension distribution)")
+    return J, w
+
+
+def _result(J, w, T, t_min=0.0, t_max=np.inf, tol=1e-9):
+    if np.any(T < t_min - tol):
+        status = "negative"
+    elif np.any(T > t_max + tol):
+        status = "above_max"
+    else:
+        status = "ok"
+    return TensionResult(T, float(np.linalg.norm(J @ T - w)), status)
+
+
+def pseudoinverse(J) -> np.ndarray:
+    """J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 7), for J of full row rank."""
+    J = np.asarray(J, dtype=float)
+    return np.linalg.solve(J @ J.T, J).T
+
+
+def particular_solution(J, w) -> TensionResult:
+    """The minimum-norm tensions T = J⁺ w (first term of eq. 6, with eq. 7)."""
+    J, w = _check(J, w)
+    return _result(J, w, J.T @ np.linalg.solve(J @ J.T, w))
+
+
+def null_space_projector(J) -> np.ndarray:
+    """I − J⁺ J, the projector onto the null space of J (second term of eq. 6)."""
+    J = np.asarray(J, dtype=float)
+    return np.eye(J.shape[1]) - pseudoinverse(J) @ J
+
+
+def homogeneous_solution(J, w, null_vector) -> TensionResult:
+    """T = J⁺ w + (I − J⁺ J) h (eq. 6); `null_vector` is the paper's arbitrary vector {w}, here h.
+
+    A scalar h means the uniform vector h·1.
+    """
+    J, w = _check(J, w)
+    h = np.broadcast_to(np.asarray(null_vector, dtype=float), (J.shape[1],))
+    T = J.T @ np.linalg.solve(J @ J.T, w - J @ h) + h
+    return _result(J, w, T)
+
+
+@dataclasses.dataclass
+class UniformNullVector:
+    """The interval of c for which h = c·1 in eq. 6 keeps t_min ≤ T ≤ t_max at every given pose.
+
+    `c_min` is the smallest and `c_max` the largest c with every tension in [t_min, t_max]: the
+    null-space direction n = (I − J⁺J) 1 has negative entries too, so c is bounded above even
+    without t_max. `exists` is False when c_min > c_max or some tension cannot be moved by c at
+    all (then `reason` says why).
+    """
+
+    c_min: float
+    c_max: float
+    exists: bool
+    reason: str = ""
+
+
+def min_uniform_null_vector(geometry, poses, wrench=None, t_min=0.0, t_max=None):
+    """Smallest (and largest) uniform null-space vector h = c·1 of eq. 6 over a set of poses.
+
+    T(c) = J⁺ w + c n with n = (I − J⁺J) 1, so each cable at each pose bounds c from one side:
+    t_min ≤ T_k(c) ≤ t_max gives c ≥ (t_min − T_pk)/n_k for n_k > 0, c ≤ … for n_k < 0.
+    `wrench` defaults to the paper's 1000 N end-effector (J T = w).
+    """
+    from c4drake.statics import PAPER_MASS, required_wrench
+
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    Js = geometry.jacobians(poses)
+    m = Js.shape[2]
+    W = np.broadcast_to(w, (len(poses), 6))
+    JJt = Js @ np.swapaxes(Js, 1, 2)
+    Tp = np.einsum("nki,nk->ni", Js, np.linalg.solve(JJt, W[..., None])[..., 0])
+    ones = np.ones(m)
+    n = ones - np.einsum("nki,nk->ni", Js,
+                         np.linalg.solve(JJt, (Js @ ones)[..., None])[..., 0])
+    tiny = 1e-12
+    lo, hi = -np.inf, np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bounds = [(t_min, 1.0)] + ([] if t_max is None else [(t_max, -1.0)])
+        for limit, side in bounds:
+            # side * (Tp + c n - limit) >= 0
+            a, b = side * n, side * (Tp - limit)
+            fixed = np.abs(a) <= tiny
+            if np.any(fixed & (b < 0)):
+                k = np.argwhere(fixed & (b < 0))[0]
+                return UniformNullVector(np.nan, np.nan, False,
+                                         f"cable {geometry.cable_names[k[1]]} at pose {poses[k[0]]} "
+                                         "is not changed by a uniform null vector")
+            c = -b / a
+            lo = max(lo, np.max(c[a > tiny], initial=-np.inf))
+            hi = min(hi, np.min(c[a < -tiny], initial=np.inf))
+    exists = lo <= hi
+    reason = "" if exists else (f"no uniform null vector keeps every tension in [{t_min}, "
+                                f"{t_max}] N: it needs c ≥ {lo:.6g} N for the lower bound and "
+                                f"c ≤ {hi:.6g} N for the others")
+    return UniformNullVector(float(lo), float(hi), bool(exists), reason)
+
+
+def nnls_solution(J, w, max_iterations=None) -> TensionResult:
+    """MATLAB's lsqnonneg: min ‖J T − w‖ subject to T ≥ 0 (section 2.2.2), Lawson–Hanson in numpy.
+
+    Its answer is a vertex of the feasible set: few cables carry load, the rest are exactly slack,
+    and the active set switches along a path, which makes the tensions non-smooth.
+    """
+    J, w = _check(J, w)
+    m = J.shape[1]
+    tol = 10 * np.finfo(float).eps * np.linalg.norm(J, 1) * max(J.shape)
+    T = np.zeros(m)
+    passive = np.zeros(m, dtype=bool)
+    grad = J.T @ (w - J @ T)
+    for _ in range(max_iterations or 3 * m):
+        if passive.all() or np.max(grad[~passive]) <= tol:
+            break
+        candidates = np.where(~passive, grad, -np.inf)
+        passive[np.argmax(candidates)] = True
+        while True:
+            s = np.zeros(m)
+            s[passive] = np.linalg.lstsq(J[:, passive], w, rcond=None)[0]
+            if np.all(s[passive] > tol):
+                break
+            shrink = passive & (s <= tol)
+            alpha = np.min(T[shrink] / (T[shrink] - s[shrink]))
+            T = T + alpha * (s - T)
+            passive &= T > tol
+            T[~passive] = 0.0
+        T = s
+        grad = J.T @ (w - J @ T)
+    res = float(np.linalg.norm(J @ T - w))
+    status = "ok" if res <= 1e-6 * max(1.0, np.linalg.norm(w)) else "infeasible"
+    return TensionResult(T, res, status)
+
+
+def specified_values_solution(J, w, lower_tensions, num_upper=8) -> TensionResult:
+    """Lower tensions t_5 … t_8 given, upper ones T_14 = J_14⁺ (w − J_58 t_58) (eq. 8)."""
+    J, w = _check(J, w)
+    t58 = np.broadcast_to(np.asarray(lower_tensions, dtype=float), (J.shape[1] - num_upper,))
+    J14, J58 = J[:, :num_upper], J[:, num_upper:]
+    T14 = np.linalg.lstsq(J14, w - J58 @ t58, rcond=None)[0]
+    return _result(J, w, np.concatenate([T14, t58]))
+
+
+class TensionQP:
+    """min Σ_k q_k (T_k − T_ref,k)²  s.t.  J T = w,  t_min ≤ T ≤ t_max — the modern answer.
+
+    T_ref defaults to t_min and the weights q to 1: the smallest tensions that balance w.
+
+    The Drake MathematicalProgram is built once; each `solve` updates J, w (`UpdateCoefficients`)
+    and solves it with a solver instance kept on the object. Two exact shortcuts come first:
+    the equality-constrained optimum in closed form, which *is* the QP optimum when it satisfies
+    the bounds, and the optimum for a guessed active set (e.g. the previous step's), accepted only
+    when it meets every KKT condition. A program answer is refined on its own active set the same
+    way, so that J T = w holds to round-off. An infeasible request returns status "infeasible" and
+    the tensions within the bounds whose wrench is closest to w in the least-squares sense.
+    """
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, t_ref=None, weights=None, num_cables=12,
+                 solver="clarabel"):
+        m = int(num_cables)
+        t_min = np.broadcast_to(np.asarray(t_min, dtype=float), (m,)).copy()
+        t_max = np.broadcast_to(np.asarray(t_max, dtype=float), (m,)).copy()
+        if np.any(t_min < 0) or not np.all(np.isfinite(t_min)):
+            raise InputError(f"t_min = {t_min.tolist()}: must be finite and ≥ 0 N (cables cannot push)")
+        if np.any(t_max <= t_min) or np.any(np.isnan(t_max)):
+            raise InputError(f"t_max = {t_max.tolist()}: must be greater than t_min = "
+                             f"{t_min.tolist()} N")
+        t_ref = t_min.copy() if t_ref is None else np.broadcast_to(
+            np.asarray(t_ref, dtype=float), (m,)).copy()
+        q = np.ones(m) if weights is None else np.broadcast_to(
+            np.asarray(weights, dtype=float), (m,)).copy()
+        if not np.all(np.isfinite(t_ref)):
+            raise InputError(f"t_ref = {t_ref.tolist()}: must be finite")
+        if np.any(q <= 0) or not np.all(np.isfinite(q)):
+            raise InputError(f"weights = {q.tolist()}: must be positive and finite")
+        if solver not in ("clarabel", "osqp"):
+            raise InputError(f"solver = {solver!r}: must be 'clarabel' or 'osqp'")
+        self.t_min, self.t_max, self.t_ref, self.weights = t_min, t_max, t_ref, q
+        self._qinv = 1.0 / q
+        self._solver = ClarabelSolver() if solver == "clarabel" else OsqpSolver()
+
+        self._prog = MathematicalProgram()
+        T = self._T = self._prog.NewContinuousVariables(m, "T")
+        self._prog.AddQuadraticCost(np.diag(2 * q), -2 * q * t_ref, float(q @ t_ref**2), T,
+                                    is_convex=True)
+        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), T)
+        self._prog.AddBoundingBoxConstraint(t_min, t_max, T)
+
+        # Phase 2 for infeasible requests: min ‖J T − w‖² + ε Σ q (T − T_ref)² within the bounds.
+        self._closest = MathematicalProgram()
+        Tc = self._Tc = self._closest.NewContinuousVariables(m, "T")
+        self._closest_cost = self._closest.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, Tc,
+                                                            is_convex=True)
+        self._closest.AddBoundingBoxConstraint(t_min, t_max, Tc)
+        self._eps = 1e-9
+        logging.getLogger("drake").setLevel(logging.WARNING)
+
+    @property
+    def num_cables(self) -> int:
+        return len(self.t_min)
+
+    def _on_active_set(self, J, w, lower, upper):
+        """Optimum with the cables in `lower`/`upper` held at their bounds; None if not KKT."""
+        free = ~(lower | upper)
+        T = np.where(lower, self.t_min, np.where(upper, self.t_max, self.t_ref))
+        Jf = J[:, free]
+        qinv = self._qinv[free]
+        try:
+            nu = np.linalg.solve((Jf * qinv) @ Jf.T, w - J @ T)
+        except np.linalg.LinAlgError:
+            return None
+        T[free] += qinv * (Jf.T @ nu)
+        scale = 1e-9 * max(1.0, float(np.max(np.abs(self.t_max[np.isfinite(self.t_max)]),
+                                             initial=1.0)))
+        if np.any(T[free] < self.t_min[free] - scale) or np.any(T[free] > self.t_max[free] + scale):
+            return None
+        # Multipliers of the active bounds: q (T − T_ref) − Jᵀν is ≥ 0 at a lower, ≤ 0 at an upper bound.
+        g = self.weights * (T - self.t_ref) - J.T @ nu
+        if np.any(g[lower] < -scale) or np.any(g[upper] > scale):
+            return None
+        residual = float(np.linalg.norm(J @ T - w))
+        if not np.isfinite(residual) or residual > 1e-6 * max(1.0, np.linalg.norm(w)):
+            return None
+        return TensionResult(np.clip(T, self.t_min, self.t_max), residual, "ok", lower, upper)
+
+    def solve(self, J, w, active_set=None) -> TensionResult:
+        """Solve for J (6 × m) and w (6,); `active_set` = (lower, upper) boolean masks to try first."""
+        J, w = _check(J, w)
+        none = np.zeros(self.num_cables, dtype=bool)
+        result = self._on_active_set(J, w, none, none)
+        if result is None and active_set is not None and (np.any(active_set[0])
+                                                          or np.any(active_set[1])):
+            result = self._on_active_set(J, w, np.asarray(active_set[0], dtype=bool),
+                                         np.asarray(active_set[1], dtype=bool))
+        if result is not None:
+            return result
+        self._eq.evaluator().UpdateCoefficients(J, w)
+        answer = self._solver.Solve(self._prog)
+        if answer.is_success():
+            T = answer.GetSolution(self._T)
+            tol = 1e-6 * (self.t_max - self.t_min).clip(max=1e6)
+            lower, upper = T <= self.t_min + tol, T >= self.t_max - tol
+            refined = self._on_active_set(J, w, lower, upper)
+            if refined is not None:
+                return refined
+            T = np.clip(T, self.t_min, self.t_max)
+            return TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", lower, upper)
+        return self._closest_within_bounds(J, w)
+
+    def _closest_within_bounds(self, J, w) -> TensionResult:
+        """Phase 2: the least-squares-closest wrench achievable within the bounds."""
+        eps = self._eps
+        Q = 2 * (J.T @ J + eps * np.diag(self.weights))
+        b = -2 * (J.T @ w + eps * self.weights * self.t_ref)
+        self._closest_cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
+        answer = self._solver.Solve(self._closest)
+        T = answer.GetSolution(self._Tc) if answer.is_success() else self.t_ref.copy()
+        T = np.clip(np.nan_to_num(T, nan=0.0), self.t_min, self.t_max)
+        residual = float(np.linalg.norm(J @ T - w))
+        feasible = residual <= 1e-6 * max(1.0, np.linalg.norm(w))
+        return TensionResult(T, residual, "ok" if feasible else "infeasible",
+                             T <= self.t_min, T >= self.t_max)

@@ -1,0 +1,229 @@
+"""Tension distribution (section 2.2) against the paper's statements and independent checks."""
+
+import numpy as np
+import pytest
+from scipy.optimize import nnls as scipy_nnls
+
+import c4drake
+from c4drake.errors import InputError
+from c4drake.tensions import (TensionQP, homogeneous_solution, min_uniform_null_vector,
+                              nnls_solution, null_space_projector, particular_solution,
+                              pseudoinverse, specified_values_solution)
+from conftest import circle_positions, random_positions
+
+LOWER = slice(8, 12)
+UPPER = slice(0, 8)
+
+
+@pytest.fixture
+def circle(geometry):
+    th, P = circle_positions()
+    return th, geometry.jacobians(P)
+
+
+def test_pseudoinverse_is_moore_penrose(geometry, rng):
+    J = geometry.jacobian(random_positions(rng, 1, geometry)[0])
+    np.testing.assert_allclose(pseudoinverse(J), np.linalg.pinv(J), atol=1e-12)
+    N = null_space_projector(J)
+    np.testing.assert_allclose(J @ N, 0.0, atol=1e-12)
+    np.testing.assert_allclose(N @ N, N, atol=1e-12)
+
+
+def test_particular_solution_negative_only_in_lower_cables(circle, paper_wrench):
+    th, Js = circle
+    T = np.array([particular_solution(J, paper_wrench).tensions for J in Js])
+    assert np.all(T[:, UPPER] > 0), "an upper cable went negative"
+    assert np.any(T[:, LOWER] < 0), "the paper's figure 5 shows negative lower tensions"
+    for J, t in zip(Js, T):
+        assert np.linalg.norm(J @ t - paper_wrench) < 1e-9
+
+
+def test_particular_solution_mirror_symmetry(geometry, paper_wrench):
+    """t5(θ) = t8(−θ), t6(θ) = t7(−θ): the circle is symmetric about the x–z plane."""
+    th, P = circle_positions()
+    mirrored = P * np.array([1.0, -1.0, 1.0])
+    T = np.array([particular_solution(J, paper_wrench).tensions for J in geometry.jacobians(P)])
+    Tm = np.array([particular_solution(J, paper_wrench).tensions
+                   for J in geometry.jacobians(mirrored)])
+    np.testing.assert_allclose(T[:, 8], Tm[:, 11], atol=1e-9)
+    np.testing.assert_allclose(T[:, 9], Tm[:, 10], atol=1e-9)
+    # Upper pairs mirror as 1a ↔ 4b, 1b ↔ 4a, 2a ↔ 3b, 2b ↔ 3a.
+    np.testing.assert_allclose(T[:, [0, 1, 2, 3]], Tm[:, [7, 6, 5, 4]], atol=1e-9)
+
+
+def test_homogeneous_solution_balances_and_uses_null_space(circle, paper_wrench, rng):
+    _, Js = circle
+    for J in Js[::30]:
+        h = rng.uniform(0, 500, 12)
+        r = homogeneous_solution(J, paper_wrench, h)
+        assert r.residual < 1e-9
+        expected = pseudoinverse(J) @ paper_wrench + null_space_projector(J) @ h
+        np.testing.assert_allclose(r.tensions, expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("t_min, t_max", [(0.0, None), (50.0, None), (0.0, 10_000.0)])
+def test_min_uniform_null_vector_is_the_tight_value(geometry, paper_wrench, t_min, t_max):
+    _, P = circle_positions()
+    Js = geometry.jacobians(P)
+    u = min_uniform_null_vector(geometry, P, paper_wrench, t_min=t_min, t_max=t_max)
+    assert u.exists
+
+    def tensions(c):
+        return np.array([homogeneous_solution(J, paper_wrench, c).tensions for J in Js])
+
+    upper = np.inf if t_max is None else t_max
+
+    def within(T):
+        return T.min() >= t_min - 1e-9 and T.max() <= upper + 1e-9
+
+    assert within(tensions(u.c_min)) and within(tensions(u.c_max))
+    assert not within(tensions(u.c_min - 1e-3))
+    assert not within(tensions(u.c_max + 1e-3))
+
+
+def test_min_uniform_null_vector_reports_none(geometry, paper_wrench):
+    _, P = circle_positions()
+    u = min_uniform_null_vector(geometry, P, paper_wrench, t_min=100.0, t_max=10_000.0)
+    assert not u.exists
+    assert "no uniform null vector" in u.reason
+
+
+def test_nnls_never_negative_and_matches_scipy(circle, paper_wrench):
+    _, Js = circle
+    zeros = 0
+    for J in Js:
+        r = nnls_solution(J, paper_wrench)
+        assert np.all(r.tensions >= 0.0)
+        assert r.residual < 1e-8 and r.status == "ok"
+        ref, ref_res = scipy_nnls(J, paper_wrench)
+        assert abs(r.residual - ref_res) < 1e-8
+        zeros += int(np.sum(r.tensions == 0.0))
+    # lsqnonneg answers at a vertex: several cables exactly slack at each pose (non-smooth).
+    assert zeros >= 4 * len(Js)
+
+
+def test_nnls_infeasible_wrench_is_least_squares(geometry, rng):
+    """Upper cables alone cannot pull the platform down: NNLS returns the least-squares answer."""
+    J = geometry.jacobian(np.array([3.0, -2.0, 20.0]))[:, :8]
+    w = np.array([0.0, 0.0, -1000.0, 0.0, 0.0, 0.0])
+    r = nnls_solution(J, w)
+    ref, ref_res = scipy_nnls(J, w)
+    assert r.status == "infeasible"
+    assert abs(r.residual - ref_res) < 1e-8
+    assert np.all(r.tensions >= 0)
+    for _ in range(50):
+        w = rng.normal(0, 1000, 6)
+        r = nnls_solution(J, w)
+        ref, ref_res = scipy_nnls(J, w)
+        assert np.all(r.tensions >= 0) and abs(r.residual - ref_res) < 1e-6
+
+
+def test_specified_values_fail_in_upper_cables(circle, paper_wrench):
+    """Eq. 8 with uniform t5 … t8: some upper tension goes negative on the circle (section 2.2.3)."""
+    _, Js = circle
+    for t58 in (10.0, 100.0, 1000.0):
+        T = np.array([specified_values_solution(J, paper_wrench, t58).tensions for J in Js])
+        np.testing.assert_allclose(T[:, LOWER], t58)
+        assert T[:, UPPER].min() < 0.0
+        for J, t in zip(Js, T):
+            assert np.linalg.norm(J @ t - paper_wrench) < 1e-9
+
+
+def _assert_kkt(J, w, T, qp, tol_bound=1e-6, tol_mult=1e-6):
+    """Independent KKT check of min Σ q (T − T_ref)² s.t. J T = w, bounds."""
+    lo, hi = qp.t_min, qp.t_max
+    assert np.all(T >= lo - tol_bound) and np.all(T <= hi + tol_bound)
+    assert np.linalg.norm(J @ T - w) < 1e-6
+    grad = 2 * qp.weights * (T - qp.t_ref)
+    at_lo = T <= lo + 1e-6
+    at_hi = T >= hi - 1e-6
+    free = ~(at_lo | at_hi)
+    # Stationarity: grad = Jᵀν + μ_lo − μ_hi with μ ≥ 0 and μ = 0 off the bounds.
+    A = np.hstack([J.T, np.eye(12)[:, at_lo], -np.eye(12)[:, at_hi]])
+    sol, *_ = np.linalg.lstsq(A, grad, rcond=None)
+    assert np.linalg.norm(A @ sol - grad) < 1e-6 * max(1.0, np.linalg.norm(grad))
+    mu = sol[6:]
+    assert np.all(mu >= -tol_mult * max(1.0, np.abs(grad).max()))
+    assert free.sum() + at_lo.sum() + at_hi.sum() == 12
+
+
+@pytest.mark.parametrize("t_min", [0.0, 100.0])
+def test_qp_meets_kkt_along_the_circle(circle, paper_wrench, t_min):
+    _, Js = circle
+    qp = TensionQP(t_min=t_min, t_max=10_000.0)
+    active = 0
+    for J in Js:
+        r = qp.solve(J, paper_wrench)
+        assert r.status == "ok"
+        assert r.residual < 1e-6
+        _assert_kkt(J, paper_wrench, r.tensions, qp)
+        active += int(np.any(r.tensions <= t_min + 1e-6))
+    assert active > 0, "the circle should make some lower bound active"
+
+
+def test_qp_beats_feasible_perturbations(geometry, paper_wrench, rng):
+    """No feasible point near the answer has a lower cost (a brute-force optimality check)."""
+    J = geometry.jacobian(np.array([15.0, 0.0, 5.0]))
+    qp = TensionQP(t_min=50.0, t_max=10_000.0)
+    T = qp.solve(J, paper_wrench).tensions
+    N = np.linalg.svd(J)[2][6:].T  # null-space basis, 12 × 6
+    cost = np.sum((T - qp.t_ref) ** 2)
+    for _ in range(2000):
+        Tp = T + N @ rng.normal(scale=rng.choice([1e-3, 1.0, 50.0]), size=6)
+        if np.all(Tp >= qp.t_min) and np.all(Tp <= qp.t_max):
+            assert np.sum((Tp - qp.t_ref) ** 2) >= cost - 1e-9
+
+
+def test_qp_warm_active_set_gives_the_same_answer(circle, paper_wrench):
+    _, Js = circle
+    qp = TensionQP(t_min=100.0)
+    previous = None
+    for J in Js:
+        cold = qp.solve(J, paper_wrench)
+        guess = None if previous is None else (previous.active_lower, previous.active_upper)
+        warm = qp.solve(J, paper_wrench, active_set=guess)
+        np.testing.assert_allclose(warm.tensions, cold.tensions, atol=1e-6)
+        previous = warm
+
+
+def test_qp_matches_random_poses_and_weights(geometry, rng):
+    qp = TensionQP(t_min=10.0, t_max=5_000.0, weights=rng.uniform(0.5, 2.0, 12),
+                   t_ref=rng.uniform(10, 200, 12))
+    for p in random_positions(rng, 40, geometry):
+        J = geometry.jacobian(p)
+        w = c4drake.required_wrench(rng.uniform(50, 150), external_wrench=rng.normal(0, 50, 6))
+        r = qp.solve(J, w)
+        if r.status == "ok":
+            _assert_kkt(J, w, r.tensions, qp)
+
+
+def test_qp_infeasible_gives_finite_bounded_closest_wrench(geometry, paper_wrench):
+    J = geometry.jacobian(np.array([0.0, 0.0, 25.0]))
+    qp = TensionQP(t_min=0.0, t_max=10_000.0)
+    w = 100.0 * paper_wrench  # 100 kN up: beyond twelve 10 kN cables' vertical reach
+    r = qp.solve(J, w)
+    assert r.status == "infeasible"
+    assert np.all(np.isfinite(r.tensions))
+    assert np.all(r.tensions >= 0.0) and np.all(r.tensions <= 10_000.0)
+    # Closest wrench: no tension vector in the box does better (compare with scipy's bounded LSQ).
+    from scipy.optimize import lsq_linear
+    ref = lsq_linear(J, w, bounds=(0.0, 10_000.0), tol=1e-12)
+    assert r.residual <= np.linalg.norm(J @ ref.x - w) + 1e-3
+    assert r.residual > 1.0
+
+
+@pytest.mark.parametrize("kwargs, field", [({"t_min": -1.0}, "t_min"),
+                                           ({"t_min": 10.0, "t_max": 5.0}, "t_max"),
+                                           ({"weights": 0.0}, "weights"),
+                                           ({"solver": "gurobi"}, "solver")])
+def test_qp_rejects_bad_parameters(kwargs, field):
+    with pytest.raises(InputError, match=field):
+        TensionQP(**kwargs)
+
+
+def test_nan_input_is_rejected(geometry, paper_wrench):
+    J = geometry.jacobian(np.array([1.0, 2.0, 10.0]))
+    with pytest.raises(InputError, match="NaN"):
+        TensionQP().solve(J, paper_wrench * np.nan)
+    with pytest.raises(InputError, match="NaN"):
+        particular_solution(J * np.nan, paper_wrench)
