@@ -1,0 +1,97 @@
+"""`c4drake statics`: the paper's tension study (section 2.2) as a printed report and PNG figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from c4drake.errors import InputError
+from c4drake.geometry import C4_CABLE_NAMES
+
+HELP = ("Evaluate every tension-distribution method along the paper's circle (centre (0,0,5), "
+        "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; print the "
+        "report and write the figures.")
+
+
+def add_arguments(parser):
+    parser.add_argument("--out", default="results/statics", type=Path,
+                        help="folder for the PNG figures (default: %(default)s)")
+    parser.add_argument("--step", default=1.0, type=float,
+                        help="angle step along the circle in degrees (default: %(default)s)")
+    parser.add_argument("--t-min", default=10.0, type=float,
+                        help="lowest tension for the homogeneous solution and the QP, N "
+                             "(default: %(default)s)")
+    parser.add_argument("--t-max", default=10_000.0, type=float,
+                        help="tension limit, N (default: %(default)s, the paper's 10 kN)")
+    parser.add_argument("--lower-tension", default=100.0, type=float,
+                        help="t5 … t8 for the specified-values method, N (default: %(default)s)")
+
+
+def _check(args):
+    if not (np.isfinite(args.step) and 0 < args.step <= 90):
+        raise InputError(f"--step = {args.step!r}: must be in (0, 90] degrees")
+    if not (np.isfinite(args.t_min) and args.t_min >= 0):
+        raise InputError(f"--t-min = {args.t_min!r}: must be ≥ 0 N (cables cannot push)")
+    if not (args.t_max > args.t_min):
+        raise InputError(f"--t-max = {args.t_max!r}: must be greater than --t-min = {args.t_min!r}")
+    if not (np.isfinite(args.lower_tension) and args.lower_tension > 0):
+        raise InputError(f"--lower-tension = {args.lower_tension!r}: must be a positive number (N)")
+
+
+def format_circle_report(study, names=C4_CABLE_NAMES) -> str:
+    lines = ["Tension study along the circle: centre (0, 0, 5) m, R = 15 m, lower pulleys at 3 m, "
+             f"{len(study.theta)} poses.",
+             f"  homogeneous: h = c·1 with c = {study.null_vector:.2f} N (smallest uniform vector "
+             f"with every tension ≥ {study.t_min:g} N); specified values: t5…t8 = "
+             f"{study.lower_tension:g} N; QP: {study.t_min:g} ≤ T ≤ {study.t_max:g} N.",
+             "  method            " + " ".join(f"{'t' + n:>8}" for n in names)]
+    for method, T in study.tensions.items():
+        lines.append(f"  {method:<16} min " + " ".join(f"{v:8.1f}" for v in T.min(axis=0)))
+        lines.append(f"  {'':<16} max " + " ".join(f"{v:8.1f}" for v in T.max(axis=0)))
+    lines.append("  negative cables:")
+    for method, T in study.tensions.items():
+        neg = study.negative_cables(method, names)
+        slack = [n for n, k in zip(names, np.sum(T <= 0.0, axis=0)) if k]
+        counts = {str(s): int(np.sum(study.status[method] == s)) for s in np.unique(study.status[method])}
+        lines.append(f"    {method:<16} {', '.join('t' + n for n in neg) or 'none':<22} "
+                     f"zero or below: {', '.join('t' + n for n in slack) or 'none':<40} "
+                     f"max residual {study.residual[method].max():.1e}  status {counts}")
+    return "\n".join(lines)
+
+
+def format_height_report(study) -> str:
+    lines = [f"Uniform null-space vector c (h = c·1, eq. 6) with lower pulleys at "
+             f"h = {study.lower_pulley_height:g} m, every tension in [{study.t_min:g}, "
+             f"{study.t_max:g}] N:",
+             "      z   centre c_min   centre c_max   circle c_min   circle c_max"]
+    for row in zip(study.z, study.centre_c_min, study.centre_c_max, study.circle_c_min,
+                   study.circle_c_max):
+        lines.append("  {:5.1f}".format(row[0]) + "".join(
+            f"{v:15.1f}" if np.isfinite(v) else f"{'none':>15}" for v in row[1:]))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from c4drake.io import save_figure
+    from c4drake.statics_report import (circle_study, height_study, plot_circle_tensions,
+                                        plot_height_study)
+
+    _check(args)
+    circle = circle_study(step_deg=args.step, t_min=args.t_min, t_max=args.t_max,
+                          lower_tension=args.lower_tension)
+    print(format_circle_report(circle))
+    heights = height_study(step_deg=max(args.step, 1.0), t_min=0.0, t_max=args.t_max)
+    print()
+    print(format_height_report(heights))
+    written = [save_figure(plot_circle_tensions(circle, m, C4_CABLE_NAMES),
+                           args.out / f"tensions_{m}.png", dpi=120) for m in circle.tensions]
+    written.append(save_figure(plot_height_study(heights), args.out / "null_vector_vs_height.png",
+                               dpi=120))
+    print()
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+
