@@ -30,8 +30,7 @@ class TensionResult:
     tensions: np.ndarray
     residual: float
     status: str
-    active_lower: np.ndarray | None = None
-    active_upper: np.ndarray | None = None
+    active_set: np.ndarray | None = None  # +1 at t_min, −1 at t_max, 0 free (TensionQP only)
 
     @property
     def ok(self) -> bool:
@@ -194,16 +193,17 @@ class TensionQP:
     T_ref defaults to t_min and the weights q to 1: the smallest tensions that balance w.
 
     The Drake MathematicalProgram is built once; each `solve` updates J, w (`UpdateCoefficients`)
-    and solves it with a solver instance kept on the object. Two exact shortcuts come first:
-    the equality-constrained optimum in closed form, which *is* the QP optimum when it satisfies
-    the bounds, and the optimum for a guessed active set (e.g. the previous step's), accepted only
-    when it meets every KKT condition. A program answer is refined on its own active set the same
-    way, so that J T = w holds to round-off. An infeasible request returns status "infeasible" and
+    and solves it with a solver instance kept on the object. With `shortcuts` (the default) a
+    primal-dual active-set iteration runs first, from a guessed active set (e.g. the previous
+    step's) or from none — where the equality-constrained closed form already satisfies the bounds
+    it *is* the QP optimum —, and its answer is accepted only when it meets every KKT condition;
+    otherwise the program decides. A program answer is refined on its own active set, so that
+    J T = w holds to round-off. An infeasible request returns status "infeasible" and
     the tensions within the bounds whose wrench is closest to w in the least-squares sense.
     """
 
     def __init__(self, t_min=0.0, t_max=10_000.0, t_ref=None, weights=None, num_cables=12,
-                 solver="clarabel"):
+                 solver="clarabel", shortcuts=True):
         m = int(num_cables)
         t_min = np.broadcast_to(np.asarray(t_min, dtype=float), (m,)).copy()
         t_max = np.broadcast_to(np.asarray(t_max, dtype=float), (m,)).copy()
@@ -224,6 +224,12 @@ class TensionQP:
             raise InputError(f"solver = {solver!r}: must be 'clarabel' or 'osqp'")
         self.t_min, self.t_max, self.t_ref, self.weights = t_min, t_max, t_ref, q
         self._qinv = 1.0 / q
+        self.shortcuts = bool(shortcuts)
+        self._levels = np.stack([t_ref, t_min, t_max])  # indexed by side 0, +1, −1
+        self._index = np.arange(m)
+        self._no_bounds = np.zeros(m, dtype=np.int8)
+        self._kkt_tol = 1e-9 * max(1.0, float(np.max(np.abs(t_max[np.isfinite(t_max)]),
+                                                     initial=1.0)))
         self._solver = ClarabelSolver() if solver == "clarabel" else OsqpSolver()
 
         self._prog = MathematicalProgram()
@@ -246,53 +252,68 @@ class TensionQP:
     def num_cables(self) -> int:
         return len(self.t_min)
 
-    def _on_active_set(self, J, w, lower, upper):
-        """Optimum with the cables in `lower`/`upper` held at their bounds; None if not KKT."""
-        free = ~(lower | upper)
-        T = np.where(lower, self.t_min, np.where(upper, self.t_max, self.t_ref))
+    def _kkt_point(self, J, w, side):
+        """Stationary point with the cables where `side` = +1 / −1 held at t_min / t_max.
+
+        Returns T and g = q (T − T_ref) − Jᵀν, which is zero on the free cables (`side` = 0) and
+        the bound multiplier elsewhere: side·g ≥ 0 at the optimum.
+        """
+        free = side == 0
+        T = self._levels[side, self._index]
         Jf = J[:, free]
-        qinv = self._qinv[free]
-        try:
-            nu = np.linalg.solve((Jf * qinv) @ Jf.T, w - J @ T)
-        except np.linalg.LinAlgError:
+        nu = np.linalg.solve((Jf * self._qinv[free]) @ Jf.T, w - J @ T)
+        Jt_nu = J.T @ nu
+        T += free * self._qinv * Jt_nu
+        return T, self.weights * (T - self.t_ref) - Jt_nu
+
+    def _active_set_solve(self, J, w, side, max_iterations=10):
+        """Primal-dual active-set iterations from a guess `side` (+1 lower, −1 upper, 0 free);
+        the answer only if it meets every KKT condition (bounds, multiplier signs, J T = w)."""
+        for _ in range(max_iterations):
+            try:
+                T, g = self._kkt_point(J, w, side)
+            except np.linalg.LinAlgError:
+                return None
+            new_side = (g + self.t_min - T > 0.0).view(np.int8) - (T - self.t_max - g > 0.0).view(
+                np.int8)
+            if not (new_side != side).any():
+                break
+            side = new_side
+        else:
             return None
-        T[free] += qinv * (Jf.T @ nu)
-        scale = 1e-9 * max(1.0, float(np.max(np.abs(self.t_max[np.isfinite(self.t_max)]),
-                                             initial=1.0)))
-        if np.any(T[free] < self.t_min[free] - scale) or np.any(T[free] > self.t_max[free] + scale):
+        tol = self._kkt_tol
+        if np.maximum(self.t_min - T, T - self.t_max).max() > tol or (side * g).min() < -tol:
             return None
-        # Multipliers of the active bounds: q (T − T_ref) − Jᵀν is ≥ 0 at a lower, ≤ 0 at an upper bound.
-        g = self.weights * (T - self.t_ref) - J.T @ nu
-        if np.any(g[lower] < -scale) or np.any(g[upper] > scale):
+        r = J @ T - w
+        residual = float(np.sqrt(r @ r))
+        if not residual <= 1e-6 * max(1.0, abs(w).max()):
             return None
-        residual = float(np.linalg.norm(J @ T - w))
-        if not np.isfinite(residual) or residual > 1e-6 * max(1.0, np.linalg.norm(w)):
-            return None
-        return TensionResult(np.clip(T, self.t_min, self.t_max), residual, "ok", lower, upper)
+        return TensionResult(np.minimum(np.maximum(T, self.t_min), self.t_max), residual, "ok",
+                             side)
 
     def solve(self, J, w, active_set=None) -> TensionResult:
-        """Solve for J (6 × m) and w (6,); `active_set` = (lower, upper) boolean masks to try first."""
+        """Solve for J (6 × m) and w (6,); `active_set` is a guess to start from: the previous
+        answer's `active_set` (+1 at t_min, −1 at t_max, 0 free)."""
+        J = np.asarray(J, dtype=float)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        if self.shortcuts and J.shape == (6, self.num_cables) and w.shape == (6,):
+            side = self._no_bounds if active_set is None else np.asarray(active_set, dtype=np.int8)
+            result = self._active_set_solve(J, w, side)
+            if result is not None:
+                return result
         J, w = _check(J, w)
-        none = np.zeros(self.num_cables, dtype=bool)
-        result = self._on_active_set(J, w, none, none)
-        if result is None and active_set is not None and (np.any(active_set[0])
-                                                          or np.any(active_set[1])):
-            result = self._on_active_set(J, w, np.asarray(active_set[0], dtype=bool),
-                                         np.asarray(active_set[1], dtype=bool))
-        if result is not None:
-            return result
         self._eq.evaluator().UpdateCoefficients(J, w)
         answer = self._solver.Solve(self._prog)
-        if answer.is_success():
-            T = answer.GetSolution(self._T)
-            tol = 1e-6 * (self.t_max - self.t_min).clip(max=1e6)
-            lower, upper = T <= self.t_min + tol, T >= self.t_max - tol
-            refined = self._on_active_set(J, w, lower, upper)
-            if refined is not None:
-                return refined
-            T = np.clip(T, self.t_min, self.t_max)
-            return TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", lower, upper)
-        return self._closest_within_bounds(J, w)
+        if not answer.is_success():
+            return self._closest_within_bounds(J, w)
+        T = answer.GetSolution(self._T)
+        tol = 1e-6 * (self.t_max - self.t_min).clip(max=1e6)
+        side = (T <= self.t_min + tol).astype(np.int8) - (T >= self.t_max - tol)
+        refined = self._active_set_solve(J, w, side, max_iterations=1)
+        if refined is not None:
+            return refined
+        T = np.clip(T, self.t_min, self.t_max)
+        return TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", side)
 
     def _closest_within_bounds(self, J, w) -> TensionResult:
         """Phase 2: the least-squares-closest wrench achievable within the bounds."""
@@ -305,5 +326,5 @@ class TensionQP:
         T = np.clip(np.nan_to_num(T, nan=0.0), self.t_min, self.t_max)
         residual = float(np.linalg.norm(J @ T - w))
         feasible = residual <= 1e-6 * max(1.0, np.linalg.norm(w))
-        return TensionResult(T, residual, "ok" if feasible else "infeasible",
-                             T <= self.t_min, T >= self.t_max)
+        side = (T <= self.t_min).astype(np.int8) - (T >= self.t_max)
+        return TensionResult(T, residual, "ok" if feasible else "infeasible", side)

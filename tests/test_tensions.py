@@ -180,7 +180,7 @@ def test_qp_warm_active_set_gives_the_same_answer(circle, paper_wrench):
     previous = None
     for J in Js:
         cold = qp.solve(J, paper_wrench)
-        guess = None if previous is None else (previous.active_lower, previous.active_upper)
+        guess = None if previous is None else previous.active_set
         warm = qp.solve(J, paper_wrench, active_set=guess)
         np.testing.assert_allclose(warm.tensions, cold.tensions, atol=1e-6)
         previous = warm
@@ -227,3 +227,14 @@ def test_nan_input_is_rejected(geometry, paper_wrench):
         TensionQP().solve(J, paper_wrench * np.nan)
     with pytest.raises(InputError, match="NaN"):
         particular_solution(J * np.nan, paper_wrench)
+
+
+def test_active_set_shortcut_equals_the_program(geometry, rng):
+    """The warm-started active-set answer and the MathematicalProgram's agree (1e-6 N)."""
+    fast, program = TensionQP(t_min=50.0), TensionQP(t_min=50.0, shortcuts=False)
+    for p in random_positions(rng, 60, geometry):
+        J = geometry.jacobian(p)
+        w = c4drake.required_wrench(rng.uniform(80, 120), external_wrench=rng.normal(0, 30, 6))
+        a, b = fast.solve(J, w), program.solve(J, w)
+        assert a.status == b.status
+        np.testing.assert_allclose(a.tensions, b.tensions, atol=1e-6)
