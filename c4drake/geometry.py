@@ -4,8 +4,6 @@ The pure functions work on float arrays and on object arrays of AutoDiffXd alike
 and sqrt are used), so the Drake systems can call them for any scalar type.
 """
 
-from __future__ import annotations
-
 import dataclasses
 from typing import List, Sequence
 
@@ -16,23 +14,19 @@ from c4drake.errors import InputError
 _I = np.array([1, 2, 0])
 _J = np.array([2, 0, 1])
 
-
 def cross_rows(a, b):
     """Row-wise cross product a_k × b_k of two (..., 3) arrays, without a per-row loop."""
     return a[..., _I] * b[..., _J] - a[..., _J] * b[..., _I]
 
-
 def cable_vectors(anchors, attachments):
     """Vectors from each platform attachment point to its frame anchor (pulley), (..., m, 3)."""
     return anchors - attachments
-
 
 def unit_vectors(anchors, attachments):
     """Unit cable directions L̂_k, from the platform towards the pulley (paper eq. 1), and lengths."""
     v = cable_vectors(anchors, attachments)
     lengths = np.sqrt((v * v).sum(axis=-1))
     return v / lengths[..., None], lengths
-
 
 def structure_matrix(unit, moment_arms):
     """The paper's Jacobian J = [L̂_k ; r_k × L̂_k] (eq. 4), 6 × m, columns in cable order.
@@ -41,7 +35,6 @@ def structure_matrix(unit, moment_arms):
     the end-effector centre P (broadcast against `unit`); a stack of poses gives (..., 6, m).
     """
     return np.swapaxes(np.concatenate([unit, cross_rows(moment_arms, unit)], axis=-1), -1, -2)
-
 
 class CableRobotGeometry:
     """Any cable-driven parallel robot: m frame anchors a_k and m platform points b_k.
@@ -117,7 +110,6 @@ class CableRobotGeometry:
         unit, _ = unit_vectors(self.anchor_points(), positions[:, None, :] + r)
         return structure_matrix(unit, r)
 
-
 C4_CABLE_NAMES = ("1a", "1b", "2a", "2b", "3a", "3b", "4a", "4b", "5", "6", "7", "8")
 
 _PHI = np.deg2rad(45.0 + 90.0 * np.arange(4))
@@ -125,7 +117,6 @@ _PHI = np.deg2rad(45.0 + 90.0 * np.arange(4))
 CORNER_DIAGONALS = np.stack([np.cos(_PHI), np.sin(_PHI), np.zeros(4)], axis=1)
 CORNER_TANGENTS = np.stack([-np.sin(_PHI), np.cos(_PHI), np.zeros(4)], axis=1)
 _E_Z = np.array([0.0, 0.0, 1.0])
-
 
 def c4_upper_anchor_points(frame_side, frame_height, crossbar_width) -> np.ndarray:
     """Upper pulleys ia, ib at the ±u_i ends of crossbar i, centred at C_i − (b/2) d_i, (8, 3)."""
@@ -135,7 +126,6 @@ def c4_upper_anchor_points(frame_side, frame_height, crossbar_width) -> np.ndarr
     centres = corners - 0.5 * crossbar_width * d
     return np.stack([centres + 0.5 * crossbar_width * u,
                      centres - 0.5 * crossbar_width * u], axis=1).reshape(8, 3)
-
 
 def c4_lower_anchor_points(frame_side, lower_pulley_heights):
     """Lower pulleys 5 … 8 on corner posts 1 … 4 at heights h_5 … h_8, (4, 3).
@@ -147,7 +137,6 @@ def c4_lower_anchor_points(frame_side, lower_pulley_heights):
     h = np.asarray(lower_pulley_heights)
     return np.column_stack([xy.astype(h.dtype), h])
 
-
 def c4_body_points(ee_side) -> np.ndarray:
     """Attachment points relative to P in the end-effector frame, in cable order, (12, 3).
 
@@ -158,7 +147,6 @@ def c4_body_points(ee_side) -> np.ndarray:
     half = 0.5 * ee_side
     upper = np.stack([half * (d + u - _E_Z), half * (d - u - _E_Z)], axis=1).reshape(8, 3)
     return np.vstack([upper, half * (d + _E_Z)])
-
 
 @dataclasses.dataclass
 class C4Geometry(CableRobotGeometry):
