@@ -1,0 +1,297 @@
+"""The C4 end-effector as a free rigid body pulled by its cables (paper eq. 9 and 12).
+
+The end-effector keeps all six degrees of freedom, so that translation-only motion is a result of
+the simulation (of the parallelogram cables and the controller), not an assumption.
+
+State x = [p, θ, v, ω] (12): p the end-effector centre P in {B}; θ = (roll, pitch, yaw) of the
+end-effector frame {E} in {B} (R = R_z(yaw) R_y(pitch) R_x(roll)); v = ṗ; ω the angular velocity
+of {E} in {B}, expressed in {B}.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.math import RollPitchYaw_
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from c4drake.errors import InputError
+from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
+                              structure_matrix, unit_vectors)
+from c4drake.statics import GRAVITY, gravity_vector
+
+_I = np.array([1, 2, 0])
+_J = np.array([2, 0, 1])
+
+#: Slices of the plant state x = [p, θ (roll-pitch-yaw), v, ω].
+POSITION, ORIENTATION, VELOCITY, ANGULAR_VELOCITY = (slice(0, 3), slice(3, 6), slice(6, 9),
+                                                     slice(9, 12))
+
+
+def cross(a, b):
+    """a × b of two 3-vectors (float or AutoDiffXd), without np.cross's overhead."""
+    return a[_I] * b[_J] - a[_J] * b[_I]
+
+
+def inertia_matrix(inertia, field: str = "inertia") -> np.ndarray:
+    """The 3 × 3 rotational inertia about the CG from 3 principal moments or a 3 × 3 matrix.
+
+    Raises InputError unless it is symmetric, positive definite and obeys the triangle
+    inequality (I_a + I_b ≥ I_c) of a physical body.
+    """
+    try:
+        value = np.asarray(inertia, dtype=float)
+    except (TypeError, ValueError):
+        value = None
+    if value is not None and value.shape == (3,):
+        value = np.diag(value)
+    if value is None or value.shape != (3, 3) or not np.all(np.isfinite(value)):
+        raise InputError(f"{field} = {inertia!r}: must be 3 principal moments or a 3 × 3 matrix "
+                         "(kg·m², about the CG), all finite")
+    if not np.allclose(value, value.T, rtol=0.0, atol=1e-12 * np.abs(value).max()):
+        raise InputError(f"{field} = {inertia!r}: the 3 × 3 matrix must be symmetric")
+    moments = np.linalg.eigvalsh(value)
+    if moments[0] <= 0.0 or moments[0] + moments[1] < moments[2] * (1.0 - 1e-12):
+        raise InputError(f"{field} = {inertia!r}: principal moments {moments.tolist()} must be "
+                         "positive and satisfy the triangle inequality I_a + I_b ≥ I_c")
+    return value
+
+
+def positive_number(value, field: str, unit: str) -> float:
+    """`value` as a float, or InputError unless it is a finite positive number."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = np.nan
+    if not (np.isfinite(number) and number > 0.0):
+        raise InputError(f"{field} = {value!r}: must be a positive number ({unit})")
+    return number
+
+
+def vector3(value, field: str) -> np.ndarray:
+    """`value` as a float (3,) array, or InputError unless it is three finite numbers."""
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        v = np.empty(0)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{field} = {value!r}: must be three finite numbers")
+    return v
+
+
+def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVITY,
+                            inertia_inverse=None):
+    """Newton–Euler forward dynamics of the end-effector about P (paper eq. 9, exact form).
+
+    `wrench` = [f ; M] is the non-gravity wrench about P in {B} (cables J T plus W_R); gravity acts
+    at the CG c = R ^E c_CG. With I_c = R I Rᵀ the inertia about the CG:
+        f + m g = m (a_P + α × c + ω × (ω × c))          (Newton, at the CG)
+        M − c × f = I_c α + ω × I_c ω                     (Euler, about the CG)
+    For c = 0 this is eq. 9, [m 0; 0 I] Ẍ = J T + [F_R + m g ; M_R], plus the gyroscopic term
+    ω × I ω that eq. 9 leaves out (zero for ω = 0 or a cube's isotropic inertia).
+    `inertia_inverse` (I⁻¹, optional) saves the 3 × 3 inversion. Returns (a_P, α), both in {B}.
+    """
+    if inertia_inverse is None:
+        inertia_inverse = np.linalg.inv(inertia)
+    c = R @ cg_offset
+    force, moment = wrench[:3], wrench[3:]
+    gyroscopic = cross(omega, R @ (inertia @ (R.T @ omega)))
+    alpha = R @ (inertia_inverse @ (R.T @ (moment - cross(c, force) - gyroscopic)))
+    a = force / mass + gravity_vector(g) - cross(alpha, c) - cross(omega, cross(omega, c))
+    return a, alpha
+
+
+def rigid_body_wrench(R, omega, a, alpha, mass, inertia, cg_offset, g=GRAVITY):
+    """Inverse of `rigid_body_acceleration`: the non-gravity wrench [f ; M] about P that gives
+    the accelerations (a_P, α) (paper eq. 9 solved for J T with W_R = 0, exact form)."""
+    c = R @ cg_offset
+    force = mass * (a + cross(alpha, c) + cross(omega, cross(omega, c)) - gravity_vector(g))
+    moment = (R @ (inertia @ (R.T @ alpha)) + cross(omega, R @ (inertia @ (R.T @ omega)))
+              + cross(c, force))
+    return np.concatenate([force, moment])
+
+
+@TemplateSystem.define("C4CablePlant_", T_list=(float, AutoDiffXd))
+def C4CablePlant_(T):
+
+    class Impl(LeafSystem_[T]):
+        """The end-effector pulled by m cables that cannot push (paper eq. 9 / eq. 12).
+
+        @system
+        name: C4CablePlant
+        input_ports:
+        - cable_tensions (or actuator_torques when actuation="torques": T = τ / r, eq. 12)
+        - external_wrench (optional; [F_R ; M_R] about P in {B}, zero when unconnected)
+        - lower_pulley_heights (only when pulley_heights_port=True)
+        output_ports:
+        - ee_state
+        - cable_lengths
+        - applied_tensions
+        - slack
+        @endsystem
+
+        Cable k pulls with max(T_k, 0) along L̂_k at the current pose, rotation included; its
+        wrench is J(p, R) max(T, 0) with the structure matrix of eq. 4. `cg_offset` is the CG
+        relative to P in the end-effector frame (^P P_CG of eq. 2 at zero orientation),
+        `inertia` is about the CG, in the end-effector frame. `ee_state` is the state itself, not
+        direct-feedthrough. The roll-pitch-yaw rates are singular at pitch = ±π/2.
+        """
+
+        def _construct(self, geometry, mass, inertia, cg_offset=(0.0, 0.0, 0.0),
+                       reel_radius=0.1, actuation="tensions", pulley_heights_port=False,
+                       converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            if not isinstance(geometry, CableRobotGeometry):
+                raise InputError(f"geometry = {geometry!r}: must be a CableRobotGeometry "
+                                 "(e.g. c4drake.geometry.C4Geometry)")
+            if actuation not in ("tensions", "torques"):
+                raise InputError(f"actuation = {actuation!r}: must be 'tensions' or 'torques'")
+            if pulley_heights_port and not (isinstance(geometry, C4Geometry)
+                                            and geometry.num_cables == 12):
+                raise InputError("pulley_heights_port = True: needs a C4Geometry (its four lower "
+                                 f"pulleys move), got {type(geometry).__name__}")
+            self._geometry = copy.deepcopy(geometry)
+            self._mass = positive_number(mass, "mass", "kg")
+            self._inertia = inertia_matrix(inertia)
+            self._inertia_inverse = np.linalg.inv(self._inertia)
+            self._cg_offset = vector3(cg_offset, "cg_offset")
+            self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
+            self._actuation = actuation
+            self._pulley_heights_port = bool(pulley_heights_port)
+            self._anchors = np.array(geometry.anchor_points(), dtype=float)
+            self._body_points = np.array(geometry.body_points(), dtype=float)
+            if pulley_heights_port:
+                self._frame_side = float(geometry.frame_side)
+            m = len(self._body_points)
+            self._zero_wrench = np.zeros(6)
+            self._command_scale = 1.0 if actuation == "tensions" else 1.0 / self._reel_radius
+
+            self._state_index = self.DeclareContinuousState(12)
+            self._command_port = self.DeclareVectorInputPort(
+                "cable_tensions" if actuation == "tensions" else "actuator_torques", m)
+            self._wrench_port = self.DeclareVectorInputPort("external_wrench", 6)
+            self._heights_port = (self.DeclareVectorInputPort("lower_pulley_heights", 4)
+                                  if pulley_heights_port else None)
+
+            self.DeclareStateOutputPort("ee_state", self._state_index)
+            pose_tickets = {self.xc_ticket()}
+            if pulley_heights_port:
+                pose_tickets.add(self._heights_port.ticket())
+            self.DeclareVectorOutputPort("cable_lengths", m, self._calc_cable_lengths,
+                                         prerequisites_of_calc=pose_tickets)
+            command_tickets = {self._command_port.ticket()}
+            self.DeclareVectorOutputPort("applied_tensions", m, self._calc_applied_tensions,
+                                         prerequisites_of_calc=command_tickets)
+            self.DeclareVectorOutputPort("slack", m, self._calc_slack,
+                                         prerequisites_of_calc=command_tickets)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._geometry, other._mass, other._inertia,
+                            other._cg_offset, other._reel_radius, other._actuation,
+                            other._pulley_heights_port, converter=converter)
+
+        @property
+        def geometry(self):
+            return self._geometry
+
+        @property
+        def mass(self) -> float:
+            return self._mass
+
+        @property
+        def inertia(self) -> np.ndarray:
+            """3 × 3, about the CG, in the end-effector frame."""
+            return self._inertia.copy()
+
+        @property
+        def cg_offset(self) -> np.ndarray:
+            return self._cg_offset.copy()
+
+        @property
+        def reel_radius(self) -> float:
+            return self._reel_radius
+
+        def get_command_input_port(self):
+            """`cable_tensions` or `actuator_torques`, whichever this plant was built with."""
+            return self._command_port
+
+        def SetPosition(self, context, p):
+            """Set P (3) in this plant's context; orientation and velocities are unchanged."""
+            state = context.get_mutable_continuous_state_vector()
+            x = state.CopyToVector()
+            x[POSITION] = vector3(p, "position") if T is float else np.asarray(p)
+            state.SetFromVector(x)
+
+        def SetState(self, context, p, rpy=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0),
+                     omega=(0.0, 0.0, 0.0)):
+            """Set the whole state [p, θ (roll-pitch-yaw), v, ω] in this plant's context."""
+            x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy"),
+                                vector3(v, "velocity"), vector3(omega, "angular_velocity")])
+            context.get_mutable_continuous_state_vector().SetFromVector(x)
+
+        def _anchor_points(self, context):
+            if not self._pulley_heights_port:
+                return self._anchors
+            heights = self._heights_port.Eval(context)
+            if T is float and not np.all(np.isfinite(heights)):
+                raise InputError(f"lower_pulley_heights = {heights.tolist()}: must be finite")
+            return np.vstack([self._anchors[:8],
+                              c4_lower_anchor_points(self._frame_side, heights)])
+
+        def _commanded_tensions(self, context):
+            command = self._command_port.Eval(context)
+            if T is float and not np.all(np.isfinite(command)):
+                raise InputError(f"{self._command_port.get_name()} = {command.tolist()}: must "
+                                 "be finite")
+            return command * self._command_scale
+
+        def _external_wrench(self, context):
+            if not self._wrench_port.HasValue(context):
+                return self._zero_wrench
+            wrench = self._wrench_port.Eval(context)
+            if T is float and not np.all(np.isfinite(wrench)):
+                raise InputError(f"external_wrench = {wrench.tolist()}: must be finite")
+            return wrench
+
+        def _pose(self, x):
+            rpy = RollPitchYaw_[T](x[ORIENTATION])
+            return rpy, rpy.ToRotationMatrix().matrix()
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            x = context.get_continuous_state_vector().CopyToVector()
+            rpy, R = self._pose(x)
+            moment_arms = self._body_points @ R.T
+            unit, _ = unit_vectors(self._anchor_points(context),
+                                   x[POSITION][None, :] + moment_arms)
+            tensions = self._commanded_tensions(context)
+            applied = np.maximum(tensions, 0.0)
+            wrench = structure_matrix(unit, moment_arms) @ applied + self._external_wrench(context)
+            omega = x[ANGULAR_VELOCITY]
+            a, alpha = rigid_body_acceleration(R, omega, wrench, self._mass, self._inertia,
+                                               self._cg_offset,
+                                               inertia_inverse=self._inertia_inverse)
+            rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(omega)
+            derivatives.get_mutable_vector().SetFromVector(
+                np.concatenate([x[VELOCITY], rpy_dot, a, alpha]))
+
+        def _calc_cable_lengths(self, context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            _, R = self._pose(x)
+            _, lengths = unit_vectors(self._anchor_points(context),
+                                      x[POSITION][None, :] + self._body_points @ R.T)
+            output.SetFromVector(lengths)
+
+        def _calc_applied_tensions(self, context, output):
+            tensions = self._commanded_tensions(context)
+            output.SetFromVector(np.maximum(tensions, 0.0))
+
+        def _calc_slack(self, context, output):
+            output.SetFromVector((self._command_port.Eval(context) <= 0.0).astype(float))
+
+    return Impl
+
+
+C4CablePlant = C4CablePlant_[None]
