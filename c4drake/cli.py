@@ -12,7 +12,7 @@ import sys
 
 from c4drake.errors import InputError
 
-COMMANDS = ("statics",)
+COMMANDS = ("simulate", "diagram", "statics", "workspace")
 
 
 def _parser() -> argparse.ArgumentParser:

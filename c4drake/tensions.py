@@ -232,20 +232,28 @@ class TensionQP:
                                                      initial=1.0)))
         self._solver = ClarabelSolver() if solver == "clarabel" else OsqpSolver()
 
+        # Both programs are in scaled tensions τ = T / s, s chosen per solve from the size of the
+        # answer, so that they stay well conditioned whatever t_max and w are.
         self._prog = MathematicalProgram()
-        T = self._T = self._prog.NewContinuousVariables(m, "T")
-        self._prog.AddQuadraticCost(np.diag(2 * q), -2 * q * t_ref, float(q @ t_ref**2), T,
-                                    is_convex=True)
-        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), T)
-        self._prog.AddBoundingBoxConstraint(t_min, t_max, T)
+        tau = self._T = self._prog.NewContinuousVariables(m, "tau")
+        self._cost = self._prog.AddQuadraticCost(np.diag(2 * q), np.zeros(m), 0.0, tau,
+                                                 is_convex=True)
+        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), tau)
+        self._box = self._prog.AddBoundingBoxConstraint(t_min, t_max, tau)
 
-        # Phase 2 for infeasible requests: min ‖J T − w‖² + ε Σ q (T − T_ref)² within the bounds.
+        # Phase 2 for infeasible requests: min ‖e‖² + ε Σ q (τ − T_ref / s)² subject to
+        # J τ − e = w / s and the bounds; e is the wrench shortfall.
         self._closest = MathematicalProgram()
-        Tc = self._Tc = self._closest.NewContinuousVariables(m, "T")
-        self._closest_cost = self._closest.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, Tc,
-                                                            is_convex=True)
-        self._closest.AddBoundingBoxConstraint(t_min, t_max, Tc)
-        self._eps = 1e-9
+        tau_c = self._Tc = self._closest.NewContinuousVariables(m, "tau")
+        e = self._closest.NewContinuousVariables(6, "e")
+        self._eps = 1e-8
+        self._closest_cost = self._closest.AddQuadraticCost(
+            np.diag(np.concatenate([2 * self._eps * q, np.full(6, 2.0)])), np.zeros(m + 6), 0.0,
+            np.concatenate([tau_c, e]), is_convex=True)
+        self._closest_eq = self._closest.AddLinearEqualityConstraint(
+            np.zeros((6, m + 6)), np.zeros(6), np.concatenate([tau_c, e]))
+        self._closest_box = self._closest.AddBoundingBoxConstraint(t_min, t_max, tau_c)
+        self._fallback_solver = OsqpSolver() if solver == "clarabel" else ClarabelSolver()
         logging.getLogger("drake").setLevel(logging.WARNING)
 
     @property
@@ -302,11 +310,16 @@ class TensionQP:
             if result is not None:
                 return result
         J, w = _check(J, w)
-        self._eq.evaluator().UpdateCoefficients(J, w)
+        scale = self._scale_for(J, w)
+        self._eq.evaluator().UpdateCoefficients(J, w / scale)
+        self._cost.evaluator().UpdateCoefficients(np.diag(2 * self.weights),
+                                                  -2 * self.weights * self.t_ref / scale, 0.0,
+                                                  is_convex=True)
+        self._box.evaluator().set_bounds(self.t_min / scale, self.t_max / scale)
         answer = self._solver.Solve(self._prog)
         if not answer.is_success():
-            return self._closest_within_bounds(J, w)
-        T = answer.GetSolution(self._T)
+            return self._closest_within_bounds(J, w, scale)
+        T = scale * answer.GetSolution(self._T)
         tol = 1e-6 * (self.t_max - self.t_min).clip(max=1e6)
         side = (T <= self.t_min + tol).astype(np.int8) - (T >= self.t_max - tol)
         refined = self._active_set_solve(J, w, side, max_iterations=1)
@@ -315,15 +328,36 @@ class TensionQP:
         T = np.clip(T, self.t_min, self.t_max)
         return TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", side)
 
-    def _closest_within_bounds(self, J, w) -> TensionResult:
-        """Phase 2: the least-squares-closest wrench achievable within the bounds."""
-        eps = self._eps
-        Q = 2 * (J.T @ J + eps * np.diag(self.weights))
-        b = -2 * (J.T @ w + eps * self.weights * self.t_ref)
-        self._closest_cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
-        answer = self._solver.Solve(self._closest)
-        T = answer.GetSolution(self._Tc) if answer.is_success() else self.t_ref.copy()
-        T = np.clip(np.nan_to_num(T, nan=0.0), self.t_min, self.t_max)
+    def _scale_for(self, J, w) -> float:
+        """s for the scaled programs: the size of the minimum-norm answer or of the bounds used."""
+        try:
+            particular = np.abs(J.T @ np.linalg.solve(J @ J.T, w)).max()
+        except np.linalg.LinAlgError:
+            particular = 0.0
+        return float(max(1.0, particular, self.t_min.max(), np.abs(self.t_ref).max()))
+
+    def _closest_within_bounds(self, J, w, scale) -> TensionResult:
+        """Phase 2: the least-squares-closest wrench achievable within the bounds.
+
+        If neither solver answers, NNLS's least-squares tensions clipped to t_max stand in (finite
+        and within the bounds, never NaN).
+        """
+        m = self.num_cables
+        self._closest_cost.evaluator().UpdateCoefficients(
+            np.diag(np.concatenate([2 * self._eps * self.weights, np.full(6, 2.0)])),
+            np.concatenate([-2 * self._eps * self.weights * self.t_ref / scale, np.zeros(6)]),
+            0.0, is_convex=True)
+        self._closest_eq.evaluator().UpdateCoefficients(np.hstack([J, -np.eye(6)]), w / scale)
+        self._closest_box.evaluator().set_bounds(self.t_min / scale, self.t_max / scale)
+        for solver in (self._solver, self._fallback_solver):
+            answer = solver.Solve(self._closest)
+            if answer.is_success():
+                T = scale * answer.GetSolution(self._Tc)
+                break
+        else:
+            logging.getLogger(__name__).warning("closest-wrench QP failed; using NNLS, clipped")
+            T = nnls_solution(J, w).tensions
+        T = np.clip(np.nan_to_num(T[:m], nan=0.0), self.t_min, self.t_max)
         residual = float(np.linalg.norm(J @ T - w))
         feasible = residual <= 1e-6 * max(1.0, np.linalg.norm(w))
         side = (T <= self.t_min).astype(np.int8) - (T >= self.t_max)

@@ -238,3 +238,16 @@ def test_active_set_shortcut_equals_the_program(geometry, rng):
         a, b = fast.solve(J, w), program.solve(J, w)
         assert a.status == b.status
         np.testing.assert_allclose(a.tensions, b.tensions, atol=1e-6)
+
+
+@pytest.mark.parametrize("t_max", [1e6, 1e9, np.inf])
+def test_qp_large_commands_with_loose_limits(t_max):
+    """A 425 kN command (the paper's start, m k_p e at ω_n = 50) is feasible with loose limits;
+    the scaled programs must find it, not call it infeasible or return zeros."""
+    g = c4drake.C4Geometry(lower_pulley_heights=[0.0] * 4)
+    J = g.jacobian(np.array([50.0 / 3.0, 0.0, 3.0]))
+    w = c4drake.required_wrench(101.9) + np.array([-4.25e5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    r = TensionQP(t_max=t_max).solve(J, w)
+    assert r.status == "ok"
+    assert r.residual < 1e-6 * np.linalg.norm(w)
+    assert r.tensions.min() >= 0.0 and r.tensions.max() > 1e5

@@ -1,0 +1,9 @@
+"""The Drake systems of the closed loop, one per module."""
+
+from c4drake.systems.cable_plant import C4CablePlant
+from c4drake.systems.computed_torque import ComputedTorqueController, ControllerGains
+from c4drake.systems.tension_allocator import TensionAllocator
+from c4drake.systems.trajectory_source import make_trajectory_source
+
+__all__ = ["C4CablePlant", "ComputedTorqueController", "ControllerGains", "TensionAllocator",
+           "make_trajectory_source"]

@@ -1,0 +1,76 @@
+"""`c4drake simulate SCENARIO.yaml --out DIR`: simulate a scenario, write its result and plots."""
+
+import copy
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from c4drake.errors import InputError
+
+HELP = ("Simulate a closed-loop scenario (computed-torque control, tension allocation, cable "
+        "plant): writes result.npz, result.csv, the slack events, summary.json and the plots "
+        "path.png (paper figures 9, 11, 13), errors.png (figures 10, 12) and tensions.png.")
+
+
+def add_arguments(parser):
+    parser.add_argument("scenario", type=Path, help="scenario YAML file, e.g. "
+                        "diagrams/paper_circle.yaml")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: results/<scenario name>)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="override the scenario's duration, s")
+    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
+                        help="YAML overrides merged into the scenario, e.g. "
+                             "'{controller: {omega_n: 250}}'")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--html", type=Path, default=None, metavar="FILE.html",
+                        help="write the recorded 3-D animation as a self-contained Meshcat page")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="watch live in Meshcat on localhost (the URL is printed), at real "
+                             "time")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run(args) -> int:
+    from c4drake.io import write_text
+    from c4drake.plotting import save_plots
+    from c4drake.scenario import load_scenario
+    from c4drake.simulation import simulate, write_result
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise InputError(f"--duration {args.duration!r}: must be a positive number (s)")
+        scenario = dataclasses.replace(scenario, duration=args.duration)
+    out = args.out if args.out is not None else Path("results") / args.scenario.stem
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import StartMeshcat
+        meshcat = StartMeshcat()
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        realtime = copy.copy(scenario.simulator)
+        realtime.target_realtime_rate = 1.0
+        scenario = dataclasses.replace(scenario, simulator=realtime)
+    result = simulate(scenario, progress=not args.no_progress, meshcat=meshcat, html=args.html)
+    summary = result.summary()
+    paths = write_result(result, out)
+    paths.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
+    if not args.no_plots:
+        paths += save_plots(result, out)
+    counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items() if v)
+    print(f"{args.scenario}: {summary['duration']:g} s simulated in {summary['wall_time']:.1f} s "
+          f"(real-time factor {summary['realtime_factor']:.2f}, {summary['num_steps']} steps)")
+    print(f"  peak position error {summary['peak_error']:.4g} m, steady-state (last half) "
+          f"{summary['steady_state_error']:.3g} m")
+    print(f"  allocation status (log samples): {counts}; slack events: "
+          f"{summary['num_slack_events']}; tensions in [{summary['min_tension']:.4g}, "
+          f"{summary['max_tension']:.5g}] N")
+    if args.html is not None:
+        paths.append(args.html)
+    for path in paths:
+        print(f"  wrote {path}")
+    sys.stdout.flush()
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat holds the recording (Animations ▸ play); press Enter to quit ")
+    return 0

@@ -1,0 +1,92 @@
+"""Plots of a `SimulationResult`: the paper's figures 9–13 and the cable tensions.
+
+The figures are plain `matplotlib.figure.Figure`s (rendered by Agg when saved): no pyplot, no
+global backend change, so the functions are safe in scripts, tests and notebooks alike.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from c4drake.io import atomic_path
+
+
+def _title(result) -> str:
+    scenario = result.scenario
+    gains = scenario.controller
+    h = scenario.geometry.lower_pulley_heights[0]
+    z = float(np.mean(result.desired_position[:, 2]))
+    sampled = f", sampled {gains.period:g} s" if gains.period > 0 else ""
+    return f"h = {h:g} m, z = {z:.4g} m, ω_n = {gains.omega_n:g} rad/s, ζ = {gains.zeta:g}{sampled}"
+
+
+def path_figure(result) -> Figure:
+    """Desired and actual path in the x–y plane (the paper's figures 9, 11 and 13)."""
+    fig = Figure(figsize=(6.0, 6.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(result.desired_position[:, 0], result.desired_position[:, 1], "--", color="C0",
+            label="desired")
+    ax.plot(result.position[:, 0], result.position[:, 1], color="C3", lw=1.0, label="actual")
+    ax.plot(*result.position[0, :2], "o", color="C3", ms=4, label="start")
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title=_title(result))
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def error_figure(result) -> Figure:
+    """Position errors e = q_d − q_r (eq. 16) in x and y versus time (figures 10 and 12)."""
+    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    e = result.position_error()
+    for ax, k, name in zip(axes, (0, 1), ("x", "y")):
+        ax.plot(result.t, e[:, k], color=f"C{k}")
+        ax.set_ylabel(f"e_{name} (m)")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_title(_title(result))
+    axes[-1].set_xlabel("t (s)")
+    return fig
+
+
+def tension_figure(result) -> Figure:
+    """The twelve commanded cable tensions versus time, upper pairs and lower cables apart."""
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    names = result.cable_names
+    allocator = result.scenario.allocator
+    for ax, cables, label in ((axes[0], range(8), "upper cables"),
+                              (axes[1], range(8, 12), "lower cables")):
+        for k in cables:
+            ax.plot(result.t, result.tensions[:, k], lw=1.0, label=names[k])
+        for limit in (allocator.t_min, allocator.t_max):
+            ax.axhline(limit, color="k", lw=0.6, ls=":")
+        ax.set_ylabel(f"{label}: T (N)")
+        ax.legend(loc="upper right", ncol=4, fontsize="small")
+        ax.grid(True, alpha=0.3)
+    infeasible = result.allocation_status == result.status_names.index("infeasible")
+    if np.any(infeasible):
+        for ax in axes:
+            ax.fill_between(result.t, 0, 1, where=infeasible, transform=ax.get_xaxis_transform(),
+                            color="C3", alpha=0.12, lw=0, label="_infeasible")
+    axes[0].set_title(f"{_title(result)}; shaded: command infeasible")
+    axes[-1].set_xlabel("t (s)")
+    return fig
+
+
+FIGURES = {"path": path_figure, "errors": error_figure, "tensions": tension_figure}
+
+
+def save_plots(result, directory, prefix: str = "", dpi: int = 120) -> list[Path]:
+    """Write path.png, errors.png and tensions.png (each atomically) into `directory`."""
+    directory = Path(directory)
+    paths = []
+    for name, make in FIGURES.items():
+        path = directory / f"{prefix}{name}.png"
+        fig = make(result)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=dpi)
+        paths.append(path)
+    return paths

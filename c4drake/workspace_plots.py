@@ -1,0 +1,100 @@
+"""Plots of the wrench-feasible workspace (`c4drake.workspace`), written atomically."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import SymLogNorm  # noqa: E402
+import numpy as np  # noqa: E402
+
+from c4drake.io import save_figure as _save  # noqa: E402
+
+
+def save_figure(fig, path):
+    """Written atomically (`c4drake.io`: a temporary file beside it, then os.replace)."""
+    return _save(fig, path, dpi=120, bbox_inches="tight")
+
+
+def _heights_label(h):
+    h = np.asarray(h)
+    return f"h = {h[0]:g} m" if np.all(h == h[0]) else "h = " + ", ".join(f"{v:g}" for v in h)
+
+
+def plot_map(wmap, path, quantity="tension_margin"):
+    """One panel per lower-pulley setting: the margin (N, symmetric log scale) over the grid.
+
+    The boundary of the feasible region is outlined in black.
+    """
+    values = getattr(wmap, quantity)
+    g = wmap.grid
+    n = len(wmap.pulley_heights)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.8, 4.2), squeeze=False,
+                             layout="constrained")
+    finite = values[np.isfinite(values)]
+    vmax = max(float(np.max(np.abs(finite), initial=1.0)), 10.0)
+    norm = SymLogNorm(linthresh=10.0, vmin=-vmax, vmax=vmax)
+    image = None
+    for ax, h, v, feasible in zip(axes[0], wmap.pulley_heights, values, wmap.feasible):
+        image = ax.pcolormesh(g.u, g.v, np.clip(v, -vmax, vmax), cmap="RdYlGn", norm=norm,
+                              shading="nearest")
+        if 0 < feasible.sum() < feasible.size:
+            ax.contour(g.u, g.v, feasible.astype(float), levels=[0.5], colors="k", linewidths=1.0)
+        ax.set_title(f"{_heights_label(h)}: feasible {feasible.mean():.1%}")
+        ax.set_xlabel(g.u_label)
+        ax.set_ylabel(g.v_label)
+        ax.set_aspect("equal")
+    label = {"tension_margin": "tension margin s* (N)",
+             "capacity_margin": "force capacity margin ρ (N)"}[quantity]
+    t_max = "∞" if not np.isfinite(wmap.t_max) else f"{wmap.t_max:g} N"
+    fig.suptitle(f"Wrench-feasible workspace, {g.title}, {wmap.t_min:g} N ≤ T ≤ {t_max}")
+    fig.colorbar(image, ax=axes[0].tolist(), label=label, shrink=0.9)
+    return save_figure(fig, path)
+
+
+def plot_height_limits(pulley_heights, limits, path):
+    """Highest and lowest feasible centre height against the lower-pulley height.
+
+    `limits` maps a curve label to a list of `HeightLimits`, one per entry of `pulley_heights`.
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for label, rows in limits.items():
+        line, = ax.plot(pulley_heights, [r.highest for r in rows], "-o", ms=3, label=label)
+        ax.plot(pulley_heights, [r.lowest for r in rows], "--", color=line.get_color(), lw=1)
+    ax.set_xlabel("lower-pulley height h (m)")
+    ax.set_ylabel("feasible centre height z (m): highest —, lowest - -")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_null_vector_study(study, labels, path):
+    """The smallest (and largest) uniform null-space vector c of eq. 6 against z, per path."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for label, lo, hi, ok in zip(labels, study.c_min, study.c_max, study.exists):
+        line, = ax.plot(study.z, np.where(ok, lo, np.nan), "-o", ms=3, label=f"{label}: smallest c")
+        if np.any(np.isfinite(hi)):
+            ax.plot(study.z, np.where(ok, hi, np.nan), "--", color=line.get_color(),
+                    label=f"{label}: largest c (t_max)")
+    ax.set_xlabel("end-effector centre height z (m)")
+    ax.set_ylabel("uniform null-space vector c (N)")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_pulley_height_range(result, path, title=""):
+    """Worst margin over the layer outline against the lower-pulley height; accepted h shaded."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax.plot(result.heights, result.worst_margin, "-", color="k", lw=1.2)
+    for lo, hi in result.intervals:
+        ax.axvspan(lo, hi, color="tab:green", alpha=0.2)
+    ax.axhline(result.margin, color="tab:red", lw=1, ls="--", label=f"required {result.margin:g} N")
+    ax.set_xlabel("lower-pulley height h (m)")
+    ax.set_ylabel(f"worst {result.kind} margin over the outline (N)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)

@@ -1,0 +1,229 @@
+"""Closed-loop simulation: the linear error dynamics, the QP at the paper's start, the wall."""
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw
+from pydrake.systems.analysis import SimulatorConfig
+
+from c4drake.commands import diagram as diagram_command
+from c4drake.commands import simulate as simulate_command
+from c4drake.errors import InputError
+from c4drake.geometry import C4Geometry
+from c4drake.plotting import save_plots
+from c4drake.scenario import ControllerConfig, Scenario, load_scenario
+from c4drake.simulation import simulate, slack_events, write_result
+from c4drake.trajectories import CircleTrajectory
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+HEIGHTS = [(0.0, 3.0), (15.0, 18.0), (30.0, 33.0)]   # the paper's (h, z)
+E0 = np.array([-0.01, 0.006, -0.004])                # initial error e = q_d − q_r (eq. 16), m
+
+
+def analytic_error(t, e0, de0, omega_n, zeta):
+    """Solution of ë + 2ζω_n ė + ω_n² e = 0 (eq. 24–27) for ζ = 1 or ζ < 1."""
+    t = t[:, None]
+    if zeta == 1.0:
+        return (e0 + (de0 + omega_n * e0) * t) * np.exp(-omega_n * t)
+    sigma, omega_d = zeta * omega_n, omega_n * np.sqrt(1.0 - zeta**2)
+    return np.exp(-sigma * t) * (e0 * np.cos(omega_d * t)
+                                 + (de0 + sigma * e0) / omega_d * np.sin(omega_d * t))
+
+
+def small_offset_scenario(h, z, zeta=1.0, period=0.0, duration=0.5, log_period=0.005):
+    """The paper's circle from rest (a 2 s ramp) with a start error small enough that every
+    command stays within [t_min, t_max]: the exact-model, unsaturated case."""
+    start = np.array([15.0, 0.0, z])
+    return Scenario(
+        geometry=C4Geometry(lower_pulley_heights=[h] * 4),
+        trajectory=CircleTrajectory(center=[0.0, 0.0, z], radius=15.0, period=60.0,
+                                    ramp_time=2.0),
+        controller=ControllerConfig(omega_n=50.0, zeta=zeta, period=period),
+        simulator=SimulatorConfig(accuracy=1e-6), duration=duration,
+        initial_position=list(start - E0), log_period=log_period)
+
+
+def independent_jacobians(geometry, position, orientation):
+    """J (eq. 4) at each logged pose, from Drake's RollPitchYaw and numpy's cross."""
+    out = []
+    for p, rpy in zip(position, orientation):
+        R = RollPitchYaw(rpy).ToRotationMatrix().matrix()
+        r = geometry.body_points() @ R.T
+        L = geometry.anchor_points() - (p + r)
+        L /= np.linalg.norm(L, axis=1)[:, None]
+        out.append(np.vstack([L.T, np.cross(r, L).T]))
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def height_results():
+    return {hz: simulate(small_offset_scenario(*hz)) for hz in HEIGHTS}
+
+
+@pytest.mark.parametrize("hz", HEIGHTS)
+def test_error_obeys_the_linear_error_dynamics(height_results, hz):
+    """Exact model, continuous control, within the limits: e(t) is the analytic solution."""
+    r = height_results[hz]
+    assert np.all(r.allocation_status == 0)
+    np.testing.assert_allclose(r.position_error(), analytic_error(r.t, E0, 0.0, 50.0, 1.0),
+                               rtol=0, atol=1e-6)
+    assert np.abs(r.orientation).max() < 1e-9              # translation only
+
+
+def test_results_at_the_three_heights_agree(height_results):
+    errors = [height_results[hz].position_error() for hz in HEIGHTS]
+    for e in errors[1:]:
+        np.testing.assert_allclose(e, errors[0], rtol=0, atol=1e-6)
+
+
+def test_underdamped_error_dynamics():
+    r = simulate(small_offset_scenario(15.0, 18.0, zeta=0.5, duration=0.3))
+    assert np.all(r.allocation_status == 0)
+    np.testing.assert_allclose(r.position_error(), analytic_error(r.t, E0, 0.0, 50.0, 0.5),
+                               rtol=0, atol=1e-6)
+
+
+def test_tension_qp_in_the_loop(height_results):
+    """J T equals the commanded wrench to 1e-6 N along the whole run; bounds hold."""
+    r = height_results[(0.0, 3.0)]
+    J = independent_jacobians(r.scenario.geometry, r.position, r.orientation)
+    residual = np.einsum("nij,nj->ni", J, r.tensions) - r.desired_wrench
+    assert np.abs(residual).max() < 1e-6
+    assert r.tensions.min() >= 0.0 and r.tensions.max() <= 10_000.0
+
+
+@pytest.mark.parametrize("saturation", ["scale", "closest"])
+def test_paper_start_transient(saturation):
+    """The paper's start (1.67 m off the circle) asks for more than t_max: the status says so,
+    the tensions stay within bounds, the run carries on, and J T = w once feasible again."""
+    s = load_scenario(DIAGRAMS / "paper_circle.yaml")
+    s = dataclasses.replace(s, duration=1.5,
+                            allocator=dataclasses.replace(s.allocator, saturation=saturation))
+    r = simulate(s)
+    assert r.t[-1] == pytest.approx(1.5)
+    infeasible = r.allocation_status == 3
+    assert infeasible[0] and infeasible.sum() >= 20          # ≥ 0.2 s of saturated commands
+    assert not infeasible[r.t > 1.2].any()
+    assert r.tensions.min() >= 0.0 and r.tensions.max() <= 10_000.0 + 1e-9
+    assert np.isclose(r.tensions[infeasible].max(), 10_000.0)
+    ok = r.allocation_status == 0
+    J = independent_jacobians(s.geometry, r.position[ok], r.orientation[ok])
+    residual = np.einsum("nij,nj->ni", J, r.tensions[ok]) - r.desired_wrench[ok]
+    assert np.abs(residual).max() < 1e-6
+    assert np.linalg.norm(r.position_error()[-1]) < 1e-3     # back on the circle
+    e = r.position_error()
+    assert np.abs(e[0, 0]) == pytest.approx(50.0 / 3.0 - 15.0)
+
+
+def test_sampled_control_converges_to_continuous_at_first_order():
+    """period > 0: tensions held between samples; the error tends to the continuous one as
+    O(period) (the zero-order hold delays the command by period / 2 on average)."""
+    continuous = simulate(small_offset_scenario(0.0, 3.0, duration=0.3, log_period=0.0005))
+    gaps = []
+    for period in (0.001, 0.002):
+        r = simulate(small_offset_scenario(0.0, 3.0, period=period, duration=0.3,
+                                           log_period=0.0005))
+        interval = np.ceil(r.t / period - 1e-6)           # a sample at kP shows the old hold
+        same = interval[1:] == interval[:-1]
+        assert np.abs(np.diff(r.tensions, axis=0))[same].max() == 0.0
+        gaps.append(np.abs(r.position_error() - continuous.position_error()).max())
+    assert gaps[0] < 2e-4
+    assert gaps[1] / gaps[0] == pytest.approx(2.0, rel=0.1)
+
+
+def test_contour_crafting_wall_tracks_within_a_tenth_of_a_millimetre():
+    """The shipped wall (sampled at 100 Hz, CG offset, 100 N pretension), its first 25 s:
+    the start ramp and the first corner. Tolerance: |e| < 0.1 mm; every tension ≥ 100 N."""
+    s = load_scenario(DIAGRAMS / "contour_crafting_wall.yaml")
+    r = simulate(dataclasses.replace(s, duration=25.0))
+    assert np.all(r.allocation_status == 0)
+    assert np.linalg.norm(r.position_error(), axis=1).max() < 1e-4
+    assert r.tensions.min() >= 100.0 - 1e-9 and r.tensions.max() <= 10_000.0
+    assert not r.slack_events
+    path = np.linalg.norm(np.diff(r.desired_position, axis=0), axis=1).sum()
+    assert path > 3.0                                          # it did print along the path
+
+
+@pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_scenario_simulates(path):
+    s = load_scenario(path)
+    r = simulate(dataclasses.replace(s, duration=0.1))
+    n = len(r.t)
+    assert r.t[-1] == pytest.approx(0.1) and n >= 2
+    for name, shape in (("position", (n, 3)), ("desired_position", (n, 3)),
+                        ("orientation", (n, 3)), ("tensions", (n, 12)),
+                        ("allocation_status", (n,))):
+        value = getattr(r, name)
+        assert value.shape == shape and np.all(np.isfinite(value))
+    lo, hi = s.allocator.t_min, s.allocator.t_max
+    assert r.tensions.min() >= lo - 1e-9 and r.tensions.max() <= hi + 1e-9
+
+
+def test_slack_events():
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    tensions = np.ones((4, 12))
+    tensions[1:3, 9] = 0.0
+    events = slack_events(t, tensions)
+    assert [(e.time, e.cable, e.slack) for e in events] == [(0.1, "6", True), (0.3, "6", False)]
+
+
+def test_error_control_that_would_silently_run_fixed_step_is_refused():
+    s = dataclasses.replace(small_offset_scenario(0.0, 3.0, duration=0.01),
+                            simulator=SimulatorConfig(integration_scheme="runge_kutta2",
+                                                      use_error_control=True))
+    with pytest.raises(InputError, match="runge_kutta2"):
+        simulate(s)
+
+
+def test_results_and_plots_are_written(tmp_path):
+    r = simulate(small_offset_scenario(0.0, 3.0, duration=0.1, log_period=0.01))
+    paths = write_result(r, tmp_path) + save_plots(r, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
+    data = np.load(tmp_path / "result.npz")
+    for name in ("t", "position", "desired_position", "orientation", "tensions",
+                 "allocation_status"):
+        np.testing.assert_array_equal(data[name], getattr(r, name))
+    table = np.loadtxt(tmp_path / "result.csv", delimiter=",", skiprows=1)
+    assert table.shape == (len(r.t), 23)
+    np.testing.assert_allclose(table[:, 1:4], r.position, rtol=1e-9)
+    for name in ("path.png", "errors.png", "tensions.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _args(module, argv):
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def test_simulate_command(tmp_path, capsys):
+    out = tmp_path / "out"
+    args = _args(simulate_command, [str(DIAGRAMS / "paper_circle.yaml"), "--out", str(out),
+                                    "--duration", "0.05", "--no-progress"])
+    assert simulate_command.run(args) == 0
+    assert {"result.npz", "result.csv", "summary.json", "path.png", "errors.png",
+            "tensions.png"} <= {p.name for p in out.iterdir()}
+    assert "peak position error" in capsys.readouterr().out
+
+
+def test_diagram_command(tmp_path, monkeypatch):
+    scenario = str(DIAGRAMS / "paper_circle.yaml")
+    dot_file = tmp_path / "loop.dot"
+    assert diagram_command.run(_args(diagram_command, [scenario, "-o", str(dot_file)])) == 0
+    text = dot_file.read_text()
+    assert text.startswith("digraph")
+    edges = [line for line in text.splitlines() if "->" in line]
+    assert len(edges) >= 10 and edges == sorted(edges)                     # stable edge order
+    for name in ("plant", "controller", "allocator", "trajectory_source", "desired_wrench",
+                 "actuator_torques", "ee_state"):
+        assert name in text
+    if diagram_command.shutil.which("dot"):
+        svg = tmp_path / "loop.svg"
+        diagram_command.run(_args(diagram_command, [scenario, "-o", str(svg)]))
+        assert "<svg" in svg.read_text()
+    monkeypatch.setattr(diagram_command.shutil, "which", lambda name: None)
+    with pytest.raises(InputError, match="Graphviz"):
+        diagram_command.run(_args(diagram_command, [scenario, "-o", str(tmp_path / "x.svg")]))
