@@ -20,20 +20,12 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
-                              structure_matrix, unit_vectors)
+                              cross_rows, structure_matrix, unit_vectors)
 from c4drake.statics import GRAVITY, gravity_vector
-
-_I = np.array([1, 2, 0])
-_J = np.array([2, 0, 1])
 
 #: Slices of the plant state x = [p, θ (roll-pitch-yaw), v, ω].
 POSITION, ORIENTATION, VELOCITY, ANGULAR_VELOCITY = (slice(0, 3), slice(3, 6), slice(6, 9),
                                                      slice(9, 12))
-
-
-def cross(a, b):
-    """a × b of two 3-vectors (float or AutoDiffXd), without np.cross's overhead."""
-    return a[_I] * b[_J] - a[_J] * b[_I]
 
 
 def inertia_matrix(inertia, field: str = "inertia") -> np.ndarray:
@@ -98,9 +90,9 @@ def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVIT
         inertia_inverse = np.linalg.inv(inertia)
     c = R @ cg_offset
     force, moment = wrench[:3], wrench[3:]
-    gyroscopic = cross(omega, R @ (inertia @ (R.T @ omega)))
-    alpha = R @ (inertia_inverse @ (R.T @ (moment - cross(c, force) - gyroscopic)))
-    a = force / mass + gravity_vector(g) - cross(alpha, c) - cross(omega, cross(omega, c))
+    gyroscopic = cross_rows(omega, R @ (inertia @ (R.T @ omega)))
+    alpha = R @ (inertia_inverse @ (R.T @ (moment - cross_rows(c, force) - gyroscopic)))
+    a = force / mass + gravity_vector(g) - cross_rows(alpha, c) - cross_rows(omega, cross_rows(omega, c))
     return a, alpha
 
 
@@ -108,9 +100,9 @@ def rigid_body_wrench(R, omega, a, alpha, mass, inertia, cg_offset, g=GRAVITY):
     """Inverse of `rigid_body_acceleration`: the non-gravity wrench [f ; M] about P that gives
     the accelerations (a_P, α) (paper eq. 9 solved for J T with W_R = 0, exact form)."""
     c = R @ cg_offset
-    force = mass * (a + cross(alpha, c) + cross(omega, cross(omega, c)) - gravity_vector(g))
-    moment = (R @ (inertia @ (R.T @ alpha)) + cross(omega, R @ (inertia @ (R.T @ omega)))
-              + cross(c, force))
+    force = mass * (a + cross_rows(alpha, c) + cross_rows(omega, cross_rows(omega, c)) - gravity_vector(g))
+    moment = (R @ (inertia @ (R.T @ alpha)) + cross_rows(omega, R @ (inertia @ (R.T @ omega)))
+              + cross_rows(c, force))
     return np.concatenate([force, moment])
 
 
