@@ -12,7 +12,7 @@ import sys
 
 from c4drake.errors import InputError
 
-COMMANDS = ("simulate", "diagram", "statics", "workspace")
+COMMANDS = ("simulate", "diagram", "statics", "workspace", "linearize", "gains", "bench")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -56,17 +56,61 @@ def _vector(value, field, size, unit):
 
 
 @dataclasses.dataclass
+class CableConfig:
+    """Elastic steel wire rope on a winch, one per cable (`ElasticCablePlant`).
+
+    Axial stiffness EA = E f π d² / 4 (`modulus` E, the rope's effective modulus on its metallic
+    area; `fill_factor` f, metallic over nominal area; `diameter` d); `damping_ratio` ζ_c sets
+    each cable's dashpot c_k = 2 ζ_c √(m EA / ℓ_k) (the end-effector mass m on that cable alone);
+    `reel_inertia` J_r (kg·m², drum plus motor rotor as seen at the drum). The defaults are an
+    8 mm 6×19-class steel wire rope with steel core (IWRC): minimum breaking force ≈ 40 kN
+    (API 9A / EN 12385-4 tables), 4× the allocator's 10 kN t_max; E ≈ 100 GPa and f ≈ 0.58
+    (metallic area ≈ 0.455 d²) are the usual manufacturers' figures for 6-strand IWRC ropes after
+    bedding-in, giving EA ≈ 2.9 MN, 58 kN/m for 50 m of rope; ζ_c = 2 %, the few per cent of
+    internal (inter-wire) friction damping of steel ropes; J_r = 0.2 kg·m², a ≈ 10 kg steel drum
+    of radius 0.1 m plus a geared motor's rotor. All are assumptions to vary, not measurements.
+    """
+
+    diameter: float = 0.008
+    modulus: float = 100.0e9
+    fill_factor: float = 0.58
+    damping_ratio: float = 0.02
+    reel_inertia: float = 0.2
+
+    def validate(self) -> None:
+        positive_number(self.diameter, "plant.cable.diameter", "m")
+        positive_number(self.modulus, "plant.cable.modulus", "Pa")
+        fill = _finite(self.fill_factor, "plant.cable.fill_factor", "1", 0.0, strict=True)
+        if fill > 1.0:
+            raise InputError(f"plant.cable.fill_factor = {self.fill_factor!r}: must be in (0, 1]"
+                             " (metallic over nominal cross-section)")
+        _finite(self.damping_ratio, "plant.cable.damping_ratio", "1", 0.0)
+        positive_number(self.reel_inertia, "plant.cable.reel_inertia", "kg·m²")
+
+    def axial_stiffness(self) -> float:
+        """EA = E f π d² / 4, N."""
+        return self.modulus * self.fill_factor * np.pi * self.diameter**2 / 4.0
+
+
+PLANT_MODELS = ("rigid", "elastic")
+
+
+@dataclasses.dataclass
 class PlantConfig:
     """The simulated end-effector (paper eq. 9–12): `mass` (kg), principal moments `inertia`
     (kg·m² about the CG; None: a solid cube, m s²/6), `cg_offset` ^P P_CG (m, end-effector
     frame, eq. 2), `reel_radius` r (m, eq. 5) and `actuation`: "torques" (the allocator's τ = r T
-    drives the plant, T = τ / r, eq. 12 — the paper's control variables) or "tensions"."""
+    drives the plant, T = τ / r, eq. 12 — the paper's control variables) or "tensions".
+    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`) or "elastic" (elastic
+    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels)."""
 
     mass: float = PAPER_MASS
     inertia: Optional[list[float]] = None
     cg_offset: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     reel_radius: float = 0.1
     actuation: str = "torques"
+    model: str = "rigid"
+    cable: CableConfig = dataclasses.field(default_factory=CableConfig)
 
     def validate(self) -> None:
         positive_number(self.mass, "plant.mass", "kg")
@@ -77,6 +121,15 @@ class PlantConfig:
         if self.actuation not in ("torques", "tensions"):
             raise InputError(f"plant.actuation = {self.actuation!r}: must be 'torques' or "
                              "'tensions'")
+        if self.model not in PLANT_MODELS:
+            raise InputError(f"plant.model = {self.model!r}: must be one of "
+                             f"{', '.join(PLANT_MODELS)}")
+        if self.model == "elastic" and self.actuation != "torques":
+            raise InputError(f"plant.actuation = {self.actuation!r}: the elastic plant's reels "
+                             "are driven by motor torques, so it needs 'torques'")
+        if not isinstance(self.cable, CableConfig):
+            raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
+        self.cable.validate()
 
     def inertia_moments(self, ee_side: float) -> np.ndarray:
         """The principal moments, the solid cube's m s²/6 unless given."""
@@ -86,13 +139,45 @@ class PlantConfig:
 
 
 @dataclasses.dataclass
+class ControllerModelConfig:
+    """The controller's model of the end-effector for computed torque (eq. 19–24): `mass` (kg),
+    principal moments `inertia` (kg·m², about the CG) and `cg_offset` (m, end-effector frame);
+    each None (the default) takes the plant's value — the exact model."""
+
+    mass: Optional[float] = None
+    inertia: Optional[list[float]] = None
+    cg_offset: Optional[list[float]] = None
+
+    def validate(self) -> None:
+        if self.mass is not None:
+            positive_number(self.mass, "controller.model.mass", "kg")
+        if self.inertia is not None:
+            inertia_matrix(self.inertia, "controller.model.inertia")
+        if self.cg_offset is not None:
+            vector3(self.cg_offset, "controller.model.cg_offset")
+
+    def resolve(self, plant: "PlantConfig", ee_side: float):
+        """(mass, principal moments, cg_offset) of the controller's model."""
+        mass = plant.mass if self.mass is None else float(self.mass)
+        inertia = (plant.inertia_moments(ee_side) if self.inertia is None
+                   else np.asarray(self.inertia, dtype=float))
+        cg = np.asarray(plant.cg_offset if self.cg_offset is None else self.cg_offset,
+                        dtype=float)
+        return mass, inertia, cg
+
+    def is_exact(self) -> bool:
+        return self.mass is None and self.inertia is None and self.cg_offset is None
+
+
+@dataclasses.dataclass
 class ControllerConfig:
     """Computed-torque gains (eq. 24–27) and sampling.
 
     k_p = ω_n², k_v = 2 ζ ω_n for translation and rotation (eq. 26–27), unless `kp`, `kv`,
     `kp_rotation` or `kv_rotation` (1 or 3 numbers, 1/s² and 1/s) are given — each given one
     replaces the value from ω_n and ζ. `period` = 0: continuous control; > 0: the controller
-    and the allocator are sampled every `period` seconds with a zero-order hold.
+    and the allocator are sampled every `period` seconds with a zero-order hold. `model`: the
+    controller's end-effector model (default: the plant's, exact).
     """
 
     omega_n: float = 50.0
@@ -102,6 +187,7 @@ class ControllerConfig:
     kp_rotation: Optional[list[float]] = None
     kv_rotation: Optional[list[float]] = None
     period: float = 0.0
+    model: ControllerModelConfig = dataclasses.field(default_factory=ControllerModelConfig)
 
     def validate(self) -> None:
         _finite(self.omega_n, "controller.omega_n", "rad/s", 0.0, strict=True)
@@ -113,6 +199,10 @@ class ControllerConfig:
                 if np.any(v < 0):
                     raise InputError(f"controller.{name} = {value!r}: gains must be ≥ 0")
         _finite(self.period, "controller.period", "s; 0 means continuous", 0.0)
+        if not isinstance(self.model, ControllerModelConfig):
+            raise InputError(f"controller.model = {self.model!r}: must be a "
+                             "ControllerModelConfig")
+        self.model.validate()
 
     def gains(self) -> ControllerGains:
         """The `ControllerGains` these settings describe."""

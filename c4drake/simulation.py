@@ -24,8 +24,10 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES
 from c4drake.io import atomic_path
 from c4drake.scenario import Scenario
+from c4drake.statics import required_wrench
 from c4drake.systems.cable_plant import C4CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.elastic_cable_plant import ElasticCablePlant, cable_damping
 from c4drake.systems.tension_allocator import STATUS_NAMES, TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
@@ -43,43 +45,82 @@ class ClosedLoop:
     visualizer: object = None
 
 
-def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
-                      visualizer_config=None) -> ClosedLoop:
-    """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
+def make_plant(scenario: Scenario, reference_position=None):
+    """The scenario's plant: `C4CablePlant` (plant.model "rigid") or `ElasticCablePlant`
+    ("elastic"), whose unstretched cable lengths at reel angle 0 are the straight-line lengths
+    with the end-effector at `reference_position` (default: the start position)."""
+    geometry, config = scenario.geometry, scenario.plant
+    inertia = config.inertia_moments(geometry.ee_side)
+    if config.model == "rigid":
+        return C4CablePlant(geometry, config.mass, inertia, config.cg_offset, config.reel_radius,
+                            actuation=config.actuation)
+    p = scenario.start_position() if reference_position is None else reference_position
+    lengths = geometry.cable_lengths(np.asarray(p, dtype=float))
+    cable = config.cable
+    EA = cable.axial_stiffness()
+    return ElasticCablePlant(geometry, config.mass, inertia, lengths, config.cg_offset,
+                             config.reel_radius, EA,
+                             cable_damping(EA, lengths, config.mass, cable.damping_ratio),
+                             cable.reel_inertia)
 
-    The controller's model of the end-effector is the plant's (the exact model). With
-    `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
-    direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
-    the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    """
-    scenario.validate()
-    geometry, plant_config = scenario.geometry, scenario.plant
-    inertia = plant_config.inertia_moments(geometry.ee_side)
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", C4CablePlant(
-        geometry, plant_config.mass, inertia, plant_config.cg_offset, plant_config.reel_radius,
-        actuation=plant_config.actuation))
-    controller = builder.AddNamedSystem("controller", ComputedTorqueController(
-        plant_config.mass, inertia, plant_config.cg_offset, scenario.controller.gains()))
-    allocation = scenario.allocator
-    allocator = builder.AddNamedSystem("allocator", TensionAllocator(
-        geometry, allocation.method, allocation.t_min, allocation.t_max,
-        plant_config.reel_radius, scenario.controller.period,
+
+def make_controller(scenario: Scenario, gains=None):
+    """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
+    plant's, exact) and `gains` (default the scenario's)."""
+    mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
+                                                          scenario.geometry.ee_side)
+    return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
+                                    if gains is None else gains)
+
+
+def make_allocator(scenario: Scenario, period=None):
+    """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
+    allocation, plant_config = scenario.allocator, scenario.plant
+    return TensionAllocator(
+        scenario.geometry, allocation.method, allocation.t_min, allocation.t_max,
+        plant_config.reel_radius, scenario.controller.period if period is None else period,
         t_ref=allocation.vector("t_ref", 12), weights=allocation.vector("weights", 12),
         null_vector=allocation.vector("null_vector", 12),
         lower_tensions=allocation.vector("lower_tensions", 4), saturation=allocation.saturation,
-        mass=plant_config.mass, cg_offset=plant_config.cg_offset))
-    source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
+        mass=plant_config.mass, cg_offset=plant_config.cg_offset)
 
-    for name in ("desired_position", "desired_velocity", "desired_acceleration"):
-        builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+
+def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
+                     reference_position=None):
+    """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
+    ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant. The controller's
+    desired_* inputs are left for the caller. Returns (plant, controller, allocator)."""
+    plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
+    controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
+    allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
     ee_state = plant.GetOutputPort("ee_state")
     builder.Connect(ee_state, controller.GetInputPort("ee_state"))
     builder.Connect(ee_state, allocator.GetInputPort("ee_state"))
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))
-    command = "cable_tensions" if plant_config.actuation == "tensions" else "actuator_torques"
+    command = "cable_tensions" if scenario.plant.actuation == "tensions" else "actuator_torques"
     builder.Connect(allocator.GetOutputPort(command), plant.GetInputPort(command))
+    return plant, controller, allocator
+
+
+def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
+                      visualizer_config=None) -> ClosedLoop:
+    """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
+
+    The plant is rigid or elastic (`plant.model`); the controller's model of the end-effector is
+    `controller.model` (default the plant's, the exact model). With
+    `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
+    direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
+    the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
+    """
+    scenario.validate()
+    geometry = scenario.geometry
+    builder = DiagramBuilder()
+    plant, controller, allocator = add_control_loop(builder, scenario)
+    source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
+    for name in ("desired_position", "desired_velocity", "desired_acceleration"):
+        builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    ee_state = plant.GetOutputPort("ee_state")
 
     ports = {"ee_state": ee_state,
              "desired_position": source.GetOutputPort("desired_position"),
@@ -100,6 +141,20 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     diagram = builder.Build()
     diagram.set_name("c4_closed_loop")
     return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer)
+
+
+def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
+    """At rest at the start position; an elastic plant's reels wound to carry the allocator's
+    tensions for the static wrench (eq. 3), so that the cables hold the end-effector still."""
+    p = scenario.start_position()
+    plant_context = loop.plant.GetMyMutableContextFromRoot(context)
+    if scenario.plant.model == "rigid":
+        loop.plant.SetState(plant_context, p)
+        return
+    config = scenario.plant
+    J = loop.allocator.jacobian(np.concatenate([p, np.zeros(9)]))
+    tensions = loop.allocator.allocate(J, required_wrench(config.mass, config.cg_offset)).tensions
+    loop.plant.SetStaticEquilibrium(plant_context, p, np.maximum(tensions, 0.0))
 
 
 @dataclasses.dataclass
@@ -224,8 +279,7 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
                          "error estimate, so use_error_control = true would silently run "
                          "fixed-step; set use_error_control: false or pick e.g. runge_kutta3")
     context = simulator.get_mutable_context()
-    loop.plant.SetState(loop.plant.GetMyMutableContextFromRoot(context),
-                        scenario.start_position())
+    set_start_state(loop, scenario, context)
     duration = scenario.simulation_duration()
     bar = _ProgressBar(config.start_time, duration) if progress else None
     if bar is not None:

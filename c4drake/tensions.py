@@ -8,11 +8,26 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
 
 from c4drake.errors import InputError
+
+try:
+    # numpy's gufunc behind np.linalg.solve, without its ~3 µs of Python checks per call (the QP's
+    # hot path); a singular matrix gives NaN instead of LinAlgError. Private, hence the fallback.
+    from numpy.linalg._umath_linalg import solve1 as _gufunc_solve
+
+    def _solve(M, b):
+        return _gufunc_solve(M, b, signature="dd->d")
+except ImportError:  # pragma: no cover - depends on the numpy build
+    def _solve(M, b):
+        try:
+            return np.linalg.solve(M, b)
+        except np.linalg.LinAlgError:
+            return np.full(len(b), np.nan)
 
 #: Allowed `status` values, with the integer codes the Drake systems output.
 STATUS_CODES = {"ok": 0, "negative": 1, "above_max": 2, "infeasible": 3}
@@ -228,8 +243,7 @@ class TensionQP:
         self._levels = np.stack([t_ref, t_min, t_max])  # indexed by side 0, +1, −1
         self._index = np.arange(m)
         self._no_bounds = np.zeros(m, dtype=np.int8)
-        self._kkt_tol = 1e-9 * max(1.0, float(np.max(np.abs(t_max[np.isfinite(t_max)]),
-                                                     initial=1.0)))
+        self._side_terms = {}  # active set bytes → terms of its KKT point (`_kkt_point`)
         self._solver = ClarabelSolver() if solver == "clarabel" else OsqpSolver()
 
         # Both programs are in scaled tensions τ = T / s, s chosen per solve from the size of the
@@ -263,41 +277,58 @@ class TensionQP:
     def _kkt_point(self, J, w, side):
         """Stationary point with the cables where `side` = +1 / −1 held at t_min / t_max.
 
-        Returns T and g = q (T − T_ref) − Jᵀν, which is zero on the free cables (`side` = 0) and
-        the bound multiplier elsewhere: side·g ≥ 0 at the optimum.
+        Free cables: T = T_ref + q⁻¹ Jᵀν, with ν from J T = w (a 6 × 6 solve); held cables sit
+        at their bound. g = q (T − T_ref) − Jᵀν is zero on the free cables and the bound
+        multiplier on the held ones (side·g ≥ 0 at the optimum). Returns T and u = T − g, so
+        that the next active set is u < t_min (lower) and u > t_max (upper); on the free cables
+        u is T bit for bit. The terms that depend only on `side` are cached by its bytes.
         """
-        free = side == 0
-        T = self._levels[side, self._index]
-        Jf = J[:, free]
-        nu = np.linalg.solve((Jf * self._qinv[free]) @ Jf.T, w - J @ T)
-        Jt_nu = J.T @ nu
-        T += free * self._qinv * Jt_nu
-        return T, self.weights * (T - self.t_ref) - Jt_nu
+        key = side.tobytes()
+        terms = self._side_terms.get(key)
+        if terms is None:
+            free = side == 0
+            held = ~free
+            T0 = self._levels[side, self._index]
+            d = free * self._qinv
+            terms = (T0, d, T0 - held * self.weights * (T0 - self.t_ref), d + held)
+            if len(self._side_terms) >= 4096:
+                self._side_terms.clear()
+            self._side_terms[key] = terms
+        T0, d, a, b = terms
+        nu = _solve((J * d) @ J.T, w - J @ T0)  # NaN when singular: the caller rejects it
+        Jt_nu = nu @ J
+        return T0 + d * Jt_nu, a + b * Jt_nu
+
+    def tensions_on_active_set(self, J, w, active_set):
+        """The QP's tensions with its active set held fixed (+1 at t_min, −1 at t_max, 0 free),
+        for float or AutoDiffXd J and w (`kkt_tensions`): at an optimum with that active set
+        this is the optimum, and for AutoDiffXd its derivative with respect to J and w."""
+        side = np.asarray(active_set, dtype=np.int8)
+        return kkt_tensions(J, w, side == 0, self._levels[side, self._index], self._qinv)
 
     def _active_set_solve(self, J, w, side, max_iterations=10):
         """Primal-dual active-set iterations from a guess `side` (+1 lower, −1 upper, 0 free);
-        the answer only if it meets every KKT condition (bounds, multiplier signs, J T = w)."""
-        for _ in range(max_iterations):
-            try:
-                T, g = self._kkt_point(J, w, side)
-            except np.linalg.LinAlgError:
+        the answer only if it meets every KKT condition.
+
+        The iteration stops when the active set repeats; then every free cable is within
+        [t_min, t_max] and every held one has a multiplier of the right sign (exactly, by the
+        construction of u in `_kkt_point`), so J T = w is the condition left to check.
+        """
+        t_min, t_max = self.t_min, self.t_max
+        with np.errstate(invalid="ignore", over="ignore"):
+            for _ in range(max_iterations):
+                T, u = self._kkt_point(J, w, side)
+                new_side = (u < t_min).view(np.int8) - (u > t_max).view(np.int8)
+                if new_side.tobytes() == side.tobytes():
+                    break
+                side = new_side
+            else:
                 return None
-            new_side = (g + self.t_min - T > 0.0).view(np.int8) - (T - self.t_max - g > 0.0).view(
-                np.int8)
-            if not (new_side != side).any():
-                break
-            side = new_side
-        else:
-            return None
-        tol = self._kkt_tol
-        if np.maximum(self.t_min - T, T - self.t_max).max() > tol or (side * g).min() < -tol:
-            return None
-        r = J @ T - w
-        residual = float(np.sqrt(r @ r))
+            r = J @ T - w
+            residual = math.sqrt(r @ r)
         if not residual <= 1e-6 * max(1.0, abs(w).max()):
             return None
-        return TensionResult(np.minimum(np.maximum(T, self.t_min), self.t_max), residual, "ok",
-                             side)
+        return TensionResult(T, residual, "ok", side)
 
     def solve(self, J, w, active_set=None) -> TensionResult:
         """Solve for J (6 × m) and w (6,); `active_set` is a guess to start from: the previous
@@ -362,3 +393,51 @@ class TensionQP:
         feasible = residual <= 1e-6 * max(1.0, np.linalg.norm(w))
         side = (T <= self.t_min).astype(np.int8) - (T >= self.t_max)
         return TensionResult(T, residual, "ok" if feasible else "infeasible", side)
+
+
+def solve_any(M, b):
+    """M⁻¹ b for float arrays or AutoDiffXd object arrays (b a vector or a matrix).
+
+    For AutoDiffXd the value comes from numpy's solve and the derivative from
+    d(M⁻¹ b) = M⁻¹ (db − dM M⁻¹ b), so a small dense solve costs two numpy solves rather than
+    an elimination on AutoDiffXd scalars.
+    """
+    if M.dtype != object and b.dtype != object:
+        return np.linalg.solve(M, b)
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+    M = np.asarray(M, dtype=object)
+    b = np.asarray(b, dtype=object)
+    n = M.shape[0]
+    column = b.ndim == 1
+    B = b.reshape(n, -1)
+    Mv = ExtractValue(M.reshape(-1)).reshape(n, n)
+    X = np.linalg.solve(Mv, ExtractValue(B.reshape(-1)).reshape(B.shape))
+    dM = ExtractGradient(M.reshape(-1))
+    dB = ExtractGradient(B.reshape(-1))
+    k = max(dM.shape[1], dB.shape[1])
+    dM = (dM if dM.shape[1] == k else np.zeros((n * n, k))).reshape(n, n, k)
+    dB = (dB if dB.shape[1] == k else np.zeros((B.size, k))).reshape(B.shape + (k,))
+    dX = np.linalg.solve(Mv, (dB - np.einsum("ijk,jc->ick", dM, X)).reshape(n, -1))
+    X_ad = InitializeAutoDiff(X.reshape(-1, 1),
+                              dX.reshape(n, B.shape[1], k).reshape(-1, k)).reshape(X.shape)
+    return X_ad[:, 0] if column else X_ad
+
+
+def kkt_tensions(J, w, free, T0, qinv):
+    """The stationary point of min Σ q_k (T_k − T0_k)² s.t. J T = w on a fixed active set.
+
+    The cables where `free` is False stay at T0 (their bound); the free ones are
+    T_free = T0_free + Q⁻¹ J_fᵀ ν with ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T0): the closed form of the
+    KKT system (`TensionQP._kkt_point`) with the active set held fixed. J and w may be float or
+    AutoDiffXd arrays; the answer is differentiable wherever the active set does not change.
+    With all cables free, T0 = 0 and q = 1 it is the particular solution J⁺ w (eq. 6–7); with
+    T0 = h, the homogeneous solution of eq. 6; with the lower cables fixed at t_5 … t_8 and
+    q = 1, eq. 8.
+    """
+    free = np.asarray(free, dtype=bool)
+    Jf = J[:, free]
+    nu = solve_any((Jf * qinv[free]) @ Jf.T, w - J @ T0)
+    T = np.array(T0, dtype=object if object in (J.dtype, np.asarray(w).dtype) else float)
+    T[free] = T[free] + qinv[free] * (Jf.T @ nu)
+    return T

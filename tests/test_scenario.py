@@ -27,7 +27,16 @@ PAPER = {
 
 
 def test_all_shipped_scenarios_are_there():
-    assert {p.stem for p in SHIPPED} == set(PAPER) | {"contour_crafting_wall"}
+    assert {p.stem for p in SHIPPED} == set(PAPER) | {"contour_crafting_wall",
+                                                      "paper_circle_ramp_in"}
+
+
+def test_ramp_in_scenario_starts_on_the_path_at_rest():
+    s = load_scenario(DIAGRAMS / "paper_circle_ramp_in.yaml")
+    assert s.initial_position is None and s.trajectory.ramp_time > 0
+    p, v, a = s.trajectory.evaluate(0.0)
+    np.testing.assert_allclose(s.start_position(), [15.0, 0.0, 3.0], atol=1e-12)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(PAPER))

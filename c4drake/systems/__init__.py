@@ -2,8 +2,9 @@
 
 from c4drake.systems.cable_plant import C4CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController, ControllerGains
+from c4drake.systems.elastic_cable_plant import ElasticCablePlant
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
-__all__ = ["C4CablePlant", "ComputedTorqueController", "ControllerGains", "TensionAllocator",
-           "make_trajectory_source"]
+__all__ = ["C4CablePlant", "ComputedTorqueController", "ControllerGains", "ElasticCablePlant",
+           "TensionAllocator", "make_trajectory_source"]

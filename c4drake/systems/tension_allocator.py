@@ -8,6 +8,7 @@ the tensions T, the actuator torques τ = r T (eq. 5) and an integer allocation 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.common.value import AbstractValue
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 from pydrake.systems.framework import LeafSystem_, ValueProducer
@@ -17,7 +18,8 @@ from c4drake.errors import InputError
 from c4drake.geometry import cross_rows, structure_matrix, unit_vectors
 from c4drake.statics import gravity_vector
 from c4drake.tensions import (STATUS_CODES, TensionQP, TensionResult, homogeneous_solution,
-                              nnls_solution, particular_solution, specified_values_solution)
+                              kkt_tensions, nnls_solution, particular_solution, solve_any,
+                              specified_values_solution)
 
 #: The allocation methods: the bounded QP (default) and the paper's section 2.2 methods.
 METHODS = ("qp", "particular", "homogeneous", "nnls", "specified_values")
@@ -81,7 +83,7 @@ class _Allocation:
         self.active_set = None
 
 
-@TemplateSystem.define("TensionAllocator_", T_list=[float])
+@TemplateSystem.define("TensionAllocator_", T_list=(float, AutoDiffXd))
 def TensionAllocator_(T):
 
     class Impl(LeafSystem_[T]):
@@ -118,9 +120,12 @@ def TensionAllocator_(T):
         linearised from the period = 0 subsystems: the plant's (A, B) discretised over the
         period, Φ = e^{A P}, Γ = ∫₀ᴾ e^{A s} ds B, closed with the allocator's feedthrough.
 
-        Float only for now: the TensionQP is solved numerically (an AutoDiffXd version would
-        differentiate its KKT system on the active set). Everything else — J, the rotation,
-        τ = r T — is written for any scalar type.
+        AutoDiffXd (for `Linearize`): the allocation is solved in float at the inputs' values,
+        then re-evaluated on AutoDiffXd with its active set held fixed (`differentiable_tensions`):
+        for the QP the closed form of its KKT system, T_free = T_ref + Q⁻¹ J_fᵀ ν,
+        ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T_fixed), whose derivative is that of the QP wherever the
+        active set does not change; for the paper's methods their own closed forms. A saturated
+        ("infeasible") allocation has no such derivative and raises.
         """
 
         def _construct(self, geometry, method="qp", t_min=0.0, t_max=10_000.0, reel_radius=0.1,
@@ -252,14 +257,50 @@ def TensionAllocator_(T):
                                  "above_max" if np.any(T_ > self._t_max + tol) else "ok")
             return result
 
+        def differentiable_tensions(self, J, w, result):
+            """`result` (the allocation for the values of J and w) re-evaluated for J and w of
+            any scalar type on its active set: the QP's `tensions_on_active_set`, eq. 6–8 in
+            closed form (`kkt_tensions`), NNLS as least squares on its positive cables (minimum
+            norm when more than six are positive)."""
+            m = self._num_cables
+            ones = np.ones(m)
+            if self._method == "qp":
+                return self._qp.tensions_on_active_set(J, w, result.active_set)
+            if self._method == "particular":
+                return kkt_tensions(J, w, np.ones(m, bool), np.zeros(m), ones)
+            if self._method == "homogeneous":
+                return kkt_tensions(J, w, np.ones(m, bool),
+                                    np.broadcast_to(self._null_vector, (m,)), ones)
+            if self._method == "specified_values":
+                lower = np.broadcast_to(self._lower_tensions, (m - 8,))
+                return kkt_tensions(J, w, np.arange(m) < 8, np.r_[np.zeros(8), lower], ones)
+            positive = result.tensions > 0.0
+            if positive.sum() > J.shape[0]:  # Lawson–Hanson's minimum-norm least squares
+                return kkt_tensions(J, w, positive, np.zeros(m), ones)
+            Jp = J[:, positive]
+            T_ = np.zeros(m, dtype=object)
+            T_[:] = 0.0
+            T_[positive] = solve_any(Jp.T @ Jp, Jp.T @ w)
+            return T_
+
         def _allocate_inputs(self, context, active_set, infeasible_before):
             x = self._ee_state.Eval(context)
             w = self._desired_wrench.Eval(context)
-            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(w))):
+            xv, wv = (x, w) if T is float else (ExtractValue(x)[:, 0], ExtractValue(w)[:, 0])
+            if not (np.all(np.isfinite(xv)) and np.all(np.isfinite(wv))):
                 raise RuntimeError(f"TensionAllocator at t = {context.get_time()} s: non-finite "
-                                   f"input (ee_state {x}, desired_wrench {w})")
-            R = rotation_matrix(x[3:6])
-            return self.allocate(self.jacobian(x, R), w, active_set, R, infeasible_before)
+                                   f"input (ee_state {xv}, desired_wrench {wv})")
+            R = rotation_matrix(xv[3:6])
+            result = self.allocate(self.jacobian(xv, R), wv, active_set, R, infeasible_before)
+            if T is float:
+                return result
+            if result.status == "infeasible":
+                raise RuntimeError(
+                    f"TensionAllocator at t = {context.get_time()} s: the allocation is saturated "
+                    f"(no tensions within [{self._t_min}, {self._t_max}] N supply "
+                    f"{wv.tolist()}), so it has no derivative")
+            result.tensions = self.differentiable_tensions(self.jacobian(x), w, result)
+            return result
 
         def _calc_allocation(self, context, value):
             allocation = value.get_mutable_value()
@@ -270,7 +311,9 @@ def TensionAllocator_(T):
             allocation.active_set = result.active_set
 
         def _sample(self, context, discrete_state):
-            held = context.get_discrete_state(self._held).value()
+            held = context.get_discrete_state(self._held).CopyToVector()
+            if T is not float:
+                held = ExtractValue(held)[:, 0]
             if self._method == "qp":
                 tol = 1e-6 * (self._t_max - self._t_min)
                 T_ = held[:-1]
@@ -287,7 +330,7 @@ def TensionAllocator_(T):
             return allocation.tensions, allocation.status
 
         def _read_held(self, context):
-            held = context.get_discrete_state(self._held).value()
+            held = context.get_discrete_state(self._held).CopyToVector()
             return held[:-1], held[-1]
 
         def _calc_tensions(self, context, output):

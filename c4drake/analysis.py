@@ -1,0 +1,540 @@
+"""Linearisation and gain analysis of the closed loop at workspace points.
+
+The regulating loop holds the end-effector at a fixed desired position p_d (q_d = p_d,
+q̇_d = q̈_d = 0 in eq. 24): computed torque → tension allocation → plant, built by
+`c4drake.simulation.add_control_loop` exactly as the simulated diagram. Its linearisation is
+Drake's: `Linearize` on AutoDiffXd through every system (the allocator's QP differentiated on its
+active set, `TensionAllocator.differentiable_tensions`).
+
+Continuous control: `Linearize` of the whole diagram. Sampled control (period Δt > 0):
+Drake cannot linearise a diagram with continuous and discrete state, so the discrete map is
+assembled from Drake linearisations of the pieces at the same equilibrium — the plant
+(Φ, Γ) = `DiscreteTimeApproximation` (zero-order hold) of its `Linearize`, and the
+controller + allocator, a static map u = u* + K δx_ee sampled at t_k and held:
+x_{k+1} = (Φ + Γ_u K C_ee) x_k + Γ_w W_k, the external wrench W held over each period too.
+
+With the rigid exact model the loop is the designed one (eq. 25–27), poles −ζω_n ± ω_n√(ζ²−1)
+on every axis; elastic cables, sampling and model error (`scenario.plant.model`,
+`controller.period`, `controller.model`) are what move them.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import multiprocessing
+import os
+
+import numpy as np
+from pydrake.systems.analysis import DiscreteTimeApproximation
+from pydrake.systems.controllers import LinearQuadraticRegulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (AffineSystem, ConstantVectorSource, Demultiplexer,
+                                        FirstOrderTaylorApproximation, Linearize, LinearSystem,
+                                        Multiplexer)
+
+from c4drake.errors import InputError
+from c4drake.scenario import Scenario
+from c4drake.simulation import add_control_loop, make_controller, make_plant
+from c4drake.systems.computed_torque import ControllerGains
+
+#: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
+ERROR, TENSIONS = slice(0, 3), slice(3, 15)
+
+
+def gains_for(scenario: Scenario, omega_n=None, zeta=None) -> ControllerGains:
+    """The scenario's gains, or k_p = ω_n², k_v = 2ζω_n on all six axes (eq. 26–27)."""
+    if omega_n is None and zeta is None:
+        return scenario.controller.gains()
+    return ControllerGains.from_natural_frequency(
+        scenario.controller.omega_n if omega_n is None else omega_n,
+        scenario.controller.zeta if zeta is None else zeta)
+
+
+def _position(position) -> np.ndarray:
+    p = np.asarray(position, dtype=float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise InputError(f"position = {position!r}: must be three finite numbers x, y, z (m)")
+    return p
+
+
+@dataclasses.dataclass
+class Regulator:
+    """The continuous regulating loop at `position` and handles on its systems.
+
+    Diagram input 0: `external_wrench` W_R (6); output 0: [e = p_d − p (3) ; tensions (12)].
+    """
+
+    diagram: object
+    plant: object
+    controller: object
+    allocator: object
+    position: np.ndarray
+
+
+def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
+    """The closed loop of `scenario` (continuous control) regulating to the fixed `position`."""
+    p = _position(position)
+    builder = DiagramBuilder()
+    plant, controller, allocator = add_control_loop(
+        builder, scenario, gains_for(scenario) if gains is None else gains, period=0.0,
+        reference_position=p)
+    for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
+                        ("desired_acceleration", np.zeros(3))):
+        source = builder.AddSystem(ConstantVectorSource(value))
+        builder.Connect(source.get_output_port(), controller.GetInputPort(name))
+    error = builder.AddSystem(AffineSystem(
+        np.zeros((0, 0)), np.zeros((0, 12)), np.zeros(0), np.zeros((3, 0)),
+        np.hstack([-np.eye(3), np.zeros((3, 9))]), p))
+    builder.Connect(plant.GetOutputPort("ee_state"), error.get_input_port())
+    outputs = builder.AddSystem(Multiplexer([3, 12]))
+    builder.Connect(error.get_output_port(), outputs.get_input_port(0))
+    builder.Connect(plant.GetOutputPort("applied_tensions"), outputs.get_input_port(1))
+    builder.ExportInput(plant.GetInputPort("external_wrench"), "external_wrench")
+    builder.ExportOutput(outputs.get_output_port(), "position_error_and_tensions")
+    diagram = builder.Build()
+    diagram.set_name("c4_regulator")
+    return Regulator(diagram, plant, controller, allocator, p)
+
+
+def _rest_state(regulator: Regulator, context) -> None:
+    """The end-effector at rest at p_d; an elastic plant's reels wound to carry the tensions the
+    controller and allocator command there (the exact model's equilibrium)."""
+    plant, p = regulator.plant, regulator.position
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    if not hasattr(plant, "SetStaticEquilibrium"):
+        plant.SetState(plant_context, p)
+        return
+    x_ee = np.concatenate([p, np.zeros(9)])
+    controller_context = regulator.controller.GetMyContextFromRoot(context)
+    w = regulator.controller.GetOutputPort("desired_wrench")
+    allocator = regulator.allocator
+    plant.SetState(plant_context, p)
+    wrench = w.Eval(controller_context)
+    tensions = allocator.allocate(allocator.jacobian(x_ee), wrench).tensions
+    plant.SetStaticEquilibrium(plant_context, p, np.maximum(tensions, 0.0))
+
+
+def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20):
+    """A root context at the loop's equilibrium near p_d, W_R = 0.
+
+    The exact model's equilibrium is the rest state at p_d itself; with model error the
+    end-effector settles elsewhere (e.g. z off by g (m/m_c − 1)/k_p for a wrong mass m_c), found
+    by Newton's method on ẋ = f(x) with Drake's `FirstOrderTaylorApproximation` for ∂f/∂x.
+    """
+    diagram = regulator.diagram
+    context = diagram.CreateDefaultContext()
+    diagram.get_input_port(0).FixValue(context, np.zeros(6))
+    _rest_state(regulator, context)
+    for _ in range(max_iterations):
+        f = diagram.EvalTimeDerivatives(context).CopyToVector()
+        if np.max(np.abs(f)) <= tolerance:
+            return context
+        A = FirstOrderTaylorApproximation(diagram, context).A()
+        x = context.get_continuous_state_vector().CopyToVector()
+        step = np.linalg.solve(A, f)
+        context.SetContinuousState(x - step)
+        if np.all(np.abs(step) <= 1e-13 * (1.0 + np.abs(x))):  # at round-off: converged
+            return context
+    raise RuntimeError(f"no equilibrium of the regulating loop found near p_d = "
+                       f"{regulator.position.tolist()} (|ẋ| = {np.max(np.abs(f)):.3g} after "
+                       f"{max_iterations} Newton steps)")
+
+
+def _residual_tolerance(system, context) -> float:
+    """`Linearize`'s equilibrium check: 1e-6, or ten times the round-off left at the root."""
+    return max(1e-6, 10.0 * np.max(np.abs(system.EvalTimeDerivatives(context).CopyToVector())))
+
+
+class OperatingPoint:
+    """The loop's pieces linearised (Drake `Linearize`) at its equilibrium near `position`.
+
+    `plant`: LinearSystem with input [command u (12) ; W_R (6)], output [ee_state (12) ;
+    tensions (12)]; `allocator_state`, `allocator_wrench`: ∂u/∂x_ee and ∂u/∂w of the allocator;
+    `controller_jacobian(gains)`: ∂w/∂x_ee of computed torque. The equilibrium of the exact
+    model does not depend on the gains, so one operating point serves a whole gain sweep.
+    """
+
+    def __init__(self, scenario: Scenario, position, gains=None):
+        self.scenario = scenario
+        self.gains = gains_for(scenario) if gains is None else gains
+        self.regulator = build_regulator(scenario, position, self.gains)
+        self.context = equilibrium(self.regulator)
+        reg, context = self.regulator, self.context
+        plant, allocator, controller = reg.plant, reg.allocator, reg.controller
+        self.x_ee = plant.GetOutputPort("ee_state").Eval(plant.GetMyContextFromRoot(context))
+        allocator_context = allocator.GetMyContextFromRoot(context)
+        command = allocator.GetOutputPort(
+            "cable_tensions" if scenario.plant.actuation == "tensions" else "actuator_torques")
+        self.u = command.Eval(allocator_context).copy()
+        self.w = allocator.GetInputPort("desired_wrench").Eval(allocator_context).copy()
+        self.active_set = allocator.allocate(allocator.jacobian(self.x_ee), self.w).active_set
+
+        builder = DiagramBuilder()
+        plant_copy = builder.AddSystem(make_plant(scenario, reg.position))
+        inputs = builder.AddSystem(Demultiplexer([12, 6]))
+        builder.Connect(inputs.get_output_port(0), plant_copy.get_command_input_port())
+        builder.Connect(inputs.get_output_port(1), plant_copy.GetInputPort("external_wrench"))
+        outputs = builder.AddSystem(Multiplexer([12, 12]))
+        builder.Connect(plant_copy.GetOutputPort("ee_state"), outputs.get_input_port(0))
+        builder.Connect(plant_copy.GetOutputPort("applied_tensions"), outputs.get_input_port(1))
+        builder.ExportInput(inputs.get_input_port(), "command_and_external_wrench")
+        builder.ExportOutput(outputs.get_output_port(), "ee_state_and_tensions")
+        open_loop = builder.Build()
+        open_context = open_loop.CreateDefaultContext()
+        open_context.SetContinuousState(
+            plant.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector())
+        open_loop.get_input_port().FixValue(open_context, np.concatenate([self.u, np.zeros(6)]))
+        self.x = open_context.get_continuous_state_vector().CopyToVector()
+        self.plant = Linearize(open_loop, open_context, equilibrium_check_tolerance=(
+            _residual_tolerance(open_loop, open_context)))
+
+        fixed = allocator.CreateDefaultContext()
+        allocator.GetInputPort("ee_state").FixValue(fixed, self.x_ee)
+        allocator.GetInputPort("desired_wrench").FixValue(fixed, self.w)
+        self.allocator_state = Linearize(
+            allocator, fixed, allocator.GetInputPort("ee_state").get_index(),
+            command.get_index()).D()
+        self.allocator_wrench = Linearize(
+            allocator, fixed, allocator.GetInputPort("desired_wrench").get_index(),
+            command.get_index()).D()
+        self._controller = controller
+
+    @property
+    def exact(self) -> bool:
+        return self.scenario.controller.model.is_exact()
+
+    @property
+    def num_states(self) -> int:
+        return self.plant.A().shape[0]
+
+    def controller_jacobian(self, gains=None) -> np.ndarray:
+        """∂w/∂x_ee (6 × 12) of computed torque with `gains` at the equilibrium (Linearize)."""
+        controller = make_controller(self.scenario, self.gains if gains is None else gains)
+        context = controller.CreateDefaultContext()
+        for name, value in (("desired_position", self.regulator.position),
+                            ("desired_velocity", np.zeros(3)),
+                            ("desired_acceleration", np.zeros(3)), ("ee_state", self.x_ee)):
+            controller.GetInputPort(name).FixValue(context, value)
+        return Linearize(controller, context, controller.GetInputPort("ee_state").get_index(),
+                         controller.GetOutputPort("desired_wrench").get_index()).D()
+
+    def feedback(self, gains=None) -> np.ndarray:
+        """K = ∂u/∂x_ee + ∂u/∂w ∂w/∂x_ee, the controller + allocator's static map (12 × 12)."""
+        return self.allocator_state + self.allocator_wrench @ self.controller_jacobian(gains)
+
+    def closed_loop(self, gains=None, period=0.0) -> LinearSystem:
+        """The linear closed loop: input W_R (6), output [e (3) ; tensions (12)]; continuous for
+        `period` = 0, else the zero-order-hold discrete map with that period."""
+        if gains is not None and not self.exact and gains != self.gains:
+            return OperatingPoint(self.scenario, self.regulator.position, gains).closed_loop(
+                gains, period)
+        A, B, C, D = self.plant.A(), self.plant.B(), self.plant.C(), self.plant.D()
+        C_ee = C[:12]
+        KC = self.feedback(gains) @ C_ee
+        Cy = np.vstack([-C_ee[:3], C[12:]]) + np.vstack([-D[:3, :12], D[12:, :12]]) @ KC
+        Dy = np.vstack([-D[:3, 12:], D[12:, 12:]])
+        if period == 0.0:
+            return LinearSystem(A + B[:, :12] @ KC, B[:, 12:], Cy, Dy)
+        if not (np.isfinite(period) and period > 0.0):
+            raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
+                             "sampling period (s)")
+        discrete = DiscreteTimeApproximation(LinearSystem(A, B, C, D), period)
+        Phi, Gamma = discrete.A(), discrete.B()
+        return LinearSystem(Phi + Gamma[:, :12] @ KC, Gamma[:, 12:], Cy, Dy, period)
+
+
+def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None) -> LinearSystem:
+    """The closed loop regulating to `position`, linearised at its equilibrium (Drake).
+
+    Input: the external wrench W_R (6, about P in {B}); output: [position error p_d − p (3) ;
+    cable tensions (12)]. Continuous control (`period` 0, default the scenario's
+    `controller.period`): `Linearize` of the whole diagram. Sampled control: the discrete
+    zero-order-hold map with `time_period` = period (see the module docstring).
+    """
+    period = scenario.controller.period if period is None else float(period)
+    if period == 0.0:
+        regulator = build_regulator(scenario, position, gains)
+        context = equilibrium(regulator)
+        return Linearize(regulator.diagram, context,
+                         equilibrium_check_tolerance=_residual_tolerance(regulator.diagram,
+                                                                         context))
+    return OperatingPoint(scenario, position, gains).closed_loop(gains, period)
+
+
+def closed_loop_poles(scenario: Scenario, position, gains=None, period=None) -> np.ndarray:
+    """Eigenvalues of `linearize_closed_loop`'s A: continuous poles, or the discrete map's."""
+    return np.linalg.eigvals(linearize_closed_loop(scenario, position, gains, period).A())
+
+
+def is_discrete(system) -> bool:
+    return system.time_period() > 0.0
+
+
+def stability_margin(poles, discrete: bool) -> float:
+    """max Re λ (continuous; stable if < 0) or the spectral radius max |z| (stable if < 1)."""
+    poles = np.asarray(poles)
+    return float(np.max(np.abs(poles)) if discrete else np.max(poles.real))
+
+
+def is_stable(margin: float, discrete: bool, tolerance: float = 1e-9) -> bool:
+    return bool(margin < 1.0 - tolerance if discrete else margin < -tolerance)
+
+
+def damping_ratios(poles, period: float = 0.0) -> np.ndarray:
+    """ζ = −Re s / |s| of each pole, s = ln(z) / Δt for discrete poles z."""
+    poles = np.asarray(poles, dtype=complex)
+    s = np.log(poles) / period if period > 0.0 else poles
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(np.abs(s) > 0.0, -s.real / np.abs(s), 1.0)
+
+
+def frequency_response(system, omega, inputs=slice(0, 3), outputs=ERROR) -> np.ndarray:
+    """H(jω) = C (sI − A)⁻¹ B + D at s = jω (continuous) or z = e^{jωΔt} (discrete, below the
+    Nyquist frequency π/Δt), for the selected inputs and outputs; (len(omega), ny, nu) complex.
+
+    The defaults are the disturbance response: external force F_R (N) → position error (m)."""
+    A, B, C, D = system.A(), system.B()[:, inputs], system.C()[outputs], system.D()[outputs,
+                                                                                     inputs]
+    period = system.time_period()
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    s = np.exp(1j * omega * period) if period > 0.0 else 1j * omega
+    n = A.shape[0]
+    return np.stack([C @ np.linalg.solve(sk * np.eye(n) - A, B) + D for sk in s])
+
+
+def structural_frequencies(operating_point: OperatingPoint) -> np.ndarray:
+    """Undamped mode frequencies (rad/s) of the end-effector on its cables with the reels locked:
+    √eig(−∂(v̇, ω̇)/∂(p, θ)) of the open-loop plant's linearisation, ascending. For the rigid
+    plant the cables add no stiffness (the frequencies are those of gravity alone, ≈ 0)."""
+    A = operating_point.plant.A()
+    return np.sort(np.sqrt(np.linalg.eigvals(-A[6:12, 0:6]).real.clip(min=0.0)))
+
+
+@dataclasses.dataclass
+class LqrComparison:
+    """Computed-torque PD against Drake's LQR on the same linearised plant (input: the desired
+    wrench w, through the allocator; u = −K δx). `K_ct`, `K_lqr`: 6 × n gains;
+    `poles_ct`, `poles_lqr`: the closed-loop poles; `Q`, `R`: the LQR weights."""
+
+    K_ct: np.ndarray
+    K_lqr: np.ndarray
+    poles_ct: np.ndarray
+    poles_lqr: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+
+
+def lqr_comparison(scenario: Scenario, position, omega_n=None, zeta=None) -> LqrComparison:
+    """LQR with the weights for which computed torque is optimal on the rigid model.
+
+    For ẍ = u / m_i per axis (m_i = m or a principal moment of the controller's model),
+    LQR with Q = diag(m_i² ω_n⁴ on the pose, m_i² (4ζ² − 2) ω_n² on the rates), R = I gives
+    exactly k_p = ω_n², k_v = 2ζω_n (needs ζ ≥ 1/√2); reel states get no weight. On the elastic
+    plant the LQR, with full state feedback, shows what the cable dynamics allow.
+    """
+    gains = gains_for(scenario, omega_n, zeta)
+    omega = np.sqrt(np.asarray(gains.kp, dtype=float)[0])
+    zeta_value = float(gains.kv[0]) / (2.0 * omega)
+    if zeta_value < 1.0 / np.sqrt(2.0) - 1e-12:
+        raise InputError(f"zeta = {zeta_value!r}: the inverse-optimal LQR weights need "
+                         "ζ ≥ 1/√2 ≈ 0.707")
+    point = OperatingPoint(scenario, position, gains)
+    A, B, C = point.plant.A(), point.plant.B(), point.plant.C()
+    C_ee = C[:12]
+    A_w = A + B[:, :12] @ point.allocator_state @ C_ee
+    B_w = B[:, :12] @ point.allocator_wrench
+    K_ct = -point.controller_jacobian(gains) @ C_ee
+    mass, inertia, _ = scenario.controller.model.resolve(scenario.plant,
+                                                         scenario.geometry.ee_side)
+    m_i = np.concatenate([np.full(3, mass), inertia])
+    q = np.zeros(A.shape[0])
+    q[:6] = m_i**2 * omega**4
+    q[6:12] = m_i**2 * (4.0 * zeta_value**2 - 2.0) * omega**2
+    Q, R = np.diag(q), np.eye(6)
+    K_lqr, _ = LinearQuadraticRegulator(A_w, B_w, Q, R)
+    return LqrComparison(K_ct, K_lqr, np.linalg.eigvals(A_w - B_w @ K_ct),
+                         np.linalg.eigvals(A_w - B_w @ K_lqr), Q, R)
+
+
+def _portable(scenario: Scenario) -> Scenario:
+    """A picklable copy for worker processes (pydrake's SimulatorConfig does not pickle; the
+    analysis does not use it)."""
+    return dataclasses.replace(scenario, simulator=None)
+
+
+def largest_stable_omega_n(point: OperatingPoint, zeta, period, omega_n_values=(1.0,),
+                           omega_max=1.0e5, rtol=1e-4, omega_min=1e-2) -> float:
+    """The upper end of the first stable ω_n interval: scanned over `omega_n_values`, below
+    the smallest by halving when that one is unstable (0 if nothing down to `omega_min` is),
+    above the largest by doubling (inf if stable up to `omega_max`), then bisection in log ω_n
+    to relative `rtol`. Stability between the scanned values is assumed."""
+    discrete = period > 0.0
+
+    def stable(omega_n):
+        gains = ControllerGains.from_natural_frequency(omega_n, zeta)
+        poles = np.linalg.eigvals(point.closed_loop(gains, period).A())
+        return is_stable(stability_margin(poles, discrete), discrete)
+
+    values = np.sort(np.asarray(omega_n_values, dtype=float))
+    if not stable(values[0]):
+        hi = values[0]
+        while True:
+            lo = 0.5 * hi
+            if lo < omega_min:
+                return 0.0
+            if stable(lo):
+                break
+            hi = lo
+        values = values[:0]
+    else:
+        lo, hi = values[0], None
+    for value in values[1:]:
+        if not stable(value):
+            hi = value
+            break
+        lo = value
+    while hi is None:
+        if lo >= omega_max:
+            return float("inf")
+        candidate = min(2.0 * lo, omega_max)
+        if stable(candidate):
+            lo = candidate
+        else:
+            hi = candidate
+    while hi / lo > 1.0 + rtol:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return float(lo)
+
+
+def _sweep_point(scenario, position, omega_n_values, zeta_values, period, omega_max, rtol):
+    """One workspace point of `gain_sweep` (runs in a worker)."""
+    point = OperatingPoint(scenario, position)
+    discrete = period > 0.0
+    n = point.num_states
+    W, Z = len(omega_n_values), len(zeta_values)
+    poles = np.zeros((W, Z, n), dtype=complex)
+    margin = np.zeros((W, Z))
+    min_damping = np.zeros((W, Z))
+    for i, omega_n in enumerate(omega_n_values):
+        for j, zeta in enumerate(zeta_values):
+            gains = ControllerGains.from_natural_frequency(omega_n, zeta)
+            lam = np.linalg.eigvals(point.closed_loop(gains, period).A())
+            lam = lam[np.lexsort((lam.imag, lam.real))]
+            poles[i, j] = lam
+            margin[i, j] = stability_margin(lam, discrete)
+            min_damping[i, j] = np.min(damping_ratios(lam, period))
+    largest = np.array([largest_stable_omega_n(point, zeta, period, omega_n_values, omega_max,
+                                               rtol) for zeta in zeta_values])
+    return poles, margin, min_damping, largest
+
+
+@dataclasses.dataclass
+class GainSweep:
+    """Closed-loop poles over workspace points × ω_n × ζ (`gain_sweep`).
+
+    `poles` (P, W, Z, n) complex (continuous s or discrete z, sorted by real part),
+    `margin` (P, W, Z): max Re s (continuous, stable < 0) or max |z| (discrete, stable < 1),
+    `stable` (P, W, Z), `min_damping_ratio` (P, W, Z) (of s = ln z / Δt when discrete),
+    `largest_stable_omega_n` (P, Z) (rad/s; see `largest_stable_omega_n`).
+    """
+
+    positions: np.ndarray
+    omega_n: np.ndarray
+    zeta: np.ndarray
+    period: float
+    poles: np.ndarray
+    margin: np.ndarray
+    stable: np.ndarray
+    min_damping_ratio: np.ndarray
+    largest_stable_omega_n: np.ndarray
+
+    @property
+    def discrete(self) -> bool:
+        return self.period > 0.0
+
+    def rows(self):
+        """One dict per (point, ω_n, ζ), for the CSV."""
+        for k, p in enumerate(self.positions):
+            for i, omega_n in enumerate(self.omega_n):
+                for j, zeta in enumerate(self.zeta):
+                    yield {"x": p[0], "y": p[1], "z": p[2], "omega_n": omega_n, "zeta": zeta,
+                           "period": self.period, "margin": self.margin[k, i, j],
+                           "stable": int(self.stable[k, i, j]),
+                           "min_damping_ratio": self.min_damping_ratio[k, i, j],
+                           "largest_stable_omega_n": self.largest_stable_omega_n[k, j]}
+
+    def write_csv(self, path):
+        from c4drake.io import atomic_path
+
+        rows = list(self.rows())
+        columns = list(rows[0])
+        with atomic_path(path) as tmp, open(tmp, "w") as f:
+            f.write(",".join(columns) + "\n")
+            for row in rows:
+                f.write(",".join(f"{row[c]:.10g}" for c in columns) + "\n")
+        return path
+
+
+def default_executor(max_workers=None) -> concurrent.futures.Executor:
+    """A process pool over the machine's cores (spawned workers: no fork of a Drake process)."""
+    return concurrent.futures.ProcessPoolExecutor(
+        max_workers=max_workers or os.cpu_count() or 1,
+        mp_context=multiprocessing.get_context("spawn"))
+
+
+def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, executor=None,
+               period=None, omega_max=1.0e5, rtol=1e-4) -> GainSweep:
+    """Poles, damping ratios, stability margin and the largest stable ω_n over a grid.
+
+    One task per workspace point (its operating point is linearised once and serves every
+    ω_n, ζ); tasks run on `executor`, any `concurrent.futures.Executor` — default a process pool
+    over the machine's cores, or e.g. `dask.distributed.Client(...).get_executor()` for a
+    cluster. `period` defaults to the scenario's `controller.period` (0: continuous).
+    """
+    scenario.validate()
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    if positions.ndim != 2 or positions.shape[1] != 3 or not np.all(np.isfinite(positions)):
+        raise InputError(f"positions: must be N × 3 finite numbers (m), got shape "
+                         f"{positions.shape}")
+    omegas = np.asarray(omega_n_values, dtype=float).reshape(-1)
+    zetas = np.asarray(zeta_values, dtype=float).reshape(-1)
+    if omegas.size == 0 or not np.all(np.isfinite(omegas)) or np.any(omegas <= 0.0):
+        raise InputError(f"omega_n_values = {omegas.tolist()}: must be positive numbers (rad/s)")
+    if zetas.size == 0 or not np.all(np.isfinite(zetas)) or np.any(zetas < 0.0):
+        raise InputError(f"zeta_values = {zetas.tolist()}: must be numbers ≥ 0")
+    period = scenario.controller.period if period is None else float(period)
+    if not (np.isfinite(period) and period >= 0.0):
+        raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive sampling "
+                         "period (s)")
+    portable = _portable(scenario)
+    own = executor is None
+    executor = default_executor(min(len(positions), os.cpu_count() or 1)) if own else executor
+    try:
+        futures = [executor.submit(_sweep_point, portable, p, omegas, zetas, period, omega_max,
+                                   rtol) for p in positions]
+        results = [f.result() for f in futures]
+    finally:
+        if own:
+            executor.shutdown()
+    poles, margin, min_damping, largest = (np.stack(r) for r in zip(*results))
+    discrete = period > 0.0
+    stable = np.vectorize(lambda m: is_stable(m, discrete))(margin).astype(bool)
+    return GainSweep(positions, omegas, zetas, period, poles, margin, stable, min_damping,
+                     largest)
+
+
+def workspace_grid(center, radius, num_radii=3, num_angles=8, heights=None) -> np.ndarray:
+    """Points on `num_radii` circles (radii 0 … `radius`, the centre once) × `num_angles`
+    azimuths from 0°, at each of `heights` (default the centre's z), (N, 3)."""
+    center = _position(center)
+    heights = [center[2]] if heights is None else list(heights)
+    points = []
+    for z in heights:
+        for r in np.linspace(0.0, radius, num_radii):
+            angles = [0.0] if r == 0.0 else np.linspace(0.0, 2 * np.pi, num_angles,
+                                                        endpoint=False)
+            points += [(center[0] + r * np.cos(a), center[1] + r * np.sin(a), z)
+                       for a in angles]
+    return np.array(points)

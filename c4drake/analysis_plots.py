@@ -1,0 +1,117 @@
+"""Figures of the gain analysis (`c4drake.analysis`): pole maps, stable regions, responses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from c4drake.io import save_figure
+
+
+def _figure(**kwargs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(**kwargs)
+
+
+def plot_pole_map(sweep, path, omega_index=None, zeta_index=0):
+    """Closed-loop poles of every workspace point of a `GainSweep` for one (ω_n, ζ), coloured by
+    the point's height; the unit circle (discrete) or the imaginary axis (continuous)."""
+    fig, ax = _figure(figsize=(6.5, 5.5))
+    i = len(sweep.omega_n) - 1 if omega_index is None else omega_index
+    poles = sweep.poles[:, i, zeta_index]
+    z = np.repeat(sweep.positions[:, 2], poles.shape[1])
+    points = ax.scatter(poles.real.ravel(), poles.imag.ravel(), c=z, s=14, cmap="viridis")
+    fig.colorbar(points, ax=ax, label="end-effector height z (m)")
+    if sweep.discrete:
+        t = np.linspace(0.0, 2 * np.pi, 400)
+        ax.plot(np.cos(t), np.sin(t), "k--", lw=0.8, label="|z| = 1")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+    else:
+        ax.axvline(0.0, color="k", ls="--", lw=0.8)
+        ax.set_xlabel("Re s (1/s)")
+        ax.set_ylabel("Im s (rad/s)")
+    stable = sweep.stable[:, i, zeta_index].sum()
+    sampling = f"Δt = {sweep.period * 1e3:g} ms" if sweep.discrete else "continuous"
+    ax.set_title(f"closed-loop poles, ω_n = {sweep.omega_n[i]:g} rad/s, "
+                 f"ζ = {sweep.zeta[zeta_index]:g}, {sampling}\n"
+                 f"{stable} of {len(sweep.positions)} workspace points stable")
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path, dpi=130)
+
+
+def plot_largest_stable(sweep, path):
+    """The largest stable ω_n at each point of a `GainSweep`, against radius, per height."""
+    fig, ax = _figure(figsize=(6.5, 4.5))
+    radius = np.hypot(sweep.positions[:, 0], sweep.positions[:, 1])
+    for j, zeta in enumerate(sweep.zeta):
+        for z in np.unique(sweep.positions[:, 2]):
+            at = sweep.positions[:, 2] == z
+            value = np.where(np.isinf(sweep.largest_stable_omega_n[at, j]), np.nan,
+                             sweep.largest_stable_omega_n[at, j])
+            ax.plot(radius[at], value, "o", label=f"z = {z:g} m, ζ = {zeta:g}")
+    for omega in (50.0, 250.0):
+        ax.axhline(omega, color="r", ls=":", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("distance from the frame axis (m)")
+    ax.set_ylabel("largest stable ω_n (rad/s)")
+    ax.set_title("stability limit over the workspace (dotted: the paper's 50, 250 rad/s)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path, dpi=130)
+
+
+def plot_stable_region(periods, curves, path):
+    """Stable region in the (ω_n, Δt) plane: `curves` {label: largest stable ω_n per period};
+    the rigid double integrator's analytic limit ω_n Δt = 1 (ζ = 1) for reference."""
+    fig, ax = _figure(figsize=(6.5, 4.5))
+    periods = np.asarray(periods, dtype=float)
+    ax.plot(1.0 / periods, periods * 1e3, "k--", lw=0.8, label="ω_n Δt = 1 (rigid, ζ = 1)")
+    for label, omega in curves.items():
+        ax.plot(omega, periods * 1e3, "o-", label=label)
+        ax.fill_betweenx(periods * 1e3, 0.0, omega, alpha=0.1)
+    for omega in (50.0, 250.0):
+        ax.axvline(omega, color="r", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("ω_n (rad/s)")
+    ax.set_ylabel("sample period Δt (ms)")
+    ax.set_title("stable (shaded, left of each curve) in the (ω_n, Δt) plane")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path, dpi=130)
+
+
+def plot_stiffness_study(stiffness, heights, largest, path):
+    """Largest stable ω_n against the cables' axial stiffness EA, one line per height."""
+    fig, ax = _figure(figsize=(6.5, 4.5))
+    for k, z in enumerate(heights):
+        ax.plot(np.asarray(stiffness) / 1e6, largest[k], "o-", label=f"z = {z:g} m")
+    for omega in (50.0, 250.0):
+        ax.axhline(omega, color="r", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("axial stiffness EA (MN)")
+    ax.set_ylabel("largest stable ω_n (rad/s)")
+    ax.set_title("stability limit against cable stiffness and height")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path, dpi=130)
+
+
+def plot_frequency_response(omega, responses, path):
+    """|H(jω)| of external force → position error; `responses` {label: (N, 3, 3) complex}."""
+    fig, ax = _figure(figsize=(6.5, 4.5))
+    for label, H in responses.items():
+        for i, axis in enumerate("xyz"):
+            ax.loglog(omega, np.abs(H[:, i, i]), label=f"{label}, {axis}")
+    ax.set_xlabel("ω (rad/s)")
+    ax.set_ylabel("|e / F_R| (m/N)")
+    ax.set_title("disturbance response: external force → position error")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return save_figure(fig, path, dpi=130)

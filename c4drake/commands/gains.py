@@ -1,0 +1,119 @@
+"""`c4drake gains SCENARIO.yaml --grid …`: gain sweep over workspace points (CSV and plots)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from c4drake.errors import InputError
+
+HELP = ("Sweep ω_n and ζ over a grid of workspace points: closed-loop poles, damping ratios, "
+        "stability margin and the largest stable ω_n (sweep.csv, summary.json, pole map and "
+        "stability-limit plots, the disturbance frequency response). Runs on a process pool, or "
+        "on a Dask cluster with --dask.")
+
+
+def add_arguments(parser):
+    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: results/gains_<scenario name>)")
+    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
+                        help="YAML overrides, e.g. '{plant: {model: elastic}}'")
+    parser.add_argument("--grid", nargs=2, type=int, default=[3, 4],
+                        metavar=("RADII", "ANGLES"),
+                        help="points on RADII circles (radius 0 … the trajectory's) × ANGLES "
+                             "azimuths around the trajectory's centre (default: %(default)s)")
+    parser.add_argument("--z", nargs="+", type=float, default=None,
+                        help="layer heights, m (default: the trajectory's)")
+    parser.add_argument("--omega-n", nargs="+", type=float, default=[10.0, 50.0, 250.0],
+                        help="natural frequencies, rad/s (default: %(default)s)")
+    parser.add_argument("--zeta", nargs="+", type=float, default=[1.0],
+                        help="damping ratios (default: %(default)s)")
+    parser.add_argument("--period", type=float, default=None,
+                        help="sample period, s (default: the scenario's controller.period)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes of the local pool (default: the machine's cores)")
+    parser.add_argument("--dask", default=None, metavar="ADDRESS",
+                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+def _layer(scenario):
+    trajectory = scenario.trajectory
+    centre = getattr(trajectory, "center", None)
+    if centre is None:
+        centre = scenario.start_position()
+    return np.asarray(centre, dtype=float), float(getattr(trajectory, "radius", 15.0))
+
+
+def run(args) -> int:
+    from c4drake import analysis as an
+    from c4drake.io import write_text
+    from c4drake.scenario import load_scenario
+
+    if args.grid[0] < 1 or args.grid[1] < 1:
+        raise InputError(f"--grid {args.grid[0]} {args.grid[1]}: both counts must be ≥ 1")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    scenario = load_scenario(args.scenario, args.overrides)
+    centre, radius = _layer(scenario)
+    positions = an.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
+    out = args.out if args.out is not None else Path("results") / f"gains_{args.scenario.stem}"
+    executor = client = None
+    if args.dask is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("--dask: needs dask[distributed] (pip install "
+                             "'dask[distributed]')") from None
+        client = Client(args.dask)
+        executor = client.get_executor()
+    elif args.workers is not None:
+        executor = an.default_executor(args.workers)
+    try:
+        sweep = an.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
+                              period=args.period)
+    finally:
+        if client is not None:
+            client.close()
+        elif executor is not None:
+            executor.shutdown()
+    files = [sweep.write_csv(out / "sweep.csv")]
+    summary = {"scenario": str(args.scenario), "plant": scenario.plant.model,
+               "period": sweep.period, "omega_n": sweep.omega_n.tolist(),
+               "zeta": sweep.zeta.tolist(), "positions": sweep.positions.tolist(),
+               "stable_fraction": sweep.stable.mean(axis=0).tolist(),
+               "largest_stable_omega_n": [[None if np.isinf(v) else float(v) for v in row]
+                                          for row in sweep.largest_stable_omega_n]}
+    if not args.no_plots:
+        from c4drake import analysis_plots as plots
+
+        for i, omega in enumerate(sweep.omega_n):
+            files.append(plots.plot_pole_map(sweep, out / f"poles_wn{omega:g}.png", i))
+        files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png"))
+        omega = np.logspace(-1, np.log10(np.pi / sweep.period) if sweep.discrete else 4, 200)
+        responses = {}
+        for value in sweep.omega_n:
+            system = an.linearize_closed_loop(scenario, positions[0],
+                                              an.gains_for(scenario, value, sweep.zeta[0]),
+                                              sweep.period)
+            responses[f"ω_n = {value:g}"] = an.frequency_response(system, omega)
+        files.append(plots.plot_frequency_response(omega, responses,
+                                                   out / "disturbance_response.png"))
+    files.append(write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n"))
+    sampling = f"Δt = {sweep.period:g} s" if sweep.discrete else "continuous control"
+    print(f"{args.scenario}: {scenario.plant.model} plant, {sampling}, "
+          f"{len(positions)} points × {len(sweep.omega_n)} ω_n × {len(sweep.zeta)} ζ")
+    for j, zeta in enumerate(sweep.zeta):
+        for i, omega in enumerate(sweep.omega_n):
+            print(f"  ζ = {zeta:g}, ω_n = {omega:g} rad/s: stable at "
+                  f"{int(sweep.stable[:, i, j].sum())} of {len(positions)} points, "
+                  f"worst margin {sweep.margin[:, i, j].max():.4g}")
+        largest = sweep.largest_stable_omega_n[:, j]
+        print(f"  ζ = {zeta:g}: largest stable ω_n over the grid "
+              f"{largest.min():.4g} … {largest.max():.4g} rad/s")
+    for path in files:
+        print(f"  wrote {path}")
+    return 0

@@ -1,0 +1,242 @@
+"""Closed-loop linearisation and gain analysis against analytic and finite-difference answers."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from c4drake import analysis as an
+from c4drake.scenario import load_scenario
+from c4drake.statics import GRAVITY
+from c4drake.systems.computed_torque import ControllerGains
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+#: The paper's controller-study layers (section 3.2): scenario file → layer height z.
+LAYERS = {"paper_circle": 3.0, "paper_circle_h15_z18": 18.0, "paper_circle_h30_z33": 33.0}
+
+
+def scenario(name="paper_circle", **allocator):
+    s = load_scenario(DIAGRAMS / f"{name}.yaml")
+    return dataclasses.replace(s, allocator=dataclasses.replace(s.allocator, **allocator))
+
+
+def layer_points(z, radius=15.0, n=6):
+    th = np.linspace(0.0, 2 * np.pi, n, endpoint=False) + 0.3
+    return np.vstack([[0.0, 0.0, z], np.column_stack([radius * np.cos(th), radius * np.sin(th),
+                                                       np.full(n, z)])])
+
+
+def assert_same_poles(actual, expected, atol):
+    """Each expected pole matched to its own nearest actual pole within `atol` (a multiset)."""
+    actual = list(np.asarray(actual, dtype=complex))
+    assert len(actual) == len(expected)
+    for pole in expected:
+        k = int(np.argmin(np.abs(np.asarray(actual) - pole)))
+        assert abs(actual[k] - pole) <= atol, (pole, actual)
+        actual.pop(k)
+
+
+def designed_poles(omega_n, zeta):
+    """−ζω_n ± ω_n √(ζ² − 1) (eq. 25), twice per axis, six axes."""
+    root = np.sqrt(complex(zeta**2 - 1.0))
+    return np.sort_complex(np.repeat([omega_n * (-zeta + root), omega_n * (-zeta - root)], 6))
+
+
+@pytest.mark.parametrize("name", sorted(LAYERS))
+def test_rigid_continuous_poles_are_the_designed_ones(name):
+    """7 points per layer × 3 layers = 21 points; ζ = 1 (double pole −ω_n) and ζ = 0.6, 1.5.
+
+    A defective double pole is computed to only ≈ √ε ω_n, so ζ = 1 is also checked through
+    its minimal polynomial: (A + ω_n I)² = 0 to 1e-9 of ω_n².
+    """
+    s = scenario(name)
+    for k, p in enumerate(layer_points(LAYERS[name])):
+        for omega_n, zeta in [(50.0, 1.0), (250.0, 1.0), (10.0, 0.6 if k % 2 else 1.5)]:
+            A = an.linearize_closed_loop(s, p, ControllerGains.from_natural_frequency(
+                omega_n, zeta)).A()
+            assert_same_poles(np.linalg.eigvals(A), designed_poles(omega_n, zeta),
+                              1e-6 * omega_n)
+            if zeta == 1.0:
+                S = A + omega_n * np.eye(12)
+                assert np.abs(S @ S).max() <= 1e-9 * omega_n**2
+
+
+def test_pieces_compose_to_the_whole_diagrams_linearisation():
+    """OperatingPoint's A_p + B_u K C (each piece Linearize'd) = Linearize of the diagram."""
+    for s, p in [(scenario(t_min=100.0), [15.0, 0.0, 3.0]),
+                 (dataclasses.replace(scenario(t_min=100.0), plant=dataclasses.replace(
+                     scenario().plant, model="elastic")), [5.0, -8.0, 10.0])]:
+        whole = an.linearize_closed_loop(s, p)
+        pieces = an.OperatingPoint(s, p).closed_loop()
+        for name in ("A", "B", "C", "D"):
+            a, b = getattr(whole, name)(), getattr(pieces, name)()
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
+
+
+def finite_difference_A(regulator, context, h):
+    """Central differences of ẋ = f(x) of the float diagram, column by column."""
+    diagram = regulator.diagram
+    x0 = context.get_continuous_state_vector().CopyToVector()
+    probe = context.Clone()
+    columns = []
+    for i in range(len(x0)):
+        f = []
+        for sign in (1.0, -1.0):
+            x = x0.copy()
+            x[i] += sign * h[i]
+            probe.SetContinuousState(x)
+            f.append(diagram.EvalTimeDerivatives(probe).CopyToVector())
+        columns.append((f[0] - f[1]) / (2.0 * h[i]))
+    return np.column_stack(columns)
+
+
+@pytest.mark.parametrize("t_ref, position, model, active", [
+    (None, [15.0, 0.0, 3.0], "rigid", True),     # T_ref = t_min: lower bounds active
+    ([500.0], [8.0, -6.0, 3.0], "rigid", False),  # T_ref = 500 N: no bound active
+    (None, [12.0, 9.0, 3.0], "elastic", True),
+    ([500.0], [0.0, 0.0, 10.0], "elastic", False),
+])
+def test_linearised_A_matches_finite_differences(t_ref, position, model, active):
+    """The QP (t_min = 100 N) differentiated on its active set, with and without active bounds."""
+    s = scenario(t_min=100.0, t_ref=t_ref)
+    s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, model=model))
+    gains = ControllerGains.from_natural_frequency(50.0, 1.0)
+    point = an.OperatingPoint(s, position, gains)
+    assert bool(np.any(point.active_set != 0)) is active
+    assert point.u.min() > 0.0  # every cable taut, so the loop is smooth there
+    A = an.linearize_closed_loop(s, position, gains).A()
+    regulator = point.regulator
+    x0 = point.context.get_continuous_state_vector().CopyToVector()
+    h = 1e-6 * np.maximum(1.0, np.abs(x0))
+    A_fd = finite_difference_A(regulator, point.context, h)
+    assert np.abs(A - A_fd).max() <= 1e-5 * np.abs(A).max()
+
+
+def zoh_pd_double_integrator(omega_n, zeta, dt):
+    """Analytic ZOH: x = [e, ė], ë = −u, u = k_p e + k_v ė held; Φ − Γ K."""
+    Phi = np.array([[1.0, dt], [0.0, 1.0]])
+    Gamma = np.array([[0.5 * dt**2], [dt]])
+    K = np.array([[omega_n**2, 2.0 * zeta * omega_n]])
+    return np.linalg.eigvals(Phi - Gamma @ K)
+
+
+@pytest.mark.parametrize("omega_n, zeta, dt", [(50.0, 1.0, 1e-3), (250.0, 1.0, 1e-3),
+                                               (50.0, 0.7, 1e-2), (80.0, 1.0, 1e-2)])
+def test_sampled_poles_are_the_zero_order_hold_discretisation(omega_n, zeta, dt):
+    """The analytic ZOH map of the PD-controlled double integrator, q̈ = M⁻¹ v held over Δt.
+
+    What is held is the tension vector, so within a period the cables' wrench turns with the
+    pose by their geometric stiffness K_g (`stiffness_matrix`, independent): q̈ = −M⁻¹K_g q +
+    M⁻¹ v_k with v_k = −M (K_p q_k + K_v q̇_k) + K_g q_k, discretised with scipy's expm. It
+    matches to 1e-9; and K_g's share is small, so the poles are within 3e-3 of the plain
+    double integrator's (Φ − Γ K per axis).
+    """
+    from scipy.linalg import expm
+    from test_elastic_cable_plant import mass_matrix, stiffness_matrix
+
+    s = scenario(t_min=100.0)
+    p = np.array([10.0, 10.0, 3.0])
+    gains = ControllerGains.from_natural_frequency(omega_n, zeta)
+    system = an.linearize_closed_loop(s, p, gains, period=dt)
+    assert system.time_period() == dt
+    A = system.A()
+
+    tensions = an.OperatingPoint(s, p, gains).u / s.plant.reel_radius
+    K_g = stiffness_matrix(s.geometry, p, tensions)
+    M = mass_matrix(s.plant.mass, s.plant.inertia_moments(1.0))
+    Minv = np.linalg.inv(M)
+    F = np.zeros((18, 18))
+    F[0:6, 6:12] = np.eye(6)
+    F[6:12, 0:6] = -Minv @ K_g
+    F[6:12, 12:18] = Minv
+    E = expm(F * dt)
+    Phi, Gamma = E[:12, :12], E[:12, 12:]
+    K = np.hstack([M * omega_n**2, M * 2.0 * zeta * omega_n])
+    expected = Phi + Gamma @ (-K + np.hstack([K_g, np.zeros((6, 6))]))
+    np.testing.assert_allclose(A, expected, rtol=0, atol=1e-9)
+
+    z = zoh_pd_double_integrator(omega_n, zeta, dt)
+    assert_same_poles(np.linalg.eigvals(A), np.repeat(z, 6), 3e-3)
+
+
+def test_sampled_stability_limit_is_omega_n_dt_1_for_critical_damping():
+    """Jury's test on z² − (2 − a²/2 − 2ζa) z + (1 − 2ζa + a²/2), a = ω_n Δt, gives
+    a < min(1/ζ, 4ζ); for ζ = 1, ω_n Δt < 1 (to 1e-3: the held tensions' geometric stiffness)."""
+    point = an.OperatingPoint(scenario(t_min=100.0), [0.0, 8.0, 3.0])
+    for dt, zeta in [(1e-3, 1.0), (1e-2, 1.0), (1e-2, 0.4)]:
+        limit = an.largest_stable_omega_n(point, zeta, dt, (10.0, 20.0), rtol=1e-6)
+        assert limit == pytest.approx(min(1.0 / zeta, 4.0 * zeta) / dt, rel=1e-3)
+
+
+def test_continuous_rigid_exact_loop_is_stable_for_every_gain():
+    point = an.OperatingPoint(scenario(), [0.0, 0.0, 3.0])
+    assert an.largest_stable_omega_n(point, 1.0, 0.0, (10.0, 100.0), omega_max=1e4) == np.inf
+
+
+def test_model_error_moves_equilibrium_and_poles():
+    """Controller mass m_c = 1.1 m: the error e_z = p_d − p settles at g (m/m_c − 1)/k_p,
+    the translation poles are the roots of s² + (m_c/m)(k_v s + k_p)."""
+    s = scenario(t_min=100.0)
+    m, ratio = s.plant.mass, 1.1
+    s = dataclasses.replace(s, controller=dataclasses.replace(
+        s.controller, model=dataclasses.replace(s.controller.model, mass=ratio * m)))
+    omega_n, p = 20.0, np.array([5.0, 0.0, 3.0])
+    gains = ControllerGains.from_natural_frequency(omega_n, 1.0)
+    point = an.OperatingPoint(s, p, gains)
+    z_error = GRAVITY * (1.0 / ratio - 1.0) / omega_n**2
+    np.testing.assert_allclose(point.x_ee[:3], p - [0.0, 0.0, z_error], atol=1e-9)
+    poles = np.sort_complex(np.linalg.eigvals(point.closed_loop(gains).A()))
+    translation = np.roots([1.0, ratio * 2.0 * omega_n, ratio * omega_n**2])
+    rotation = np.roots([1.0, 2.0 * omega_n, omega_n**2])   # the inertia is still exact
+    assert np.all([np.min(np.abs(poles - r)) < 1e-5 for r in translation])
+    assert np.sum(np.abs(poles - rotation[0]) < 1e-3) >= 6
+
+
+def test_lqr_reproduces_computed_torque_on_the_rigid_model():
+    for zeta in (1.0, 0.8):
+        c = an.lqr_comparison(scenario(t_min=100.0), [7.0, -3.0, 3.0], 50.0, zeta)
+        np.testing.assert_allclose(c.K_lqr, c.K_ct, rtol=1e-6, atol=1e-6 * np.abs(c.K_ct).max())
+        assert_same_poles(c.poles_lqr, designed_poles(50.0, zeta), 1e-5 * 50)
+
+
+def test_disturbance_frequency_response_of_the_rigid_loop():
+    """F_R → e: H(jω) = −1 / (m (ω_n² − ω² + 2ζω_n jω)) on each axis, no coupling."""
+    s = scenario()
+    omega_n, zeta = 50.0, 1.0
+    system = an.linearize_closed_loop(s, [3.0, 4.0, 3.0],
+                                      ControllerGains.from_natural_frequency(omega_n, zeta))
+    w = np.logspace(-1, 4, 30)
+    H = an.frequency_response(system, w)
+    expected = -1.0 / (s.plant.mass * (omega_n**2 - w**2 + 2j * zeta * omega_n * w))
+    for i in range(3):
+        np.testing.assert_allclose(H[:, i, i], expected, rtol=1e-8)
+    off = H.copy()
+    off[:, range(3), range(3)] = 0.0
+    assert np.abs(off).max() <= 1e-9 * np.abs(expected).max()
+
+
+def test_elastic_default_cable_loses_stability_at_low_gain():
+    """The verdict's mechanism, checked at one point: the paper's τ = r T_d through reel inertia
+    and cable compliance is stable only far below ω_n = 50 rad/s."""
+    s = scenario(t_min=100.0)
+    s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, model="elastic"))
+    point = an.OperatingPoint(s, [15.0, 0.0, 3.0])
+    limit = an.largest_stable_omega_n(point, 1.0, 0.0, (1.0, 2.0, 5.0))
+    assert 1.0 < limit < 10.0
+
+
+def test_sweep_is_identical_on_a_process_pool_and_on_dask():
+    distributed = pytest.importorskip("dask.distributed")
+    s = scenario(t_min=100.0)
+    positions = [[15.0, 0.0, 3.0], [0.0, 0.0, 3.0]]
+    args = (s, positions, [20.0, 300.0], [1.0])
+    pool = an.gain_sweep(*args, period=0.005)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = an.gain_sweep(*args, executor=client.get_executor(), period=0.005)
+    for name in ("poles", "margin", "stable", "min_damping_ratio", "largest_stable_omega_n"):
+        np.testing.assert_array_equal(getattr(dask, name), getattr(pool, name))
+    np.testing.assert_allclose(pool.largest_stable_omega_n, 1.0 / 0.005, rtol=1e-3)
+    assert pool.stable[:, 0, 0].all() and not pool.stable[:, 1, 0].any()
