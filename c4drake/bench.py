@@ -1,0 +1,826 @@
+"""Benchmarks of c4drake against peers measured in the same run (`c4drake bench`).
+
+Each workload is a function `w<k>_<name>(quick) -> Workload`; `run` calls them in turn and
+`format_report` prints the table. Times are wall-clock (`time.perf_counter`) per item — one QP,
+one pose, one linearisation point, one simulated second — as median and 95th percentile; each
+c4drake row carries its ratio (c4drake median ÷ baseline median, < 1 means c4drake is faster)
+to every baseline of its workload. Peak memory is the peak resident set size (Linux VmHWM,
+reset through /proc/self/clear_refs before each variant, so each variant's own peak), or of
+the child process for W5.
+
+Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
+`bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from c4drake.errors import InputError
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5")
+_SEED = 20260808
+
+
+@dataclasses.dataclass
+class Row:
+    """One variant of a workload: per-item times (s), throughput and peak memory (MB)."""
+
+    variant: str
+    item: str
+    count: int
+    median: float
+    p95: float
+    total: float
+    peak_memory_mb: float
+    baseline: bool = False
+    ratios: dict = dataclasses.field(default_factory=dict)   # baseline variant → ratio
+    notes: str = ""
+
+    @property
+    def per_second(self) -> float:
+        return self.count / self.total if self.total > 0 else math.inf
+
+
+@dataclasses.dataclass
+class Target:
+    text: str
+    met: bool
+    detail: str
+
+
+@dataclasses.dataclass
+class Workload:
+    key: str
+    title: str
+    rows: list = dataclasses.field(default_factory=list)
+    targets: list = dataclasses.field(default_factory=list)
+    notes: list = dataclasses.field(default_factory=list)
+    checks: dict = dataclasses.field(default_factory=dict)
+    skipped: str = ""
+
+    def row(self, variant) -> Optional[Row]:
+        return next((r for r in self.rows if r.variant == variant), None)
+
+    def compare(self, variant, baselines) -> None:
+        """Set `variant`'s ratio to each baseline row that ran."""
+        mine = self.row(variant)
+        for name in baselines:
+            other = self.row(name)
+            if mine is not None and other is not None and other.median > 0:
+                mine.ratios[name] = mine.median / other.median
+
+
+# ---------------------------------------------------------------------------------------------
+# Measuring
+# ---------------------------------------------------------------------------------------------
+
+def _reset_peak_memory() -> None:
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
+
+
+def peak_memory_mb() -> float:
+    """Peak resident set size of this process since the last reset (VmHWM), MB."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def time_items(fn: Callable, items, warmup: int = 5):
+    """Call fn(item) for every item; returns (results, per-item seconds, total seconds)."""
+    items = list(items)
+    for item in items[:warmup]:
+        fn(item)
+    results, times = [], np.empty(len(items))
+    clock = time.perf_counter
+    start = clock()
+    for k, item in enumerate(items):
+        t0 = clock()
+        results.append(fn(item))
+        times[k] = clock() - t0
+    return results, times, clock() - start
+
+
+def _row(variant, item, times, total, baseline=False, notes="", count=None) -> Row:
+    times = np.asarray(times, dtype=float)
+    return Row(variant, item, len(times) if count is None else count,
+               float(np.median(times)), float(np.percentile(times, 95)), float(total),
+               peak_memory_mb(), baseline, notes=notes)
+
+
+def _measure(workload, variant, item, fn, items, baseline=False, warmup=5):
+    """Time `fn` over `items` as a row of `workload`; returns the results."""
+    _reset_peak_memory()
+    results, times, total = time_items(fn, items, warmup)
+    workload.rows.append(_row(variant, item, times, total, baseline))
+    return results
+
+
+def _have(module) -> bool:
+    try:
+        __import__(module)
+    except ImportError:
+        return False
+    return True
+
+
+def _missing(workload, variant, module) -> None:
+    workload.notes.append(f"{variant}: skipped, `{module}` is not installed (pip install "
+                          "'c4drake[bench]')")
+
+
+def _version(package) -> str:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def machine_info() -> dict:
+    """CPU model, cores, memory, OS and the versions the numbers depend on."""
+    cpu = platform.processor() or platform.machine()
+    memory_gb = float("nan")
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name")), cpu)
+        with open("/proc/meminfo") as f:
+            memory_gb = next(int(line.split()[1]) for line in f
+                             if line.startswith("MemTotal")) / 1024.0**2
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gb": round(memory_gb, 1),
+            "os": f"{platform.system()} {platform.release()}",
+            "python": platform.python_version(), "numpy": np.__version__,
+            "drake": _version("drake"), "scipy": _version("scipy"),
+            "quadprog": _version("quadprog"),
+            "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE", "not set")}
+
+
+# ---------------------------------------------------------------------------------------------
+# W1 allocation
+# ---------------------------------------------------------------------------------------------
+
+def _random_rotation(rng, max_angle=0.3):
+    """Rotation by at most `max_angle` rad about a random axis (Rodrigues' formula)."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    angle = rng.uniform(-max_angle, max_angle)
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def allocation_sets(quick=False, t_max=10_000.0):
+    """The W1 QP sequences: [(name, t_min, Js, ws, warm start)].
+
+    The paper's circle (tension study, section 2.2: centre (0, 0, 5), R = 15 m, lower pulleys at
+    h = 3 m, the 1000 N end-effector) in 0.1° steps with t_min = 0 and t_min = 100 N, solved in
+    order with the previous active set (as the allocator does); and random poses (rotation up
+    to 0.3 rad) with wrenches w = J T_rand, T_rand uniform in [0, 3000] N — feasible by
+    construction, no correlation between items, solved cold.
+    """
+    from c4drake.geometry import C4Geometry
+    from c4drake.statics import PAPER_MASS, required_wrench
+
+    geometry = C4Geometry()
+    theta = np.deg2rad(np.arange(0.0, 360.0, 3.0 if quick else 0.1))
+    circle = np.column_stack([15 * np.cos(theta), 15 * np.sin(theta), np.full_like(theta, 5.0)])
+    Js = list(geometry.jacobians(circle))
+    w = required_wrench(PAPER_MASS)
+    rng = np.random.default_rng(_SEED)
+    random_J, random_w = [], []
+    for _ in range(100 if quick else 2000):
+        p = np.array([rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(4.0, 45.0)])
+        J = geometry.jacobian(p, _random_rotation(rng))
+        random_J.append(J)
+        random_w.append(J @ rng.uniform(0.0, 3000.0, geometry.num_cables))
+    return [("circle, t_min = 0", 0.0, Js, [w] * len(Js), True),
+            ("circle, t_min = 100 N", 100.0, Js, [w] * len(Js), True),
+            ("random wrenches and poses", 0.0, random_J, random_w, False)]
+
+
+class QuadprogAllocation:
+    """quadprog's min ½ xᵀG x − aᵀx s.t. Cᵀx ≥ b (first meq rows equalities) for
+    min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max: G = 2 I, a = 2 t_min, C = [Jᵀ, I, −I],
+    b = [w, t_min, −t_max]. C and b are allocated once and J, w copied in per call."""
+
+    def __init__(self, t_min, t_max, m=12):
+        import quadprog
+
+        self._solve = quadprog.solve_qp
+        self._G = 2.0 * np.eye(m)
+        self._a = np.full(m, 2.0 * t_min)
+        self._C = np.hstack([np.zeros((m, 6)), np.eye(m), -np.eye(m)])
+        self._b = np.concatenate([np.zeros(6), np.full(m, t_min), np.full(m, -t_max)])
+
+    def __call__(self, J, w):
+        self._C[:, :6] = J.T
+        self._b[:6] = w
+        return self._solve(self._G, self._a, self._C, self._b, 6)[0]
+
+
+def _program_per_call(t_min, t_max):
+    """A new MathematicalProgram and Solve() per call: what a straightforward pydrake user
+    writes."""
+    from pydrake.solvers import MathematicalProgram, Solve
+
+    def solve(J, w):
+        prog = MathematicalProgram()
+        T = prog.NewContinuousVariables(J.shape[1], "T")
+        prog.AddQuadraticCost(2 * np.eye(J.shape[1]), np.full(J.shape[1], -2 * t_min), T,
+                              is_convex=True)
+        prog.AddLinearEqualityConstraint(J, w, T)
+        prog.AddBoundingBoxConstraint(t_min, t_max, T)
+        result = Solve(prog)
+        return result.GetSolution(T) if result.is_success() else np.full(J.shape[1], np.nan)
+    return solve
+
+
+def _osqp_built_once(t_min, t_max, m=12):
+    """One MathematicalProgram, its coefficients updated per call, solved with OSQP."""
+    from pydrake.solvers import MathematicalProgram, OsqpSolver
+
+    prog = MathematicalProgram()
+    T = prog.NewContinuousVariables(m, "T")
+    prog.AddQuadraticCost(2 * np.eye(m), np.full(m, -2 * t_min), T, is_convex=True)
+    eq = prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), T)
+    prog.AddBoundingBoxConstraint(t_min, t_max, T)
+    solver = OsqpSolver()
+
+    def solve(J, w):
+        eq.evaluator().UpdateCoefficients(J, w)
+        result = solver.Solve(prog)
+        return result.GetSolution(T) if result.is_success() else np.full(m, np.nan)
+    return solve
+
+
+W1_BASELINES = ("quadprog", "MathematicalProgram + Solve() per call", "OSQP, program built once")
+
+
+def w1_allocation(quick=False) -> Workload:
+    """W1: the same QP sequences solved by c4drake's TensionQP and by three peers."""
+    from c4drake.tensions import TensionQP
+
+    t_max = 10_000.0
+    workload = Workload("W1", "allocation (one QP per item)")
+    have_quadprog = _have("quadprog")
+    for name, t_min, Js, ws, warm in allocation_sets(quick, t_max):
+        qp = TensionQP(t_min, t_max)
+        previous = [None]
+
+        def allocate(k, qp=qp, warm=warm, previous=previous, Js=Js, ws=ws):
+            result = qp.solve(Js[k], ws[k], previous[0] if warm else None)
+            previous[0] = result.active_set
+            return result.tensions
+
+        items = range(len(Js))
+        ours = f"{name}: c4drake TensionQP ({'warm' if warm else 'cold'})"
+        T = np.array(_measure(workload, ours, "QP", allocate, items, warmup=0))
+        peers = [("quadprog", QuadprogAllocation(t_min, t_max) if have_quadprog else None),
+                 ("MathematicalProgram + Solve() per call", _program_per_call(t_min, t_max)),
+                 ("OSQP, program built once", _osqp_built_once(t_min, t_max))]
+        for peer, solve in peers:
+            variant = f"{name}: {peer}"
+            if solve is None:
+                _missing(workload, variant, "quadprog")
+                continue
+            T_peer = np.array(_measure(workload, variant, "QP",
+                                       lambda k, solve=solve: solve(Js[k], ws[k]), items,
+                                       baseline=True, warmup=0))
+            diff = float(np.nanmax(np.abs(T - T_peer))) if np.all(np.isfinite(T_peer)) \
+                else math.inf
+            workload.row(variant).notes = f"max |T − T_c4drake| {diff:.2g} N"
+            workload.checks[variant] = {"max_tension_difference": diff,
+                                        "tolerance": 1e-6 * t_max}
+        residual = max(float(np.linalg.norm(J @ t - w)) for J, t, w in zip(Js, T, ws))
+        workload.row(ours).notes = f"max ‖J T − w‖ {residual:.2g} N"
+        workload.compare(ours, [f"{name}: {p}" for p in W1_BASELINES])
+        mine = workload.row(ours)
+        for peer, bound, text in (("quadprog", 1.0, "≤ 1.0 × quadprog"),
+                                  ("MathematicalProgram + Solve() per call", 0.1,
+                                   "≥ 10× faster than a program per call")):
+            ratio = mine.ratios.get(f"{name}: {peer}")
+            if ratio is not None:
+                workload.targets.append(Target(f"{name}: {text}", ratio <= bound,
+                                               f"ratio {ratio:.2f}"))
+        check = workload.checks.get(f"{name}: quadprog")
+        if check is not None:
+            workload.targets.append(Target(
+                f"{name}: tensions = quadprog's within 1e-6 · t_max",
+                check["max_tension_difference"] <= check["tolerance"],
+                f"max difference {check['max_tension_difference']:.2g} N"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W2 simulation
+# ---------------------------------------------------------------------------------------------
+
+def _circle_scenario(period, duration):
+    import copy
+
+    from c4drake.scenario import load_scenario
+
+    scenario = load_scenario(DIAGRAMS / "paper_circle.yaml")
+    controller = copy.copy(scenario.controller)
+    controller.period = period
+    scenario = dataclasses.replace(scenario, controller=controller, duration=duration)
+    scenario.validate()
+    return scenario
+
+
+def _drake_lap(scenario, chunk=1.0):
+    """Simulate the closed-loop Diagram (as `c4drake.simulation.simulate` does), timing each
+    `chunk` of simulated time. Returns (per-chunk seconds, total, steps, derivative
+    evaluations, final state)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    from c4drake.simulation import build_closed_loop
+
+    loop = build_closed_loop(scenario)
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    context = simulator.get_mutable_context()
+    plant_context = loop.plant.GetMyMutableContextFromRoot(context)
+    loop.plant.SetState(plant_context, scenario.start_position())
+    t0 = scenario.simulator.start_time
+    ends = t0 + np.arange(chunk, scenario.simulation_duration() + 1e-9, chunk)
+    times = np.empty(len(ends))
+    start = time.perf_counter()
+    simulator.Initialize()
+    for k, end in enumerate(ends):
+        t_start = time.perf_counter()
+        simulator.AdvanceTo(end)
+        times[k] = time.perf_counter() - t_start
+    total = time.perf_counter() - start
+    x = plant_context.get_continuous_state_vector().CopyToVector()
+    return (times, total, simulator.get_num_steps_taken(),
+            simulator.get_integrator().get_num_derivative_evaluations(), x)
+
+
+class ClosedLoopODE:
+    """The closed loop of `build_closed_loop` as one Python right-hand side, for scipy.
+
+    The same computations as the Drake systems: the trajectory's (p_d, v_d, a_d), computed
+    torque (eq. 18–24, `computed_torque`), the same `TensionAllocator`'s `allocate` (eq. 3–8 or
+    the QP, warm-started with the previous active set, saturation included) and the rigid
+    plant (eq. 9 / 12, `rigid_body_acceleration` with the cables' J max(T, 0)).
+    """
+
+    def __init__(self, scenario):
+        from c4drake.systems.tension_allocator import TensionAllocator
+
+        geometry, plant = scenario.geometry, scenario.plant
+        allocation = scenario.allocator
+        self.trajectory = scenario.trajectory
+        self.mass = plant.mass
+        self.inertia = np.diag(plant.inertia_moments(geometry.ee_side))
+        self.inertia_inverse = np.linalg.inv(self.inertia)
+        self.cg_offset = np.asarray(plant.cg_offset, dtype=float)
+        self.kp, self.kv = scenario.controller.gains().diagonals()
+        self.allocator = TensionAllocator(
+            geometry, allocation.method, allocation.t_min, allocation.t_max, plant.reel_radius,
+            0.0, t_ref=allocation.vector("t_ref", 12), weights=allocation.vector("weights", 12),
+            null_vector=allocation.vector("null_vector", 12),
+            lower_tensions=allocation.vector("lower_tensions", 4),
+            saturation=allocation.saturation, mass=plant.mass, cg_offset=plant.cg_offset)
+        self.anchors = np.array(geometry.anchor_points(), dtype=float)
+        self.body = np.array(geometry.body_points(), dtype=float)
+        self._active_set, self._infeasible = None, False
+        self.evaluations = 0
+
+    def tensions(self, t, x):
+        """The controller and the allocator at (t, x): the commanded tensions T."""
+        from c4drake.systems.computed_torque import computed_torque
+        from c4drake.systems.tension_allocator import rotation_matrix
+
+        p_d, v_d, a_d = self.trajectory.evaluate(t)
+        w = computed_torque(x, p_d, v_d, a_d, self.kp, self.kv, self.mass, self.inertia,
+                            self.cg_offset)
+        R = rotation_matrix(x[3:6])
+        result = self.allocator.allocate(self.allocator.jacobian(x, R), w, self._active_set, R,
+                                         self._infeasible)
+        self._active_set, self._infeasible = result.active_set, result.status == "infeasible"
+        return result.tensions
+
+    def plant(self, x, T):
+        """ẋ of the rigid plant (eq. 9) pulled with max(T, 0)."""
+        from pydrake.math import RollPitchYaw
+
+        from c4drake.geometry import structure_matrix, unit_vectors
+        from c4drake.systems.cable_plant import rigid_body_acceleration
+
+        rpy = RollPitchYaw(x[3:6])
+        R = rpy.ToRotationMatrix().matrix()
+        arms = self.body @ R.T
+        unit, _ = unit_vectors(self.anchors, x[:3][None, :] + arms)
+        wrench = structure_matrix(unit, arms) @ np.maximum(T, 0.0)
+        a, alpha = rigid_body_acceleration(R, x[9:12], wrench, self.mass, self.inertia,
+                                           self.cg_offset, inertia_inverse=self.inertia_inverse)
+        return np.concatenate([x[6:9], rpy.CalcRpyDtFromAngularVelocityInParent(x[9:12]), a,
+                               alpha])
+
+    def __call__(self, t, x):
+        self.evaluations += 1
+        return self.plant(x, self.tensions(t, x))
+
+
+def _scipy_lap(scenario, chunk=1.0):
+    """The same closed loop integrated by scipy's solve_ivp (RK23, Bogacki–Shampine, the pair
+    of Drake's runge_kutta3) with rtol = atol = the scenario's accuracy and its max step;
+    sampled control holds T over each period and integrates the plant between samples.
+    Returns (per-chunk seconds, total, steps, right-hand-side evaluations, final state)."""
+    from scipy.integrate import solve_ivp
+
+    ode = ClosedLoopODE(scenario)
+    config = scenario.simulator
+    tol = dict(rtol=config.accuracy, atol=config.accuracy, max_step=config.max_step_size)
+    period = scenario.controller.period
+    x = np.zeros(12)
+    x[:3] = scenario.start_position()
+    t = config.start_time
+    ends = t + np.arange(chunk, scenario.simulation_duration() + 1e-9, chunk)
+    times = np.empty(len(ends))
+    steps = evaluations = 0
+    start = time.perf_counter()
+    for k, end in enumerate(ends):
+        t_start = time.perf_counter()
+        if period > 0:
+            samples = np.arange(t, end - 0.5 * period, period)
+            for t_k in samples:
+                T = ode.tensions(t_k, x)
+                sol = solve_ivp(lambda _, y, T=T: ode.plant(y, T), (t_k, t_k + period), x,
+                                method="RK23", **tol)
+                x, steps, evaluations = sol.y[:, -1], steps + len(sol.t) - 1, \
+                    evaluations + sol.nfev
+        else:
+            sol = solve_ivp(ode, (t, end), x, method="RK23", **tol)
+            x, steps, evaluations = sol.y[:, -1], steps + len(sol.t) - 1, \
+                evaluations + sol.nfev
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed at t = {t}: {sol.message}")
+        t = end
+        times[k] = time.perf_counter() - t_start
+    return times, time.perf_counter() - start, steps, evaluations, x
+
+
+def w2_simulation(quick=False) -> Workload:
+    """W2: one lap of diagrams/paper_circle.yaml, continuous and sampled at 1 kHz."""
+    duration = 1.0 if quick else 60.0
+    workload = Workload("W2", f"simulation ({duration:g} s of paper_circle.yaml, item = one "
+                              "simulated second)")
+    have_scipy = _have("scipy")
+    for label, period, target in (("continuous", 0.0, 100.0), ("sampled 1 kHz", 0.001, 20.0)):
+        scenario = _circle_scenario(period, duration)
+        ours = f"{label}: c4drake Diagram + Simulator"
+        _reset_peak_memory()
+        times, total, steps, evaluations, x_drake = _drake_lap(scenario)
+        workload.rows.append(_row(ours, "sim s", times, total,
+                                  notes=f"RTF {duration / total:.3g}, {steps} steps, "
+                                        f"{evaluations} derivative evaluations"))
+        peer = f"{label}: scipy solve_ivp (RK23)"
+        if have_scipy:
+            _reset_peak_memory()
+            times, total_s, steps, evaluations, x_scipy = _scipy_lap(scenario)
+            gap = float(np.linalg.norm(x_scipy[:3] - x_drake[:3]))
+            workload.rows.append(_row(peer, "sim s", times, total_s, baseline=True,
+                                      notes=f"RTF {duration / total_s:.3g}, {steps} steps, "
+                                            f"{evaluations} evaluations, end position "
+                                            f"{gap:.2g} m from Drake's"))
+            workload.checks[peer] = {"final_position_gap_m": gap}
+            workload.compare(ours, [peer])
+        else:
+            _missing(workload, peer, "scipy")
+        rtf = duration / total
+        workload.checks[ours] = {"realtime_factor": rtf, "final_state": x_drake.tolist()}
+        workload.targets.append(Target(f"{label}: ≥ {target:g}× real time", rtf >= target,
+                                       f"{rtf:.3g}× ({rtf / target:.2g} of the target)"))
+        ratio = workload.row(ours).ratios.get(peer)
+        if ratio is not None:
+            workload.targets.append(Target(f"{label}: faster than scipy", ratio < 1.0,
+                                           f"ratio {ratio:.2f}"))
+    workload.notes.append("scipy side: the same controller, allocator (TensionAllocator."
+                          "allocate, QP warm-started) and rigid plant per evaluation, "
+                          "rtol = atol = simulator.accuracy, max_step = simulator.max_step_size")
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W3 linearisation
+# ---------------------------------------------------------------------------------------------
+
+_POLES_SCENARIO = None
+
+
+def _poles_init(path):
+    global _POLES_SCENARIO
+    from c4drake.scenario import load_scenario
+    _POLES_SCENARIO = load_scenario(path)
+
+
+def _poles_at(position):
+    from c4drake.analysis import closed_loop_poles
+    return closed_loop_poles(_POLES_SCENARIO, position)
+
+
+def linearisation_points(quick=False):
+    """Workspace points around the paper's controller circle (z = 3 m, R ≤ 18 m), seeded."""
+    rng = np.random.default_rng(_SEED)
+    n = 20 if quick else 1000
+    r, a = 18.0 * np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack([r * np.cos(a), r * np.sin(a), rng.uniform(2.0, 10.0, n)])
+
+
+def w3_linearisation(quick=False) -> Workload:
+    """W3: closed-loop poles (`c4drake.analysis.closed_loop_poles`) at workspace points, on one
+    process and on a process pool over all cores."""
+    workload = Workload("W3", "linearisation (closed-loop poles, item = one point)")
+    try:
+        from c4drake.analysis import closed_loop_poles  # noqa: F401
+    except ImportError:
+        workload.skipped = "not available: c4drake.analysis.closed_loop_poles is missing"
+        return workload
+    path = str(DIAGRAMS / "paper_circle.yaml")
+    points = linearisation_points(quick)
+    _poles_init(path)
+    single = _measure(workload, "one process", "point", _poles_at, points, warmup=2)
+    cores = os.cpu_count() or 1
+    _reset_peak_memory()
+    with concurrent.futures.ProcessPoolExecutor(cores, initializer=_poles_init,
+                                                initargs=(path,)) as pool:
+        list(pool.map(_poles_at, points[:cores]))
+        start = time.perf_counter()
+        pooled = list(pool.map(_poles_at, points, chunksize=max(1, len(points) // (8 * cores))))
+        total = time.perf_counter() - start
+    per = total / len(points)
+    workload.rows.append(Row(f"process pool, {cores} workers", "point", len(points), per, per,
+                             total, peak_memory_mb(), notes="median, p95: wall ÷ points"))
+    diff = max(float(np.max(np.abs(np.sort_complex(a) - np.sort_complex(b))))
+               for a, b in zip(single, pooled))
+    workload.checks["pool_vs_single_max_pole_difference"] = diff
+    one, many = workload.rows[0].per_second, workload.rows[1].per_second
+    workload.targets.append(Target("≥ 200 points/s on one process", one >= 200,
+                                   f"{one:.0f} points/s"))
+    workload.targets.append(Target(f"pool ≥ 1.7× one process ({cores} cores)",
+                                   many >= 1.7 * one, f"{many / one:.2f}×"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W4 workspace
+# ---------------------------------------------------------------------------------------------
+
+def workspace_poses(geometry, quick=False):
+    """Random centre positions anywhere in the frame (feasible and infeasible ones), seeded."""
+    rng = np.random.default_rng(_SEED)
+    n = 200 if quick else 10_000
+    half = 0.5 * geometry.frame_side - geometry.ee_side
+    lo, hi = 0.5 * geometry.ee_side, geometry.frame_height - 0.5 * geometry.ee_side
+    return np.column_stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n),
+                            rng.uniform(lo, hi, n)])
+
+
+def _highs_margin(t_min, t_max, cap):
+    """The LP of `FeasibilityLP` for scipy's linprog (HiGHS): max s s.t. J T = w,
+    t_min + s ≤ T ≤ t_max − s, s ≤ cap; variables [T, s]."""
+    from scipy.optimize import linprog
+
+    m = 12
+    c = np.r_[np.zeros(m), -1.0]
+    eye, ones = np.eye(m), np.ones((m, 1))
+    A_ub = np.block([[-eye, ones], [eye, ones]])
+    b_ub = np.r_[np.full(m, -t_min), np.full(m, t_max)]
+    A_eq = np.zeros((6, m + 1))
+    bounds = [(None, None)] * m + [(None, cap)]
+
+    def margin(J, w):
+        A_eq[:, :m] = J
+        result = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=w, bounds=bounds,
+                         method="highs")
+        return -result.fun if result.status == 0 else -math.inf
+    return margin
+
+
+def w4_workspace(quick=False) -> Workload:
+    """W4: wrench feasibility of random poses, `FeasibilityLP` (Drake, Clp) against HiGHS.
+
+    The lower pulleys are at h = 40 m, the paper's height-limit case (section 2.2.1), so that
+    the set holds infeasible poses too (about 12 %; with h = 3 m nearly every pose is feasible).
+    """
+    from c4drake.geometry import C4Geometry
+    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.workspace import DEFAULT_MARGIN_CAP, FeasibilityLP, tension_margins
+
+    geometry = C4Geometry().with_lower_pulley_heights(40.0)
+    t_min, t_max = 0.0, 10_000.0
+    poses = workspace_poses(geometry, quick)
+    workload = Workload("W4", f"workspace ({len(poses)} poses, h = 40 m, item = one pose)")
+    w = required_wrench(PAPER_MASS)
+    _reset_peak_memory()
+    start = time.perf_counter()
+    batch = tension_margins(geometry, poses, w, t_min, t_max)
+    batch_total = time.perf_counter() - start
+    lp = FeasibilityLP(geometry.num_cables, t_min, t_max)
+    Js = geometry.jacobians(poses)
+    ours = "c4drake FeasibilityLP (Clp), J batched"
+    margins = np.array(_measure(workload, ours, "pose", lambda k: lp.solve(Js[k], w).margin,
+                                range(len(poses))))
+    workload.row(ours).notes = (f"tension_margins() on the whole set: "
+                                f"{len(poses) / batch_total:.0f} poses/s")
+    workload.checks["feasible_fraction"] = float(np.mean(margins >= 0))
+    workload.checks["batch_equals_loop"] = bool(np.array_equal(batch >= 0, margins >= 0))
+    peer = "scipy linprog (HiGHS)"
+    if _have("scipy"):
+        highs = _highs_margin(t_min, t_max, DEFAULT_MARGIN_CAP)
+        theirs = np.array(_measure(workload, peer, "pose", lambda k: highs(Js[k], w),
+                                   range(len(poses)), baseline=True))
+        clear = np.abs(theirs) > 1e-6 * t_max
+        disagree = int(np.sum((margins >= 0) != (theirs >= 0)))
+        disagree_clear = int(np.sum(((margins >= 0) != (theirs >= 0)) & clear))
+        diff = float(np.max(np.abs(margins - theirs)))
+        workload.row(peer).notes = (f"verdicts differ on {disagree} poses "
+                                    f"({disagree_clear} with |s*| > 1e-6 t_max); max |Δs*| "
+                                    f"{diff:.2g} N")
+        workload.checks[peer] = {"verdict_disagreements": disagree,
+                                 "verdict_disagreements_clear": disagree_clear,
+                                 "max_margin_difference": diff}
+        workload.compare(ours, [peer])
+    else:
+        _missing(workload, peer, "scipy")
+    rate = workload.row(ours).per_second
+    workload.targets.append(Target("≥ 2000 poses/s", rate >= 2000, f"{rate:.0f} poses/s"))
+    ratio = workload.row(ours).ratios.get(peer)
+    if ratio is not None:
+        workload.targets.append(Target("faster than HiGHS", ratio < 1.0, f"ratio {ratio:.2f}"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W5 memory
+# ---------------------------------------------------------------------------------------------
+
+def wall_build(duration_target=3600.0, duration=None):
+    """diagrams/contour_crafting_wall.yaml with as many layers as make ~`duration_target`
+    seconds of printing (or cut to `duration`)."""
+    import copy
+
+    from c4drake.scenario import load_scenario
+
+    scenario = load_scenario(DIAGRAMS / "contour_crafting_wall.yaml")
+    trajectory = copy.copy(scenario.trajectory)
+    one = trajectory.duration()
+    trajectory.num_layers += 1
+    per_layer = trajectory.duration() - one
+    trajectory.num_layers = max(1, round(trajectory.num_layers - 1
+                                         + (duration_target - one) / per_layer))
+    trajectory.validate()
+    scenario = dataclasses.replace(scenario, trajectory=trajectory, duration=duration)
+    scenario.validate()
+    return scenario
+
+
+def _w5_child(duration_target, duration):
+    """Run in a fresh interpreter: simulate the wall build, print a JSON line with its own
+    peak RSS (getrusage of this process, which includes importing pydrake)."""
+    import resource
+
+    from c4drake.simulation import simulate
+
+    scenario = wall_build(duration_target, duration)
+    result = simulate(scenario)
+    print(json.dumps({
+        "simulated_s": float(result.t[-1]), "wall_s": result.wall_time,
+        "num_layers": scenario.trajectory.num_layers, "log_samples": len(result.t),
+        "log_period": scenario.log_period, "steps": result.num_steps,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+
+
+def w5_memory(quick=False) -> Workload:
+    """W5: peak memory of a one-hour contour-crafting build, in a child process."""
+    duration = 10.0 if quick else None
+    workload = Workload("W5", "memory (one-hour contour-crafting build, child process)")
+    code = ("import sys; from c4drake.bench import _w5_child; "
+            "_w5_child(3600.0, None if sys.argv[1] == 'None' else float(sys.argv[1]))")
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", code, str(duration)], capture_output=True,
+                          text=True, check=False)
+    total = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"W5 child failed ({done.returncode}):\n{done.stderr[-2000:]}")
+    info = json.loads(done.stdout.strip().splitlines()[-1])
+    workload.checks.update(info)
+    workload.rows.append(Row(f"{info['num_layers']} layers, {info['simulated_s']:.0f} s "
+                             f"simulated", "build", 1, info["wall_s"], info["wall_s"], total,
+                             info["peak_rss_mb"],
+                             notes=f"RTF {info['simulated_s'] / info['wall_s']:.3g}, "
+                                   f"{info['log_samples']} log samples "
+                                   f"(log_period {info['log_period']:g} s)"))
+    workload.targets.append(Target("peak memory < 500 MB", info["peak_rss_mb"] < 500.0,
+                                   f"{info['peak_rss_mb']:.0f} MB"))
+    if quick:
+        workload.notes.append(f"--quick: {duration:g} s of the build, not the hour")
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# Running and reporting
+# ---------------------------------------------------------------------------------------------
+
+FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
+             "W4": w4_workspace, "W5": w5_memory}
+
+
+def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:
+    """Run the chosen workloads; returns the report (machine, workloads) as plain data."""
+    unknown = [w for w in workloads if w not in FUNCTIONS]
+    if unknown:
+        raise InputError(f"workloads = {unknown}: must be among {', '.join(WORKLOADS)}")
+    results = []
+    for key in workloads:
+        if progress is not None:
+            progress(f"{key} …")
+        start = time.perf_counter()
+        workload = FUNCTIONS[key](quick)
+        if progress is not None:
+            progress(f"{key} done in {time.perf_counter() - start:.1f} s")
+        results.append(workload)
+    return {"quick": bool(quick), "machine": machine_info(),
+            "workloads": [_as_dict(w) for w in results]}
+
+
+def _as_dict(workload: Workload) -> dict:
+    data = dataclasses.asdict(workload)
+    for row, raw in zip(workload.rows, data["rows"]):
+        raw["per_second"] = row.per_second
+    return data
+
+
+def _duration(seconds) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if seconds >= scale or unit == "µs":
+            return f"{seconds / scale:.3g} {unit}"
+
+
+def format_report(report: dict) -> str:
+    """The table: workload, variant, median and p95 per item, ratios, peak memory; the machine
+    and the targets."""
+    m = report["machine"]
+    lines = [f"c4drake bench{' --quick' if report['quick'] else ''} — {m['cpu']}, "
+             f"{m['cores']} cores, {m['memory_gb']} GB, {m['os']}; Python {m['python']}, "
+             f"numpy {m['numpy']}, drake {m['drake']}, scipy {m['scipy']}, quadprog "
+             f"{m['quadprog']}, OPENBLAS_CORETYPE {m['OPENBLAS_CORETYPE']}", ""]
+    header = ("workload", "variant", "item", "median", "p95", "items/s", "ratio (c4drake ÷ peer)",
+              "peak MB", "notes")
+    table = []
+    for w in report["workloads"]:
+        if w["skipped"]:
+            table.append((w["key"], w["skipped"], "", "", "", "", "", "", ""))
+            continue
+        for row in w["rows"]:
+            ratios = "; ".join(f"{v:.2f} {k.split(': ')[-1]}" for k, v in row["ratios"].items())
+            table.append((w["key"], row["variant"], row["item"], _duration(row["median"]),
+                          _duration(row["p95"]), f"{row['per_second']:.4g}",
+                          ratios or ("peer" if row["baseline"] else ""),
+                          f"{row['peak_memory_mb']:.0f}", row["notes"]))
+    widths = [max(len(str(r[i])) for r in table + [header]) for i in range(len(header))]
+    for r in [header, tuple("-" * n for n in widths)] + table:
+        lines.append("  ".join(str(c).ljust(n) for c, n in zip(r, widths)).rstrip())
+    lines.append("")
+    for w in report["workloads"]:
+        for t in w["targets"]:
+            lines.append(f"{w['key']} target {'met   ' if t['met'] else 'MISSED'} {t['text']}: "
+                         f"{t['detail']}")
+        for note in w["notes"]:
+            lines.append(f"{w['key']} note: {note}")
+    return "\n".join(lines)
+
+
+def write_json(report: dict, path) -> Path:
+    """The report as JSON, written atomically (`c4drake.io.write_text`)."""
+    from c4drake.io import write_text
+
+    return write_text(path, json.dumps(report, indent=2, default=float) + "\n")

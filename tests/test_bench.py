@@ -1,0 +1,155 @@
+"""`c4drake bench --quick`: structure of the report and correctness of its comparisons.
+
+Nothing here asserts a speed: the quick run only checks that every workload runs, that the
+c4drake answers agree with the peers' and that the report (table and JSON) is complete.
+"""
+
+import argparse
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from c4drake import bench
+from c4drake.commands import bench as command
+from c4drake.errors import InputError
+from c4drake.tensions import TensionQP
+
+T_MAX = 10_000.0
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """One `c4drake bench --quick --json FILE`: the printed table and the JSON report."""
+    path = tmp_path_factory.mktemp("bench") / "bench.json"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = command.run(_parser().parse_args(["--quick", "--json", str(path)]))
+    assert code == 0
+    return out.getvalue(), json.loads(path.read_text())
+
+
+def _parser():
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    return parser
+
+
+def _workload(report, key):
+    return next(w for w in report["workloads"] if w["key"] == key)
+
+
+def test_report_has_every_workload_and_the_machine(quick_run):
+    text, report = quick_run
+    assert report["quick"] is True
+    assert [w["key"] for w in report["workloads"]] == list(bench.WORKLOADS)
+    machine = report["machine"]
+    for field in ("cpu", "cores", "memory_gb", "python", "numpy", "drake", "OPENBLAS_CORETYPE"):
+        assert field in machine
+    assert machine["cores"] >= 1 and machine["memory_gb"] > 0
+    assert machine["cpu"] in text and "drake" in text
+    for w in report["workloads"]:
+        if w["skipped"]:
+            assert w["skipped"] in text
+            continue
+        assert w["rows"], w["key"]
+        for row in w["rows"]:
+            assert row["variant"] in text
+            assert 0 < row["median"] <= row["p95"] * (1 + 1e-12) or row["count"] == 1
+            assert row["count"] >= 1 and row["total"] > 0 and row["peak_memory_mb"] > 0
+            for ratio in row["ratios"].values():
+                assert np.isfinite(ratio) and ratio > 0
+
+
+def test_w3_is_skipped_or_agrees_between_pool_and_one_process(quick_run):
+    w3 = _workload(quick_run[1], "W3")
+    try:
+        from c4drake.analysis import closed_loop_poles  # noqa: F401
+    except ImportError:
+        assert w3["skipped"].startswith("not available")
+        return
+    assert not w3["skipped"]
+    assert w3["checks"]["pool_vs_single_max_pole_difference"] <= 1e-9
+
+
+def test_w1_allocator_agrees_with_quadprog_on_every_set(quick_run):
+    pytest.importorskip("quadprog", reason="the bench extra is not installed")
+    w1 = _workload(quick_run[1], "W1")
+    checks = {k: v for k, v in w1["checks"].items() if k.endswith(": quadprog")}
+    assert len(checks) == 3
+    for check in checks.values():
+        assert check["max_tension_difference"] <= 1e-6 * T_MAX
+    ours = [r for r in w1["rows"] if "c4drake" in r["variant"]]
+    assert len(ours) == 3 and all(len(r["ratios"]) == 3 for r in ours)
+
+
+def test_quadprog_formulation_matches_tension_qp(rng):
+    """The peer solves the same QP: an independent check on random feasible problems."""
+    pytest.importorskip("quadprog", reason="the bench extra is not installed")
+    *_, (name, t_min, Js, ws, warm) = bench.allocation_sets(quick=True)
+    peer, qp = bench.QuadprogAllocation(50.0, T_MAX), TensionQP(50.0, T_MAX)
+    for J, w in list(zip(Js, ws))[:20]:
+        T = peer(J, w)
+        np.testing.assert_allclose(J @ T, w, atol=1e-8)
+        assert T.min() >= 50.0 - 1e-8 and T.max() <= T_MAX + 1e-8
+        np.testing.assert_allclose(T, qp.solve(J, w).tensions, atol=1e-6)
+
+
+def test_w2_both_integrations_reach_the_same_state(quick_run):
+    pytest.importorskip("scipy", reason="the bench extra is not installed")
+    w2 = _workload(quick_run[1], "W2")
+    for label in ("continuous", "sampled 1 kHz"):
+        gap = w2["checks"][f"{label}: scipy solve_ivp (RK23)"]["final_position_gap_m"]
+        assert gap < 1e-3, label  # same equations, same tolerance: the lap ends at one point
+        assert w2["checks"][f"{label}: c4drake Diagram + Simulator"]["realtime_factor"] > 0
+
+
+def test_closed_loop_ode_matches_the_diagram_derivatives():
+    """The scipy baseline's right-hand side is the Diagram's ẋ at the same state and time."""
+    from c4drake.simulation import build_closed_loop
+
+    scenario = bench._circle_scenario(0.0, 1.0)
+    loop = build_closed_loop(scenario)
+    context = loop.diagram.CreateDefaultContext()
+    plant_context = loop.plant.GetMyMutableContextFromRoot(context)
+    x = np.array([15.2, 0.3, 3.1, 0.01, -0.02, 0.005, 0.1, 1.5, -0.05, 0.01, 0.0, -0.02])
+    context.SetTime(2.0)
+    plant_context.get_mutable_continuous_state_vector().SetFromVector(x)
+    expected = loop.plant.EvalTimeDerivatives(plant_context).CopyToVector()
+    np.testing.assert_allclose(bench.ClosedLoopODE(scenario)(2.0, x), expected, rtol=1e-9,
+                               atol=1e-9)
+
+
+def test_w4_verdicts_agree_with_highs(quick_run):
+    pytest.importorskip("scipy", reason="the bench extra is not installed")
+    w4 = _workload(quick_run[1], "W4")
+    check = w4["checks"]["scipy linprog (HiGHS)"]
+    assert check["verdict_disagreements_clear"] == 0
+    assert check["max_margin_difference"] <= 1e-6 * T_MAX
+    assert w4["checks"]["batch_equals_loop"]
+    assert 0.0 < w4["checks"]["feasible_fraction"] < 1.0  # the set has both kinds of pose
+
+
+def test_w5_child_reports_its_peak_memory(quick_run):
+    w5 = _workload(quick_run[1], "W5")
+    assert w5["checks"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
+    assert 50.0 < w5["checks"]["peak_rss_mb"] < 24_000.0
+    assert w5["checks"]["num_layers"] >= 20  # a build of about an hour
+
+
+def test_wall_build_lasts_about_an_hour():
+    scenario = bench.wall_build(3600.0)
+    per_layer = scenario.simulation_duration() / scenario.trajectory.num_layers
+    assert abs(scenario.simulation_duration() - 3600.0) <= per_layer
+
+
+def test_unknown_workload_is_an_input_error():
+    with pytest.raises(InputError, match="W9"):
+        bench.run(quick=True, workloads=("W9",))
+
+
+def test_command_rejects_a_bad_only():
+    with pytest.raises(InputError, match="--only"):
+        command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
