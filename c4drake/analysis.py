@@ -477,11 +477,18 @@ class GainSweep:
         return path
 
 
+#: Tasks a pool worker runs before it is replaced: pydrake 1.51 never frees a Python LeafSystem
+#: that declares an input port (drake#22515, #24162), about 1 MB per closed loop built, so long
+#: sweeps recycle their workers to bound the memory.
+TASKS_PER_WORKER = 200
+
+
 def default_executor(max_workers=None) -> concurrent.futures.Executor:
-    """A process pool over the machine's cores (spawned workers: no fork of a Drake process)."""
+    """A process pool over the machine's cores (spawned workers: no fork of a Drake process),
+    each worker replaced after `TASKS_PER_WORKER` tasks."""
     return concurrent.futures.ProcessPoolExecutor(
         max_workers=max_workers or os.cpu_count() or 1,
-        mp_context=multiprocessing.get_context("spawn"))
+        mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=TASKS_PER_WORKER)
 
 
 def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, executor=None,
