@@ -11,6 +11,7 @@ the dataclass field types and does not resolve string annotations.)
 
 import dataclasses
 import typing
+import warnings
 from pathlib import Path
 from typing import List, Optional, Union
 
@@ -19,40 +20,15 @@ from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.statics import PAPER_MASS
-from c4drake.systems.cable_plant import inertia_matrix, positive_number, vector3
+from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
+from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
+from c4drake.systems.cable_plant import inertia_matrix
 from c4drake.systems.computed_torque import ControllerGains
 from c4drake.systems.tension_allocator import METHODS, SATURATIONS
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
+from c4drake.validation import finite_number, one_of, positive_number, vector, vector3
 
 Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory]
-
-
-def _finite(value, field, unit, minimum=None, strict=False):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = np.nan
-    bad = not np.isfinite(number) or (minimum is not None and (
-        number <= minimum if strict else number < minimum))
-    if bad:
-        allowed = "a finite number" if minimum is None else (
-            f"a finite number {'>' if strict else '≥'} {minimum}")
-        raise InputError(f"{field} = {value!r}: must be {allowed} ({unit})")
-    return number
-
-
-def _vector(value, field, size, unit):
-    try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        v = np.empty(0)
-    if v.size == 1 and size > 1:
-        v = np.repeat(v, size)
-    if v.shape != (size,) or not np.all(np.isfinite(v)):
-        raise InputError(f"{field} = {value!r}: must be 1 or {size} finite numbers ({unit})")
-    return v
 
 
 @dataclasses.dataclass
@@ -80,11 +56,11 @@ class CableConfig:
     def validate(self) -> None:
         positive_number(self.diameter, "plant.cable.diameter", "m")
         positive_number(self.modulus, "plant.cable.modulus", "Pa")
-        fill = _finite(self.fill_factor, "plant.cable.fill_factor", "1", 0.0, strict=True)
+        fill = finite_number(self.fill_factor, "plant.cable.fill_factor", "1", 0.0, strict=True)
         if fill > 1.0:
             raise InputError(f"plant.cable.fill_factor = {self.fill_factor!r}: must be in (0, 1]"
                              " (metallic over nominal cross-section)")
-        _finite(self.damping_ratio, "plant.cable.damping_ratio", "1", 0.0)
+        finite_number(self.damping_ratio, "plant.cable.damping_ratio", "1", 0.0)
         positive_number(self.reel_inertia, "plant.cable.reel_inertia", "kg·m²")
 
     def axial_stiffness(self) -> float:
@@ -190,15 +166,15 @@ class ControllerConfig:
     model: ControllerModelConfig = dataclasses.field(default_factory=ControllerModelConfig)
 
     def validate(self) -> None:
-        _finite(self.omega_n, "controller.omega_n", "rad/s", 0.0, strict=True)
-        _finite(self.zeta, "controller.zeta", "1", 0.0)
+        finite_number(self.omega_n, "controller.omega_n", "rad/s", 0.0, strict=True)
+        finite_number(self.zeta, "controller.zeta", "1", 0.0, strict=True)
         for name in ("kp", "kv", "kp_rotation", "kv_rotation"):
             value = getattr(self, name)
             if value is not None:
-                v = _vector(value, f"controller.{name}", 3, "1/s²" if "kp" in name else "1/s")
+                v = vector(value, f"controller.{name}", 3, "1/s²" if "kp" in name else "1/s")
                 if np.any(v < 0):
                     raise InputError(f"controller.{name} = {value!r}: gains must be ≥ 0")
-        _finite(self.period, "controller.period", "s; 0 means continuous", 0.0)
+        finite_number(self.period, "controller.period", "s; 0 means continuous", 0.0)
         if not isinstance(self.model, ControllerModelConfig):
             raise InputError(f"controller.model = {self.model!r}: must be a "
                              "ControllerModelConfig")
@@ -210,7 +186,7 @@ class ControllerConfig:
         for name in ("kp", "kv", "kp_rotation", "kv_rotation"):
             value = getattr(self, name)
             if value is not None:
-                setattr(gains, name, list(_vector(value, f"controller.{name}", 3, "")))
+                setattr(gains, name, list(vector(value, f"controller.{name}", 3, "")))
         gains.validate()
         return gains
 
@@ -241,13 +217,16 @@ class AllocatorConfig:
         if self.saturation not in SATURATIONS:
             raise InputError(f"allocator.saturation = {self.saturation!r}: must be one of "
                              f"{', '.join(SATURATIONS)}")
-        t_min = _finite(self.t_min, "allocator.t_min", "N", 0.0)
-        _finite(self.t_max, "allocator.t_max", "N", t_min, strict=True)
+        t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
+        t_max = finite_number(self.t_max, "allocator.t_max", "N", 0.0, strict=True)
+        if t_max <= t_min:
+            raise InputError(f"allocator.t_min = {self.t_min!r}, allocator.t_max = "
+                             f"{self.t_max!r}: must have t_min < t_max (N)")
         for name, size in (("t_ref", 12), ("weights", 12), ("null_vector", 12),
                            ("lower_tensions", 4)):
             value = getattr(self, name)
             if value is not None:
-                v = _vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
+                v = vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
                 if name == "weights" and np.any(v <= 0):
                     raise InputError(f"allocator.weights = {value!r}: must be positive")
         if self.method == "homogeneous" and self.null_vector is None:
@@ -260,7 +239,46 @@ class AllocatorConfig:
     def vector(self, name: str, size: int):
         """Field `name` broadcast to `size` values, or None."""
         value = getattr(self, name)
-        return None if value is None else _vector(value, f"allocator.{name}", size, "")
+        return None if value is None else vector(value, f"allocator.{name}", size, "")
+
+
+FAULT_KINDS = ("cable_break", "winch_stick", "sensor_drift")
+
+
+@dataclasses.dataclass
+class FaultConfig:
+    """One injected fault (`c4drake.systems.cable_faults.CableFaults`), on cable `cable` (a name
+    of the cable order, e.g. "1a" or 5) from `time` (s) on.
+
+    `kind` "cable_break": the cable's tension is zero from `time`; the allocator knows it and
+    distributes the wrench over the remaining cables. "winch_stick": the cable's winch is frozen:
+    its cable becomes an elastic rope of fixed length (stiffness EA/ℓ of `plant.cable`, tension
+    continuous at `time`); the allocator does not know. "sensor_drift": the cable's load cell
+    reads `offset` + `rate` (t − `time`) too high (N, N/s); the winch's tension loop closes on
+    that reading, so the cable carries that much less than commanded, while the reported
+    (measured) tension still matches the command.
+    """
+
+    kind: str = "cable_break"
+    cable: Union[int, str] = "5"
+    time: float = 0.0
+    offset: float = 0.0
+    rate: float = 0.0
+
+    def validate(self, where: str = "faults[0]", names=C4_CABLE_NAMES) -> None:
+        one_of(self.kind, f"{where}.kind", FAULT_KINDS)
+        if str(self.cable) not in names:
+            raise InputError(f"{where}.cable = {self.cable!r}: must be one of {', '.join(names)}")
+        finite_number(self.time, f"{where}.time", "s", 0.0)
+        finite_number(self.offset, f"{where}.offset", "N")
+        finite_number(self.rate, f"{where}.rate", "N/s")
+        if self.kind != "sensor_drift" and (self.offset != 0.0 or self.rate != 0.0):
+            raise InputError(f"{where}.offset/rate = {self.offset!r}/{self.rate!r}: only a "
+                             "sensor_drift fault has them; must be 0")
+
+    @property
+    def index(self) -> int:
+        return C4_CABLE_NAMES.index(str(self.cable))
 
 
 @dataclasses.dataclass
@@ -270,7 +288,8 @@ class Scenario:
     `initial_position`: where the end-effector starts, at rest (None: the trajectory's start).
     `duration` (s; None: the trajectory's own duration, one period for the circle).
     `log_period` (s): the loggers sample every `log_period` seconds (0: every integrator
-    step — memory then grows with the number of steps).
+    step — memory then grows with the number of steps). `faults`: injected cable faults
+    (`FaultConfig`), rigid plant only.
     """
 
     geometry: C4Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -282,6 +301,7 @@ class Scenario:
     duration: Optional[float] = None
     initial_position: Optional[list[float]] = None
     log_period: float = 0.01
+    faults: List[FaultConfig] = dataclasses.field(default_factory=list)
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -294,10 +314,112 @@ class Scenario:
                                  f"{' or '.join(t.__name__ for t in expected)}")
             value.validate()
         self._validate_simulator()
-        _finite(self.simulation_duration(), "duration", "s", 0.0, strict=True)
+        finite_number(self.simulation_duration(), "duration", "s", 0.0, strict=True)
         if self.initial_position is not None:
             vector3(self.initial_position, "initial_position")
-        _finite(self.log_period, "log_period", "s; 0 logs every integrator step", 0.0)
+        finite_number(self.log_period, "log_period", "s; 0 logs every integrator step", 0.0)
+        duration = self.simulation_duration()
+        if self.controller.period > duration:
+            raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
+                             f"the duration, {duration:g} s")
+        self._validate_faults(duration)
+
+    def _validate_faults(self, duration) -> None:
+        if not isinstance(self.faults, list):
+            raise InputError(f"faults = {self.faults!r}: must be a list of faults")
+        for k, fault in enumerate(self.faults):
+            where = f"faults[{k}]"
+            if not isinstance(fault, FaultConfig):
+                raise InputError(f"{where} = {fault!r}: must be a fault (kind, cable, time, …)")
+            fault.validate(where)
+            if fault.time >= duration:
+                raise InputError(f"{where}.time = {fault.time!r}: must be before the end of the "
+                                 f"run, {duration:g} s")
+        if self.faults and self.plant.model != "rigid":
+            raise InputError(f"plant.model = {self.plant.model!r}: fault injection needs the "
+                             "rigid plant ('rigid')")
+
+    def path_samples(self, duration=None, max_samples=2001):
+        """(t, q_d, q̇_d, q̈_d) of the trajectory at evenly spaced times over the run."""
+        duration = self.simulation_duration() if duration is None else duration
+        t = np.linspace(0.0, duration, int(min(max_samples, max(101, duration / 0.05 + 1))))
+        return (t, *self.trajectory.evaluate(t))
+
+    def validate_motion(self) -> None:
+        """For a simulation: raise InputError unless the start and the path (sampled over the
+        run) lie inside the frame, |x|, |y| < a/2 − s/2 and max h_lower < z < H − s/2 (the
+        end-effector centre; `shared/spec/c4-model.md`), naming the first offending point.
+
+        Separate from `validate`: a workspace study may take an outline outside that range."""
+        duration = self.simulation_duration()
+        g = self.geometry
+        half = 0.5 * (g.frame_side - g.ee_side)
+        z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
+        allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
+                   f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
+
+        def outside(p):
+            p = np.atleast_2d(p)
+            return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
+                    | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
+
+        if self.initial_position is not None and outside(vector3(
+                self.initial_position, "initial_position"))[0]:
+            raise InputError(f"initial_position = {self.initial_position!r}: {allowed}")
+        t, p, _, _ = self.path_samples(duration)
+        bad = np.flatnonzero(outside(p))
+        if bad.size:
+            i = bad[0]
+            field = {"CircleTrajectory": "trajectory.center/radius",
+                     "ContourWallTrajectory": "trajectory (outline, base_height, layers)",
+                     "WaypointTrajectory": "trajectory.positions"}[type(self.trajectory).__name__]
+            raise InputError(f"{field}: the path at t = {t[i]:.3g} s, point "
+                             f"{np.round(p[i], 3).tolist()}, {allowed}")
+
+    def tension_limit_warnings(self) -> list[str]:
+        """Where the trajectory asks for more than the tension limits allow, as messages.
+
+        The command checked is the computed-torque law (eq. 24) with the controller's model on
+        the sampled path at rest orientation: w = [m (q̈_d + k_p e + k_v ė) − m g ;
+        (R c) × m (q̈_d + …) − (R c) × m g] — e = 0 along the path, e_0 = q_d(0) − p_0 at
+        t = 0 when the start is off the path — and its feasibility within [t_min, t_max] is the
+        workspace LP's verdict (`FeasibilityLP`, eq. 3): a tension margin s* < 0 means the
+        tension limits would have to widen by |s*| N. The rotational dynamics' ω × I ω and the
+        pose's orientation are left out (the robot stays level along the planned path).
+        """
+        from c4drake.workspace import FeasibilityLP
+
+        mass, _, cg = self.controller.model.resolve(self.plant, self.geometry.ee_side)
+        gains = self.controller.gains()
+        t, p, _, a = self.path_samples(max_samples=601)
+        a = a.copy()
+        p0 = self.start_position()
+        e0 = p[0] - p0
+        positions = p.copy()
+        positions[0] = p0
+        a[0] += np.asarray(gains.kp) * e0 + np.asarray(gains.kv) * (
+            self.trajectory.evaluate(0.0)[1])
+        force = mass * (a - np.array([0.0, 0.0, -GRAVITY_ACCELERATION]))
+        wrench = np.hstack([force, np.cross(cg, force)])
+        lp = FeasibilityLP(self.geometry.num_cables, self.allocator.t_min, self.allocator.t_max)
+        Js = self.geometry.jacobians(positions)
+        margins = np.array([lp.solve(J, w).margin for J, w in zip(Js, wrench)])
+        messages = []
+        off_path = np.linalg.norm(e0) > 0.0
+        if margins[0] < 0.0 and off_path:
+            messages.append(
+                f"initial_position: the start is {np.linalg.norm(e0):.3g} m off the path, so the "
+                f"command at t = 0 s (force {np.linalg.norm(force[0]) / 1e3:.4g} kN) exceeds the "
+                f"tension limits [{self.allocator.t_min:g}, {self.allocator.t_max:g}] N by "
+                f"{-margins[0]:.4g} N; the allocator will saturate")
+        bad = np.flatnonzero(margins[1:] < 0.0) + 1 if off_path else np.flatnonzero(margins < 0.0)
+        if bad.size:
+            messages.append(
+                f"trajectory: from t = {t[bad[0]]:.3g} s ({bad.size} of {len(t)} samples up "
+                f"to t = {t[bad[-1]]:.3g} s) the path's feedforward exceeds the tension limits "
+                f"[{self.allocator.t_min:g}, {self.allocator.t_max:g}] N by up to "
+                f"{-margins[bad].min():.4g} N; the allocator will saturate")
+        return messages
 
     def _validate_simulator(self) -> None:
         config = self.simulator
@@ -307,8 +429,8 @@ class Scenario:
         if config.integration_scheme not in schemes:
             raise InputError(f"simulator.integration_scheme = {config.integration_scheme!r}: "
                              f"must be one of {', '.join(schemes)}")
-        _finite(config.max_step_size, "simulator.max_step_size", "s", 0.0, strict=True)
-        _finite(config.accuracy, "simulator.accuracy", "1", 0.0, strict=True)
+        finite_number(config.max_step_size, "simulator.max_step_size", "s", 0.0, strict=True)
+        finite_number(config.accuracy, "simulator.accuracy", "1", 0.0, strict=True)
 
     def simulation_duration(self) -> float:
         """`duration`, or the trajectory's duration (one period for the circle)."""
@@ -365,6 +487,13 @@ def _check_keys(raw, schema, where="") -> None:
         if value is None and type(None) in typing.get_args(fields[key]):
             continue
         kind = options[0]
+        if isinstance(value, list) and typing.get_origin(kind) is list and \
+                _schema_fields(typing.get_args(kind)[0]) is not None:
+            for i, item in enumerate(value):
+                _check_keys(item, typing.get_args(kind)[0], f"{name}[{i}].")
+            continue
+        if str in options:
+            continue
         numbers = [value] if kind in (float, int) else (
             value if isinstance(value, list) and typing.get_args(kind) in ((float,), (int,))
             else [])
@@ -378,10 +507,16 @@ def _check_keys(raw, schema, where="") -> None:
         _check_keys(value, kind, f"{name}.")
 
 
-def load_scenario(path, text: Optional[str] = None) -> Scenario:
+def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
+                  for_simulation: bool = False) -> Scenario:
     """Load a scenario from a YAML file, then apply the YAML `text` (overrides) if given.
 
-    Unknown keys, wrong types and out-of-range values raise one InputError naming the field.
+    Unknown keys, wrong types and out-of-range values raise one InputError naming the field;
+    so do a start or a path outside the frame or below the lower pulleys
+    (`Scenario.validate_motion`), unless `check_motion` is False (a workspace study asks about
+    other pulley heights than the scenario's). `for_simulation` also warns, with a
+    `TensionLimitWarning` (one per finding, with the time and the size of the excess), where the
+    commands would exceed the tension limits (`Scenario.tension_limit_warnings`).
     """
     path = Path(path)
     if not path.is_file():
@@ -399,6 +534,15 @@ def load_scenario(path, text: Optional[str] = None) -> Scenario:
         raise InputError(f"{path}: {e}") from None
     try:
         scenario.validate()
+        if check_motion or for_simulation:
+            scenario.validate_motion()
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
+    if for_simulation:
+        for message in scenario.tension_limit_warnings():
+            warnings.warn(TensionLimitWarning(f"{path}: {message}"), stacklevel=2)
     return scenario
+
+
+class TensionLimitWarning(UserWarning):
+    """The scenario's trajectory or start asks for more than the tension limits allow."""

@@ -25,6 +25,7 @@ from c4drake.geometry import C4_CABLE_NAMES
 from c4drake.io import atomic_path
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
+from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import C4CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.elastic_cable_plant import ElasticCablePlant, cable_damping
@@ -43,6 +44,7 @@ class ClosedLoop:
     trajectory_source: object
     loggers: dict[str, VectorLogSink]
     visualizer: object = None
+    faults: object = None
 
 
 def make_plant(scenario: Scenario, reference_position=None):
@@ -88,8 +90,10 @@ def make_allocator(scenario: Scenario, period=None):
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
                      reference_position=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
-    ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant. The controller's
-    desired_* inputs are left for the caller. Returns (plant, controller, allocator)."""
+    ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
+    scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
+    allocator and the plant. The controller's desired_* inputs are left for the caller.
+    Returns (plant, controller, allocator)."""
     plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
     controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
     allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
@@ -99,8 +103,26 @@ def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))
     command = "cable_tensions" if scenario.plant.actuation == "tensions" else "actuator_torques"
-    builder.Connect(allocator.GetOutputPort(command), plant.GetInputPort(command))
+    if scenario.faults:
+        faults = builder.AddNamedSystem("cable_faults", make_faults(scenario))
+        builder.Connect(allocator.GetOutputPort("cable_tensions"),
+                        faults.GetInputPort("commanded_tensions"))
+        builder.Connect(ee_state, faults.GetInputPort("ee_state"))
+        builder.Connect(faults.GetOutputPort("cable_available"),
+                        allocator.GetInputPort("cable_available"))
+        builder.Connect(faults.GetOutputPort(command), plant.GetInputPort(command))
+    else:
+        builder.Connect(allocator.GetOutputPort(command), plant.GetInputPort(command))
     return plant, controller, allocator
+
+
+def make_faults(scenario: Scenario) -> CableFaults:
+    """The scenario's `faults` as a `CableFaults` system (a stuck winch's rope: `plant.cable`)."""
+    cable = scenario.plant.cable
+    return CableFaults(scenario.geometry,
+                       [(f.kind, f.index, f.time, f.offset, f.rate) for f in scenario.faults],
+                       scenario.plant.reel_radius, cable.axial_stiffness(), cable.damping_ratio,
+                       scenario.plant.mass)
 
 
 def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
@@ -112,8 +134,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
+    The scenario must pass `validate` and `validate_motion` (InputError otherwise).
     """
     scenario.validate()
+    scenario.validate_motion()
     geometry = scenario.geometry
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(builder, scenario)
@@ -127,7 +151,11 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
              "desired_velocity": source.GetOutputPort("desired_velocity"),
              "desired_wrench": controller.GetOutputPort("desired_wrench"),
              "cable_tensions": allocator.GetOutputPort("cable_tensions"),
+             "applied_tensions": plant.GetOutputPort("applied_tensions"),
              "allocation_status": allocator.GetOutputPort("allocation_status")}
+    faults = (builder.GetMutableSubsystemByName("cable_faults") if scenario.faults else None)
+    if faults is not None:
+        ports["measured_tensions"] = faults.GetOutputPort("measured_tensions")
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, publish_period=scenario.log_period)
@@ -140,7 +168,7 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
                                     desired_position=source.GetOutputPort("desired_position"))
     diagram = builder.Build()
     diagram.set_name("c4_closed_loop")
-    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer)
+    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer, faults)
 
 
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
@@ -159,19 +187,46 @@ def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
 
 @dataclasses.dataclass
 class SlackEvent:
-    """Cable `cable` became slack (commanded tension ≤ 0) or taut again at `time`."""
+    """Cable `cable` became slack (applied tension ≤ 0) or taut again at `time`."""
 
     time: float
     cable: str
     slack: bool
 
 
+#: `Event.kind` values, with the time resolution of each.
+EVENT_KINDS = {
+    "fault": "exact (the fault's scheduled time)",
+    "infeasible_command": "log_period (the first log sample of a run of 'infeasible' status)",
+    "slack": "log_period (the first log sample with the applied tension ≤ 0)",
+    "taut": "log_period (the first log sample with the applied tension > 0 again)",
+    "at_t_max": "log_period (the first log sample of a run with the command at t_max)",
+    "integrator_failure": "the integrator's time when it stopped",
+    "interrupted": "the integrator's time when it stopped",
+}
+
+
+@dataclasses.dataclass
+class Event:
+    """Something that happened during a run: `kind` (one of `EVENT_KINDS`) at `time` (s), on
+    `cable` ("" when it concerns no one cable), with a human-readable `detail`."""
+
+    time: float
+    kind: str
+    cable: str = ""
+    detail: str = ""
+
+
 @dataclasses.dataclass
 class SimulationResult:
     """Logged signals, one row per log sample; positions in m, tensions in N.
 
-    `allocation_status` holds the allocator's integer codes (`STATUS_NAMES[code]`); the slack
-    events come from the logged tensions, so their times have the resolution of `log_period`.
+    `tensions` are the allocator's commanded tensions, `applied_tensions` what the cables pull
+    with (after any fault; ≥ 0), `measured_tensions` what the load cells read (the applied ones
+    unless a sensor drifts). `allocation_status` holds the allocator's integer codes
+    (`STATUS_NAMES[code]`). `events` lists what happened (`Event`, kinds and time resolution
+    in `EVENT_KINDS`). `partial` is True when the run stopped before its end (integrator
+    failure or interruption), `message` says why; the arrays then hold the samples up to there.
     """
 
     t: np.ndarray
@@ -188,6 +243,11 @@ class SimulationResult:
     scenario: Scenario
     wall_time: float = 0.0
     num_steps: int = 0
+    applied_tensions: np.ndarray = None
+    measured_tensions: np.ndarray = None
+    events: list[Event] = dataclasses.field(default_factory=list)
+    partial: bool = False
+    message: str = ""
 
     cable_names = C4_CABLE_NAMES
     status_names = STATUS_NAMES
@@ -206,12 +266,27 @@ class SimulationResult:
         codes = np.round(self.allocation_status[inside]).astype(int)
         return {name: int(np.sum(codes == k)) for k, name in enumerate(STATUS_NAMES)}
 
+    def event_counts(self) -> dict[str, int]:
+        """How many events of each kind (kinds with none left out)."""
+        counts = {}
+        for event in self.events:
+            counts[event.kind] = counts.get(event.kind, 0) + 1
+        return counts
+
     def realtime_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
-        return float(self.t[-1] - self.t[0]) / self.wall_time if self.wall_time > 0 else np.inf
+        if len(self.t) < 2 or self.wall_time <= 0:
+            return np.inf
+        return float(self.t[-1] - self.t[0]) / self.wall_time
 
     def summary(self, settle_fraction: float = 0.5) -> dict:
         """Peak errors over the run, steady-state errors over its last `settle_fraction`."""
+        info = {"partial": self.partial, "message": self.message,
+                "event_counts": self.event_counts(), "num_slack_events": len(self.slack_events),
+                "wall_time": self.wall_time, "realtime_factor": self.realtime_factor(),
+                "num_steps": self.num_steps}
+        if len(self.t) == 0:
+            return {"duration": 0.0, **info}
         e = self.position_error()
         late = self.t >= self.t[0] + (1.0 - settle_fraction) * (self.t[-1] - self.t[0])
         return {
@@ -221,12 +296,9 @@ class SimulationResult:
             "steady_state_error": float(np.max(np.linalg.norm(e[late], axis=1))),
             "steady_state_error_xyz": np.max(np.abs(e[late]), axis=0).tolist(),
             "status_counts": self.status_counts(),
-            "num_slack_events": len(self.slack_events),
             "min_tension": float(self.tensions.min()),
             "max_tension": float(self.tensions.max()),
-            "wall_time": self.wall_time,
-            "realtime_factor": self.realtime_factor(),
-            "num_steps": self.num_steps,
+            **info,
         }
 
 
@@ -236,6 +308,40 @@ def slack_events(t, tensions, cable_names=C4_CABLE_NAMES) -> list[SlackEvent]:
     slack = np.asarray(tensions) <= 0.0
     changes = np.argwhere(slack[1:] != slack[:-1])
     return [SlackEvent(float(t[i + 1]), cable_names[k], bool(slack[i + 1, k])) for i, k in changes]
+
+
+def _runs(mask):
+    """(start, end) sample indices of each run of True in the boolean vector `mask`."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    return list(zip(edges[::2], edges[1::2] - 1))
+
+
+def log_events(t, tensions, applied, status, shortfall, t_max, faults=(),
+               cable_names=C4_CABLE_NAMES) -> list[Event]:
+    """The events seen in the logs (resolution: the log period), with the scheduled faults.
+
+    `shortfall[i]` is ‖J T − w‖ at sample i (N; used where status is "infeasible"); a command
+    counts as at t_max within 1e-6 t_max.
+    """
+    events = [Event(f.time, "fault", str(f.cable),
+                    f"{f.kind}" + (f" (offset {f.offset:g} N, rate {f.rate:g} N/s)"
+                                   if f.kind == "sensor_drift" else ""))
+              for f in faults if len(t) and f.time <= t[-1]]
+    for e in slack_events(t, applied, cable_names):
+        events.append(Event(e.time, "slack" if e.slack else "taut", e.cable,
+                            "applied tension ≤ 0" if e.slack else "applied tension > 0"))
+    infeasible = np.round(status).astype(int) == STATUS_NAMES.index("infeasible")
+    for i, j in _runs(infeasible):
+        events.append(Event(float(t[i]), "infeasible_command", "",
+                            f"until t = {t[j]:.6g} s; largest shortfall ‖J T − w‖ = "
+                            f"{np.max(shortfall[i:j + 1]):.6g} N"))
+    at_max = np.asarray(tensions) >= t_max * (1.0 - 1e-6)
+    for k, name in enumerate(cable_names):
+        for i, j in _runs(at_max[:, k]):
+            events.append(Event(float(t[i]), "at_t_max", name,
+                                f"commanded tension at t_max = {t_max:g} N until t = {t[j]:.6g} s"))
+    return sorted(events, key=lambda e: (e.time, e.kind, e.cable))
 
 
 class _ProgressBar:
@@ -262,12 +368,40 @@ class _ProgressBar:
         self._stream.flush()
 
 
+class _Monitor:
+    """The simulator's per-step monitor: stops the run (ReachedTermination) at the first
+    non-finite state, draws the progress bar and calls an extra callback (`simulate`'s
+    `monitor`), which may raise KeyboardInterrupt to interrupt the run."""
+
+    def __init__(self, diagram, bar=None, extra=None):
+        self._diagram, self._bar, self._extra = diagram, bar, extra
+        self.failure = ""
+
+    def __call__(self, root_context):
+        x = root_context.get_continuous_state_vector().CopyToVector()
+        if not np.all(np.isfinite(x)):
+            self.failure = (f"the state is not finite at t = {root_context.get_time():.6g} s "
+                            f"(entries {np.flatnonzero(~np.isfinite(x)).tolist()})")
+            return EventStatus.ReachedTermination(self._diagram, self.failure)
+        if self._bar is not None:
+            self._bar(root_context)
+        if self._extra is not None:
+            self._extra(root_context)
+        return EventStatus.Succeeded()
+
+
 def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None,
-             visualizer_config=None) -> SimulationResult:
+             visualizer_config=None, monitor=None) -> SimulationResult:
     """Simulate `scenario` from rest at its start position; `progress` draws a bar on stderr.
 
     With a `meshcat` instance the run is drawn there live and recorded for playback; `html`
     (a path) also writes the recording as a self-contained page (and starts a Meshcat if needed).
+    `monitor(root_context)`, if given, is called after every integrator step.
+
+    The run stops early, keeping the samples logged so far (`result.partial`, `result.message`
+    and an "integrator_failure" or "interrupted" event), when the integrator fails (Drake's
+    RuntimeError, e.g. a step size below the minimum), a state or an input becomes non-finite,
+    or Ctrl-C (KeyboardInterrupt) arrives.
     """
     loop = build_closed_loop(scenario, meshcat is not None or html is not None, meshcat,
                              visualizer_config)
@@ -282,60 +416,105 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
     set_start_state(loop, scenario, context)
     duration = scenario.simulation_duration()
     bar = _ProgressBar(config.start_time, duration) if progress else None
-    if bar is not None:
-        simulator.set_monitor(bar)
+    watch = _Monitor(loop.diagram, bar, monitor)
+    simulator.set_monitor(watch)
+    stop = None
     start = time.perf_counter()
     try:
         simulator.Initialize()
         simulator.AdvanceTo(config.start_time + duration)
+    except KeyboardInterrupt:
+        stop = ("interrupted", "interrupted (Ctrl-C)")
+    except (RuntimeError, ValueError) as e:  # Drake's integrator; a system's non-finite check
+        stop = ("integrator_failure", str(e).strip().splitlines()[0] if str(e).strip()
+                else type(e).__name__)
     finally:
         if bar is not None:
             bar.finish()
     wall_time = time.perf_counter() - start
+    if stop is None and watch.failure:
+        stop = ("integrator_failure", watch.failure)
     if loop.visualizer is not None:
         loop.visualizer.PublishRecording()
         if html is not None:
             loop.visualizer.write_html(html)
+    result = _collect(loop, scenario, context, wall_time, simulator.get_num_steps_taken())
+    if stop is not None:
+        kind, message = stop
+        t_stop = context.get_time()
+        result.partial = True
+        result.message = f"{kind.replace('_', ' ')} at t = {t_stop:.6g} s: {message}"
+        result.events.append(Event(t_stop, kind, "", message))
+    return result
 
+
+def _collect(loop: ClosedLoop, scenario: Scenario, context, wall_time, num_steps):
+    """The SimulationResult of the logs: every array cut to the samples that all loggers hold
+    and that are finite (a run that failed may have logged a non-finite last sample)."""
     logs = {name: logger.FindLog(context) for name, logger in loop.loggers.items()}
-    state = logs["ee_state"].data().T
-    t = logs["ee_state"].sample_times().copy()
-    tensions = logs["cable_tensions"].data().T.copy()
+    data = {name: log.data().T.copy() for name, log in logs.items()}
+    n = min(len(d) for d in data.values())
+    finite = np.all(np.isfinite(np.column_stack([d[:n] for d in data.values()])), axis=1)
+    if not finite.all():
+        n = int(np.argmin(finite))
+    data = {name: d[:n] for name, d in data.items()}
+    t = logs["ee_state"].sample_times()[:n].copy()
+    state = data["ee_state"]
+    status = data["allocation_status"][:, 0]
+    commanded = data["cable_tensions"]
+    infeasible = np.flatnonzero(np.round(status) == STATUS_NAMES.index("infeasible"))
+    shortfall = np.zeros(n)
+    for i in infeasible:
+        shortfall[i] = np.linalg.norm(loop.allocator.jacobian(state[i]) @ commanded[i]
+                                      - data["desired_wrench"][i])
+    applied = data["applied_tensions"]
     return SimulationResult(
         t=t,
         position=state[:, 0:3].copy(),
-        desired_position=logs["desired_position"].data().T.copy(),
+        desired_position=data["desired_position"],
         orientation=state[:, 3:6].copy(),
         velocity=state[:, 6:9].copy(),
-        desired_velocity=logs["desired_velocity"].data().T.copy(),
+        desired_velocity=data["desired_velocity"],
         angular_velocity=state[:, 9:12].copy(),
-        desired_wrench=logs["desired_wrench"].data().T.copy(),
-        tensions=tensions,
-        allocation_status=logs["allocation_status"].data()[0].copy(),
-        slack_events=slack_events(t, tensions),
+        desired_wrench=data["desired_wrench"],
+        tensions=commanded,
+        allocation_status=status.copy(),
+        slack_events=slack_events(t, applied),
         scenario=scenario,
         wall_time=wall_time,
-        num_steps=simulator.get_num_steps_taken(),
+        num_steps=num_steps,
+        applied_tensions=applied,
+        measured_tensions=data.get("measured_tensions", applied),
+        events=log_events(t, commanded, applied, status, shortfall, scenario.allocator.t_max,
+                          scenario.faults),
     )
 
 
 _ARRAYS = ("t", "position", "desired_position", "orientation", "velocity", "desired_velocity",
-           "angular_velocity", "desired_wrench", "tensions", "allocation_status")
+           "angular_velocity", "desired_wrench", "tensions", "applied_tensions",
+           "measured_tensions", "allocation_status")
 
 
 def write_result(result: SimulationResult, directory, stem: str = "result") -> list[Path]:
-    """Write `stem`.npz (every array, the slack events and the status names), `stem`.csv (one
-    row per log sample) and `stem`_slack_events.csv into `directory`, each atomically."""
+    """Write `stem`.npz (every array, the events, the status names and whether the run is
+    partial), `stem`.csv (one row per log sample), `stem`_events.csv and
+    `stem`_slack_events.csv into `directory`, each atomically (a temporary file, then a rename)."""
     directory = Path(directory)
-    events = result.slack_events
-    npz, csv, slack_csv = (directory / f"{stem}.npz", directory / f"{stem}.csv",
-                           directory / f"{stem}_slack_events.csv")
+    slack, events = result.slack_events, result.events
+    npz, csv, events_csv, slack_csv = (directory / f"{stem}.npz", directory / f"{stem}.csv",
+                                       directory / f"{stem}_events.csv",
+                                       directory / f"{stem}_slack_events.csv")
     with atomic_path(npz) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(
             f, **{name: getattr(result, name) for name in _ARRAYS},
-            slack_event_time=np.array([e.time for e in events], dtype=float),
-            slack_event_cable=np.array([e.cable for e in events], dtype=str),
-            slack_event_slack=np.array([e.slack for e in events], dtype=bool),
+            slack_event_time=np.array([e.time for e in slack], dtype=float),
+            slack_event_cable=np.array([e.cable for e in slack], dtype=str),
+            slack_event_slack=np.array([e.slack for e in slack], dtype=bool),
+            event_time=np.array([e.time for e in events], dtype=float),
+            event_kind=np.array([e.kind for e in events], dtype=str),
+            event_cable=np.array([e.cable for e in events], dtype=str),
+            event_detail=np.array([e.detail for e in events], dtype=str),
+            partial=np.array(result.partial), message=np.array(result.message),
             cable_names=np.array(result.cable_names), status_names=np.array(STATUS_NAMES))
     columns = (["t", "x", "y", "z", "x_d", "y_d", "z_d", "roll", "pitch", "yaw"]
                + [f"T_{name}" for name in result.cable_names] + ["allocation_status"])
@@ -344,8 +523,13 @@ def write_result(result: SimulationResult, directory, stem: str = "result") -> l
     with atomic_path(csv) as tmp, open(tmp, "w") as f:
         np.savetxt(f, table, delimiter=",", header=",".join(columns), comments="",
                    fmt="%.10g")
+    with atomic_path(events_csv) as tmp, open(tmp, "w") as f:
+        f.write("time,kind,cable,detail\n")
+        for e in events:
+            detail = e.detail.replace('"', "'")
+            f.write(f'{e.time:.10g},{e.kind},{e.cable},"{detail}"\n')
     with atomic_path(slack_csv) as tmp, open(tmp, "w") as f:
         f.write("time,cable,event\n")
-        for e in events:
+        for e in slack:
             f.write(f"{e.time:.10g},{e.cable},{'slack' if e.slack else 'taut'}\n")
-    return [npz, csv, slack_csv]
+    return [npz, csv, events_csv, slack_csv]

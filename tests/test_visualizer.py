@@ -329,7 +329,7 @@ def test_page_in_headless_chromium_shows_the_scene(run, tmp_path):
                "--disable-sync", "--disable-dev-shm-usage", "--hide-scrollbars",
                "--force-device-scale-factor=1", f"--user-data-dir={tmp_path / 'profile'}",
                f"--screenshot={screenshot}", "--window-size=800,600",
-               "--virtual-time-budget=4000", run["page_file"].resolve().as_uri()]
+               "--timeout=5000", run["page_file"].resolve().as_uri()]
     done = subprocess.run(command, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0 and screenshot.exists(), done.stderr[-2000:]
     image = matplotlib.image.imread(screenshot)[..., :3].astype(float)

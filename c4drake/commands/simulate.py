@@ -4,13 +4,16 @@ import copy
 import dataclasses
 import json
 import sys
+import warnings
 from pathlib import Path
 
 from c4drake.errors import InputError
 
 HELP = ("Simulate a closed-loop scenario (computed-torque control, tension allocation, cable "
-        "plant): writes result.npz, result.csv, the slack events, summary.json and the plots "
-        "path.png (paper figures 9, 11, 13), errors.png (figures 10, 12) and tensions.png.")
+        "plant, injected faults): writes result.npz, result.csv, result_events.csv, the slack "
+        "events, summary.json and the plots path.png (paper figures 9, 11, 13), errors.png "
+        "(figures 10, 12) and tensions.png. A run that fails or is interrupted (Ctrl-C) keeps "
+        "and writes what it computed, marked partial; exit status 1 (failure) or 130 (Ctrl-C).")
 
 
 def add_arguments(parser):
@@ -35,14 +38,20 @@ def add_arguments(parser):
 def run(args) -> int:
     from c4drake.io import write_text
     from c4drake.plotting import save_plots
-    from c4drake.scenario import load_scenario
+    from c4drake.scenario import TensionLimitWarning, load_scenario
     from c4drake.simulation import simulate, write_result
 
-    scenario = load_scenario(args.scenario, args.overrides)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TensionLimitWarning)
+        scenario = load_scenario(args.scenario, args.overrides, for_simulation=True)
+    for warning in caught:
+        print(f"c4drake simulate: warning: {warning.message}", file=sys.stderr)
     if args.duration is not None:
         if not args.duration > 0:
             raise InputError(f"--duration {args.duration!r}: must be a positive number (s)")
         scenario = dataclasses.replace(scenario, duration=args.duration)
+        scenario.validate()
+        scenario.validate_motion()
     out = args.out if args.out is not None else Path("results") / args.scenario.stem
     meshcat = None
     if args.meshcat:
@@ -56,21 +65,32 @@ def run(args) -> int:
     summary = result.summary()
     paths = write_result(result, out)
     paths.append(write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
-    if not args.no_plots:
+    if not args.no_plots and len(result.t) >= 2:
         paths += save_plots(result, out)
-    counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items() if v)
-    print(f"{args.scenario}: {summary['duration']:g} s simulated in {summary['wall_time']:.1f} s "
+    print(f"{args.scenario}: {summary['duration']:g} s simulated"
+          f"{' (partial)' if result.partial else ''} in {summary['wall_time']:.1f} s "
           f"(real-time factor {summary['realtime_factor']:.2f}, {summary['num_steps']} steps)")
-    print(f"  peak position error {summary['peak_error']:.4g} m, steady-state (last half) "
-          f"{summary['steady_state_error']:.3g} m")
-    print(f"  allocation status (log samples): {counts}; slack events: "
-          f"{summary['num_slack_events']}; tensions in [{summary['min_tension']:.4g}, "
-          f"{summary['max_tension']:.5g}] N")
+    if len(result.t):
+        counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items() if v)
+        print(f"  peak position error {summary['peak_error']:.4g} m, steady-state (last half) "
+              f"{summary['steady_state_error']:.3g} m")
+        print(f"  allocation status (log samples): {counts}; slack events: "
+              f"{summary['num_slack_events']}; tensions in [{summary['min_tension']:.4g}, "
+              f"{summary['max_tension']:.5g}] N")
+    counts = ", ".join(f"{k} {v}" for k, v in summary["event_counts"].items())
+    print(f"  events: {counts or 'none'} (in {paths[2]})")
+    for event in [e for e in result.events if e.kind in ("fault", "integrator_failure",
+                                                          "interrupted")]:
+        print(f"    t = {event.time:.6g} s  {event.kind} {event.cable}  {event.detail}")
     if args.html is not None:
         paths.append(args.html)
     for path in paths:
         print(f"  wrote {path}")
     sys.stdout.flush()
+    if result.partial:
+        print(f"c4drake simulate: {result.message}; the results up to there are written "
+              f"(partial) in {out}", file=sys.stderr)
+        return 130 if result.events[-1].kind == "interrupted" else 1
     if args.meshcat and sys.stdin.isatty():
         input("Meshcat holds the recording (Animations ▸ play); press Enter to quit ")
     return 0

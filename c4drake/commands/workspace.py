@@ -141,7 +141,7 @@ def run(args) -> int:
     if not (np.isfinite(args.margin) and args.margin >= 0):
         raise InputError(f"--margin = {args.margin!r}: must be a number ≥ 0 (N)")
     xy = _parse_xy(args.xy)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, check_motion=False)
     wrench = required_wrench(scenario.plant.mass, scenario.plant.cg_offset)
     times = np.linspace(0.0, scenario.simulation_duration(), args.outline_samples)
     outline = np.array([scenario.trajectory.evaluate(t)[0] for t in times])

@@ -89,9 +89,11 @@ def TensionAllocator_(T):
     class Impl(LeafSystem_[T]):
         """Distributes a desired wrench over the cables (eq. 3, 6–8 or a bounded QP).
 
-        Inputs: `desired_wrench` (6) — w, the wrench [F; M] about P the cables must supply —
-        and `ee_state` (12) — [p, roll-pitch-yaw, v, ω] of the end-effector (only the pose is
-        used, to build J, eq. 4). Outputs: `cable_tensions` (12), `actuator_torques` (12,
+        Inputs: `desired_wrench` (6) — w, the wrench [F; M] about P the cables must supply —,
+        `ee_state` (12) — [p, roll-pitch-yaw, v, ω] of the end-effector (only the pose is
+        used, to build J, eq. 4) — and, optional, `cable_available` (m): 0 for a cable known to
+        be lost (`CableFaults`), whose column of J is removed (set to zero) and whose tension is
+        0, so that the remaining cables supply w on their own (infeasible where they cannot). Outputs: `cable_tensions` (12), `actuator_torques` (12,
         τ = r T, eq. 5) and `allocation_status` (1): the integer code of the allocation's
         status, 0 "ok", 1 "negative", 2 "above_max", 3 "infeasible" (`STATUS_NAMES[code]`).
         A request no tensions within [t_min, t_max] can supply gets status "infeasible" and
@@ -179,6 +181,7 @@ def TensionAllocator_(T):
 
             self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
             self._ee_state = self.DeclareVectorInputPort("ee_state", 12)
+            self._available = self.DeclareVectorInputPort("cable_available", m)
             if period > 0:
                 self._held = self.DeclareDiscreteState(m + 1)
                 self.DeclareInitializationDiscreteUpdateEvent(self._sample)
@@ -291,7 +294,13 @@ def TensionAllocator_(T):
                 raise RuntimeError(f"TensionAllocator at t = {context.get_time()} s: non-finite "
                                    f"input (ee_state {xv}, desired_wrench {wv})")
             R = rotation_matrix(xv[3:6])
-            result = self.allocate(self.jacobian(xv, R), wv, active_set, R, infeasible_before)
+            J = self.jacobian(xv, R)
+            lost = self._lost_cables(context)
+            if lost is not None:
+                J[:, lost] = 0.0
+            result = self.allocate(J, wv, active_set, R, infeasible_before)
+            if lost is not None:
+                result.tensions = np.where(lost, 0.0, result.tensions)
             if T is float:
                 return result
             if result.status == "infeasible":
@@ -301,6 +310,16 @@ def TensionAllocator_(T):
                     f"{wv.tolist()}), so it has no derivative")
             result.tensions = self.differentiable_tensions(self.jacobian(x), w, result)
             return result
+
+        def _lost_cables(self, context):
+            """Mask of the cables `cable_available` reports lost (0), or None for none."""
+            if not self._available.HasValue(context):
+                return None
+            available = self._available.Eval(context)
+            if T is not float:
+                available = ExtractValue(available)[:, 0]
+            lost = available < 0.5
+            return lost if lost.any() else None
 
         def _calc_allocation(self, context, value):
             allocation = value.get_mutable_value()
