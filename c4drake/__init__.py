@@ -2,13 +2,13 @@
 
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES, C4Geometry, CableRobotGeometry
-from c4drake.scenario import Scenario, load_scenario
-from c4drake.simulation import SimulationResult, build_closed_loop, simulate
+from c4drake.scenario import FaultConfig, Scenario, TensionLimitWarning, load_scenario
+from c4drake.simulation import Event, SimulationResult, build_closed_loop, simulate
 from c4drake.statics import gravity_wrench, required_wrench
 from c4drake.tensions import TensionQP
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 
 __all__ = ["C4_CABLE_NAMES", "C4Geometry", "CableRobotGeometry", "CircleTrajectory",
-           "ContourWallTrajectory", "InputError", "Scenario", "SimulationResult", "TensionQP",
-           "WaypointTrajectory", "build_closed_loop", "gravity_wrench", "load_scenario",
-           "required_wrench", "simulate"]
+           "ContourWallTrajectory", "Event", "FaultConfig", "InputError", "Scenario",
+           "SimulationResult", "TensionLimitWarning", "TensionQP", "WaypointTrajectory",
+           "build_closed_loop", "gravity_wrench", "load_scenario", "required_wrench", "simulate"]

@@ -150,7 +150,8 @@ def test_contour_crafting_wall_tracks_within_a_tenth_of_a_millimetre():
 @pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_every_shipped_scenario_simulates(path):
     s = load_scenario(path)
-    r = simulate(dataclasses.replace(s, duration=0.1))
+    faults = [dataclasses.replace(f, time=0.05) for f in s.faults]  # within the shortened run
+    r = simulate(dataclasses.replace(s, duration=0.1, faults=faults))
     n = len(r.t)
     assert r.t[-1] == pytest.approx(0.1) and n >= 2
     for name, shape in (("position", (n, 3)), ("desired_position", (n, 3)),
