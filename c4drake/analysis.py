@@ -37,6 +37,7 @@ from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.simulation import add_control_loop, make_controller, make_plant
 from c4drake.systems.computed_torque import ControllerGains
+from c4drake.validation import vector3
 
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
 ERROR, TENSIONS = slice(0, 3), slice(3, 15)
@@ -49,13 +50,6 @@ def gains_for(scenario: Scenario, omega_n=None, zeta=None) -> ControllerGains:
     return ControllerGains.from_natural_frequency(
         scenario.controller.omega_n if omega_n is None else omega_n,
         scenario.controller.zeta if zeta is None else zeta)
-
-
-def _position(position) -> np.ndarray:
-    p = np.asarray(position, dtype=float).reshape(-1)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise InputError(f"position = {position!r}: must be three finite numbers x, y, z (m)")
-    return p
 
 
 @dataclasses.dataclass
@@ -74,7 +68,7 @@ class Regulator:
 
 def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
     """The closed loop of `scenario` (continuous control) regulating to the fixed `position`."""
-    p = _position(position)
+    p = vector3(position, "position")
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(
         builder, scenario, gains_for(scenario) if gains is None else gains, period=0.0,
@@ -535,7 +529,7 @@ def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, execu
 def workspace_grid(center, radius, num_radii=3, num_angles=8, heights=None) -> np.ndarray:
     """Points on `num_radii` circles (radii 0 … `radius`, the centre once) × `num_angles`
     azimuths from 0°, at each of `heights` (default the centre's z), (N, 3)."""
-    center = _position(center)
+    center = vector3(center, "center")
     heights = [center[2]] if heights is None else list(heights)
     points = []
     for z in heights:

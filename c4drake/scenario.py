@@ -171,9 +171,8 @@ class ControllerConfig:
         for name in ("kp", "kv", "kp_rotation", "kv_rotation"):
             value = getattr(self, name)
             if value is not None:
-                v = vector(value, f"controller.{name}", 3, "1/s²" if "kp" in name else "1/s")
-                if np.any(v < 0):
-                    raise InputError(f"controller.{name} = {value!r}: gains must be ≥ 0")
+                vector(value, f"controller.{name}", 3, "1/s²" if "kp" in name else "1/s",
+                       minimum=0.0)
         finite_number(self.period, "controller.period", "s; 0 means continuous", 0.0)
         if not isinstance(self.model, ControllerModelConfig):
             raise InputError(f"controller.model = {self.model!r}: must be a "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from c4drake.errors import InputError
+from c4drake.validation import positive_number, vector, vector3
 
 GRAVITY = 9.81
 #: The paper's end-effector: weight 1000 N.
@@ -21,19 +21,10 @@ def gravity_vector(g: float = GRAVITY) -> np.ndarray:
     return np.array([0.0, 0.0, -g])
 
 
-def _vec3(name, value):
-    v = np.asarray(value, dtype=float).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise InputError(f"{name} = {value!r}: must be three finite numbers")
-    return v
-
-
 def gravity_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), g: float = GRAVITY) -> np.ndarray:
     """The wrench of gravity about P, [m g ; r_CG × m g] (the weight terms of eq. 1–2)."""
-    if not (np.isfinite(mass) and mass > 0):
-        raise InputError(f"mass = {mass!r}: must be a positive number (kg)")
-    force = mass * gravity_vector(g)
-    return np.concatenate([force, np.cross(_vec3("cg_offset", cg_offset), force)])
+    force = positive_number(mass, "mass", "kg") * gravity_vector(g)
+    return np.concatenate([force, np.cross(vector3(cg_offset, "cg_offset"), force)])
 
 
 def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None,
@@ -44,11 +35,8 @@ def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None
     """
     w = -gravity_wrench(mass, cg_offset, g)
     if external_wrench is not None:
-        ext = np.asarray(external_wrench, dtype=float).reshape(-1)
-        if ext.shape != (6,) or not np.all(np.isfinite(ext)):
-            raise InputError(f"external_wrench = {external_wrench!r}: must be six finite numbers "
-                             "[F_R; M_R]")
-        w = w - ext
+        w = w - vector(external_wrench, "external_wrench", 6, "[F_R; M_R], N and N·m",
+                       broadcast=False)
     return w
 
 

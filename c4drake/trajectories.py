@@ -21,6 +21,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from c4drake.errors import InputError
+from c4drake.validation import finite_number, positive_number, vector, vector3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -189,27 +190,6 @@ def _segments_intersect(p1, p2, q1, q2) -> bool:
     return d1 * d2 <= 0.0 and d3 * d4 <= 0.0
 
 
-def _finite_number(name, value, *, positive=False, nonnegative=False, unit=""):
-    unit = f" ({unit})" if unit else ""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise InputError(f"trajectory.{name} = {value!r}: must be a finite number{unit}")
-    if positive and not value > 0:
-        raise InputError(f"trajectory.{name} = {value!r}: must be positive{unit}")
-    if nonnegative and not value >= 0:
-        raise InputError(f"trajectory.{name} = {value!r}: must be zero or positive{unit}")
-
-
-def _finite_vector(name, value, size):
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        v = None
-    if v is None or v.shape != (size,) or not np.all(np.isfinite(v)):
-        raise InputError(f"trajectory.{name} = {value!r}: must be a list of {size} finite "
-                         "numbers (m)")
-    return v
-
-
 # ---------------------------------------------------------------------------------------------
 # The paper's circle (section 2.2 and 3.2)
 # ---------------------------------------------------------------------------------------------
@@ -239,11 +219,11 @@ class CircleTrajectory:
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
-        _finite_vector("center", self.center, 3)
-        _finite_number("radius", self.radius, positive=True, unit="m")
-        _finite_number("period", self.period, positive=True, unit="s")
-        _finite_number("start_angle", self.start_angle, unit="rad")
-        _finite_number("ramp_time", self.ramp_time, nonnegative=True, unit="s")
+        vector3(self.center, "trajectory.center")
+        positive_number(self.radius, "trajectory.radius", "m")
+        positive_number(self.period, "trajectory.period", "s")
+        finite_number(self.start_angle, "trajectory.start_angle", "rad")
+        finite_number(self.ramp_time, "trajectory.ramp_time", "s", 0.0)
         if self.direction not in self.DIRECTIONS:
             raise InputError(f"trajectory.direction = {self.direction!r}: must be one of "
                              f"{', '.join(self.DIRECTIONS)}")
@@ -336,19 +316,19 @@ class ContourWallTrajectory:
         if self.outline:
             self._validate_outline()
         else:
-            _finite_vector("center", self.center, 2)
-            _finite_number("length", self.length, positive=True, unit="m")
-            _finite_number("width", self.width, positive=True, unit="m")
-        _finite_number("corner_radius", self.corner_radius, positive=True, unit="m")
+            vector(self.center, "trajectory.center", 2, "m", broadcast=False)
+            positive_number(self.length, "trajectory.length", "m")
+            positive_number(self.width, "trajectory.width", "m")
+        positive_number(self.corner_radius, "trajectory.corner_radius", "m")
         self._validate_fillets()
-        _finite_number("nozzle_speed", self.nozzle_speed, positive=True, unit="m/s")
-        _finite_number("layer_height", self.layer_height, positive=True, unit="m")
+        positive_number(self.nozzle_speed, "trajectory.nozzle_speed", "m/s")
+        positive_number(self.layer_height, "trajectory.layer_height", "m")
         if isinstance(self.num_layers, bool) or not isinstance(self.num_layers, int) \
                 or self.num_layers < 1:
             raise InputError(f"trajectory.num_layers = {self.num_layers!r}: must be an integer "
                              "≥ 1")
-        _finite_number("base_height", self.base_height, unit="m")
-        _finite_number("ramp_time", self.ramp_time, nonnegative=True, unit="s")
+        finite_number(self.base_height, "trajectory.base_height", "m")
+        finite_number(self.ramp_time, "trajectory.ramp_time", "s", 0.0)
         lap = filleted_polygon_path(self.vertices(), self.corner_radius).length
         print_time = self._path_length_3d(lap) / self.nozzle_speed
         if self.ramp_time > print_time:

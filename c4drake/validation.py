@@ -9,7 +9,7 @@ from c4drake.errors import InputError
 
 
 def _as_float(value) -> float:
-    if isinstance(value, bool):
+    if isinstance(value, (bool, str)):
         return np.nan
     try:
         return float(value)
@@ -44,8 +44,10 @@ def positive_number(value, field: str, unit: str) -> float:
     return number
 
 
-def vector(value, field: str, size: int, unit: str, broadcast: bool = True) -> np.ndarray:
-    """`value` as a float (size,) array: `size` finite numbers (or 1, repeated, if `broadcast`)."""
+def vector(value, field: str, size: int, unit: str, broadcast: bool = True,
+           minimum=None) -> np.ndarray:
+    """`value` as a float (size,) array: `size` finite numbers (or 1, repeated, if `broadcast`),
+    each ≥ `minimum` if given."""
     try:
         v = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -55,9 +57,11 @@ def vector(value, field: str, size: int, unit: str, broadcast: bool = True) -> n
         v = np.empty(0)
     if broadcast and v.size == 1 and size > 1:
         v = np.repeat(v, size)
-    if v.shape != (size,) or not np.all(np.isfinite(v)):
+    if v.shape != (size,) or not np.all(np.isfinite(v)) or (
+            minimum is not None and np.any(v < minimum)):
         count = f"1 or {size}" if broadcast and size > 1 else f"{size}"
-        raise InputError(f"{field} = {value!r}: must be {count} finite numbers ({unit})")
+        bound = "" if minimum is None else f" ≥ {minimum:g}"
+        raise InputError(f"{field} = {value!r}: must be {count} finite numbers{bound} ({unit})")
     return v
 
 

@@ -24,6 +24,7 @@ from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
 from c4drake.statics import PAPER_MASS, required_wrench
+from c4drake.validation import finite_number, positive_number, vector
 
 #: The tension margin s* is reported up to this value (N); it bounds the LP when t_max = ∞.
 DEFAULT_MARGIN_CAP = 10_000.0
@@ -34,9 +35,8 @@ _COFACTOR_SIGNS = np.array([(-1.0) ** i for i in range(6)])
 
 
 def _check_limits(t_min, t_max):
-    t_min, t_max = float(t_min), float(t_max)
-    if not (np.isfinite(t_min) and t_min >= 0.0):
-        raise InputError(f"t_min = {t_min!r}: must be a finite number ≥ 0 N (cables cannot push)")
+    t_min = finite_number(t_min, "t_min", "N; cables cannot push", 0.0)
+    t_max = float(t_max)
     if np.isnan(t_max) or t_max <= t_min:
         raise InputError(f"t_max = {t_max!r}: must be greater than t_min = {t_min!r} N "
                          "(inf for no upper limit)")
@@ -46,11 +46,8 @@ def _check_limits(t_min, t_max):
 def _check_wrench(wrench, name="wrench"):
     if wrench is None:
         return required_wrench(PAPER_MASS)
-    w = np.asarray(wrench, dtype=float).reshape(-1)
-    if w.shape != (6,) or not np.all(np.isfinite(w)):
-        raise InputError(f"{name} = {wrench!r}: must be six finite numbers [force (N); "
-                         "moment about P (N·m)], the wrench the cables supply (J T = w)")
-    return w
+    return vector(wrench, name, 6, "[force (N); moment about P (N·m)], the wrench the cables "
+                  "supply (J T = w)", broadcast=False)
 
 
 def _check_positions(geometry, positions, name="position"):
@@ -114,9 +111,7 @@ class FeasibilityLP:
                  margin_cap=DEFAULT_MARGIN_CAP):
         m = int(num_cables)
         self.t_min, self.t_max = _check_limits(t_min, t_max)
-        if not (np.isfinite(margin_cap) and margin_cap > 0):
-            raise InputError(f"margin_cap = {margin_cap!r}: must be a positive number (N)")
-        self.margin_cap = float(margin_cap)
+        self.margin_cap = positive_number(margin_cap, "margin_cap", "N")
         prog = self._prog = MathematicalProgram()
         self._T = prog.NewContinuousVariables(m, "T")
         self._s = prog.NewContinuousVariables(1, "s")

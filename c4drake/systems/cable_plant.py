@@ -20,8 +20,9 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
-                              cross_rows, structure_matrix, unit_vectors)
+                              cross3, structure_matrix, unit_vectors)
 from c4drake.statics import GRAVITY, gravity_vector
+from c4drake.validation import positive_number, vector3
 
 #: Slices of the plant state x = [p, θ (roll-pitch-yaw), v, ω].
 POSITION, ORIENTATION, VELOCITY, ANGULAR_VELOCITY = (slice(0, 3), slice(3, 6), slice(6, 9),
@@ -52,28 +53,6 @@ def inertia_matrix(inertia, field: str = "inertia") -> np.ndarray:
     return value
 
 
-def positive_number(value, field: str, unit: str) -> float:
-    """`value` as a float, or InputError unless it is a finite positive number."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = np.nan
-    if not (np.isfinite(number) and number > 0.0):
-        raise InputError(f"{field} = {value!r}: must be a positive number ({unit})")
-    return number
-
-
-def vector3(value, field: str) -> np.ndarray:
-    """`value` as a float (3,) array, or InputError unless it is three finite numbers."""
-    try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        v = np.empty(0)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise InputError(f"{field} = {value!r}: must be three finite numbers")
-    return v
-
-
 def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVITY,
                             inertia_inverse=None):
     """Newton–Euler forward dynamics of the end-effector about P (paper eq. 9, exact form).
@@ -90,9 +69,9 @@ def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVIT
         inertia_inverse = np.linalg.inv(inertia)
     c = R @ cg_offset
     force, moment = wrench[:3], wrench[3:]
-    gyroscopic = cross_rows(omega, R @ (inertia @ (R.T @ omega)))
-    alpha = R @ (inertia_inverse @ (R.T @ (moment - cross_rows(c, force) - gyroscopic)))
-    a = force / mass + gravity_vector(g) - cross_rows(alpha, c) - cross_rows(omega, cross_rows(omega, c))
+    gyroscopic = cross3(omega, R @ (inertia @ (R.T @ omega)))
+    alpha = R @ (inertia_inverse @ (R.T @ (moment - cross3(c, force) - gyroscopic)))
+    a = force / mass + gravity_vector(g) - cross3(alpha, c) - cross3(omega, cross3(omega, c))
     return a, alpha
 
 
@@ -100,9 +79,9 @@ def rigid_body_wrench(R, omega, a, alpha, mass, inertia, cg_offset, g=GRAVITY):
     """Inverse of `rigid_body_acceleration`: the non-gravity wrench [f ; M] about P that gives
     the accelerations (a_P, α) (paper eq. 9 solved for J T with W_R = 0, exact form)."""
     c = R @ cg_offset
-    force = mass * (a + cross_rows(alpha, c) + cross_rows(omega, cross_rows(omega, c)) - gravity_vector(g))
-    moment = (R @ (inertia @ (R.T @ alpha)) + cross_rows(omega, R @ (inertia @ (R.T @ omega)))
-              + cross_rows(c, force))
+    force = mass * (a + cross3(alpha, c) + cross3(omega, cross3(omega, c)) - gravity_vector(g))
+    moment = (R @ (inertia @ (R.T @ alpha)) + cross3(omega, R @ (inertia @ (R.T @ omega)))
+              + cross3(c, force))
     return np.concatenate([force, moment])
 
 
@@ -220,8 +199,9 @@ def C4CablePlant_(T):
         def SetState(self, context, p, rpy=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0),
                      omega=(0.0, 0.0, 0.0)):
             """Set the whole state [p, θ (roll-pitch-yaw), v, ω] in this plant's context."""
-            x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy"),
-                                vector3(v, "velocity"), vector3(omega, "angular_velocity")])
+            x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy", "rad"),
+                                vector3(v, "velocity", "m/s"),
+                                vector3(omega, "angular_velocity", "rad/s")])
             context.get_mutable_continuous_state_vector().SetFromVector(x)
 
         def _anchor_points(self, context):

@@ -18,22 +18,13 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from c4drake.errors import InputError
 from c4drake.statics import GRAVITY
 from c4drake.systems.cable_plant import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                         inertia_matrix, positive_number, rigid_body_wrench,
-                                         vector3)
+                                         inertia_matrix, rigid_body_wrench)
+from c4drake.validation import positive_number, vector, vector3
 
 
 def _per_axis(value, field):
     """One number for all three axes or one per axis (x, y, z), each finite and ≥ 0."""
-    try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        v = np.empty(0)
-    if v.size == 1:
-        v = np.repeat(v, 3)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v < 0.0):
-        raise InputError(f"{field} = {value!r}: must be one or three finite numbers ≥ 0 "
-                         "(x, y, z)")
-    return [float(k) for k in v]
+    return vector(value, field, 3, "x, y, z", minimum=0.0).tolist()
 
 
 @dataclasses.dataclass

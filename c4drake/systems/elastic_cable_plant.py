@@ -33,8 +33,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from c4drake.errors import InputError
 from c4drake.geometry import CableRobotGeometry, cross_rows, structure_matrix, unit_vectors
 from c4drake.systems.cable_plant import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                         inertia_matrix, positive_number,
-                                         rigid_body_acceleration, vector3)
+                                         inertia_matrix, rigid_body_acceleration)
+from c4drake.validation import positive_number, vector, vector3
 
 #: Slices of the elastic plant's state beyond the rigid end-effector's 12.
 EE_STATE, REEL_ANGLES, REEL_RATES = slice(0, 12), slice(12, 24), slice(24, 36)
@@ -118,10 +118,7 @@ def ElasticCablePlant_(T):
             self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
             self._EA = positive_number(axial_stiffness, "axial_stiffness", "N")
             self._reel_inertia = positive_number(reel_inertia, "reel_inertia", "kg·m²")
-            damping = np.broadcast_to(np.asarray(damping, dtype=float), (m,)).copy()
-            if not (np.all(np.isfinite(damping)) and np.all(damping >= 0.0)):
-                raise InputError(f"damping = {damping.tolist()}: must be finite and ≥ 0 (N·s/m)")
-            self._damping = damping
+            self._damping = vector(damping, "damping", m, "N·s/m", minimum=0.0)
             lengths = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
             if lengths.shape != (m,) or not (np.all(np.isfinite(lengths)) and np.all(lengths > 0)):
                 raise InputError(f"unstretched_lengths = {unstretched_lengths!r}: must be {m} "
@@ -200,8 +197,9 @@ def ElasticCablePlant_(T):
                      omega=(0.0, 0.0, 0.0), reel_angles=None, reel_rates=None):
             """Set [p, θ_rpy, v, ω, θ, θ̇]; reel angles and rates default to zero."""
             m = self._num_cables
-            x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy"),
-                                vector3(v, "velocity"), vector3(omega, "angular_velocity"),
+            x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy", "rad"),
+                                vector3(v, "velocity", "m/s"),
+                                vector3(omega, "angular_velocity", "rad/s"),
                                 np.zeros(m) if reel_angles is None else reel_angles,
                                 np.zeros(m) if reel_rates is None else reel_rates])
             context.get_mutable_continuous_state_vector().SetFromVector(x)

@@ -15,11 +15,12 @@ from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import cross_rows, structure_matrix, unit_vectors
+from c4drake.geometry import cross3, structure_matrix, unit_vectors
 from c4drake.statics import gravity_vector
 from c4drake.tensions import (STATUS_CODES, TensionQP, TensionResult, homogeneous_solution,
                               kkt_tensions, nnls_solution, particular_solution, solve_any,
                               specified_values_solution)
+from c4drake.validation import one_of, positive_number
 
 #: The allocation methods: the bounded QP (default) and the paper's section 2.2 methods.
 METHODS = ("qp", "particular", "homogeneous", "nnls", "specified_values")
@@ -135,17 +136,13 @@ def TensionAllocator_(T):
                        lower_tensions=None, saturation="closest", mass=None,
                        cg_offset=(0.0, 0.0, 0.0), converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if method not in METHODS:
-                raise InputError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
-            if saturation not in SATURATIONS:
-                raise InputError(f"saturation = {saturation!r}: must be one of "
-                                 f"{', '.join(SATURATIONS)}")
+            one_of(method, "method", METHODS)
+            one_of(saturation, "saturation", SATURATIONS)
             if saturation == "scale" and method == "qp" and not (
                     mass is not None and np.isfinite(mass) and mass > 0):
                 raise InputError(f"mass = {mass!r}: saturation 'scale' needs the end-effector "
                                  "mass (kg) for the static wrench it scales towards")
-            if not (np.isfinite(reel_radius) and reel_radius > 0):
-                raise InputError(f"reel_radius = {reel_radius!r}: must be a positive number (m)")
+            positive_number(reel_radius, "reel_radius", "m")
             if not (np.isfinite(period) and period >= 0):
                 raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
                                  "sampling period (s)")
@@ -220,7 +217,7 @@ def TensionAllocator_(T):
         def static_wrench(self, R):
             """w_0 = −[m g ; (R c) × m g], the wrench that holds the end-effector still (eq. 3)."""
             c = R @ self._cg_offset
-            return -np.concatenate([self._weight, cross_rows(c, self._weight)])
+            return -np.concatenate([self._weight, cross3(c, self._weight)])
 
         def allocate(self, J, w, active_set=None, R=None, infeasible_before=False):
             """The `TensionResult` of the chosen method for J T = w, status against the bounds.

@@ -39,6 +39,7 @@ from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS, cross_rows,
                               c4_lower_anchor_points)
 from c4drake.trajectories import ContourWallTrajectory
+from c4drake.validation import positive_number, vector3
 
 _LOG = logging.getLogger(__name__)
 
@@ -134,22 +135,6 @@ def notebook_iframe(page: str, height: int = 480) -> str:
 # Options
 # ---------------------------------------------------------------------------------------------
 
-def _positive(name, value, unit):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not np.isfinite(value) or value <= 0:
-        raise InputError(f"visualizer.{name} = {value!r}: must be a positive number ({unit})")
-
-
-def _vector3(name, value):
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        v = None
-    if v is None or v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise InputError(f"visualizer.{name} = {value!r}: must be three finite numbers (m)")
-    return v
-
-
 @dataclasses.dataclass
 class VisualizerConfig:
     """Options of `C4Visualizer` (yaml-loadable; sizes are drawn sizes in metres).
@@ -187,7 +172,7 @@ class VisualizerConfig:
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
-        _positive("publish_period", self.publish_period, "s")
+        positive_number(self.publish_period, "visualizer.publish_period", "s")
         if not isinstance(self.record, bool):
             raise InputError(f"visualizer.record = {self.record!r}: must be true or false")
         if not (isinstance(self.prefix, str) and self.prefix.strip("/")
@@ -204,16 +189,16 @@ class VisualizerConfig:
                              "be 1 to 9 positive, strictly increasing tensions (N)")
         for name in ("cable_radius", "marker_radius", "member_width", "trail_spacing",
                      "bead_width"):
-            _positive(name, getattr(self, name), "m")
-        _positive("path_line_width", self.path_line_width, "px")
+            positive_number(getattr(self, name), f"visualizer.{name}", "m")
+        positive_number(self.path_line_width, "visualizer.path_line_width", "px")
         if isinstance(self.max_trail_segments, bool) \
                 or not isinstance(self.max_trail_segments, int) or self.max_trail_segments < 0:
             raise InputError(f"visualizer.max_trail_segments = {self.max_trail_segments!r}: "
                              "must be an integer ≥ 0")
         if self.nozzle_offset is not None:
-            _vector3("nozzle_offset", self.nozzle_offset)
-        position = _vector3("camera_position", self.camera_position)
-        if np.allclose(position, _vector3("camera_target", self.camera_target)):
+            vector3(self.nozzle_offset, "visualizer.nozzle_offset")
+        position = vector3(self.camera_position, "visualizer.camera_position")
+        if np.allclose(position, vector3(self.camera_target, "visualizer.camera_target")):
             raise InputError(f"visualizer.camera_position = {self.camera_position!r}: must "
                              "differ from camera_target")
 
