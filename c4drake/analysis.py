@@ -26,12 +26,13 @@ import multiprocessing
 import os
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (AffineSystem, ConstantVectorSource, Demultiplexer,
+from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplexer,
                                         FirstOrderTaylorApproximation, Linearize, LinearSystem,
-                                        Multiplexer)
+                                        MatrixGain, Multiplexer)
 
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
@@ -57,13 +58,23 @@ class Regulator:
     """The continuous regulating loop at `position` and handles on its systems.
 
     Diagram input 0: `external_wrench` W_R (6); output 0: [e = p_d − p (3) ; tensions (12)].
+    p_d is the parameter of the `setpoint` source (`set_position`), so one diagram serves any
+    point.
     """
 
     diagram: object
     plant: object
     controller: object
     allocator: object
+    setpoint: object
     position: np.ndarray
+
+    def set_position(self, context, position=None) -> None:
+        """p_d in the root `context` := `position` (default: `self.position`)."""
+        if position is not None:
+            self.position = vector3(position, "position")
+        source_context = self.setpoint.GetMyMutableContextFromRoot(context)
+        self.setpoint.get_mutable_source_value(source_context).SetFromVector(self.position)
 
 
 def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
@@ -73,14 +84,16 @@ def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
     plant, controller, allocator = add_control_loop(
         builder, scenario, gains_for(scenario) if gains is None else gains, period=0.0,
         reference_position=p)
-    for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
-                        ("desired_acceleration", np.zeros(3))):
-        source = builder.AddSystem(ConstantVectorSource(value))
+    setpoint = builder.AddNamedSystem("desired_position", ConstantVectorSource(p))
+    builder.Connect(setpoint.get_output_port(), controller.GetInputPort("desired_position"))
+    for name in ("desired_velocity", "desired_acceleration"):
+        source = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
         builder.Connect(source.get_output_port(), controller.GetInputPort(name))
-    error = builder.AddSystem(AffineSystem(
-        np.zeros((0, 0)), np.zeros((0, 12)), np.zeros(0), np.zeros((3, 0)),
-        np.hstack([-np.eye(3), np.zeros((3, 9))]), p))
-    builder.Connect(plant.GetOutputPort("ee_state"), error.get_input_port())
+    position_of = builder.AddSystem(MatrixGain(np.hstack([-np.eye(3), np.zeros((3, 9))])))
+    builder.Connect(plant.GetOutputPort("ee_state"), position_of.get_input_port())
+    error = builder.AddSystem(Adder(2, 3))
+    builder.Connect(setpoint.get_output_port(), error.get_input_port(0))
+    builder.Connect(position_of.get_output_port(), error.get_input_port(1))
     outputs = builder.AddSystem(Multiplexer([3, 12]))
     builder.Connect(error.get_output_port(), outputs.get_input_port(0))
     builder.Connect(plant.GetOutputPort("applied_tensions"), outputs.get_input_port(1))
@@ -88,7 +101,7 @@ def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
     builder.ExportOutput(outputs.get_output_port(), "position_error_and_tensions")
     diagram = builder.Build()
     diagram.set_name("c4_regulator")
-    return Regulator(diagram, plant, controller, allocator, p)
+    return Regulator(diagram, plant, controller, allocator, setpoint, p)
 
 
 def _rest_state(regulator: Regulator, context) -> None:
@@ -109,16 +122,19 @@ def _rest_state(regulator: Regulator, context) -> None:
     plant.SetStaticEquilibrium(plant_context, p, np.maximum(tensions, 0.0))
 
 
-def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20):
-    """A root context at the loop's equilibrium near p_d, W_R = 0.
+def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20, context=None):
+    """A root context (`context` reused if given) at the loop's equilibrium near
+    p_d = `regulator.position`, W_R = 0.
 
     The exact model's equilibrium is the rest state at p_d itself; with model error the
     end-effector settles elsewhere (e.g. z off by g (m/m_c − 1)/k_p for a wrong mass m_c), found
     by Newton's method on ẋ = f(x) with Drake's `FirstOrderTaylorApproximation` for ∂f/∂x.
     """
     diagram = regulator.diagram
-    context = diagram.CreateDefaultContext()
-    diagram.get_input_port(0).FixValue(context, np.zeros(6))
+    if context is None:
+        context = diagram.CreateDefaultContext()
+        diagram.get_input_port(0).FixValue(context, np.zeros(6))
+    regulator.set_position(context)
     _rest_state(regulator, context)
     for _ in range(max_iterations):
         f = diagram.EvalTimeDerivatives(context).CopyToVector()
@@ -256,8 +272,66 @@ def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None)
     return OperatingPoint(scenario, position, gains).closed_loop(gains, period)
 
 
+class ClosedLoopLinearizer:
+    """`linearize_closed_loop` at many points, the diagram built and converted once.
+
+    `linearize_closed_loop` builds the regulating loop, and Drake's `Linearize` converts it to
+    AutoDiffXd, at every call (about 3.5 of its 6.5 ms, and pydrake never frees the Python
+    systems it builds). This keeps one regulator and its `ToAutoDiffXd` copy and moves only the
+    set point p_d (a source parameter): at each point the float loop is brought to its
+    equilibrium (`equilibrium`), its time, state and parameters are copied into the AutoDiffXd
+    context, and one evaluation with derivatives seeded on [x ; W_R] gives A, B (of ẋ) and C, D
+    (of the output) — what `Linearize` computes, to round-off (tested).
+
+    That needs a plant whose physics do not depend on where it was built: the rigid plant.
+    The elastic plant's dashpots c_k are fixed by the cable lengths at its reference position,
+    and a sampled loop (`period` > 0) is assembled from pieces (`OperatingPoint`); both go
+    through `linearize_closed_loop` at every point.
+    """
+
+    def __init__(self, scenario: Scenario, gains=None, period=None):
+        self.scenario = scenario
+        self.gains = gains
+        self.period = scenario.controller.period if period is None else float(period)
+        self.reuses_diagram = self.period == 0.0 and scenario.plant.model == "rigid"
+        if not self.reuses_diagram:
+            return
+        self.regulator = build_regulator(scenario, scenario.start_position(), gains)
+        diagram = self.regulator.diagram
+        self._context = diagram.CreateDefaultContext()
+        diagram.get_input_port(0).FixValue(self._context, np.zeros(6))
+        self._autodiff = diagram.ToAutoDiffXd()
+        self._autodiff_context = self._autodiff.CreateDefaultContext()
+        n = self._context.num_continuous_states()
+        self._num_states = n
+        self._seed = np.eye(n + 6)
+
+    def linearize(self, position) -> LinearSystem:
+        """The closed loop regulating to `position`, linearised at its equilibrium:
+        input W_R (6), output [p_d − p (3) ; tensions (12)] (as `linearize_closed_loop`)."""
+        if not self.reuses_diagram:
+            return linearize_closed_loop(self.scenario, position, self.gains, self.period)
+        self.regulator.position = vector3(position, "position")
+        context = equilibrium(self.regulator, context=self._context)
+        x = context.get_continuous_state_vector().CopyToVector()
+        n = self._num_states
+        ad, ad_context = self._autodiff, self._autodiff_context
+        ad_context.SetTimeStateAndParametersFrom(context)
+        seeded = InitializeAutoDiff(np.concatenate([x, np.zeros(6)]), self._seed)
+        ad_context.SetContinuousState(seeded[:n, 0])
+        ad.get_input_port(0).FixValue(ad_context, seeded[n:, 0])
+        f = ExtractGradient(ad.EvalTimeDerivatives(ad_context).CopyToVector())
+        g = ExtractGradient(ad.get_output_port(0).Eval(ad_context))
+        return LinearSystem(f[:, :n], f[:, n:], g[:, :n], g[:, n:])
+
+    def poles(self, position) -> np.ndarray:
+        """Eigenvalues of A at `position` (as `closed_loop_poles`)."""
+        return np.linalg.eigvals(self.linearize(position).A())
+
+
 def closed_loop_poles(scenario: Scenario, position, gains=None, period=None) -> np.ndarray:
-    """Eigenvalues of `linearize_closed_loop`'s A: continuous poles, or the discrete map's."""
+    """Eigenvalues of `linearize_closed_loop`'s A: continuous poles, or the discrete map's.
+    For many points use `ClosedLoopLinearizer`, which builds the diagram once."""
     return np.linalg.eigvals(linearize_closed_loop(scenario, position, gains, period).A())
 
 

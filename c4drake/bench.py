@@ -533,18 +533,25 @@ def w2_simulation(quick=False) -> Workload:
 # W3 linearisation
 # ---------------------------------------------------------------------------------------------
 
-_POLES_SCENARIO = None
+_LINEARIZER = None
 
 
 def _poles_init(path):
-    global _POLES_SCENARIO
+    """Per process: the scenario's `ClosedLoopLinearizer` (its diagram built once)."""
+    global _LINEARIZER
+    from c4drake.analysis import ClosedLoopLinearizer
     from c4drake.scenario import load_scenario
-    _POLES_SCENARIO = load_scenario(path)
+    _LINEARIZER = ClosedLoopLinearizer(load_scenario(path))
 
 
 def _poles_at(position):
+    return _LINEARIZER.poles(position)
+
+
+def _poles_rebuilt(scenario):
+    """`closed_loop_poles`: the diagram built and converted to AutoDiffXd for every point."""
     from c4drake.analysis import closed_loop_poles
-    return closed_loop_poles(_POLES_SCENARIO, position)
+    return lambda position: closed_loop_poles(scenario, position)
 
 
 def linearisation_points(quick=False):
@@ -556,33 +563,42 @@ def linearisation_points(quick=False):
 
 
 def w3_linearisation(quick=False) -> Workload:
-    """W3: closed-loop poles (`c4drake.analysis.closed_loop_poles`) at workspace points, on one
-    process and on a process pool over all cores."""
+    """W3: closed-loop poles at workspace points with `c4drake.analysis.ClosedLoopLinearizer`,
+    on one process and on a process pool over all cores; baseline `closed_loop_poles`, which
+    builds the diagram for every point."""
     workload = Workload("W3", "linearisation (closed-loop poles, item = one point)")
-    try:
-        from c4drake.analysis import closed_loop_poles  # noqa: F401
-    except ImportError:
-        workload.skipped = "not available: c4drake.analysis.closed_loop_poles is missing"
-        return workload
     path = str(DIAGRAMS / "paper_circle.yaml")
     points = linearisation_points(quick)
     _poles_init(path)
-    single = _measure(workload, "one process", "point", _poles_at, points, warmup=2)
+    single = _measure(workload, "ClosedLoopLinearizer, one process", "point", _poles_at, points,
+                      warmup=2)
+    _reset_peak_memory()
+    few = points[:max(10, len(points) // 10)]
+    rebuilt = _measure(workload, "closed_loop_poles (diagram per point), one process", "point",
+                       _poles_rebuilt(_LINEARIZER.scenario), few, baseline=True, warmup=2)
+    workload.row("closed_loop_poles (diagram per point), one process").notes = (
+        f"first {len(few)} points only")
+    workload.compare("ClosedLoopLinearizer, one process",
+                     ["closed_loop_poles (diagram per point), one process"])
+    same = max(float(np.max(np.abs(np.sort_complex(a) - np.sort_complex(b))))
+               for a, b in zip(single, rebuilt))
+    workload.checks["linearizer_vs_closed_loop_poles_max_pole_difference"] = same
     cores = os.cpu_count() or 1
     _reset_peak_memory()
     with concurrent.futures.ProcessPoolExecutor(cores, initializer=_poles_init,
                                                 initargs=(path,)) as pool:
         list(pool.map(_poles_at, points[:cores]))
         start = time.perf_counter()
-        pooled = list(pool.map(_poles_at, points, chunksize=max(1, len(points) // (8 * cores))))
+        pooled = list(pool.map(_poles_at, points, chunksize=-(-len(points) // (2 * cores))))
         total = time.perf_counter() - start
     per = total / len(points)
-    workload.rows.append(Row(f"process pool, {cores} workers", "point", len(points), per, per,
-                             total, peak_memory_mb(), notes="median, p95: wall ÷ points"))
+    workload.rows.append(Row(f"ClosedLoopLinearizer, process pool, {cores} workers", "point",
+                             len(points), per, per, total, peak_memory_mb(),
+                             notes="median, p95: wall ÷ points; peak MB: the parent's"))
     diff = max(float(np.max(np.abs(np.sort_complex(a) - np.sort_complex(b))))
                for a, b in zip(single, pooled))
     workload.checks["pool_vs_single_max_pole_difference"] = diff
-    one, many = workload.rows[0].per_second, workload.rows[1].per_second
+    one, many = workload.rows[0].per_second, workload.rows[-1].per_second
     workload.targets.append(Target("≥ 200 points/s on one process", one >= 200,
                                    f"{one:.0f} points/s"))
     workload.targets.append(Target(f"pool ≥ 1.7× one process ({cores} cores)",
@@ -705,9 +721,8 @@ def wall_build(duration_target=3600.0, duration=None):
 
 def _w5_child(duration_target, duration):
     """Run in a fresh interpreter: simulate the wall build, print a JSON line with its own
-    peak RSS (getrusage of this process, which includes importing pydrake)."""
-    import resource
-
+    peak RSS (VmHWM, which includes importing pydrake; getrusage's maxrss would also count the
+    parent's resident set inherited through fork and exec)."""
     from c4drake.simulation import simulate
 
     scenario = wall_build(duration_target, duration)
@@ -716,7 +731,7 @@ def _w5_child(duration_target, duration):
         "simulated_s": float(result.t[-1]), "wall_s": result.wall_time,
         "num_layers": scenario.trajectory.num_layers, "log_samples": len(result.t),
         "log_period": scenario.log_period, "steps": result.num_steps,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+        "peak_rss_mb": peak_memory_mb()}))
 
 
 def w5_memory(quick=False) -> Workload:

@@ -74,6 +74,41 @@ def test_pieces_compose_to_the_whole_diagrams_linearisation():
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
 
 
+def test_linearizer_reusing_one_diagram_equals_linearize_at_every_point():
+    """ClosedLoopLinearizer (one diagram, set point moved, own AutoDiffXd seeding) against
+    `linearize_closed_loop` (a new diagram and Drake's `Linearize` per point): active t_min
+    bounds, a wrong controller mass (equilibrium off p_d), the points visited out of order and
+    repeated; the elastic plant (dashpots fixed where it is built) is rebuilt per point."""
+    base = scenario(t_min=100.0)
+    wrong_mass = dataclasses.replace(base, controller=dataclasses.replace(
+        base.controller, model=dataclasses.replace(base.controller.model,
+                                                   mass=1.1 * base.plant.mass)))
+    elastic = dataclasses.replace(base, plant=dataclasses.replace(base.plant, model="elastic"))
+    points = [[15.0, 0.0, 3.0], [-4.0, 9.0, 8.0], [0.0, 0.0, 30.0], [15.0, 0.0, 3.0]]
+    gains = ControllerGains.from_natural_frequency(20.0, 0.8)
+    for s, reuses in ((base, True), (wrong_mass, True), (elastic, False)):
+        linearizer = an.ClosedLoopLinearizer(s, gains)
+        assert linearizer.reuses_diagram == reuses
+        for p in points:
+            fast, reference = linearizer.linearize(p), an.linearize_closed_loop(s, p, gains)
+            for name in ("A", "B", "C", "D"):
+                a, b = getattr(reference, name)(), getattr(fast, name)()
+                np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
+            assert_same_poles(linearizer.poles(p), np.linalg.eigvals(reference.A()),
+                              1e-6 * max(1.0, np.abs(reference.A()).max()))
+
+
+def test_linearizer_of_a_sampled_loop_is_the_zero_order_hold_map():
+    s = scenario()
+    s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, period=0.01))
+    p = [5.0, 5.0, 4.0]
+    linearizer = an.ClosedLoopLinearizer(s)
+    fast, reference = linearizer.linearize(p), an.linearize_closed_loop(s, p)
+    assert not linearizer.reuses_diagram
+    assert fast.time_period() == reference.time_period() == 0.01
+    np.testing.assert_allclose(fast.A(), reference.A(), rtol=0, atol=1e-12)
+
+
 def finite_difference_A(regulator, context, h):
     """Central differences of ẋ = f(x) of the float diagram, column by column."""
     diagram = regulator.diagram

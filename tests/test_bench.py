@@ -63,15 +63,10 @@ def test_report_has_every_workload_and_the_machine(quick_run):
                 assert np.isfinite(ratio) and ratio > 0
 
 
-def test_w3_is_skipped_or_agrees_between_pool_and_one_process(quick_run):
-    w3 = _workload(quick_run[1], "W3")
-    try:
-        from c4drake.analysis import closed_loop_poles  # noqa: F401
-    except ImportError:
-        assert w3["skipped"].startswith("not available")
-        return
-    assert not w3["skipped"]
-    assert w3["checks"]["pool_vs_single_max_pole_difference"] <= 1e-9
+def test_w3_pool_linearizer_and_closed_loop_poles_agree(quick_run):
+    checks = _workload(quick_run[1], "W3")["checks"]
+    assert checks["pool_vs_single_max_pole_difference"] <= 1e-9
+    assert checks["linearizer_vs_closed_loop_poles_max_pole_difference"] <= 1e-9
 
 
 def test_w1_allocator_agrees_with_quadprog_on_every_set(quick_run):
