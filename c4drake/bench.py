@@ -548,6 +548,12 @@ def _poles_at(position):
     return _LINEARIZER.poles(position)
 
 
+def _worker_ready(_):
+    """A pool worker's pid, after a pause long enough that each idle worker takes one task."""
+    time.sleep(0.05)
+    return os.getpid()
+
+
 def _poles_rebuilt(scenario):
     """`closed_loop_poles`: the diagram built and converted to AutoDiffXd for every point."""
     from c4drake.analysis import closed_loop_poles
@@ -587,7 +593,8 @@ def w3_linearisation(quick=False) -> Workload:
     _reset_peak_memory()
     with concurrent.futures.ProcessPoolExecutor(cores, initializer=_poles_init,
                                                 initargs=(path,)) as pool:
-        list(pool.map(_poles_at, points[:cores]))
+        while len(set(pool.map(_worker_ready, range(cores)))) < cores:
+            pass  # until every worker has run its initializer
         start = time.perf_counter()
         pooled = list(pool.map(_poles_at, points, chunksize=-(-len(points) // (2 * cores))))
         total = time.perf_counter() - start
