@@ -5,6 +5,7 @@ and sqrt are used), so the Drake systems can call them for any scalar type.
 """
 
 import dataclasses
+import math
 from typing import List, Sequence
 
 import numpy as np
@@ -24,6 +25,66 @@ def cross3(a, b):
     a0, a1, a2 = a.tolist()
     b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+def rotation_rows(roll: float, pitch: float, yaw: float):
+    """R = R_z(yaw) R_y(pitch) R_x(roll) as 9 floats, row-major, with the operations of Drake's
+    `RotationMatrix(RollPitchYaw)` (float only; `math`, no numpy)."""
+    c0, c1, c2 = math.cos(roll), math.cos(pitch), math.cos(yaw)
+    s0, s1, s2 = math.sin(roll), math.sin(pitch), math.sin(yaw)
+    c2_s1, s2_s1 = c2 * s1, s2 * s1
+    return (c2 * c1, c2_s1 * s0 - s2 * c0, c2_s1 * c0 + s2 * s0,
+            s2 * c1, s2_s1 * s0 + c2 * c0, s2_s1 * c0 - c2 * s0,
+            -s1, c1 * s0, c1 * c0)
+
+#: Rows x, y, z, x, y: the cyclic shifts (y, z, x) and (z, x, y) of a cross product are slices.
+CYCLIC_ROWS = np.array([0, 1, 2, 0, 1])
+
+def cyclic_rows(points) -> np.ndarray:
+    """(m, 3) points as the (5, m) rows x, y, z, x, y (see `structure_matrix_at`)."""
+    return np.ascontiguousarray(np.asarray(points, dtype=float).T[CYCLIC_ROWS])
+
+def _cable_vectors_at(anchors5, body_t, p, R):
+    """Moment arms r_k = R b_k and cable vectors a_k − P − r_k at the pose (p, R), as
+    (5, m) cyclic rows; `R` is `rotation_rows`' 9-tuple, `p` 3 floats (float only)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    arms = np.array(((r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r00, r01, r02),
+                     (r10, r11, r12))) @ body_t
+    x, y, z = p
+    v = anchors5 - np.array(((x,), (y,), (z,), (x,), (y,)))
+    v -= arms
+    return arms, v
+
+def structure_matrix_at(anchors5, body_t, p, R) -> np.ndarray:
+    """J = [L̂_k ; r_k × L̂_k] (eq. 4) at the pose (p, R), 6 × m, float only.
+
+    The computation of `unit_vectors` and `structure_matrix` in the layout of whole rows:
+    `anchors5` are the anchors as `cyclic_rows`, `body_t` the body points transposed (3, m),
+    `R` the 9-tuple of `rotation_rows` and `p` 3 floats; with the rows x, y, z, x, y the
+    cross product r × L̂ is two products of row slices.
+    """
+    arms, v = _cable_vectors_at(anchors5, body_t, p, R)
+    vv = v[:3] * v[:3]
+    unit = v / np.sqrt(vv[0] + vv[1] + vv[2])
+    J = np.empty((6, v.shape[1]))
+    J[:3] = unit[:3]
+    np.multiply(arms[1:4], unit[2:5], out=J[3:])
+    J[3:] -= arms[2:5] * unit[1:4]
+    return J
+
+def cable_wrench_at(anchors5, body_t, p, R, tensions):
+    """The cables' wrench J(p, R) T about P (eq. 3–4) without forming J, float only.
+
+    f = Σ T_k L̂_k and M = Σ r_k × T_k L̂_k from S = Σ_k r_k (T_k L̂_k)ᵀ (3 × 3),
+    M = (S_yz − S_zy, S_zx − S_xz, S_xy − S_yx); arguments as `structure_matrix_at`.
+    Returns (f, M), two 3-tuples of floats.
+    """
+    arms, v = _cable_vectors_at(anchors5, body_t, p, R)
+    v = v[:3]
+    vv = v * v
+    scale = tensions / np.sqrt(vv[0] + vv[1] + vv[2])
+    (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = (arms[:3] @ (v * scale).T).tolist()
+    f0, f1, f2 = (v @ scale).tolist()
+    return (f0, f1, f2), (s12 - s21, s20 - s02, s01 - s10)
 
 def cable_vectors(anchors, attachments):
     """Vectors from each platform attachment point to its frame anchor (pulley), (..., m, 3)."""

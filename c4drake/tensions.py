@@ -17,17 +17,16 @@ from c4drake.errors import InputError
 
 try:
     # numpy's gufunc behind np.linalg.solve, without its ~3 µs of Python checks per call (the QP's
-    # hot path); a singular matrix gives NaN instead of LinAlgError. Private, hence the fallback.
-    from numpy.linalg._umath_linalg import solve1 as _gufunc_solve
-
-    def _solve(M, b):
-        return _gufunc_solve(M, b, signature="dd->d")
+    # hot path; float64 arguments only); a singular matrix gives NaN instead of LinAlgError.
+    # Private, hence the fallback.
+    from numpy.linalg._umath_linalg import solve1 as _solve
 except ImportError:  # pragma: no cover - depends on the numpy build
     def _solve(M, b):
+        """M⁻¹ b for b a vector or a stack of vectors (rows), NaN if M is singular."""
         try:
-            return np.linalg.solve(M, b)
+            return np.linalg.solve(M, b[..., None])[..., 0]
         except np.linalg.LinAlgError:
-            return np.full(len(b), np.nan)
+            return np.full(np.shape(b), np.nan)
 
 #: Allowed `status` values, with the integer codes the Drake systems output.
 STATUS_CODES = {"ok": 0, "negative": 1, "above_max": 2, "infeasible": 3}
@@ -211,7 +210,8 @@ class TensionQP:
     and solves it with a solver instance kept on the object. With `shortcuts` (the default) a
     primal-dual active-set iteration runs first, from a guessed active set (e.g. the previous
     step's) or from none — where the equality-constrained closed form already satisfies the bounds
-    it *is* the QP optimum —, and its answer is accepted only when it meets every KKT condition;
+    it *is* the QP optimum —; where it does not converge, Goldfarb and Idnani's dual active-set
+    method finds the active set. An answer is accepted only when it meets every KKT condition;
     otherwise the program decides. A program answer is refined on its own active set, so that
     J T = w holds to round-off. An infeasible request returns status "infeasible" and
     the tensions within the bounds whose wrench is closest to w in the least-squares sense.
@@ -238,12 +238,17 @@ class TensionQP:
         if solver not in ("clarabel", "osqp"):
             raise InputError(f"solver = {solver!r}: must be 'clarabel' or 'osqp'")
         self.t_min, self.t_max, self.t_ref, self.weights = t_min, t_max, t_ref, q
+        self._m = m
         self._qinv = 1.0 / q
+        self._unit_weights = bool(np.all(q == 1.0))
+        self._zero_ref = not np.any(t_ref)
+        self._lower, self._upper = t_min - t_ref, t_max - t_ref  # bounds on T − T_ref
+        self._finite_bounds = bool(np.all(np.isfinite(t_max)))
         self.shortcuts = bool(shortcuts)
         self._levels = np.stack([t_ref, t_min, t_max])  # indexed by side 0, +1, −1
         self._index = np.arange(m)
-        self._no_bounds = np.zeros(m, dtype=np.int8)
-        self._side_terms = {}  # active set bytes → terms of its KKT point (`_kkt_point`)
+        self._all_free = np.zeros(m, dtype=np.int8)
+        self._terms = {}  # active set bytes → `_side_terms`
         self._solver = ClarabelSolver() if solver == "clarabel" else OsqpSolver()
 
         # Both programs are in scaled tensions τ = T / s, s chosen per solve from the size of the
@@ -274,30 +279,22 @@ class TensionQP:
     def num_cables(self) -> int:
         return len(self.t_min)
 
-    def _kkt_point(self, J, w, side):
-        """Stationary point with the cables where `side` = +1 / −1 held at t_min / t_max.
-
-        Free cables: T = T_ref + q⁻¹ Jᵀν, with ν from J T = w (a 6 × 6 solve); held cables sit
-        at their bound. g = q (T − T_ref) − Jᵀν is zero on the free cables and the bound
-        multiplier on the held ones (side·g ≥ 0 at the optimum). Returns T and u = T − g, so
-        that the next active set is u < t_min (lower) and u > t_max (upper); on the free cables
-        u is T bit for bit. The terms that depend only on `side` are cached by its bytes.
-        """
-        key = side.tobytes()
-        terms = self._side_terms.get(key)
-        if terms is None:
-            free = side == 0
-            held = ~free
-            T0 = self._levels[side, self._index]
-            d = free * self._qinv
-            terms = (T0, d, T0 - held * self.weights * (T0 - self.t_ref), d + held)
-            if len(self._side_terms) >= 4096:
-                self._side_terms.clear()
-            self._side_terms[key] = terms
-        T0, d, a, b = terms
-        nu = _solve((J * d) @ J.T, w - J @ T0)  # NaN when singular: the caller rejects it
-        Jt_nu = nu @ J
-        return T0 + d * Jt_nu, a + b * Jt_nu
+    def _side_terms(self, side, key):
+        """The terms of an active set's KKT point that depend only on `side`, cached by its bytes:
+        T0 (T_ref on the free cables, the bound on the held ones), T0 − T_ref (None if zero), the
+        free cables as 1.0 (None if all are free) and whether the 6 × 6 system can be regular
+        (at least six free cables, no held bound infinite)."""
+        T0 = self._levels[side, self._index]
+        shift = T0 - self.t_ref
+        free = side == 0
+        num_free = np.count_nonzero(free)
+        regular = num_free >= 6 and (self._finite_bounds or bool(np.all(np.isfinite(T0))))
+        terms = (T0, shift if np.count_nonzero(shift) else None,
+                 None if num_free == len(free) else free.astype(float), regular)
+        if len(self._terms) >= 4096:
+            self._terms.clear()
+        self._terms[key] = terms
+        return terms
 
     def tensions_on_active_set(self, J, w, active_set):
         """The QP's tensions with its active set held fixed (+1 at t_min, −1 at t_max, 0 free),
@@ -306,41 +303,136 @@ class TensionQP:
         side = np.asarray(active_set, dtype=np.int8)
         return kkt_tensions(J, w, side == 0, self._levels[side, self._index], self._qinv)
 
-    def _active_set_solve(self, J, w, side, max_iterations=10):
-        """Primal-dual active-set iterations from a guess `side` (+1 lower, −1 upper, 0 free);
-        the answer only if it meets every KKT condition.
+    # A singular system's NaN is expected and rejected; as a decorator errstate costs ~0.5 µs
+    # per call, half of a `with` block.
+    @np.errstate(invalid="ignore", over="ignore")
+    def _active_set_solve(self, J, w, side, max_iterations=8):
+        """Primal-dual active-set (PDAS) iterations from a guess `side` (+1 held at t_min, −1 at
+        t_max, 0 free): the answer if they reach a point that meets every KKT condition, else
+        None.
 
-        The iteration stops when the active set repeats; then every free cable is within
-        [t_min, t_max] and every held one has a multiplier of the right sign (exactly, by the
-        construction of u in `_kkt_point`), so J T = w is the condition left to check.
+        On an active set the free cables are T = T_ref + Q⁻¹Jᵀν and the held ones sit at their
+        bound T0, so J T = w gives ν from the 6 × 6 system (J Q⁻¹_f Jᵀ) ν = w − J T0, Q⁻¹_f = Q⁻¹
+        on the free cables and 0 on the held ones (`kkt_tensions`). The next active set is where
+        u = Q⁻¹Jᵀν lies outside [t_min − T_ref, t_max − T_ref]: on a free cable u is T − T_ref,
+        on a held one u is beyond its bound exactly when the bound's multiplier
+        q (T0 − T_ref − u) has the right sign. (This is Newton's method on the dual, whose
+        gradient is w − J clip(T_ref + u, t_min, t_max).) When the active set repeats, every KKT
+        condition but J T = w holds by construction, and that one is checked. None also when an
+        iterate holds so many cables that its system is singular (where PDAS cycles;
+        `_dual_active_set` does not) or after `max_iterations`.
         """
-        t_min, t_max = self.t_min, self.t_max
-        with np.errstate(invalid="ignore", over="ignore"):
-            for _ in range(max_iterations):
-                T, u = self._kkt_point(J, w, side)
-                new_side = (u < t_min).view(np.int8) - (u > t_max).view(np.int8)
-                if new_side.tobytes() == side.tobytes():
-                    break
-                side = new_side
-            else:
+        Jq = J if self._unit_weights else J * self._qinv
+        w_ref = w if self._zero_ref else w - J.dot(self.t_ref)  # w − J T_ref
+        lower, upper, cache = self._lower, self._upper, self._terms
+        Jt = J.T
+        key = side.tobytes()
+        for _ in range(max_iterations):
+            T0, shift, free, regular = cache.get(key) or self._side_terms(side, key)
+            if not regular:
                 return None
-            r = J @ T - w
-            residual = math.sqrt(r @ r)
-        if not residual <= 1e-6 * max(1.0, abs(w).max()):
+            rhs = w_ref if shift is None else w_ref - J.dot(shift)
+            M = Jq.dot(Jt) if free is None else (Jq * free).dot(Jt)
+            u = _solve(M, rhs).dot(Jq)  # NaN if M is singular, rejected below
+            side = (u < lower).view(np.int8) - (u > upper).view(np.int8)
+            previous, key = key, side.tobytes()
+            if key == previous:
+                break
+        else:
             return None
-        return TensionResult(T, residual, "ok", side)
+        T = T0 + (u if free is None else free * u)
+        r = J.dot(T) - w
+        residual2 = r.dot(r)
+        if not residual2 <= 1e-12 * max(1.0, w.dot(w)):
+            return None
+        return TensionResult(T, math.sqrt(residual2), "ok", side)
+
+    @np.errstate(invalid="ignore", over="ignore", divide="ignore")
+    def _dual_active_set(self, J, w):
+        """The optimum's active set by Goldfarb and Idnani's dual active-set method (Math.
+        Programming 27, 1983; the algorithm inside quadprog) on the bounds, with J T = w held
+        throughout; None if no tensions within the bounds balance w (or after 4 m steps).
+
+        With bound multipliers μ (q (T − T_ref) = Jᵀν + μ), J T = w gives T = T_p + P μ with
+        P = Q⁻¹ − Q⁻¹Jᵀ (J Q⁻¹ Jᵀ)⁻¹ J Q⁻¹ and T_p the equality-constrained minimum (μ = 0).
+        From T_p with no cable held, each step takes the most violated bound k and moves μ_k
+        (up at t_min, down at t_max) with the held cables A kept at their bounds: T moves along
+        z = P e_k − P_{:A} r and μ_A along −r, r = P_AA⁻¹ P_Ak. The step ends where cable k
+        reaches its bound (k joins A) or a held multiplier reaches zero (that cable leaves A and
+        the step goes on). The dual objective rises with every step, so no active set repeats
+        and the method ends. K = P_AA⁻¹ (zero outside A × A) is kept by rank-one updates: the
+        bordered inverse when k joins (z_k = P_kk − P_kA r), the principal-submatrix inverse
+        when j leaves.
+        """
+        m = self._m
+        t_min, t_max = self.t_min, self.t_max
+        Jq = J * self._qinv
+        M = Jq.dot(J.T)
+        T = self.t_ref + _solve(M, w - J.dot(self.t_ref)).dot(Jq)
+        P = np.diag(self._qinv) - _solve(M, Jq.T).dot(Jq)  # rows of the solve: Jqᵀ M⁻¹
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):  # NaN if M is singular
+            return None
+        tol = 1e-9 * max(1.0, np.abs(T).max())
+        mu, K = np.zeros(m), np.zeros((m, m))
+        side = np.zeros(m, dtype=np.int8)
+        k = None  # the bound being added, s = +1 at t_min, −1 at t_max
+        for _ in range(4 * m):
+            if k is None:
+                violation = np.maximum(t_min - T, T - t_max)
+                k = int(violation.argmax())
+                if not violation[k] > tol:
+                    return side
+                s, bound = (1, t_min[k]) if T[k] < t_min[k] else (-1, t_max[k])
+            r = K.dot(P[:, k])
+            z = P[:, k] - P.dot(r)
+            full = s * (bound - T[k]) / z[k] if z[k] > 1e-12 * self._qinv[k] else np.inf
+            falling = r * (s * side)  # rate at which side_j μ_j falls per unit step
+            partial, j = np.inf, -1
+            if np.count_nonzero(falling > 0):
+                ratios = np.divide(side * mu, falling, out=np.full(m, np.inf), where=falling > 0)
+                j = int(ratios.argmin())
+                partial = ratios[j]
+            step = s * min(full, partial)
+            if not np.isfinite(step):
+                return None
+            T += step * z
+            mu -= step * r
+            mu[k] += step
+            if full <= partial:
+                v = r.copy()
+                v[k] = -1.0
+                K += v[:, None] * (v / z[k])
+                side[k], T[k], k = s, bound, None
+            else:
+                K -= K[:, j, None] * (K[j] / K[j, j])
+                K[j], K[:, j] = 0.0, 0.0
+                side[j], mu[j] = 0, 0.0
+        return None
 
     def solve(self, J, w, active_set=None) -> TensionResult:
         """Solve for J (6 × m) and w (6,); `active_set` is a guess to start from: the previous
-        answer's `active_set` (+1 at t_min, −1 at t_max, 0 free)."""
+        answer's `active_set` (+1 at t_min, −1 at t_max, 0 free).
+
+        With `shortcuts`, PDAS (`_active_set_solve`) runs from the guess (or from no cable held:
+        the minimum-norm solution, which is the optimum when it is within the bounds); if it
+        does not converge, Goldfarb–Idnani (`_dual_active_set`) finds the active set and PDAS
+        checks it. Only then does the MathematicalProgram decide.
+        """
         J = np.asarray(J, dtype=float)
-        w = np.asarray(w, dtype=float).reshape(-1)
-        if self.shortcuts and J.shape == (6, self.num_cables) and w.shape == (6,):
-            side = self._no_bounds if active_set is None else np.asarray(active_set, dtype=np.int8)
+        w = np.asarray(w, dtype=float)
+        if w.ndim != 1:
+            w = w.reshape(-1)
+        if self.shortcuts and J.shape == (6, self._m) and w.shape == (6,):
+            side = self._all_free if active_set is None else np.asarray(active_set, dtype=np.int8)
             result = self._active_set_solve(J, w, side)
             if result is not None:
                 return result
         J, w = _check(J, w)
+        if self.shortcuts and J.shape[1] == self._m:
+            side = self._dual_active_set(J, w)
+            result = None if side is None else self._active_set_solve(J, w, side, 3)
+            if result is not None:
+                return result
         scale = self._scale_for(J, w)
         self._eq.evaluator().UpdateCoefficients(J, w / scale)
         self._cost.evaluator().UpdateCoefficients(np.diag(2 * self.weights),
@@ -429,7 +521,7 @@ def kkt_tensions(J, w, free, T0, qinv):
 
     The cables where `free` is False stay at T0 (their bound); the free ones are
     T_free = T0_free + Q⁻¹ J_fᵀ ν with ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T0): the closed form of the
-    KKT system (`TensionQP._kkt_point`) with the active set held fixed. J and w may be float or
+    KKT system (`TensionQP._active_set_solve`) with the active set held fixed. J and w may be float or
     AutoDiffXd arrays; the answer is differentiable wherever the active set does not change.
     With all cables free, T0 = 0 and q = 1 it is the particular solution J⁺ w (eq. 6–7); with
     T0 = h, the homogeneous solution of eq. 6; with the lower cables fixed at t_5 … t_8 and

@@ -15,6 +15,7 @@ The circle and the contour-crafting wall are analytic; the waypoints use Drake's
 """
 
 import dataclasses
+import math
 from typing import List, NamedTuple, Optional
 
 import numpy as np
@@ -43,6 +44,18 @@ def ramp_progress(t, rate: float, ramp_time: float):
     x = np.clip(t / ramp_time, 0.0, 1.0)
     x2 = x * x
     s = rate * (ramp_time * x2 * x2 * (2.5 - 3.0 * x + x2) + np.maximum(t - ramp_time, 0.0))
+    sdot = rate * x2 * x * (10.0 - 15.0 * x + 6.0 * x2)
+    sddot = (30.0 * rate / ramp_time) * x2 * (1.0 - x) ** 2
+    return s, sdot, sddot
+
+
+def ramp_progress_scalar(t: float, rate: float, ramp_time: float):
+    """`ramp_progress` for one float time, with `math` (the same operations, no numpy)."""
+    if ramp_time <= 0.0:
+        return rate * max(t, 0.0), rate * (t >= 0.0), 0.0
+    x = min(max(t / ramp_time, 0.0), 1.0)
+    x2 = x * x
+    s = rate * (ramp_time * x2 * x2 * (2.5 - 3.0 * x + x2) + max(t - ramp_time, 0.0))
     sdot = rate * x2 * x * (10.0 - 15.0 * x + 6.0 * x2)
     sddot = (30.0 * rate / ramp_time) * x2 * (1.0 - x) ** 2
     return s, sdot, sddot
@@ -235,6 +248,8 @@ class CircleTrajectory:
 
     def evaluate(self, t):
         """Desired position, velocity and acceleration at time(s) t."""
+        if isinstance(t, (float, int)):
+            return tuple(np.array(row) for row in self.evaluate_rows(float(t)))
         theta, omega, alpha = ramp_progress(t, self.angular_rate(), self.ramp_time)
         theta = theta + self.start_angle
         c, s = np.cos(theta), np.sin(theta)
@@ -246,6 +261,20 @@ class CircleTrajectory:
         v = (r * omega)[..., None] * tangential
         a = (r * alpha)[..., None] * tangential - (r * omega * omega)[..., None] * radial
         return p, v, a
+
+    def evaluate_rows(self, t: float):
+        """`evaluate` at one float time as three 3-tuples of floats (`math`, no numpy): the
+        trajectory source's fast path."""
+        theta, omega, alpha = ramp_progress_scalar(t, self.angular_rate(), self.ramp_time)
+        theta = theta + self.start_angle
+        c, s = math.cos(theta), math.sin(theta)
+        r = self.radius
+        cx, cy, cz = self.center
+        r_omega, r_alpha, r_omega2 = r * omega, r * alpha, r * omega * omega
+        return ((cx + r * c, cy + r * s, cz + r * 0.0),
+                (r_omega * -s, r_omega * c, r_omega * 0.0),
+                (r_alpha * -s - r_omega2 * c, r_alpha * c - r_omega2 * s,
+                 r_alpha * 0.0 - r_omega2 * 0.0))
 
     def start_position(self) -> np.ndarray:
         """The point on the circle at t = 0."""

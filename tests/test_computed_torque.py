@@ -118,9 +118,10 @@ def test_controller_linearises_the_plant(inertia, cg_offset):
             controller.GetInputPort(port).FixValue(controller_context, value)
         wrench = controller.GetOutputPort("desired_wrench").Eval(controller_context)
         kp, kv = gains.diagonals()
-        np.testing.assert_array_equal(
-            wrench, computed_torque(x, p_d, v_d, a_d, kp, kv, MASS, controller._inertia,
-                                    cg_offset))
+        # The system's float fast path is the same equations on Python floats: equal to
+        # round-off.
+        expected = computed_torque(x, p_d, v_d, a_d, kp, kv, MASS, controller._inertia, cg_offset)
+        np.testing.assert_allclose(wrench, expected, rtol=0.0, atol=1e-13 * np.abs(expected).max())
         tensions = max_min_allocation(x, wrench)
         assert tensions.min() > 10.0
         plant_context.SetContinuousState(x)

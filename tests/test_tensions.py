@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.solvers import ClarabelSolver
 from scipy.optimize import nnls as scipy_nnls
 
 import c4drake
@@ -9,7 +10,7 @@ from c4drake.errors import InputError
 from c4drake.tensions import (TensionQP, homogeneous_solution, min_uniform_null_vector,
                               nnls_solution, null_space_projector, particular_solution,
                               pseudoinverse, specified_values_solution)
-from conftest import circle_positions, random_positions
+from conftest import circle_positions, random_positions, random_rotation
 
 LOWER = slice(8, 12)
 UPPER = slice(0, 8)
@@ -251,3 +252,83 @@ def test_qp_large_commands_with_loose_limits(t_max):
     assert r.status == "ok"
     assert r.residual < 1e-6 * np.linalg.norm(w)
     assert r.tensions.min() >= 0.0 and r.tensions.max() > 1e5
+
+
+def _random_feasible_problems(geometry, rng, n, t_min, t_max):
+    """Random poses and wrenches w = J T_rand, T_rand uniform in [t_min, t_max] (feasible)."""
+    for p in random_positions(rng, n, geometry):
+        J = geometry.jacobian(p, random_rotation(rng))
+        yield J, J @ rng.uniform(t_min, t_max, geometry.num_cables)
+
+
+def _quadprog_tensions(J, w, qp):
+    """quadprog (Goldfarb–Idnani in C, the bench's peer) on min Σ q (T − T_ref)² s.t. J T = w,
+    t_min ≤ T ≤ t_max: G = 2 Q, a = 2 Q T_ref, C = [Jᵀ, I, −I], b = [w, t_min, −t_max]."""
+    import quadprog
+
+    m = J.shape[1]
+    C = np.hstack([J.T, np.eye(m), -np.eye(m)])
+    b = np.concatenate([w, qp.t_min, -qp.t_max])
+    return quadprog.solve_qp(np.diag(2 * qp.weights), 2 * qp.weights * qp.t_ref, C, b, 6)[0]
+
+
+@pytest.mark.parametrize("t_min, t_max", [(0.0, 10_000.0), (100.0, 2_500.0)])
+def test_dual_active_set_finds_the_optimum(geometry, rng, t_min, t_max):
+    """Goldfarb–Idnani's active set gives quadprog's tensions (1e-6 · t_max) and meets the KKT
+    conditions, also on the items where PDAS from no cable held does not converge."""
+    pytest.importorskip("quadprog", reason="the test extra is not installed")
+    weights, t_ref = rng.uniform(0.5, 2.0, 12), rng.uniform(t_min, 2 * t_min + 50.0, 12)
+    qp = TensionQP(t_min, t_max, t_ref=t_ref, weights=weights)
+    pdas_failures = upper_held = 0
+    for J, w in _random_feasible_problems(geometry, rng, 150, t_min, t_max):
+        pdas_failures += qp._active_set_solve(J, w, np.zeros(12, np.int8)) is None
+        side = qp._dual_active_set(J, w)
+        assert side is not None
+        upper_held += int(np.any(side == -1))
+        T = qp.tensions_on_active_set(J, w, side)
+        _assert_kkt(J, w, T, qp)
+        np.testing.assert_allclose(T, _quadprog_tensions(J, w, qp), atol=1e-6 * t_max)
+        np.testing.assert_allclose(qp.solve(J, w).tensions, T, atol=1e-9 * t_max)
+    assert pdas_failures > 0, "no item exercised the fallback"
+    assert upper_held > 0, "no item held a cable at t_max"
+
+
+def test_qp_needs_no_program_on_random_feasible_wrenches(geometry, rng):
+    """PDAS, and Goldfarb–Idnani where PDAS cycles, answer every feasible item: the
+    MathematicalProgram is never called (it used to be for about 9 % of such items)."""
+    qp = TensionQP(0.0, 10_000.0)
+
+    class Counting:
+        calls = 0
+
+        def Solve(self, prog):
+            Counting.calls += 1
+            return ClarabelSolver().Solve(prog)
+
+    qp._solver = Counting()
+    pdas_failures = 0
+    for J, w in _random_feasible_problems(geometry, rng, 300, 0.0, 3_000.0):
+        pdas_failures += qp._active_set_solve(J, w, np.zeros(12, np.int8)) is None
+        r = qp.solve(J, w)
+        assert r.status == "ok" and r.residual < 1e-6 * np.linalg.norm(w)
+    assert pdas_failures > 0, "no item needed Goldfarb–Idnani"
+    assert Counting.calls == 0
+
+
+def test_qp_is_silent_on_singular_active_sets():
+    """On the symmetry plane y = 0 some active sets have an exactly singular 6 × 6 system;
+    PDAS treats them without a RuntimeWarning and Goldfarb–Idnani says when no bounded tensions
+    exist."""
+    import warnings
+
+    g = c4drake.C4Geometry(lower_pulley_heights=[0.0] * 4)
+    J = g.jacobian(np.array([50.0 / 3.0, 0.0, 3.0]))
+    w = c4drake.required_wrench(101.9) + np.array([-4.25e5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    qp = TensionQP(t_max=1e6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = qp.solve(J, w)
+        assert r.status == "ok"
+        _assert_kkt(J, w, r.tensions, qp)
+        far = qp._dual_active_set(J, 100.0 * w)  # beyond twelve 1 MN cables
+    assert far is None

@@ -11,6 +11,7 @@ of {E} in {B}, expressed in {B}.
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -20,7 +21,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
-                              cross3, structure_matrix, unit_vectors)
+                              cable_wrench_at, cross3, cyclic_rows, rotation_rows,
+                              structure_matrix, unit_vectors)
 from c4drake.statics import GRAVITY, gravity_vector
 from c4drake.validation import positive_number, vector3
 
@@ -73,6 +75,104 @@ def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVIT
     alpha = R @ (inertia_inverse @ (R.T @ (moment - cross3(c, force) - gyroscopic)))
     a = force / mass + gravity_vector(g) - cross3(alpha, c) - cross3(omega, cross3(omega, c))
     return a, alpha
+
+
+def mat_vec(M, v):
+    """M v for M a row-major 9-tuple and v a 3-sequence of floats (no numpy)."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = M
+    x, y, z = v
+    return (m00 * x + m01 * y + m02 * z, m10 * x + m11 * y + m12 * z,
+            m20 * x + m21 * y + m22 * z)
+
+
+def mat_t_vec(M, v):
+    """Mᵀ v for M a row-major 9-tuple and v a 3-sequence of floats (no numpy)."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = M
+    x, y, z = v
+    return (m00 * x + m10 * y + m20 * z, m01 * x + m11 * y + m21 * z,
+            m02 * x + m12 * y + m22 * z)
+
+
+def cross(a, b):
+    """a × b of two 3-sequences of floats (no numpy)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+class RigidBodyModel:
+    """Mass, inertia I (about the CG, body frame), its inverse and the CG offset ^E c as floats,
+    for the float fast paths of `rigid_body_acceleration` and `rigid_body_wrench` (`R` a
+    row-major 9-tuple, vectors 3-tuples; `math`-only arithmetic, no numpy call)."""
+
+    def __init__(self, mass, inertia, cg_offset, g=GRAVITY):
+        self.mass = float(mass)
+        self.inertia = tuple(np.asarray(inertia, dtype=float).reshape(9).tolist())
+        self.inverse = tuple(np.linalg.inv(np.asarray(inertia, float)).reshape(9).tolist())
+        self.cg_offset = tuple(np.asarray(cg_offset, dtype=float).reshape(3).tolist())
+        self.has_offset = any(self.cg_offset)
+        self.g = float(g)
+
+    def acceleration(self, R, omega, force, moment):
+        """(a_P, α) of `rigid_body_acceleration` (eq. 9, exact form), float only."""
+        gyroscopic = cross(omega, mat_vec(R, mat_vec(self.inertia, mat_t_vec(R, omega))))
+        m0, m1, m2 = moment
+        g0, g1, g2 = gyroscopic
+        f0, f1, f2 = force
+        mass = self.mass
+        if not self.has_offset:
+            alpha = mat_vec(R, mat_vec(self.inverse, mat_t_vec(R, (m0 - g0, m1 - g1, m2 - g2))))
+            return (f0 / mass + 0.0, f1 / mass + 0.0, f2 / mass - self.g), alpha
+        c = mat_vec(R, self.cg_offset)
+        cf0, cf1, cf2 = cross(c, force)
+        alpha = mat_vec(R, mat_vec(self.inverse, mat_t_vec(
+            R, (m0 - cf0 - g0, m1 - cf1 - g1, m2 - cf2 - g2))))
+        ac0, ac1, ac2 = cross(alpha, c)
+        wc0, wc1, wc2 = cross(omega, cross(omega, c))
+        return ((f0 / mass + 0.0 - ac0 - wc0, f1 / mass + 0.0 - ac1 - wc1,
+                 f2 / mass - self.g - ac2 - wc2), alpha)
+
+    def wrench(self, R, omega, a, alpha):
+        """[f ; M] of `rigid_body_wrench` (eq. 9 solved for J T), float only, as a 6-tuple."""
+        a0, a1, a2 = a
+        mass, g = self.mass, self.g
+        inertia_alpha = mat_vec(R, mat_vec(self.inertia, mat_t_vec(R, alpha)))
+        gyroscopic = cross(omega, mat_vec(R, mat_vec(self.inertia, mat_t_vec(R, omega))))
+        if not self.has_offset:
+            return (mass * (a0 - 0.0), mass * (a1 - 0.0), mass * (a2 + g),
+                    inertia_alpha[0] + gyroscopic[0], inertia_alpha[1] + gyroscopic[1],
+                    inertia_alpha[2] + gyroscopic[2])
+        c = mat_vec(R, self.cg_offset)
+        ac0, ac1, ac2 = cross(alpha, c)
+        wc0, wc1, wc2 = cross(omega, cross(omega, c))
+        force = (mass * (a0 + ac0 + wc0 - 0.0), mass * (a1 + ac1 + wc1 - 0.0),
+                 mass * (a2 + ac2 + wc2 + g))
+        cf0, cf1, cf2 = cross(c, force)
+        return force + (inertia_alpha[0] + gyroscopic[0] + cf0,
+                        inertia_alpha[1] + gyroscopic[1] + cf1,
+                        inertia_alpha[2] + gyroscopic[2] + cf2)
+
+
+#: |cos(pitch)| below which the roll-pitch-yaw rates are singular (Drake's gimbal-lock limit).
+GIMBAL_LOCK_COS_PITCH = 0.008
+
+
+def rpy_rates(rpy, omega):
+    """θ̇ from ω (in {B}) for θ = (roll, pitch, yaw), float only: Drake's
+    `RollPitchYaw.CalcRpyDtFromAngularVelocityInParent` with its operations; at gimbal lock
+    (|cos pitch| < 0.008) Drake's own call raises its error."""
+    pitch, yaw = rpy[1], rpy[2]
+    cp = math.cos(pitch)
+    if abs(cp) < GIMBAL_LOCK_COS_PITCH:
+        RollPitchYaw_[float](np.asarray(rpy, float)).CalcRpyDtFromAngularVelocityInParent(
+            np.asarray(omega, float))
+    one_over_cp = 1.0 / cp
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    cy_over_cp, sy_over_cp = cy * one_over_cp, sy * one_over_cp
+    wx, wy, wz = omega
+    sp = math.sin(pitch)
+    return (cy_over_cp * wx + sy_over_cp * wy, -sy * wx + cy * wy,
+            cy_over_cp * sp * wx + sy_over_cp * sp * wy + wz)
 
 
 def rigid_body_wrench(R, omega, a, alpha, mass, inertia, cg_offset, g=GRAVITY):
@@ -137,6 +237,9 @@ def C4CablePlant_(T):
             if pulley_heights_port:
                 self._frame_side = float(geometry.frame_side)
             m = len(self._body_points)
+            self._anchors5 = cyclic_rows(self._anchors)
+            self._body_t = np.ascontiguousarray(self._body_points.T)
+            self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
             self._zero_wrench = np.zeros(6)
             self._command_scale = 1.0 if actuation == "tensions" else 1.0 / self._reel_radius
 
@@ -233,6 +336,9 @@ def C4CablePlant_(T):
             return rpy, rpy.ToRotationMatrix().matrix()
 
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if T is float:
+                self._float_derivatives(context, derivatives)
+                return
             x = context.get_continuous_state_vector().CopyToVector()
             rpy, R = self._pose(x)
             moment_arms = self._body_points @ R.T
@@ -248,6 +354,32 @@ def C4CablePlant_(T):
             rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(omega)
             derivatives.get_mutable_vector().SetFromVector(
                 np.concatenate([x[VELOCITY], rpy_dot, a, alpha]))
+
+        def _float_derivatives(self, context, derivatives):
+            """The float fast path of DoCalcTimeDerivatives: the same equations (eq. 4, 9, 12)
+            on Python floats and whole-row numpy calls (`cable_wrench_at`, `RigidBodyModel`),
+            results equal to round-off."""
+            x = context.get_continuous_state_vector().CopyToVector()
+            px, py, pz, roll, pitch, yaw, vx, vy, vz, wx, wy, wz = x.tolist()
+            R = rotation_rows(roll, pitch, yaw)
+            anchors5 = (self._anchors5 if not self._pulley_heights_port
+                        else cyclic_rows(self._anchor_points(context)))
+            command = self._command_port.Eval(context)
+            if not math.isfinite(command.sum()):
+                raise InputError(f"{self._command_port.get_name()} = {command.tolist()}: must "
+                                 "be finite")
+            if self._command_scale != 1.0:
+                command = command * self._command_scale
+            f, moment = cable_wrench_at(anchors5, self._body_t, (px, py, pz), R,
+                                        np.maximum(command, 0.0))
+            if self._wrench_port.HasValue(context):
+                f0, f1, f2, m0, m1, m2 = self._external_wrench(context).tolist()
+                f = (f[0] + f0, f[1] + f1, f[2] + f2)
+                moment = (moment[0] + m0, moment[1] + m1, moment[2] + m2)
+            omega = (wx, wy, wz)
+            a, alpha = self._model.acceleration(R, omega, f, moment)
+            derivatives.SetFromVector(np.array(
+                (vx, vy, vz) + rpy_rates((roll, pitch, yaw), omega) + a + alpha))
 
         def _calc_cable_lengths(self, context, output):
             x = context.get_continuous_state_vector().CopyToVector()

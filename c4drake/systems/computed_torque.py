@@ -7,6 +7,7 @@ turns it into tensions (eq. 19's J⁺, or a QP) and the reels into torques τ = 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import List
 
 import numpy as np
@@ -16,9 +17,10 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
+from c4drake.geometry import rotation_rows
 from c4drake.statics import GRAVITY
 from c4drake.systems.cable_plant import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                         inertia_matrix, rigid_body_wrench)
+                                         RigidBodyModel, inertia_matrix, rigid_body_wrench)
 from c4drake.validation import positive_number, vector, vector3
 
 
@@ -144,6 +146,8 @@ def ComputedTorqueController_(T):
             self._mass = positive_number(mass, "controller mass", "kg")
             self._inertia = inertia_matrix(inertia, "controller inertia")
             self._cg_offset = vector3(cg_offset, "controller cg_offset")
+            self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
+            self._kp_list, self._kv_list = self._kp.tolist(), self._kv.tolist()
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
@@ -159,6 +163,9 @@ def ComputedTorqueController_(T):
             return dataclasses.replace(self._gains)
 
         def _calc_desired_wrench(self, context, output):
+            if T is float:
+                self._float_desired_wrench(context, output)
+                return
             values = [port.Eval(context) for port in self._inputs]
             desired, ee_state = values[:3], values[3]
             if T is float:
@@ -167,6 +174,31 @@ def ComputedTorqueController_(T):
                         raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
             output.SetFromVector(computed_torque(ee_state, *desired, self._kp, self._kv, self._mass,
                                                  self._inertia, self._cg_offset))
+
+        def _float_desired_wrench(self, context, output):
+            """The float fast path: `computed_torque` (eq. 18–24) on Python floats
+            (`RigidBodyModel.wrench`), equal to round-off. A non-finite input gives a
+            non-finite wrench (NaN and ∞ propagate through every term), so only the wrench is
+            checked, and the offending input is named then."""
+            position, velocity, acceleration, ee_state = self._inputs
+            pdx, pdy, pdz = position.Eval(context).tolist()
+            vdx, vdy, vdz = velocity.Eval(context).tolist()
+            adx, ady, adz = acceleration.Eval(context).tolist()
+            px, py, pz, roll, pitch, yaw, vx, vy, vz, wx, wy, wz = (
+                ee_state.Eval(context).tolist())
+            kp0, kp1, kp2, kp3, kp4, kp5 = self._kp_list
+            kv0, kv1, kv2, kv3, kv4, kv5 = self._kv_list
+            a = (adx + kv0 * (vdx - vx) + kp0 * (pdx - px),
+                 ady + kv1 * (vdy - vy) + kp1 * (pdy - py),
+                 adz + kv2 * (vdz - vz) + kp2 * (pdz - pz))
+            alpha = (-kv3 * wx - kp3 * roll, -kv4 * wy - kp4 * pitch, -kv5 * wz - kp5 * yaw)
+            wrench = self._model.wrench(rotation_rows(roll, pitch, yaw), (wx, wy, wz), a, alpha)
+            if not math.isfinite(math.fsum(wrench)):
+                for port in self._inputs:
+                    value = port.Eval(context)
+                    if not np.all(np.isfinite(value)):
+                        raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
+            output.SetFromVector(np.array(wrench))
 
     return Impl
 

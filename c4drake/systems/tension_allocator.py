@@ -7,6 +7,8 @@ the tensions T, the actuator torques τ = r T (eq. 5) and an integer allocation 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.common.value import AbstractValue
@@ -15,7 +17,8 @@ from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import cross3, structure_matrix, unit_vectors
+from c4drake.geometry import (cross3, cyclic_rows, rotation_rows, structure_matrix,
+                              structure_matrix_at, unit_vectors)
 from c4drake.statics import gravity_vector
 from c4drake.tensions import (STATUS_CODES, TensionQP, TensionResult, homogeneous_solution,
                               kkt_tensions, nnls_solution, particular_solution, solve_any,
@@ -76,12 +79,13 @@ class WrenchScaling:
 class _Allocation:
     """One allocation: tensions, status code and the QP's active set (the next warm start)."""
 
-    __slots__ = ("tensions", "status", "active_set")
+    __slots__ = ("tensions", "status", "active_set", "inputs")
 
     def __init__(self, num_cables):
         self.tensions = np.zeros(num_cables)
         self.status = 0.0
         self.active_set = None
+        self.inputs = None  # the bytes of the inputs this allocation was computed for
 
 
 @TemplateSystem.define("TensionAllocator_", T_list=(float, AutoDiffXd))
@@ -161,6 +165,8 @@ def TensionAllocator_(T):
                               cg_offset=cg_offset)
             self._anchors = np.array(geometry.anchor_points(), dtype=float)
             self._body = np.array(geometry.body_points(), dtype=float)
+            self._anchors5 = cyclic_rows(self._anchors)
+            self._body_t = np.ascontiguousarray(self._body.T)
             m = self._num_cables = len(self._body)
             self._method = method
             self._t_min, self._t_max = float(t_min), float(t_max)
@@ -209,6 +215,11 @@ def TensionAllocator_(T):
 
         def jacobian(self, ee_state, R=None):
             """J at the pose in `ee_state` (eq. 4), 6 × m."""
+            if np.asarray(ee_state).dtype != object and (R is None or R.dtype != object):
+                x = np.asarray(ee_state, dtype=float).tolist()
+                rows = (rotation_rows(*x[3:6]) if R is None
+                        else tuple(np.asarray(R, dtype=float).reshape(9).tolist()))
+                return structure_matrix_at(self._anchors5, self._body_t, x[:3], rows)
             R = rotation_matrix(ee_state[3:6]) if R is None else R
             r = self._body @ R.T
             unit, _ = unit_vectors(self._anchors, ee_state[:3] + r)
@@ -283,15 +294,18 @@ def TensionAllocator_(T):
             T_[positive] = solve_any(Jp.T @ Jp, Jp.T @ w)
             return T_
 
-        def _allocate_inputs(self, context, active_set, infeasible_before):
-            x = self._ee_state.Eval(context)
-            w = self._desired_wrench.Eval(context)
+        def _allocate_inputs(self, context, active_set, infeasible_before, x=None, w=None):
+            x = self._ee_state.Eval(context) if x is None else x
+            w = self._desired_wrench.Eval(context) if w is None else w
             xv, wv = (x, w) if T is float else (ExtractValue(x)[:, 0], ExtractValue(w)[:, 0])
-            if not (np.all(np.isfinite(xv)) and np.all(np.isfinite(wv))):
+            # A sum is finite only if every entry is (∞ − ∞ and NaN give NaN).
+            if not (math.isfinite(xv.sum()) and math.isfinite(wv.sum())):
                 raise RuntimeError(f"TensionAllocator at t = {context.get_time()} s: non-finite "
                                    f"input (ee_state {xv}, desired_wrench {wv})")
-            R = rotation_matrix(xv[3:6])
-            J = self.jacobian(xv, R)
+            pose = xv.tolist()
+            rows = rotation_rows(*pose[3:6])
+            R = np.array(rows).reshape(3, 3)
+            J = structure_matrix_at(self._anchors5, self._body_t, pose[:3], rows)
             lost = self._lost_cables(context)
             if lost is not None:
                 J[:, lost] = 0.0
@@ -319,9 +333,22 @@ def TensionAllocator_(T):
             return lost if lost.any() else None
 
         def _calc_allocation(self, context, value):
+            """The allocation for the current inputs. Drake recomputes this cache entry
+            whenever the state changes, also when the values stay the same (the integrator's
+            first stage at the state just published): the allocation is a function of the
+            inputs alone, so for bit-identical inputs the one held is kept."""
             allocation = value.get_mutable_value()
+            x, w = self._ee_state.Eval(context), self._desired_wrench.Eval(context)
+            inputs = None
+            if T is float:
+                inputs = x.tobytes() + w.tobytes() + (
+                    self._available.Eval(context).tobytes()
+                    if self._available.HasValue(context) else b"")
+                if inputs == allocation.inputs:
+                    return
             result = self._allocate_inputs(context, allocation.active_set,
-                                           allocation.status == _INFEASIBLE)
+                                           allocation.status == _INFEASIBLE, x, w)
+            allocation.inputs = inputs
             allocation.tensions = result.tensions
             allocation.status = float(STATUS_CODES[result.status])
             allocation.active_set = result.active_set

@@ -36,6 +36,7 @@ def AnalyticTrajectorySource_(T):
             LeafSystem_[T].__init__(self, converter)
             config.validate()
             self._config = copy.deepcopy(config)
+            self._rows = hasattr(config, "evaluate_rows")
             self._values = self.DeclareCacheEntry(
                 "desired position, velocity and acceleration",
                 ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros((3, 3))),
@@ -58,7 +59,9 @@ def AnalyticTrajectorySource_(T):
         def _calc_values(self, context, value):
             t = context.get_time()
             out = value.get_mutable_value()
-            out[0], out[1], out[2] = self._config.evaluate(t if T is float else t.value())
+            t = t if T is float else t.value()
+            out[:] = (self._config.evaluate_rows(t) if self._rows
+                      else self._config.evaluate(t))
 
     return Impl
 
