@@ -9,7 +9,7 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.systems.tension_allocator import (METHODS, STATUS_NAMES, TensionAllocator,
-                                               rotation_matrix)
+                                               WrenchScaling, rotation_matrix)
 from c4drake.tensions import STATUS_CODES, TensionQP
 
 R_REEL = 0.1
@@ -200,3 +200,24 @@ def test_every_method_is_constructible(geometry):
     extra = {"homogeneous": dict(null_vector=500.0), "specified_values": dict(lower_tensions=50.0)}
     for method in METHODS:
         assert TensionAllocator(geometry, method, **extra.get(method, {})).method == method
+
+
+def test_wrench_scaling_is_the_largest_feasible_step_by_bisection():
+    """s* of `WrenchScaling` (Clp) against 50 bisection steps on the feasibility of
+    J T = w_0 + s (w − w_0), 0 ≤ T ≤ 10 kN, decided independently by scipy's HiGHS; 20 random
+    saturating commands on the paper's h = 0 layer (an interior-point solve was up to 23 % low)."""
+    linprog = pytest.importorskip("scipy.optimize").linprog
+    geometry = C4Geometry(lower_pulley_heights=[0.0] * 4)
+    scaling = WrenchScaling(0.0, 10_000.0)
+    rng = np.random.default_rng(7)
+    w0 = required_wrench(PAPER_MASS)
+    for _ in range(20):
+        J = geometry.jacobian(np.array([*rng.uniform(-15.0, 15.0, 2), 3.0]), np.eye(3))
+        w = w0 + rng.normal(size=6) * np.r_[1e5, 1e5, 1e5, 1e4, 1e4, 1e4]
+        lo, hi = 0.0, 1.0
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            feasible = linprog(np.zeros(12), A_eq=J, b_eq=w0 + mid * (w - w0),
+                               bounds=[(0.0, 10_000.0)] * 12, method="highs").status == 0
+            lo, hi = (mid, hi) if feasible else (lo, mid)
+        assert scaling.scale(J, w0, w) == pytest.approx(lo, rel=1e-6, abs=1e-9)

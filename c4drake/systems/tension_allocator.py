@@ -12,7 +12,7 @@ import math
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.common.value import AbstractValue
-from pydrake.solvers import ClarabelSolver, MathematicalProgram
+from pydrake.solvers import ClpSolver, MathematicalProgram
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -64,7 +64,7 @@ class WrenchScaling:
         self._prog.AddBoundingBoxConstraint(np.r_[np.full(m, t_min), 0.0],
                                             np.r_[np.full(m, t_max), 1.0], self._x)
         self._A = np.zeros((6, m + 1))
-        self._solver = ClarabelSolver()
+        self._solver = ClpSolver()
 
     def scale(self, J, w0, w):
         """s* (None when even w_0 is infeasible)."""
