@@ -18,6 +18,7 @@ import concurrent.futures
 import dataclasses
 import json
 import math
+import multiprocessing
 import os
 import platform
 import subprocess
@@ -449,16 +450,18 @@ class ClosedLoopODE:
         return self.plant(x, self.tensions(t, x))
 
 
-def _scipy_lap(scenario, chunk=1.0):
-    """The same closed loop integrated by scipy's solve_ivp (RK23, Bogacki–Shampine, the pair
-    of Drake's runge_kutta3) with rtol = atol = the scenario's accuracy and its max step;
-    sampled control holds T over each period and integrates the plant between samples.
+def _scipy_lap(scenario, chunk=1.0, tolerance_scale=1.0):
+    """The same closed loop integrated by scipy's solve_ivp (RK23, the Bogacki–Shampine 3(2)
+    pair; Drake's runge_kutta3 is another 3(2) pair) with rtol = atol = the scenario's accuracy
+    × `tolerance_scale` and its max step; sampled control holds T over each period and
+    integrates the plant between samples.
     Returns (per-chunk seconds, total, steps, right-hand-side evaluations, final state)."""
     from scipy.integrate import solve_ivp
 
     ode = ClosedLoopODE(scenario)
     config = scenario.simulator
-    tol = dict(rtol=config.accuracy, atol=config.accuracy, max_step=config.max_step_size)
+    tolerance = config.accuracy * tolerance_scale
+    tol = dict(rtol=tolerance, atol=tolerance, max_step=config.max_step_size)
     period = scenario.controller.period
     x = np.zeros(12)
     x[:3] = scenario.start_position()
@@ -499,24 +502,42 @@ def w2_simulation(quick=False) -> Workload:
         ours = f"{label}: c4drake Diagram + Simulator"
         _reset_peak_memory()
         times, total, steps, evaluations, x_drake = _drake_lap(scenario)
+        p_end = scenario.trajectory.evaluate(scenario.simulation_duration())[0]
+        error = float(np.linalg.norm(x_drake[:3] - p_end))
         workload.rows.append(_row(ours, "sim s", times, total,
                                   notes=f"RTF {duration / total:.3g}, {steps} steps, "
-                                        f"{evaluations} derivative evaluations"))
+                                        f"{evaluations} derivative evaluations, end tracking "
+                                        f"error {error:.2g} m"))
         peer = f"{label}: scipy solve_ivp (RK23)"
         if have_scipy:
             _reset_peak_memory()
             times, total_s, steps, evaluations, x_scipy = _scipy_lap(scenario)
             gap = float(np.linalg.norm(x_scipy[:3] - x_drake[:3]))
+            error_s = float(np.linalg.norm(x_scipy[:3] - p_end))
             workload.rows.append(_row(peer, "sim s", times, total_s, baseline=True,
                                       notes=f"RTF {duration / total_s:.3g}, {steps} steps, "
-                                            f"{evaluations} evaluations, end position "
-                                            f"{gap:.2g} m from Drake's"))
-            workload.checks[peer] = {"final_position_gap_m": gap}
-            workload.compare(ours, [peer])
+                                            f"{evaluations} evaluations, end tracking error "
+                                            f"{error_s:.2g} m ({gap:.2g} m from Drake's)"))
+            workload.checks[peer] = {"final_position_gap_m": gap,
+                                     "end_tracking_error_m": error_s}
+            peers = [peer]
+            if period == 0.0:  # and at the tolerance that matches Drake's end error
+                matched = f"{label}: scipy solve_ivp (RK23), tolerance ÷ 10"
+                times, total_m, steps, evaluations, x_matched = _scipy_lap(scenario,
+                                                                           tolerance_scale=0.1)
+                error_m = float(np.linalg.norm(x_matched[:3] - p_end))
+                workload.rows.append(_row(matched, "sim s", times, total_m, baseline=True,
+                                          notes=f"RTF {duration / total_m:.3g}, {steps} steps, "
+                                                f"{evaluations} evaluations, end tracking "
+                                                f"error {error_m:.2g} m"))
+                workload.checks[matched] = {"end_tracking_error_m": error_m}
+                peers.append(matched)
+            workload.compare(ours, peers)
         else:
             _missing(workload, peer, "scipy")
         rtf = duration / total
-        workload.checks[ours] = {"realtime_factor": rtf, "final_state": x_drake.tolist()}
+        workload.checks[ours] = {"realtime_factor": rtf, "final_state": x_drake.tolist(),
+                                 "end_tracking_error_m": error}
         workload.targets.append(Target(f"{label}: ≥ {target:g}× real time", rtf >= target,
                                        f"{rtf:.3g}× ({rtf / target:.2g} of the target)"))
         ratio = workload.row(ours).ratios.get(peer)
@@ -525,7 +546,11 @@ def w2_simulation(quick=False) -> Workload:
                                            f"ratio {ratio:.2f}"))
     workload.notes.append("scipy side: the same controller, allocator (TensionAllocator."
                           "allocate, QP warm-started) and rigid plant per evaluation, "
-                          "rtol = atol = simulator.accuracy, max_step = simulator.max_step_size")
+                          "rtol = atol = simulator.accuracy, max_step = simulator.max_step_size; "
+                          "Drake's error control bounds the absolute max-norm of the step's "
+                          "error estimate, scipy's its RMS relative to atol + rtol |x| (looser at "
+                          "|p| = 15 m): compare the end tracking errors (exact solution: 0); "
+                          "'tolerance ÷ 10' is scipy at about Drake's end error")
     return workload
 
 
@@ -591,13 +616,15 @@ def w3_linearisation(quick=False) -> Workload:
     workload.checks["linearizer_vs_closed_loop_poles_max_pole_difference"] = same
     cores = os.cpu_count() or 1
     _reset_peak_memory()
-    with concurrent.futures.ProcessPoolExecutor(cores, initializer=_poles_init,
-                                                initargs=(path,)) as pool:
+    with concurrent.futures.ProcessPoolExecutor(
+            cores, mp_context=multiprocessing.get_context("spawn"), initializer=_poles_init,
+            initargs=(path,)) as pool:  # spawned: no copy-on-write faults on a forked heap
         while len(set(pool.map(_worker_ready, range(cores)))) < cores:
             pass  # until every worker has run its initializer
         start = time.perf_counter()
         pooled = list(pool.map(_poles_at, points, chunksize=-(-len(points) // (2 * cores))))
         total = time.perf_counter() - start
+        ceiling = _pool_ceiling(pool, cores)
     per = total / len(points)
     workload.rows.append(Row(f"ClosedLoopLinearizer, process pool, {cores} workers", "point",
                              len(points), per, per, total, peak_memory_mb(),
@@ -608,9 +635,30 @@ def w3_linearisation(quick=False) -> Workload:
     one, many = workload.rows[0].per_second, workload.rows[-1].per_second
     workload.targets.append(Target("≥ 200 points/s on one process", one >= 200,
                                    f"{one:.0f} points/s"))
+    workload.checks["pure_python_pool_speedup"] = ceiling
     workload.targets.append(Target(f"pool ≥ 1.7× one process ({cores} cores)",
-                                   many >= 1.7 * one, f"{many / one:.2f}×"))
+                                   many >= 1.7 * one, f"{many / one:.2f}× (a pure-Python loop on "
+                                   f"the same pool, this machine's ceiling: {ceiling:.2f}×)"))
     return workload
+
+
+def _spin(n):
+    """CPU-bound pure Python, no memory traffic: what a pool can gain on this machine."""
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def _pool_ceiling(pool, cores, n=2_000_000):
+    """Speed-up of `_spin` on `pool` over this process, 2 items per core, measured now."""
+    start = time.perf_counter()
+    for _ in range(2 * cores):
+        _spin(n)
+    one = time.perf_counter() - start
+    start = time.perf_counter()
+    list(pool.map(_spin, [n] * (2 * cores)))
+    return one / (time.perf_counter() - start)
 
 
 # ---------------------------------------------------------------------------------------------
