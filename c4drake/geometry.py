@@ -14,17 +14,22 @@ from c4drake.errors import InputError
 from c4drake.validation import positive_number
 
 _I = np.array([1, 2, 0])
+
+
 _J = np.array([2, 0, 1])
+
 
 def cross_rows(a, b):
     """Row-wise cross product a_k × b_k of two (..., 3) arrays, without a per-row loop."""
     return a[..., _I] * b[..., _J] - a[..., _J] * b[..., _I]
+
 
 def cross3(a, b):
     """a × b of two 3-vectors (float or AutoDiffXd), ~7× faster than `cross_rows` on one row."""
     a0, a1, a2 = a.tolist()
     b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
 
 def rotation_rows(roll: float, pitch: float, yaw: float):
     """R = R_z(yaw) R_y(pitch) R_x(roll) as 9 floats, row-major, with the operations of Drake's
@@ -36,12 +41,15 @@ def rotation_rows(roll: float, pitch: float, yaw: float):
             s2 * c1, s2_s1 * s0 + c2 * c0, s2_s1 * c0 - c2 * s0,
             -s1, c1 * s0, c1 * c0)
 
+
 #: Rows x, y, z, x, y: the cyclic shifts (y, z, x) and (z, x, y) of a cross product are slices.
 CYCLIC_ROWS = np.array([0, 1, 2, 0, 1])
+
 
 def cyclic_rows(points) -> np.ndarray:
     """(m, 3) points as the (5, m) rows x, y, z, x, y (see `structure_matrix_at`)."""
     return np.ascontiguousarray(np.asarray(points, dtype=float).T[CYCLIC_ROWS])
+
 
 def _cable_vectors_at(anchors5, body_t, p, R):
     """Moment arms r_k = R b_k and cable vectors a_k − P − r_k at the pose (p, R), as
@@ -53,6 +61,7 @@ def _cable_vectors_at(anchors5, body_t, p, R):
     v = anchors5 - np.array(((x,), (y,), (z,), (x,), (y,)))
     v -= arms
     return arms, v
+
 
 def structure_matrix_at(anchors5, body_t, p, R) -> np.ndarray:
     """J = [L̂_k ; r_k × L̂_k] (eq. 4) at the pose (p, R), 6 × m, float only.
@@ -71,6 +80,7 @@ def structure_matrix_at(anchors5, body_t, p, R) -> np.ndarray:
     J[3:] -= arms[2:5] * unit[1:4]
     return J
 
+
 def cable_wrench_at(anchors5, body_t, p, R, tensions):
     """The cables' wrench J(p, R) T about P (eq. 3–4) without forming J, float only.
 
@@ -86,23 +96,28 @@ def cable_wrench_at(anchors5, body_t, p, R, tensions):
     f0, f1, f2 = (v @ scale).tolist()
     return (f0, f1, f2), (s12 - s21, s20 - s02, s01 - s10)
 
+
 def cable_vectors(anchors, attachments):
     """Vectors from each platform attachment point to its frame anchor (pulley), (..., m, 3)."""
     return anchors - attachments
 
+
 def unit_vectors(anchors, attachments):
-    """Unit cable directions L̂_k, from the platform towards the pulley (paper eq. 1), and lengths."""
+    """Unit cable directions L̂_k, from the platform towards the pulley (paper eq. 1), and the
+    cable lengths."""
     v = cable_vectors(anchors, attachments)
     lengths = np.sqrt((v * v).sum(axis=-1))
     return v / lengths[..., None], lengths
 
+
 def structure_matrix(unit, moment_arms):
     """The paper's Jacobian J = [L̂_k ; r_k × L̂_k] (eq. 4), 6 × m, columns in cable order.
 
-    `unit` (..., m, 3) are the unit vectors L̂_k, `moment_arms` r_k the attachment points relative to
-    the end-effector centre P (broadcast against `unit`); a stack of poses gives (..., 6, m).
+    `unit` (..., m, 3) are the unit vectors L̂_k, `moment_arms` r_k the attachment points relative
+    to the end-effector centre P (broadcast against `unit`); a stack of poses gives (..., 6, m).
     """
     return np.swapaxes(np.concatenate([unit, cross_rows(moment_arms, unit)], axis=-1), -1, -2)
+
 
 class CableRobotGeometry:
     """Any cable-driven parallel robot: m frame anchors a_k and m platform points b_k.
@@ -178,13 +193,22 @@ class CableRobotGeometry:
         unit, _ = unit_vectors(self.anchor_points(), positions[:, None, :] + r)
         return structure_matrix(unit, r)
 
+
 C4_CABLE_NAMES = ("1a", "1b", "2a", "2b", "3a", "3b", "4a", "4b", "5", "6", "7", "8")
 
+
 _PHI = np.deg2rad(45.0 + 90.0 * np.arange(4))
+
+
 #: d_i, outward along corner i's diagonal, and u_i = e_z × d_i, its counter-clockwise tangent.
 CORNER_DIAGONALS = np.stack([np.cos(_PHI), np.sin(_PHI), np.zeros(4)], axis=1)
+
+
 CORNER_TANGENTS = np.stack([-np.sin(_PHI), np.cos(_PHI), np.zeros(4)], axis=1)
+
+
 _E_Z = np.array([0.0, 0.0, 1.0])
+
 
 def c4_upper_anchor_points(frame_side, frame_height, crossbar_width) -> np.ndarray:
     """Upper pulleys ia, ib at the ±u_i ends of crossbar i, centred at C_i − (b/2) d_i, (8, 3)."""
@@ -194,6 +218,7 @@ def c4_upper_anchor_points(frame_side, frame_height, crossbar_width) -> np.ndarr
     centres = corners - 0.5 * crossbar_width * d
     return np.stack([centres + 0.5 * crossbar_width * u,
                      centres - 0.5 * crossbar_width * u], axis=1).reshape(8, 3)
+
 
 def c4_lower_anchor_points(frame_side, lower_pulley_heights):
     """Lower pulleys 5 … 8 on corner posts 1 … 4 at heights h_5 … h_8, (4, 3).
@@ -205,6 +230,7 @@ def c4_lower_anchor_points(frame_side, lower_pulley_heights):
     h = np.asarray(lower_pulley_heights)
     return np.column_stack([xy.astype(h.dtype), h])
 
+
 def c4_body_points(ee_side) -> np.ndarray:
     """Attachment points relative to P in the end-effector frame, in cable order, (12, 3).
 
@@ -215,6 +241,7 @@ def c4_body_points(ee_side) -> np.ndarray:
     half = 0.5 * ee_side
     upper = np.stack([half * (d + u - _E_Z), half * (d - u - _E_Z)], axis=1).reshape(8, 3)
     return np.vstack([upper, half * (d + _E_Z)])
+
 
 @dataclasses.dataclass
 class C4Geometry(CableRobotGeometry):

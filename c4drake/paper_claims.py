@@ -25,9 +25,9 @@ from c4drake.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
 from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
 from c4drake.simulation import simulate
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.statics_report import circle_poses, circle_study, height_study
+from c4drake.statics_report import circle_study, height_study
 from c4drake.systems.computed_torque import ControllerGains
-from c4drake.tensions import (TensionQP, min_uniform_null_vector, particular_solution,
+from c4drake.tensions import (min_uniform_null_vector, particular_solution,
                               specified_values_solution)
 from c4drake.trajectories import CircleTrajectory
 from c4drake.workspace import FeasibilityLP, height_limit

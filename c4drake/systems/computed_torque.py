@@ -168,10 +168,6 @@ def ComputedTorqueController_(T):
                 return
             values = [port.Eval(context) for port in self._inputs]
             desired, ee_state = values[:3], values[3]
-            if T is float:
-                for port, value in zip(self._inputs, values):
-                    if not np.all(np.isfinite(value)):
-                        raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
             output.SetFromVector(computed_torque(ee_state, *desired, self._kp, self._kv, self._mass,
                                                  self._inertia, self._cg_offset))
 

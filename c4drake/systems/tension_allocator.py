@@ -98,9 +98,10 @@ def TensionAllocator_(T):
         `ee_state` (12) — [p, roll-pitch-yaw, v, ω] of the end-effector (only the pose is
         used, to build J, eq. 4) — and, optional, `cable_available` (m): 0 for a cable known to
         be lost (`CableFaults`), whose column of J is removed (set to zero) and whose tension is
-        0, so that the remaining cables supply w on their own (infeasible where they cannot). Outputs: `cable_tensions` (12), `actuator_torques` (12,
-        τ = r T, eq. 5) and `allocation_status` (1): the integer code of the allocation's
-        status, 0 "ok", 1 "negative", 2 "above_max", 3 "infeasible" (`STATUS_NAMES[code]`).
+        0, so that the remaining cables supply w on their own (infeasible where they cannot).
+        Outputs: `cable_tensions` (12), `actuator_torques` (12, τ = r T, eq. 5) and
+        `allocation_status` (1): the integer code of the allocation's status, 0 "ok",
+        1 "negative", 2 "above_max", 3 "infeasible" (`STATUS_NAMES[code]`).
         A request no tensions within [t_min, t_max] can supply gets status "infeasible" and
         tensions within the bounds: with `saturation` "closest" (default) the least-squares closest
         wrench (`TensionQP`'s phase 2, also the fallback when w_0 itself is infeasible), with
