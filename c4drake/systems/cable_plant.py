@@ -55,6 +55,17 @@ def inertia_matrix(inertia, field: str = "inertia") -> np.ndarray:
     return value
 
 
+def external_wrench(port, context, zero):
+    """W_R (eq. 3) on a plant's optional `external_wrench` port: `zero` when it is not
+    connected; a float value must be finite."""
+    if not port.HasValue(context):
+        return zero
+    wrench = port.Eval(context)
+    if wrench.dtype != object and not np.all(np.isfinite(wrench)):
+        raise InputError(f"external_wrench = {wrench.tolist()}: must be finite")
+    return wrench
+
+
 def rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset, g=GRAVITY,
                             inertia_inverse=None):
     """Newton–Euler forward dynamics of the end-effector about P (paper eq. 9, exact form).
@@ -323,14 +334,6 @@ def C4CablePlant_(T):
                                  "be finite")
             return command * self._command_scale
 
-        def _external_wrench(self, context):
-            if not self._wrench_port.HasValue(context):
-                return self._zero_wrench
-            wrench = self._wrench_port.Eval(context)
-            if T is float and not np.all(np.isfinite(wrench)):
-                raise InputError(f"external_wrench = {wrench.tolist()}: must be finite")
-            return wrench
-
         def _pose(self, x):
             rpy = RollPitchYaw_[T](x[ORIENTATION])
             return rpy, rpy.ToRotationMatrix().matrix()
@@ -346,7 +349,8 @@ def C4CablePlant_(T):
                                    x[POSITION][None, :] + moment_arms)
             tensions = self._commanded_tensions(context)
             applied = np.maximum(tensions, 0.0)
-            wrench = structure_matrix(unit, moment_arms) @ applied + self._external_wrench(context)
+            wrench = structure_matrix(unit, moment_arms) @ applied + external_wrench(
+                self._wrench_port, context, self._zero_wrench)
             omega = x[ANGULAR_VELOCITY]
             a, alpha = rigid_body_acceleration(R, omega, wrench, self._mass, self._inertia,
                                                self._cg_offset,
@@ -373,7 +377,8 @@ def C4CablePlant_(T):
             f, moment = cable_wrench_at(anchors5, self._body_t, (px, py, pz), R,
                                         np.maximum(command, 0.0))
             if self._wrench_port.HasValue(context):
-                f0, f1, f2, m0, m1, m2 = self._external_wrench(context).tolist()
+                f0, f1, f2, m0, m1, m2 = external_wrench(self._wrench_port, context,
+                                                         self._zero_wrench).tolist()
                 f = (f[0] + f0, f[1] + f1, f[2] + f2)
                 moment = (moment[0] + m0, moment[1] + m1, moment[2] + m2)
             omega = (wx, wy, wz)

@@ -33,7 +33,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from c4drake.errors import InputError
 from c4drake.geometry import CableRobotGeometry, cross_rows, structure_matrix, unit_vectors
 from c4drake.systems.cable_plant import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                         inertia_matrix, rigid_body_acceleration)
+                                         external_wrench, inertia_matrix,
+                                         rigid_body_acceleration)
 from c4drake.validation import positive_number, vector, vector3
 
 #: Slices of the elastic plant's state beyond the rigid end-effector's 12.
@@ -226,14 +227,6 @@ def ElasticCablePlant_(T):
         def _state(self, context):
             return context.get_continuous_state_vector().CopyToVector()
 
-        def _external_wrench(self, context):
-            if not self._wrench_port.HasValue(context):
-                return self._zero_wrench
-            wrench = self._wrench_port.Eval(context)
-            if T is float and not np.all(np.isfinite(wrench)):
-                raise InputError(f"external_wrench = {wrench.tolist()}: must be finite")
-            return wrench
-
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = self._state(context)
             rpy, arms, unit, lengths = self._kinematics(x)
@@ -242,7 +235,8 @@ def ElasticCablePlant_(T):
             if T is float and not np.all(np.isfinite(torques)):
                 raise InputError(f"actuator_torques = {torques.tolist()}: must be finite")
             R = rpy.ToRotationMatrix().matrix()
-            wrench = structure_matrix(unit, arms) @ tensions + self._external_wrench(context)
+            wrench = structure_matrix(unit, arms) @ tensions + external_wrench(
+                self._wrench_port, context, self._zero_wrench)
             omega = x[ANGULAR_VELOCITY]
             a, alpha = rigid_body_acceleration(R, omega, wrench, self._mass, self._inertia,
                                                self._cg_offset,
