@@ -37,7 +37,7 @@ from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplex
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.simulation import add_control_loop, make_controller, make_plant
-from c4drake.systems.computed_torque import ControllerGains
+from c4drake.control_law import ControllerGains
 from c4drake.validation import vector3
 
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).

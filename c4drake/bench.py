@@ -416,8 +416,8 @@ class ClosedLoopODE:
 
     def tensions(self, t, x):
         """The controller and the allocator at (t, x): the commanded tensions T."""
-        from c4drake.systems.computed_torque import computed_torque
-        from c4drake.systems.tension_allocator import rotation_matrix
+        from c4drake.control_law import computed_torque
+        from c4drake.rigid_body import rotation_matrix
 
         p_d, v_d, a_d = self.trajectory.evaluate(t)
         w = computed_torque(x, p_d, v_d, a_d, self.kp, self.kv, self.mass, self.inertia,
@@ -433,7 +433,7 @@ class ClosedLoopODE:
         from pydrake.math import RollPitchYaw
 
         from c4drake.geometry import structure_matrix, unit_vectors
-        from c4drake.systems.cable_plant import rigid_body_acceleration
+        from c4drake.rigid_body import rigid_body_acceleration
 
         rpy = RollPitchYaw(x[3:6])
         R = rpy.ToRotationMatrix().matrix()

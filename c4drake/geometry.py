@@ -5,42 +5,13 @@ and sqrt are used), so the Drake systems can call them for any scalar type.
 """
 
 import dataclasses
-import math
 from typing import List, Sequence
 
 import numpy as np
 
 from c4drake.errors import InputError
+from c4drake.rigid_body import cross_rows
 from c4drake.validation import positive_number
-
-_I = np.array([1, 2, 0])
-
-
-_J = np.array([2, 0, 1])
-
-
-def cross_rows(a, b):
-    """Row-wise cross product a_k × b_k of two (..., 3) arrays, without a per-row loop."""
-    return a[..., _I] * b[..., _J] - a[..., _J] * b[..., _I]
-
-
-def cross3(a, b):
-    """a × b of two 3-vectors (float or AutoDiffXd), ~7× faster than `cross_rows` on one row."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def rotation_rows(roll: float, pitch: float, yaw: float):
-    """R = R_z(yaw) R_y(pitch) R_x(roll) as 9 floats, row-major, with the operations of Drake's
-    `RotationMatrix(RollPitchYaw)` (float only; `math`, no numpy)."""
-    c0, c1, c2 = math.cos(roll), math.cos(pitch), math.cos(yaw)
-    s0, s1, s2 = math.sin(roll), math.sin(pitch), math.sin(yaw)
-    c2_s1, s2_s1 = c2 * s1, s2 * s1
-    return (c2 * c1, c2_s1 * s0 - s2 * c0, c2_s1 * c0 + s2 * s0,
-            s2 * c1, s2_s1 * s0 + c2 * c0, s2_s1 * c0 - c2 * s0,
-            -s1, c1 * s0, c1 * c0)
-
 
 #: Rows x, y, z, x, y: the cyclic shifts (y, z, x) and (z, x, y) of a cross product are slices.
 CYCLIC_ROWS = np.array([0, 1, 2, 0, 1])
@@ -308,7 +279,3 @@ class C4Geometry(CableRobotGeometry):
 
     def body_points(self) -> np.ndarray:
         return self._points()[1]
-
-    def frozen(self) -> CableRobotGeometry:
-        """A fixed-array copy, for the systems' hot paths."""
-        return CableRobotGeometry(self.anchor_points(), self.body_points(), self.cable_names)

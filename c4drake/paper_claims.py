@@ -26,7 +26,7 @@ from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Sce
 from c4drake.simulation import simulate
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.statics_report import circle_study, height_study
-from c4drake.systems.computed_torque import ControllerGains
+from c4drake.control_law import ControllerGains
 from c4drake.tensions import (min_uniform_null_vector, particular_solution,
                               specified_values_solution)
 from c4drake.trajectories import CircleTrajectory

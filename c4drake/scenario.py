@@ -22,8 +22,8 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
-from c4drake.systems.cable_plant import inertia_matrix
-from c4drake.systems.computed_torque import ControllerGains
+from c4drake.rigid_body import inertia_matrix
+from c4drake.control_law import ControllerGains
 from c4drake.systems.tension_allocator import METHODS, SATURATIONS
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 from c4drake.validation import finite_number, one_of, positive_number, vector, vector3

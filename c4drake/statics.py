@@ -39,12 +39,3 @@ def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None
                        broadcast=False)
     return w
 
-
-def torques_from_tensions(tensions, reel_radius: float) -> np.ndarray:
-    """Actuator torques τ = r T (eq. 5, all reels of radius r)."""
-    return reel_radius * np.asarray(tensions)
-
-
-def tensions_from_torques(torques, reel_radius: float) -> np.ndarray:
-    """Cable tensions T = τ / r, so that (1/r) J τ = w (eq. 5)."""
-    return np.asarray(torques) / reel_radius

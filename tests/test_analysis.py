@@ -9,7 +9,7 @@ import pytest
 from c4drake import analysis as an
 from c4drake.scenario import load_scenario
 from c4drake.statics import GRAVITY
-from c4drake.systems.computed_torque import ControllerGains
+from c4drake.control_law import ControllerGains
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The paper's controller-study layers (section 3.2): scenario file → layer height z.

@@ -14,8 +14,8 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS
 from c4drake.systems.cable_plant import C4CablePlant
-from c4drake.systems.computed_torque import (ComputedTorqueController, ControllerGains,
-                                             computed_torque)
+from c4drake.control_law import ControllerGains, computed_torque
+from c4drake.systems.computed_torque import ComputedTorqueController
 
 GEOMETRY = C4Geometry()
 MASS = PAPER_MASS

@@ -8,8 +8,9 @@ from pydrake.systems.analysis import Simulator
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
+from c4drake.rigid_body import rotation_matrix
 from c4drake.systems.tension_allocator import (METHODS, STATUS_NAMES, TensionAllocator,
-                                               WrenchScaling, rotation_matrix)
+                                               WrenchScaling)
 from c4drake.tensions import STATUS_CODES, TensionQP
 
 R_REEL = 0.1

@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from c4drake.geometry import unit_vectors
-from c4drake.systems.tension_allocator import rotation_matrix
+from c4drake.rigid_body import rotation_matrix
 
 #: Fault kinds, as `c4drake.scenario.FaultConfig.kind`.
 CABLE_BREAK, WINCH_STICK, SENSOR_DRIFT = "cable_break", "winch_stick", "sensor_drift"

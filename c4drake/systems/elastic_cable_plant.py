@@ -31,10 +31,10 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import CableRobotGeometry, cross_rows, structure_matrix, unit_vectors
-from c4drake.systems.cable_plant import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                         external_wrench, inertia_matrix,
-                                         rigid_body_acceleration)
+from c4drake.geometry import CableRobotGeometry, structure_matrix, unit_vectors
+from c4drake.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY, cross_rows,
+                                inertia_matrix, rigid_body_acceleration)
+from c4drake.systems.cable_plant import external_wrench
 from c4drake.validation import positive_number, vector, vector3
 
 #: Slices of the elastic plant's state beyond the rigid end-effector's 12.

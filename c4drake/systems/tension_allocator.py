@@ -17,8 +17,8 @@ from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import (cross3, cyclic_rows, rotation_rows, structure_matrix,
-                              structure_matrix_at, unit_vectors)
+from c4drake.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
+from c4drake.rigid_body import cross3, rotation_matrix, rotation_rows
 from c4drake.statics import gravity_vector
 from c4drake.tensions import (STATUS_CODES, TensionQP, TensionResult, homogeneous_solution,
                               kkt_tensions, nnls_solution, particular_solution, solve_any,
@@ -33,15 +33,6 @@ SATURATIONS = ("scale", "closest")
 #: `allocation_status` output codes ↔ `TensionResult.status` strings (`c4drake.tensions`).
 STATUS_NAMES = tuple(sorted(STATUS_CODES, key=STATUS_CODES.get))
 _INFEASIBLE = float(STATUS_CODES["infeasible"])
-
-
-def rotation_matrix(rpy):
-    """R = R_z(yaw) R_y(pitch) R_x(roll), Drake's RollPitchYaw convention, for any scalar type."""
-    cr, cp, cy = np.cos(rpy)
-    sr, sp, sy = np.sin(rpy)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
 
 
 class WrenchScaling:

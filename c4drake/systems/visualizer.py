@@ -36,8 +36,8 @@ from pydrake.systems.framework import EventStatus, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import (C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS, cross_rows,
-                              c4_lower_anchor_points)
+from c4drake.geometry import C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS, c4_lower_anchor_points
+from c4drake.rigid_body import cross_rows
 from c4drake.trajectories import ContourWallTrajectory
 from c4drake.validation import positive_number, vector3
 
