@@ -704,7 +704,8 @@ def w4_workspace(quick=False) -> Workload:
     """
     from c4drake.geometry import C4Geometry
     from c4drake.statics import PAPER_MASS, required_wrench
-    from c4drake.workspace import DEFAULT_MARGIN_CAP, FeasibilityLP, tension_margins
+    from c4drake.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
+    from c4drake.studies.workspace import tension_margins
 
     geometry = C4Geometry().with_lower_pulley_heights(40.0)
     t_min, t_max = 0.0, 10_000.0

@@ -386,7 +386,7 @@ class Scenario:
         tension limits would have to widen by |s*| N. The rotational dynamics' ω × I ω and the
         pose's orientation are left out (the robot stays level along the planned path).
         """
-        from c4drake.workspace import FeasibilityLP
+        from c4drake.feasibility import FeasibilityLP
 
         mass, _, cg = self.controller.model.resolve(self.plant, self.geometry.ee_side)
         gains = self.controller.gains()

@@ -26,9 +26,9 @@ from c4drake.io import atomic_path
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
-from c4drake.systems.cable_plant import C4CablePlant
+from c4drake.cables import cable_damping
+from c4drake.systems.cable_plant import C4CablePlant, ElasticCablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
-from c4drake.systems.elastic_cable_plant import ElasticCablePlant, cable_damping
 from c4drake.systems.tension_allocator import STATUS_NAMES, TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 

@@ -12,8 +12,8 @@ from c4drake import analysis as an
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import CableConfig, load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.systems.elastic_cable_plant import (ElasticCablePlant, cable_damping,
-                                                 wire_rope_axial_stiffness)
+from c4drake.cables import cable_damping, wire_rope_axial_stiffness
+from c4drake.systems.cable_plant import ElasticCablePlant
 from c4drake.tensions import TensionQP
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
@@ -98,7 +98,7 @@ def test_cables_do_not_push_and_reels_obey_their_torque():
     context.SetContinuousState(x)
     T = plant.GetOutputPort("applied_tensions").Eval(context)
     assert T[0] == 0.0 and plant.GetOutputPort("slack").Eval(context)[0] == 1.0
-    free = plant.unstretched_lengths[1] - REEL_R * x[13]
+    free = plant.cable.unstretched_lengths[1] - REEL_R * x[13]
     assert T[1] == pytest.approx(EA * (geometry.cable_lengths(p)[1] - free) / free, rel=1e-12)
     xdot = plant.EvalTimeDerivatives(context).CopyToVector()
     np.testing.assert_allclose(xdot[24:36], (REEL_R * tensions - REEL_R * T) / REEL_J,

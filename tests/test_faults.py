@@ -3,9 +3,9 @@
 import numpy as np
 
 import c4drake
-from c4drake.faults import single_cable_loss
+from c4drake.studies.cable_loss import single_cable_loss
 from c4drake.tensions import TensionQP
-from c4drake.workspace import FeasibilityLP
+from c4drake.feasibility import FeasibilityLP
 from conftest import circle_positions
 
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import c4drake
 from c4drake.tensions import TensionQP
-from c4drake.workspace import FeasibilityLP
+from c4drake.feasibility import FeasibilityLP
 
 CASES = settings(max_examples=500, deadline=None, derandomize=True,
                  suppress_health_check=[HealthCheck.too_slow])

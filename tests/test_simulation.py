@@ -13,7 +13,7 @@ from c4drake.commands import diagram as diagram_command
 from c4drake.commands import simulate as simulate_command
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
-from c4drake.plotting import save_plots
+from c4drake.plots.simulation import save_plots
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
 from c4drake.simulation import simulate, slack_events, write_result
 from c4drake.trajectories import CircleTrajectory

@@ -3,7 +3,7 @@
 import numpy as np
 
 from c4drake.cli import main
-from c4drake.statics_report import circle_study, height_study
+from c4drake.paper.statics_report import circle_study, height_study
 from c4drake.tensions import min_uniform_null_vector
 
 

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from c4drake import workspace as ws
+from c4drake import feasibility as fe
+from c4drake.studies import workspace as ws
 from c4drake.errors import InputError
 from c4drake.statics import PAPER_MASS, required_wrench
 
@@ -57,9 +58,9 @@ def test_verdicts_are_backed_by_tensions_or_certificates_and_agree_with_facets(r
     counts = {True: 0, False: 0}
     for p, h, lo, hi in zip(*random_poses(rng, 200)):
         g = geometry.with_lower_pulley_heights(h)
-        r = ws.wrench_feasible(g, p, w, lo, hi)
+        r = fe.wrench_feasible(g, p, w, lo, hi)
         J = g.jacobian(p)
-        violation, s_facets = facet_check(J, w, lo, hi, ws.DEFAULT_MARGIN_CAP)
+        violation, s_facets = facet_check(J, w, lo, hi, fe.DEFAULT_MARGIN_CAP)
         counts[r.feasible] += 1
         assert r.feasible == (violation <= 0.0), (p, h, lo, hi, violation)
         assert r.tension_margin == pytest.approx(s_facets, rel=1e-6, abs=1e-6)
@@ -104,7 +105,7 @@ def _largest_scale(g, p, w, direction, lo=0.0, hi=10_000.0, rel=1e-7):
                                   ((-20.0, 12.0, 30.0), 20.0)])
 def test_force_capacity_margin_is_the_smallest_escaping_force(rng, geometry, paper_wrench, p, h):
     g = geometry.with_lower_pulley_heights(h)
-    r = ws.wrench_feasible(g, p, paper_wrench)
+    r = fe.wrench_feasible(g, p, paper_wrench)
     assert r.feasible and r.capacity_margin > 0
     J = g.jacobian(np.array(p))
     n = facet_normals_by_svd(J)
@@ -124,7 +125,7 @@ def test_capacity_margin_for_a_wrench_set(geometry, paper_wrench):
     p = (8.0, -5.0, 12.0)
     gusts = np.array([[300, 0, 0, 0, 0, 0], [-300, 0, 0, 0, 0, 0], [0, 0, -200, 0, 0, 0],
                       [0, 0, 0, 0, 0, 150.0], [100, 100, 0, 50, 0, 0]])
-    lam = ws.wrench_feasible(g, p, paper_wrench, disturbances=gusts).capacity_margin
+    lam = fe.wrench_feasible(g, p, paper_wrench, disturbances=gusts).capacity_margin
     by_bisection = min(_largest_scale(g, p, paper_wrench, d) for d in gusts)
     assert lam > 0
     assert lam == pytest.approx(by_bisection, rel=1e-5)
@@ -133,7 +134,7 @@ def test_capacity_margin_for_a_wrench_set(geometry, paper_wrench):
 def test_negative_capacity_margin_bounds_the_force_needed(rng, geometry, paper_wrench):
     g = geometry.with_lower_pulley_heights(40.0)
     p = (23.0, 21.0, 3.0)
-    r = ws.wrench_feasible(g, p, paper_wrench)
+    r = fe.wrench_feasible(g, p, paper_wrench)
     assert not r.feasible and r.capacity_margin < 0
     for u in rng.normal(size=(20, 3)):
         f = 0.99 * -r.capacity_margin * u / np.linalg.norm(u)
@@ -185,7 +186,7 @@ def test_map_50_by_50_is_symmetric_and_matches_pointwise_lp(rng, geometry, paper
     for i, j in rng.integers(0, 50, (15, 2)):
         p = grid.positions[i, j]
         assert p[0] == grid.u[j] and p[1] == grid.v[i] and p[2] == 5.0
-        r = ws.wrench_feasible(g40, p, paper_wrench)
+        r = fe.wrench_feasible(g40, p, paper_wrench)
         assert r.feasible == wmap.feasible[0, i, j]
         assert r.tension_margin == pytest.approx(s[i, j], abs=1e-6)
 
@@ -199,7 +200,7 @@ def test_vertical_map_per_pulley_height_with_capacity(geometry, paper_wrench):
     assert wmap.tension_margin.shape == wmap.capacity_margin.shape == (2, 6, 6)
     np.testing.assert_array_equal(wmap.capacity_margin >= 0, wmap.feasible)
     g = geometry.with_lower_pulley_heights([3.0, 10.0, 20.0, 40.0])
-    r = ws.wrench_feasible(g, P[2, 4], paper_wrench)
+    r = fe.wrench_feasible(g, P[2, 4], paper_wrench)
     assert r.capacity_margin == pytest.approx(wmap.capacity_margin[1, 2, 4], rel=1e-12)
 
 
@@ -250,22 +251,22 @@ def test_pulley_height_range_with_capacity_margin(geometry, paper_wrench):
     for lo, hi in r.intervals:
         for h in (lo, 0.5 * (lo + hi), hi):
             g = geometry.with_lower_pulley_heights(h)
-            assert min(ws.wrench_feasible(g, p, paper_wrench).capacity_margin
+            assert min(fe.wrench_feasible(g, p, paper_wrench).capacity_margin
                        for p in outline) >= 300.0
         for h in (lo - 2e-2, hi + 2e-2):
             if 0.0 <= h <= geometry.frame_height:
                 g = geometry.with_lower_pulley_heights(h)
-                assert min(ws.wrench_feasible(g, p, paper_wrench).capacity_margin
+                assert min(fe.wrench_feasible(g, p, paper_wrench).capacity_margin
                            for p in outline) < 300.0
 
 
 @pytest.mark.parametrize("call, field", [
-    (lambda g: ws.wrench_feasible(g, (0, 0, 10), t_min=100.0, t_max=50.0), "t_max"),
-    (lambda g: ws.wrench_feasible(g, (0, 0, 10), t_min=-1.0), "t_min"),
-    (lambda g: ws.wrench_feasible(g, (0, 0, 10), wrench=[1, 2, 3]), "wrench"),
-    (lambda g: ws.wrench_feasible(g, (30, 0, 10)), "position"),
-    (lambda g: ws.wrench_feasible(g, (0, 0, np.nan)), "position"),
-    (lambda g: ws.wrench_feasible(g, (0, 0, 10), disturbances=[[0] * 6]), "disturbances"),
+    (lambda g: fe.wrench_feasible(g, (0, 0, 10), t_min=100.0, t_max=50.0), "t_max"),
+    (lambda g: fe.wrench_feasible(g, (0, 0, 10), t_min=-1.0), "t_min"),
+    (lambda g: fe.wrench_feasible(g, (0, 0, 10), wrench=[1, 2, 3]), "wrench"),
+    (lambda g: fe.wrench_feasible(g, (30, 0, 10)), "position"),
+    (lambda g: fe.wrench_feasible(g, (0, 0, np.nan)), "position"),
+    (lambda g: fe.wrench_feasible(g, (0, 0, 10), disturbances=[[0] * 6]), "disturbances"),
     (lambda g: ws.horizontal_grid(g, 10.0, n=1), "n"),
     (lambda g: ws.feasible_map(g, np.zeros((2, 2, 3))), "grid"),
     (lambda g: ws.feasible_map(g, ws.horizontal_grid(g, 10.0, 3), [60.0]), "lower_pulley_heights"),

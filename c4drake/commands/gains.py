@@ -88,7 +88,7 @@ def run(args) -> int:
                "largest_stable_omega_n": [[None if np.isinf(v) else float(v) for v in row]
                                           for row in sweep.largest_stable_omega_n]}
     if not args.no_plots:
-        from c4drake import analysis_plots as plots
+        from c4drake.plots import analysis as plots
 
         for i, omega in enumerate(sweep.omega_n):
             files.append(plots.plot_pole_map(sweep, out / f"poles_wn{omega:g}.png", i))

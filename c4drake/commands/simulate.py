@@ -37,7 +37,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from c4drake.io import write_text
-    from c4drake.plotting import save_plots
+    from c4drake.plots.simulation import save_plots
     from c4drake.scenario import TensionLimitWarning, load_scenario
     from c4drake.simulation import simulate, write_result
 

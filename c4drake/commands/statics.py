@@ -74,7 +74,7 @@ def format_height_report(study) -> str:
 
 def run(args) -> int:
     from c4drake.io import save_figure
-    from c4drake.statics_report import (circle_study, height_study, plot_circle_tensions,
+    from c4drake.paper.statics_report import (circle_study, height_study, plot_circle_tensions,
                                         plot_height_study)
 
     _check(args)

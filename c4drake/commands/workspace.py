@@ -63,8 +63,8 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
 
     `outline` (N, 3): the layer the pulley-height range is computed for (None: skipped).
     """
-    from c4drake import workspace as ws
-    from c4drake import workspace_plots as plots
+    from c4drake.studies import workspace as ws
+    from c4drake.plots import workspace as plots
     from c4drake.io import write_text
 
     out = Path(out)

@@ -1,11 +1,9 @@
-"""The C4 end-effector as a free rigid body pulled by its cables (paper eq. 9 and 12).
+"""The end-effector as a free rigid body pulled by m cables of one cable model (paper eq. 9, 12).
 
 The end-effector keeps all six degrees of freedom, so that translation-only motion is a result of
-the simulation (of the parallelogram cables and the controller), not an assumption.
-
-State x = [p, θ, v, ω] (12): p the end-effector centre P in {B}; θ = (roll, pitch, yaw) of the
-end-effector frame {E} in {B} (R = R_z(yaw) R_y(pitch) R_x(roll)); v = ṗ; ω the angular velocity
-of {E} in {B}, expressed in {B}.
+the simulation (of the parallelogram cables and the controller), not an assumption. The state is
+the end-effector's x = [p, θ, v, ω] (`c4drake.rigid_body`) followed by the cable model's state
+(`c4drake.cables`: none for ideal cables, reel angles and rates for cables on winches).
 """
 
 from __future__ import annotations
@@ -19,13 +17,16 @@ from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from c4drake.cables import CableModel, ElasticWinchCable, IdealCable
 from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
                               cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
-from c4drake.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                RigidBodyModel, inertia_matrix, rigid_body_acceleration,
-                                rotation_rows, rpy_rates)
+from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
+                                VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
+                                rigid_body_acceleration, rotation_rows,
+                                rpy_rates)
 from c4drake.validation import positive_number, vector3
+
 
 def external_wrench(port, context, zero):
     """W_R (eq. 3) on a plant's optional `external_wrench` port: `zero` when it is not
@@ -38,92 +39,108 @@ def external_wrench(port, context, zero):
     return wrench
 
 
-
-@TemplateSystem.define("C4CablePlant_", T_list=(float, AutoDiffXd))
-def C4CablePlant_(T):
+@TemplateSystem.define("CablePlant_", T_list=(float, AutoDiffXd))
+def CablePlant_(T):
 
     class Impl(LeafSystem_[T]):
         """The end-effector pulled by m cables that cannot push (paper eq. 9 / eq. 12).
 
         @system
-        name: C4CablePlant
+        name: CablePlant
         input_ports:
-        - cable_tensions (or actuator_torques when actuation="torques": T = τ / r, eq. 12)
+        - cable_tensions or actuator_torques (the cable model's `command_port`)
         - external_wrench (optional; [F_R ; M_R] about P in {B}, zero when unconnected)
         - lower_pulley_heights (only when pulley_heights_port=True)
         output_ports:
         - ee_state
+        - reel_state (the cable model's `state_port`, when it has state)
         - cable_lengths
         - applied_tensions
         - slack
         @endsystem
 
-        Cable k pulls with max(T_k, 0) along L̂_k at the current pose, rotation included; its
-        wrench is J(p, R) max(T, 0) with the structure matrix of eq. 4. `cg_offset` is the CG
-        relative to P in the end-effector frame (^P P_CG of eq. 2 at zero orientation),
-        `inertia` is about the CG, in the end-effector frame. `ee_state` is the state itself, not
-        direct-feedthrough. The roll-pitch-yaw rates are singular at pitch = ±π/2.
+        Cable k pulls with the cable model's tension T_k ≥ 0 along L̂_k at the current pose,
+        rotation included; its wrench is J(p, R) T with the structure matrix of eq. 4.
+        `cg_offset` is the CG relative to P in the end-effector frame (^P P_CG of eq. 2 at zero
+        orientation), `inertia` (3 moments or 3 × 3) is about the CG, in the end-effector frame.
+        `ee_state` is a function of the state only. The roll-pitch-yaw rates are singular at
+        pitch = ±π/2.
         """
 
-        def _construct(self, geometry, mass, inertia, cg_offset=(0.0, 0.0, 0.0),
-                       reel_radius=0.1, actuation="tensions", pulley_heights_port=False,
-                       converter=None):
+        def _construct(self, geometry, mass, inertia, cable=None, cg_offset=(0.0, 0.0, 0.0),
+                       pulley_heights_port=False, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if not isinstance(geometry, CableRobotGeometry):
                 raise InputError(f"geometry = {geometry!r}: must be a CableRobotGeometry "
                                  "(e.g. c4drake.geometry.C4Geometry)")
-            if actuation not in ("tensions", "torques"):
-                raise InputError(f"actuation = {actuation!r}: must be 'tensions' or 'torques'")
-            if pulley_heights_port and not (isinstance(geometry, C4Geometry)
-                                            and geometry.num_cables == 12):
+            cable = IdealCable() if cable is None else cable
+            if not isinstance(cable, CableModel):
+                raise InputError(f"cable = {cable!r}: must be a c4drake.cables.CableModel")
+            m = geometry.num_cables
+            cable.check(m)
+            if pulley_heights_port and not (isinstance(geometry, C4Geometry) and m == 12):
                 raise InputError("pulley_heights_port = True: needs a C4Geometry (its four lower "
                                  f"pulleys move), got {type(geometry).__name__}")
+            if pulley_heights_port and cable.state_names:
+                raise InputError("pulley_heights_port = True: only with ideal cables (a moving "
+                                 "pulley would stretch a cable on a winch)")
             self._geometry = copy.deepcopy(geometry)
+            self._cable = copy.deepcopy(cable)
             self._mass = positive_number(mass, "mass", "kg")
             self._inertia = inertia_matrix(inertia)
             self._inertia_inverse = np.linalg.inv(self._inertia)
             self._cg_offset = vector3(cg_offset, "cg_offset")
-            self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
-            self._actuation = actuation
             self._pulley_heights_port = bool(pulley_heights_port)
             self._anchors = np.array(geometry.anchor_points(), dtype=float)
             self._body_points = np.array(geometry.body_points(), dtype=float)
             if pulley_heights_port:
                 self._frame_side = float(geometry.frame_side)
-            m = len(self._body_points)
+            self._num_cables = m
+            self._fast = isinstance(self._cable, IdealCable)
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body_points.T)
             self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
             self._zero_wrench = np.zeros(6)
-            self._command_scale = 1.0 if actuation == "tensions" else 1.0 / self._reel_radius
 
-            self._state_index = self.DeclareContinuousState(12)
-            self._command_port = self.DeclareVectorInputPort(
-                "cable_tensions" if actuation == "tensions" else "actuator_torques", m)
+            num_cable_states = self._cable.num_states(m)
+            self._state_index = self.DeclareContinuousState(NUM_EE_STATES + num_cable_states)
+            self._command_port = self.DeclareVectorInputPort(self._cable.command_port, m)
             self._wrench_port = self.DeclareVectorInputPort("external_wrench", 6)
             self._heights_port = (self.DeclareVectorInputPort("lower_pulley_heights", 4)
                                   if pulley_heights_port else None)
 
-            self.DeclareStateOutputPort("ee_state", self._state_index)
-            pose_tickets = {self.xc_ticket()}
+            state = {self.xc_ticket()}
+            if num_cable_states == 0:
+                self.DeclareStateOutputPort("ee_state", self._state_index)
+            else:
+                self.DeclareVectorOutputPort("ee_state", NUM_EE_STATES, self._calc_ee_state,
+                                             prerequisites_of_calc=state)
+                self.DeclareVectorOutputPort(self._cable.state_port, num_cable_states,
+                                             self._calc_cable_state,
+                                             prerequisites_of_calc=state)
+            pose_tickets = set(state)
             if pulley_heights_port:
                 pose_tickets.add(self._heights_port.ticket())
             self.DeclareVectorOutputPort("cable_lengths", m, self._calc_cable_lengths,
                                          prerequisites_of_calc=pose_tickets)
-            command_tickets = {self._command_port.ticket()}
+            tension_tickets = (state if self._cable.tensions_from_state
+                               else {self._command_port.ticket()})
             self.DeclareVectorOutputPort("applied_tensions", m, self._calc_applied_tensions,
-                                         prerequisites_of_calc=command_tickets)
+                                         prerequisites_of_calc=tension_tickets)
             self.DeclareVectorOutputPort("slack", m, self._calc_slack,
-                                         prerequisites_of_calc=command_tickets)
+                                         prerequisites_of_calc=tension_tickets)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._geometry, other._mass, other._inertia,
-                            other._cg_offset, other._reel_radius, other._actuation,
-                            other._pulley_heights_port, converter=converter)
+            Impl._construct(self, other._geometry, other._mass, other._inertia, other._cable,
+                            other._cg_offset, other._pulley_heights_port, converter=converter)
 
         @property
         def geometry(self):
             return self._geometry
+
+        @property
+        def cable(self) -> CableModel:
+            return self._cable
 
         @property
         def mass(self) -> float:
@@ -140,26 +157,35 @@ def C4CablePlant_(T):
 
         @property
         def reel_radius(self) -> float:
-            return self._reel_radius
+            return self._cable.reel_radius
 
         def get_command_input_port(self):
-            """`cable_tensions` or `actuator_torques`, whichever this plant was built with."""
+            """`cable_tensions` or `actuator_torques`, whichever the cable model takes."""
             return self._command_port
 
         def SetPosition(self, context, p):
-            """Set P (3) in this plant's context; orientation and velocities are unchanged."""
+            """Set P (3) in this plant's context; everything else is unchanged."""
             state = context.get_mutable_continuous_state_vector()
             x = state.CopyToVector()
             x[POSITION] = vector3(p, "position") if T is float else np.asarray(p)
             state.SetFromVector(x)
 
         def SetState(self, context, p, rpy=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0),
-                     omega=(0.0, 0.0, 0.0)):
-            """Set the whole state [p, θ (roll-pitch-yaw), v, ω] in this plant's context."""
+                     omega=(0.0, 0.0, 0.0), cable_state=None):
+            """Set [p, θ (roll-pitch-yaw), v, ω, cable state (default zero)]."""
+            n = self._cable.num_states(self._num_cables)
             x = np.concatenate([vector3(p, "position"), vector3(rpy, "rpy", "rad"),
                                 vector3(v, "velocity", "m/s"),
-                                vector3(omega, "angular_velocity", "rad/s")])
+                                vector3(omega, "angular_velocity", "rad/s"),
+                                np.zeros(n) if cable_state is None
+                                else np.asarray(cable_state, dtype=float).reshape(n)])
             context.get_mutable_continuous_state_vector().SetFromVector(x)
+
+        def SetStaticEquilibrium(self, context, p, tensions):
+            """At rest at P = p, orientation zero, the cables' state set to carry `tensions`
+            (`CableModel.rest_state`; nothing for ideal cables, whose tension is commanded)."""
+            lengths = self._geometry.cable_lengths(vector3(p, "position"))
+            self.SetState(context, p, cable_state=self._cable.rest_state(lengths, tensions))
 
         def _anchor_points(self, context):
             if not self._pulley_heights_port:
@@ -170,42 +196,52 @@ def C4CablePlant_(T):
             return np.vstack([self._anchors[:8],
                               c4_lower_anchor_points(self._frame_side, heights)])
 
-        def _commanded_tensions(self, context):
+        def _command(self, context):
             command = self._command_port.Eval(context)
             if T is float and not np.all(np.isfinite(command)):
                 raise InputError(f"{self._command_port.get_name()} = {command.tolist()}: must "
                                  "be finite")
-            return command * self._command_scale
+            return command
 
-        def _pose(self, x):
+        def _state(self, context):
+            return context.get_continuous_state_vector().CopyToVector()
+
+        def _cables(self, context, x, command):
+            """(rpy, R, unit vectors, moment arms, tensions) of the cables at the state x."""
             rpy = RollPitchYaw_[T](x[ORIENTATION])
-            return rpy, rpy.ToRotationMatrix().matrix()
+            R = rpy.ToRotationMatrix().matrix()
+            arms = self._body_points @ R.T
+            unit, lengths = unit_vectors(self._anchor_points(context),
+                                         x[POSITION][None, :] + arms)
+            rates = None
+            if self._cable.needs_length_rates:
+                velocity = x[VELOCITY][None, :] + cross_rows(x[ANGULAR_VELOCITY][None, :], arms)
+                rates = -(unit * velocity).sum(axis=1)
+            tensions = self._cable.tensions(lengths, rates, x[NUM_EE_STATES:], command)
+            return rpy, R, unit, arms, tensions
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            if T is float:
+            if T is float and self._fast:
                 self._float_derivatives(context, derivatives)
                 return
-            x = context.get_continuous_state_vector().CopyToVector()
-            rpy, R = self._pose(x)
-            moment_arms = self._body_points @ R.T
-            unit, _ = unit_vectors(self._anchor_points(context),
-                                   x[POSITION][None, :] + moment_arms)
-            tensions = self._commanded_tensions(context)
-            applied = np.maximum(tensions, 0.0)
-            wrench = structure_matrix(unit, moment_arms) @ applied + external_wrench(
+            x = self._state(context)
+            command = self._command(context)
+            rpy, R, unit, arms, tensions = self._cables(context, x, command)
+            wrench = structure_matrix(unit, arms) @ tensions + external_wrench(
                 self._wrench_port, context, self._zero_wrench)
             omega = x[ANGULAR_VELOCITY]
             a, alpha = rigid_body_acceleration(R, omega, wrench, self._mass, self._inertia,
                                                self._cg_offset,
                                                inertia_inverse=self._inertia_inverse)
             rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(omega)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.concatenate([x[VELOCITY], rpy_dot, a, alpha]))
+            derivatives.get_mutable_vector().SetFromVector(np.concatenate([
+                x[VELOCITY], rpy_dot, a, alpha,
+                self._cable.state_derivatives(x[NUM_EE_STATES:], tensions, command)]))
 
         def _float_derivatives(self, context, derivatives):
-            """The float fast path of DoCalcTimeDerivatives: the same equations (eq. 4, 9, 12)
-            on Python floats and whole-row numpy calls (`cable_wrench_at`, `RigidBodyModel`),
-            results equal to round-off."""
+            """The float fast path of DoCalcTimeDerivatives for ideal cables: the same
+            equations (eq. 4, 9, 12) on Python floats and whole-row numpy calls
+            (`cable_wrench_at`, `RigidBodyModel`), results equal to round-off."""
             x = context.get_continuous_state_vector().CopyToVector()
             px, py, pz, roll, pitch, yaw, vx, vy, vz, wx, wy, wz = x.tolist()
             R = rotation_rows(roll, pitch, yaw)
@@ -215,8 +251,9 @@ def C4CablePlant_(T):
             if not math.isfinite(command.sum()):
                 raise InputError(f"{self._command_port.get_name()} = {command.tolist()}: must "
                                  "be finite")
-            if self._command_scale != 1.0:
-                command = command * self._command_scale
+            scale = self._cable.command_scale
+            if scale != 1.0:
+                command = command * scale
             f, moment = cable_wrench_at(anchors5, self._body_t, (px, py, pz), R,
                                         np.maximum(command, 0.0))
             if self._wrench_port.HasValue(context):
@@ -229,21 +266,49 @@ def C4CablePlant_(T):
             derivatives.SetFromVector(np.array(
                 (vx, vy, vz) + rpy_rates((roll, pitch, yaw), omega) + a + alpha))
 
+        def _calc_ee_state(self, context, output):
+            output.SetFromVector(self._state(context)[:NUM_EE_STATES])
+
+        def _calc_cable_state(self, context, output):
+            output.SetFromVector(self._state(context)[NUM_EE_STATES:])
+
         def _calc_cable_lengths(self, context, output):
-            x = context.get_continuous_state_vector().CopyToVector()
-            _, R = self._pose(x)
+            x = self._state(context)
+            R = RollPitchYaw_[T](x[ORIENTATION]).ToRotationMatrix().matrix()
             _, lengths = unit_vectors(self._anchor_points(context),
                                       x[POSITION][None, :] + self._body_points @ R.T)
             output.SetFromVector(lengths)
 
+        def _tensions(self, context):
+            if not self._cable.tensions_from_state:
+                command = self._command(context)
+                return self._cable.tensions(None, None, None, command), command
+            return self._cables(context, self._state(context), None)[4], None
+
         def _calc_applied_tensions(self, context, output):
-            tensions = self._commanded_tensions(context)
-            output.SetFromVector(np.maximum(tensions, 0.0))
+            output.SetFromVector(self._tensions(context)[0])
 
         def _calc_slack(self, context, output):
-            output.SetFromVector((self._command_port.Eval(context) <= 0.0).astype(float))
+            output.SetFromVector(self._cable.slack(*self._tensions(context)))
 
     return Impl
 
 
-C4CablePlant = C4CablePlant_[None]
+CablePlant = CablePlant_[None]
+
+
+def C4CablePlant(geometry, mass, inertia, cg_offset=(0.0, 0.0, 0.0), reel_radius=0.1,
+                 actuation="tensions", pulley_heights_port=False):
+    """The paper's plant: `CablePlant` on ideal (rigid, massless) cables, driven by tensions or
+    by reel torques T = τ / r (eq. 12)."""
+    return CablePlant(geometry, mass, inertia, IdealCable(reel_radius, actuation), cg_offset,
+                      pulley_heights_port)
+
+
+def ElasticCablePlant(geometry, mass, inertia, unstretched_lengths, cg_offset=(0.0, 0.0, 0.0),
+                      reel_radius=0.1, axial_stiffness=1.45e6, damping=0.0, reel_inertia=0.2):
+    """`CablePlant` on elastic cables wound on reels driven by motor torques
+    (`c4drake.cables.ElasticWinchCable`); state [p, θ, v, ω, reel angles, reel rates]."""
+    return CablePlant(geometry, mass, inertia,
+                      ElasticWinchCable(unstretched_lengths, axial_stiffness, damping,
+                                        reel_radius, reel_inertia), cg_offset)

@@ -1,4 +1,4 @@
-"""Plots of the wrench-feasible workspace (`c4drake.workspace`), written atomically."""
+"""Plots of the wrench-feasible workspace (`c4drake.studies.workspace`), written atomically."""
 
 from __future__ import annotations
 

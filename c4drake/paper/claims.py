@@ -6,8 +6,8 @@ table: `statics_study` (section 2.2: the circle of figure 4 and the h = 40 m hei
 numbers; `statics_claims` and `controller_claims` turn them into `Claim` rows, each verdict
 decided from the measured numbers; `markdown_table` prints the rows.
 
-Nothing here is a new model: it calls `c4drake.tensions`, `c4drake.statics_report`,
-`c4drake.workspace` and `c4drake.simulation`. `short_mode()` reads the environment variable
+Nothing here is a new model: it calls `c4drake.tensions`, `c4drake.paper.statics_report`,
+`c4drake.studies.workspace` and `c4drake.simulation`. `short_mode()` reads the environment variable
 `C4DRAKE_NOTEBOOK_SHORT` (CI sets it: fewer points, shorter runs); `figure_dir()` reads
 `C4DRAKE_FIGURE_DIR` (the tests point it at a temporary folder).
 """
@@ -25,12 +25,13 @@ from c4drake.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
 from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
 from c4drake.simulation import simulate
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.statics_report import circle_study, height_study
+from c4drake.paper.statics_report import circle_study, height_study
 from c4drake.control_law import ControllerGains
 from c4drake.tensions import (min_uniform_null_vector, particular_solution,
                               specified_values_solution)
 from c4drake.trajectories import CircleTrajectory
-from c4drake.workspace import FeasibilityLP, height_limit
+from c4drake.feasibility import FeasibilityLP
+from c4drake.studies.workspace import height_limit
 
 #: The environment variable that switches the notebooks to their short (CI) mode.
 SHORT_MODE_VARIABLE = "C4DRAKE_NOTEBOOK_SHORT"

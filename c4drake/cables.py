@@ -1,0 +1,188 @@
+"""Cable models: what a cable between a frame pulley and an end-effector point pulls with, and
+what state it needs (what the paper's eq. 9 and 12 take as given).
+
+A plant (`c4drake.systems.cable_plant.CablePlant`) is built from a geometry and one cable model,
+which answers for all m cables at once:
+
+- `command_port`: what the plant's command input carries (`cable_tensions` or
+  `actuator_torques`, eq. 5);
+- `state_names`: the state each cable adds to the end-effector's 12 (none for an ideal cable;
+  reel angle and rate for a cable on a winch), stored as one block per name, m values each;
+- `tensions(lengths, length_rates, cable_state, command)`: the tensions T ≥ 0 along the chords
+  L̂_k, from the straight-line lengths L_k, their rates L̇_k, the cable state and the command;
+- `state_derivatives(cable_state, tensions, command)`;
+- `rest_state(lengths, tensions)`: the cable state that carries `tensions` at rest;
+- `tensions_from_state`: True when the tensions depend on the state only (no feedthrough
+  from the command).
+
+Every method works on float arrays and on object arrays of AutoDiffXd alike. A new cable model
+(a cable with mass and sag, say) is one new class here and its tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import ExtractValue
+
+from c4drake.errors import InputError
+from c4drake.validation import one_of, positive_number, vector
+
+#: A cable carrying less than this (N) counts as slack, so that a cable allocated exactly 0 N is
+#: slack whatever the round-off in its stretch.
+SLACK_TENSION = 1e-6
+
+ACTUATIONS = ("tensions", "torques")
+
+
+def wire_rope_axial_stiffness(diameter, modulus, fill_factor) -> float:
+    """EA of a wire rope: the effective (rope) modulus E on the metallic area
+    A = f π d² / 4 (d the nominal diameter, f the fill factor), in N."""
+    return float(modulus) * float(fill_factor) * np.pi * float(diameter) ** 2 / 4.0
+
+
+def cable_damping(axial_stiffness, lengths, mass, damping_ratio) -> np.ndarray:
+    """Dashpots c_k = 2 ζ_c √(k_k m), k_k = EA / ℓ_k: ζ_c is the damping ratio of the
+    end-effector mass m hanging on cable k alone (a mass on one spring-damper), N·s/m."""
+    k = float(axial_stiffness) / np.asarray(lengths, dtype=float)
+    return 2.0 * float(damping_ratio) * np.sqrt(k * float(mass))
+
+
+def elastic_tensions(stretch, stretch_rate, unstretched, axial_stiffness, damping):
+    """T_k = EA δ_k / ℓ_k + c_k δ̇_k where δ_k ≥ 0 and that exceeds `SLACK_TENSION`, else 0
+    (Hooke's law on the unstretched length ℓ_k with a Kelvin–Voigt dashpot; unilateral: no push).
+
+    Works for float and AutoDiffXd arrays: the taut/slack decision is taken on the values.
+    """
+    tension = axial_stiffness * stretch / unstretched + damping * stretch_rate
+    if tension.dtype == object:
+        taut = ((ExtractValue(stretch)[:, 0] >= 0.0)
+                & (ExtractValue(tension)[:, 0] > SLACK_TENSION))
+    else:
+        taut = (stretch >= 0.0) & (tension > SLACK_TENSION)
+    return np.where(taut, tension, 0.0 * tension)
+
+
+def _values(x):
+    return x if x.dtype != object else ExtractValue(x)[:, 0]
+
+
+class CableModel:
+    """The interface every cable model implements (module docstring)."""
+
+    command_port = "cable_tensions"
+    state_names: tuple[str, ...] = ()
+    #: The output port of the cable state, when there is one.
+    state_port = None
+    tensions_from_state = False
+    #: Whether `tensions` reads the length rates (so the plant computes them only then).
+    needs_length_rates = False
+
+    def num_states(self, num_cables: int) -> int:
+        return len(self.state_names) * num_cables
+
+    def tensions(self, lengths, length_rates, cable_state, command):
+        raise NotImplementedError
+
+    def state_derivatives(self, cable_state, tensions, command):
+        return cable_state[:0]
+
+    def rest_state(self, lengths, tensions) -> np.ndarray:
+        return np.zeros(0)
+
+    def slack(self, tensions, command) -> np.ndarray:
+        """1.0 for each cable that pulls nothing, else 0.0."""
+        return (_values(tensions) <= 0.0).astype(float)
+
+    def check(self, num_cables: int) -> None:
+        """Raise InputError unless the model fits a robot of `num_cables` cables."""
+
+
+class IdealCable(CableModel):
+    """The paper's cable: rigid and massless, pulling with the commanded tension along its chord
+    (eq. 9), or with T = τ / r for a reel torque τ (eq. 12, `actuation="torques"`); it cannot
+    push, so T = max(command, 0). No state of its own."""
+
+    def __init__(self, reel_radius: float = 0.1, actuation: str = "tensions"):
+        self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
+        self.actuation = one_of(actuation, "actuation", ACTUATIONS)
+        self.command_port = "cable_tensions" if actuation == "tensions" else "actuator_torques"
+        self.command_scale = 1.0 if actuation == "tensions" else 1.0 / self.reel_radius
+
+    def tensions(self, lengths, length_rates, cable_state, command):
+        return np.maximum(command * self.command_scale, 0.0)
+
+    def slack(self, tensions, command) -> np.ndarray:
+        return (_values(command) <= 0.0).astype(float)
+
+    def __eq__(self, other):
+        return type(other) is IdealCable and (other.reel_radius, other.actuation) == (
+            self.reel_radius, self.actuation)
+
+
+class ElasticWinchCable(CableModel):
+    """An elastic, massless cable wound on a reel driven by its motor torque τ_k (eq. 5):
+
+        unstretched free length   ℓ_k = ℓ0_k − r θ_k            (θ_k > 0 winds cable in)
+        stretch                   δ_k = L_k − ℓ_k                (L_k: pulley-to-attachment)
+        tension                   `elastic_tensions`(δ_k, L̇_k + r θ̇_k, ℓ_k, EA, c_k)
+        reel                      J_r θ̈_k = τ_k − r T_k
+
+    `unstretched_lengths` ℓ0_k (m) are the free lengths at θ = 0, `axial_stiffness` EA (N),
+    `damping` c_k (N·s/m, 1 or m values), `reel_radius` r (m), `reel_inertia` J_r (kg·m², reel
+    plus motor as seen at the reel). The pulleys are fixed points; the cable's own mass and sag
+    are neglected (a taut 6 mm rope of 50 m weighs ≈ 7 kg against ≥ 100 N of tension). At
+    exactly zero stretch a cable counts as taut, so a linearisation there takes the stretching
+    side. State per cable: reel angle θ_k and rate θ̇_k.
+    """
+
+    command_port = "actuator_torques"
+    state_names = ("reel_angle", "reel_rate")
+    state_port = "reel_state"
+    tensions_from_state = True
+    needs_length_rates = True
+
+    def __init__(self, unstretched_lengths, axial_stiffness=1.45e6, damping=0.0,
+                 reel_radius=0.1, reel_inertia=0.2):
+        lengths = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
+        if lengths.size == 0 or not (np.all(np.isfinite(lengths)) and np.all(lengths > 0)):
+            raise InputError(f"unstretched_lengths = {unstretched_lengths!r}: must be positive "
+                             "numbers (m), one per cable")
+        self.unstretched_lengths = lengths
+        m = lengths.size
+        self.axial_stiffness = positive_number(axial_stiffness, "axial_stiffness", "N")
+        self.damping = vector(damping, "damping", m, "N·s/m", minimum=0.0)
+        self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
+        self.reel_inertia = positive_number(reel_inertia, "reel_inertia", "kg·m²")
+
+    def check(self, num_cables: int) -> None:
+        if self.unstretched_lengths.size != num_cables:
+            raise InputError(f"unstretched_lengths = {self.unstretched_lengths.tolist()}: must "
+                             f"be {num_cables} positive numbers (m), one per cable")
+
+    def _split(self, cable_state):
+        m = self.unstretched_lengths.size
+        return cable_state[:m], cable_state[m:]
+
+    def tensions(self, lengths, length_rates, cable_state, command):
+        angles, rates = self._split(cable_state)
+        r = self.reel_radius
+        free = self.unstretched_lengths - r * angles
+        return elastic_tensions(lengths - free, length_rates + r * rates, free,
+                                self.axial_stiffness, self.damping)
+
+    def state_derivatives(self, cable_state, tensions, command):
+        _, rates = self._split(cable_state)
+        return np.concatenate([rates, (command - self.reel_radius * tensions)
+                               / self.reel_inertia])
+
+    def rest_state(self, lengths, tensions) -> np.ndarray:
+        """θ that gives `tensions` (all ≥ 0) at rest with straight lengths L_k:
+        ℓ_k = L_k EA / (EA + T_k), θ_k = (ℓ0_k − ℓ_k) / r; θ̇ = 0."""
+        tensions = np.asarray(tensions, dtype=float)
+        m = self.unstretched_lengths.size
+        if tensions.shape != (m,) or np.any(tensions < 0.0):
+            raise InputError(f"tensions = {tensions.tolist()}: must be {m} numbers ≥ 0 (N)")
+        EA = self.axial_stiffness
+        free = np.asarray(lengths, dtype=float) * EA / (EA + tensions)
+        return np.concatenate([(self.unstretched_lengths - free) / self.reel_radius,
+                               np.zeros(m)])

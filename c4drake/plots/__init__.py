@@ -1,0 +1,1 @@
+"""Figures, one module per kind: simulation results, the workspace, linearisation and gains."""
