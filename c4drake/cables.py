@@ -43,7 +43,7 @@ def wire_rope_axial_stiffness(diameter, modulus, fill_factor) -> float:
 def cable_damping(axial_stiffness, lengths, mass, damping_ratio) -> np.ndarray:
     """Dashpots c_k = 2 ζ_c √(k_k m), k_k = EA / ℓ_k: ζ_c is the damping ratio of the
     end-effector mass m hanging on cable k alone (a mass on one spring-damper), N·s/m."""
-    k = float(axial_stiffness) / np.asarray(lengths, dtype=float)
+    k = float(axial_stiffness) / np.asarray(lengths)
     return 2.0 * float(damping_ratio) * np.sqrt(k * float(mass))
 
 
