@@ -102,7 +102,7 @@ def computed_torque(ee_state, desired_position, desired_velocity, desired_accele
                                           desired_acceleration, kp, kv)
     inertia = np.diag(inertia) if np.ndim(inertia) == 1 else np.asarray(inertia)
     return rigid_body_wrench(R, ee_state[ANGULAR_VELOCITY], acceleration[:3], acceleration[3:],
-                             mass, inertia, np.asarray(cg_offset, dtype=float), g)
+                             mass, inertia, np.asarray(cg_offset), g)
 
 
 def computed_torque_floats(model, kp, kv, desired_position, desired_velocity,

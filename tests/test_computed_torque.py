@@ -247,3 +247,32 @@ def test_disturbance_moment_is_rejected(moment, tolerance):
     np.testing.assert_allclose(x[:3], np.repeat(p_d[:, None], len(t), axis=1), rtol=0,
                                atol=1e-9)
     assert slack.max() == 0.0
+
+
+def test_gains_and_model_are_context_parameters(rng):
+    """One controller, its gains and model set in the Context, gives what a controller built
+    with them gives (float and AutoDiffXd), and the defaults are the constructor's."""
+    default = ComputedTorqueController(MASS, CUBE_INERTIA)
+    gains = ControllerGains.from_natural_frequency([30.0, 40.0, 50.0], 0.7)
+    model = (1.1 * MASS, np.diag([20.0, 30.0, 40.0]), [0.01, -0.02, 0.05])
+    built = ComputedTorqueController(*model, gains=gains)
+    inputs = [rng.normal(size=3), rng.normal(size=3), rng.normal(size=3),
+              np.concatenate([rng.normal(size=3), 0.1 * rng.normal(size=3), rng.normal(size=6)])]
+    for system, reference in ((default, built), (default.ToAutoDiffXd(), built.ToAutoDiffXd())):
+        context, reference_context = system.CreateDefaultContext(), reference.CreateDefaultContext()
+        for port, value in enumerate(inputs):
+            system.get_input_port(port).FixValue(context, value)
+            reference.get_input_port(port).FixValue(reference_context, value)
+        before = system.get_output_port().Eval(context).copy()
+        system.SetGains(context, gains)
+        system.SetModel(context, *model)
+        after = system.get_output_port().Eval(context)
+        expected = reference.get_output_port().Eval(reference_context)
+        if after.dtype == object:
+            after, expected, before = (np.array([v.value() for v in a])
+                                       for a in (after, expected, before))
+        np.testing.assert_allclose(after, expected, rtol=1e-14, atol=1e-12)
+        assert np.abs(before - after).max() > 1.0
+        assert system.GetGains(context) == gains
+    with pytest.raises(InputError, match="controller mass"):
+        default.SetModel(default.CreateDefaultContext(), -1.0, CUBE_INERTIA)

@@ -7,8 +7,9 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import LeafSystem_
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.control_law import ControllerGains, computed_torque, computed_torque_floats
@@ -36,7 +37,9 @@ def ComputedTorqueController_(T):
 
         `mass`, `inertia` (3 moments or 3 × 3, about the CG) and `cg_offset` are the controller's
         model, which may differ from the plant's. `desired_wrench` = [f ; M] about P in {B},
-        J T = w; it is direct-feedthrough from every input.
+        J T = w; it is direct-feedthrough from every input. The gains and the model are numeric
+        parameters of the Context (`SetGains`, `SetModel`; the constructor's values are the
+        defaults), so that one diagram serves a sweep over them.
         """
 
         def _construct(self, mass, inertia, cg_offset=(0.0, 0.0, 0.0), gains=None,
@@ -47,17 +50,24 @@ def ComputedTorqueController_(T):
                 raise InputError(f"gains = {gains!r}: must be a ControllerGains")
             gains.validate()
             self._gains = dataclasses.replace(gains)
-            self._kp, self._kv = self._gains.diagonals()
             self._mass = positive_number(mass, "controller mass", "kg")
             self._inertia = inertia_matrix(inertia, "controller inertia")
             self._cg_offset = vector3(cg_offset, "controller cg_offset")
-            self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
-            self._kp_list, self._kv_list = self._kp.tolist(), self._kv.tolist()
+            self._gains_index = self.DeclareNumericParameter(
+                BasicVector_[T](np.concatenate(self._gains.diagonals())))
+            self._model_index = self.DeclareNumericParameter(BasicVector_[T](np.concatenate(
+                [[self._mass], self._inertia.reshape(9), self._cg_offset])))
+            if T is float:
+                self._fast_model = self.DeclareCacheEntry(
+                    "rigid_body_model", ValueProducer(
+                        allocate=lambda: AbstractValue.Make(None), calc=self._calc_fast_model),
+                    prerequisites_of_calc={self.all_parameters_ticket()})
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
             self.DeclareVectorOutputPort("desired_wrench", 6, self._calc_desired_wrench,
-                                         prerequisites_of_calc={self.all_input_ports_ticket()})
+                                         prerequisites_of_calc={self.all_input_ports_ticket(),
+                                                                self.all_parameters_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._mass, other._inertia, other._cg_offset, other._gains,
@@ -65,7 +75,42 @@ def ComputedTorqueController_(T):
 
         @property
         def gains(self) -> ControllerGains:
+            """The default gains (the Context's may differ: `GetGains`)."""
             return dataclasses.replace(self._gains)
+
+        def SetGains(self, context, gains: ControllerGains) -> None:
+            """Set the gains k_p, k_v (eq. 24–27) in this controller's context."""
+            if not isinstance(gains, ControllerGains):
+                raise InputError(f"gains = {gains!r}: must be a ControllerGains")
+            gains.validate()
+            context.get_mutable_numeric_parameter(self._gains_index).SetFromVector(
+                np.concatenate(gains.diagonals()))
+
+        def GetGains(self, context) -> ControllerGains:
+            values = self._parameters(context, self._gains_index)
+            kp, kv = np.split(values if T is float else ExtractValue(values)[:, 0], 2)
+            return ControllerGains(kp=kp[:3], kv=kv[:3], kp_rotation=kp[3:], kv_rotation=kv[3:])
+
+        def SetModel(self, context, mass, inertia, cg_offset=(0.0, 0.0, 0.0)) -> None:
+            """Set the controller's model of the end-effector in this controller's context."""
+            context.get_mutable_numeric_parameter(self._model_index).SetFromVector(
+                np.concatenate([[positive_number(mass, "controller mass", "kg")],
+                                inertia_matrix(inertia, "controller inertia").reshape(9),
+                                vector3(cg_offset, "controller cg_offset")]))
+
+        def _parameters(self, context, index):
+            parameter = context.get_numeric_parameter(index)
+            return parameter.get_value() if T is float else parameter.CopyToVector()
+
+        def _model(self, context):
+            """(mass, inertia 3 × 3, cg_offset) from the context."""
+            p = self._parameters(context, self._model_index)
+            return p[0], p[1:10].reshape(3, 3), p[10:13]
+
+        def _calc_fast_model(self, context, value):
+            mass, inertia, cg_offset = self._model(context)
+            kp, kv = np.split(self._parameters(context, self._gains_index), 2)
+            value.set_value((RigidBodyModel(mass, inertia, cg_offset), kp.tolist(), kv.tolist()))
 
         def _calc_desired_wrench(self, context, output):
             if T is float:
@@ -73,17 +118,20 @@ def ComputedTorqueController_(T):
                 return
             values = [port.Eval(context) for port in self._inputs]
             desired, ee_state = values[:3], values[3]
-            output.SetFromVector(computed_torque(ee_state, *desired, self._kp, self._kv, self._mass,
-                                                 self._inertia, self._cg_offset))
+            kp, kv = np.split(self._parameters(context, self._gains_index), 2)
+            output.SetFromVector(computed_torque(ee_state, *desired, kp, kv,
+                                                 *self._model(context)))
 
         def _float_desired_wrench(self, context, output):
             """The float fast path: `computed_torque` (eq. 18–24) on Python floats
             (`RigidBodyModel.wrench`), equal to round-off. A non-finite input gives a
             non-finite wrench (NaN and ∞ propagate through every term), so only the wrench is
             checked, and the offending input is named then."""
-            wrench = computed_torque_floats(self._model, self._kp_list, self._kv_list,
-                                            *(port.Eval(context).tolist()
-                                              for port in self._inputs))
+            model, kp, kv = self._fast_model.Eval(context)
+            position, velocity, acceleration, ee_state = self._inputs
+            wrench = computed_torque_floats(
+                model, kp, kv, position.Eval(context).tolist(), velocity.Eval(context).tolist(),
+                acceleration.Eval(context).tolist(), ee_state.Eval(context).tolist())
             if not math.isfinite(math.fsum(wrench)):
                 for port in self._inputs:
                     value = port.Eval(context)
