@@ -8,8 +8,8 @@ decided from the measured numbers; `markdown_table` prints the rows.
 
 Nothing here is a new model: it calls `c4drake.tensions`, `c4drake.statics_report`,
 `c4drake.workspace` and `c4drake.simulation`. `short_mode()` reads the environment variable
-`C4DRAKE_NOTEBOOK_SHORT` (CI sets it: fewer points, shorter runs); `figure_dir()` reads
-`C4DRAKE_FIGURE_DIR` (the tests point it at a temporary folder).
+`C4DRAKE_NOTEBOOK_SHORT` (CI sets it: fewer points, shorter runs); `figure_dir()` says where the
+figures go (`C4DRAKE_FIGURE_DIR`, else never over the committed full-mode figures in short mode).
 """
 
 from __future__ import annotations
@@ -36,6 +36,8 @@ from c4drake.workspace import FeasibilityLP, height_limit
 SHORT_MODE_VARIABLE = "C4DRAKE_NOTEBOOK_SHORT"
 #: The environment variable naming the folder the notebooks write their figures to.
 FIGURE_DIR_VARIABLE = "C4DRAKE_FIGURE_DIR"
+#: Short mode's figure folder, relative to the notebook's folder (git ignores results/).
+SHORT_FIGURE_DIR = "results/short_mode_figures"
 #: The paper's (lower-pulley height h, circle height z) pairs of section 3.2, m.
 PAPER_HEIGHTS = ((0.0, 3.0), (15.0, 18.0), (30.0, 33.0))
 #: The natural frequencies of section 3.2, rad/s.
@@ -52,9 +54,13 @@ def short_mode() -> bool:
 
 
 def figure_dir(default="figures") -> Path:
-    """Where the notebooks write their PNGs: `C4DRAKE_FIGURE_DIR`, else `default` (relative to
-    the notebook's folder: notebooks/figures, the README's figures)."""
-    return Path(os.environ.get(FIGURE_DIR_VARIABLE) or default)
+    """Where the notebooks write their PNGs: `C4DRAKE_FIGURE_DIR` if set; else, in short mode,
+    `SHORT_FIGURE_DIR`, so that a short run never overwrites the full-mode figures; else `default`
+    (relative to the notebook's folder: notebooks/figures, the README's figures)."""
+    chosen = os.environ.get(FIGURE_DIR_VARIABLE)
+    if chosen:
+        return Path(chosen)
+    return Path(SHORT_FIGURE_DIR if short_mode() else default)
 
 
 @dataclasses.dataclass
