@@ -245,7 +245,7 @@ def c4_body_points(ee_side) -> np.ndarray:
 
 @dataclasses.dataclass
 class C4Geometry(CableRobotGeometry):
-    """The C4 robot of the paper and `shared/spec/c4-model.md`, in metres.
+    """The C4 robot of the paper, in metres, as `diagrams/conventions.md` draws it.
 
     A dataclass so that scenario files can hold it; the anchor and body points are derived from
     the fields (and recomputed only when a field changes).

@@ -347,7 +347,7 @@ class Scenario:
     def validate_motion(self) -> None:
         """For a simulation: raise InputError unless the start and the path (sampled over the
         run) lie inside the frame, |x|, |y| < a/2 − s/2 and max h_lower < z < H − s/2 (the
-        end-effector centre; `shared/spec/c4-model.md`), naming the first offending point.
+        end-effector centre; `diagrams/conventions.md`), naming the first offending point.
 
         Separate from `validate`: a workspace study may take an outline outside that range."""
         duration = self.simulation_duration()

@@ -1,6 +1,6 @@
 """Wrenches on the end-effector (paper eq. 1–3 and 5).
 
-Sign convention (`shared/spec/c4-model.md`): J T is the wrench the cables exert on the end-effector
+Sign convention (`diagrams/conventions.md`): J T is the wrench the cables exert on the end-effector
 about its centre P, so static equilibrium (eq. 3) reads J T = w with
 w = −[F_R + m g ; M_R + r_CG × m g].
 """
