@@ -14,13 +14,19 @@ from matplotlib.figure import Figure
 from c4drake.io import atomic_path
 
 
+def _span(values, unit="m") -> str:
+    """One value, or the range "lo–hi" when the values differ (to the 4 digits shown)."""
+    lo, hi = (f"{v:.4g}" for v in (np.nanmin(values), np.nanmax(values)))
+    return f"{lo} {unit}" if lo == hi else f"{lo}–{hi} {unit}"
+
+
 def _title(result) -> str:
     scenario = result.scenario
     gains = scenario.controller
-    h = scenario.geometry.lower_pulley_heights[0]
-    z = float(np.mean(result.desired_position[:, 2]))
+    h = _span(scenario.geometry.lower_pulley_heights)
+    z = _span(result.desired_position[:, 2])
     sampled = f", sampled {gains.period:g} s" if gains.period > 0 else ""
-    return f"h = {h:g} m, z = {z:.4g} m, ω_n = {gains.omega_n:g} rad/s, ζ = {gains.zeta:g}{sampled}"
+    return f"h = {h}, z = {z}, ω_n = {gains.omega_n:g} rad/s, ζ = {gains.zeta:g}{sampled}"
 
 
 def path_figure(result) -> Figure:
@@ -31,7 +37,8 @@ def path_figure(result) -> Figure:
             label="desired")
     ax.plot(result.position[:, 0], result.position[:, 1], color="C3", lw=1.0, label="actual")
     ax.plot(*result.position[0, :2], "o", color="C3", ms=4, label="start")
-    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title=_title(result))
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
+    ax.set_title(_title(result), fontsize="medium")
     ax.legend(loc="best")
     ax.grid(True, alpha=0.3)
     return fig
@@ -46,32 +53,53 @@ def error_figure(result) -> Figure:
         ax.plot(result.t, e[:, k], color=f"C{k}")
         ax.set_ylabel(f"e_{name} (m)")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title(_title(result))
+    axes[0].set_title(_title(result), fontsize="medium")
     axes[-1].set_xlabel("t (s)")
     return fig
 
 
+def _tension_axis(ax, T, t_min, t_max):
+    """Scale the axis to the tensions T; draw t_min and t_max as lines, and say so when t_max
+    lies far above the data (off the axis)."""
+    lo, hi = min(float(np.nanmin(T)), t_min), float(np.nanmax(T))
+    span = max(hi - lo, 1e-3 * max(abs(hi), 1.0))
+    shown = t_max <= hi + 0.5 * span
+    if shown:
+        hi = t_max
+        span = hi - lo
+    ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+    ax.axhline(t_min, color="k", lw=0.8, ls=":", label=f"t_min = {t_min:g} N")
+    if shown:
+        ax.axhline(t_max, color="k", lw=0.8, ls="--", label=f"t_max = {t_max:g} N")
+    else:
+        ax.text(0.01, 0.97, f"t_max = {t_max:g} N, off the axis", transform=ax.transAxes,
+                ha="left", va="top", fontsize="small")
+
+
 def tension_figure(result) -> Figure:
-    """The twelve commanded cable tensions versus time, upper pairs and lower cables apart."""
+    """The twelve commanded cable tensions versus time, upper pairs and lower cables apart; the
+    axes are scaled to the tensions, with t_min and t_max drawn (or named when far off)."""
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     names = result.cable_names
     allocator = result.scenario.allocator
-    for ax, cables, label in ((axes[0], range(8), "upper cables"),
-                              (axes[1], range(8, 12), "lower cables")):
-        for k in cables:
-            ax.plot(result.t, result.tensions[:, k], lw=1.0, label=names[k])
-        for limit in (allocator.t_min, allocator.t_max):
-            ax.axhline(limit, color="k", lw=0.6, ls=":")
+    for ax, cables, label in ((axes[0], slice(0, 8), "upper cables"),
+                              (axes[1], slice(8, 12), "lower cables")):
+        T = result.tensions[:, cables]
+        for k, column in zip(range(12)[cables], T.T):
+            ax.plot(result.t, column, lw=1.0, label=names[k])
+        _tension_axis(ax, T, allocator.t_min, allocator.t_max)
         ax.set_ylabel(f"{label}: T (N)")
-        ax.legend(loc="upper right", ncol=4, fontsize="small")
+        ax.legend(loc="upper right", ncol=5, fontsize="x-small")
         ax.grid(True, alpha=0.3)
+    title = _title(result)
     infeasible = result.allocation_status == result.status_names.index("infeasible")
     if np.any(infeasible):
         for ax in axes:
             ax.fill_between(result.t, 0, 1, where=infeasible, transform=ax.get_xaxis_transform(),
                             color="C3", alpha=0.12, lw=0, label="_infeasible")
-    axes[0].set_title(f"{_title(result)}; shaded: command infeasible")
+        title += "\nshaded: command infeasible"
+    axes[0].set_title(title, fontsize="medium")
     axes[-1].set_xlabel("t (s)")
     return fig
 
