@@ -1,8 +1,12 @@
 """The statics report (`c4drake statics`): numbers from the study and the command's files."""
 
+import re
+
 import numpy as np
+import pytest
 
 from c4drake.cli import main
+from c4drake.commands.statics import cable_set, format_circle_report, format_height_report
 from c4drake.statics_report import circle_study, height_study
 from c4drake.tensions import min_uniform_null_vector
 
@@ -32,7 +36,7 @@ def test_height_study_matches_direct_computation(geometry):
 def test_statics_command_writes_figures(tmp_path, capsys):
     assert main(["statics", "--out", str(tmp_path), "--step", "10"]) == 0
     out = capsys.readouterr().out
-    assert "negative cables" in out and "Uniform null-space vector" in out
+    assert "(negative)" in out and "Uniform null-space vector" in out
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == sorted(["tensions_particular.png", "tensions_homogeneous.png",
                            "tensions_nnls.png", "tensions_specified_values.png",
@@ -46,3 +50,56 @@ def test_statics_command_bad_input_is_one_line(tmp_path, capsys):
     assert main(["statics", "--out", str(tmp_path), "--t-min", "-5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--t-min" in err[0] and "-5" in err[0]
+
+
+def _cells(line):
+    """(start, end) of each cell: runs of text with single spaces inside, two or more between."""
+    return [m.span() for m in re.finditer(r"\S+(?: \S+)*", line)]
+
+
+def _assert_aligned(table):
+    """Every cell of every line starts or ends where a cell of the fullest line does, in order:
+    a cell that overflows its column (merging with the next, or pushing it) breaks this."""
+    reference = max((_cells(line) for line in table), key=len)
+    for line in table:
+        k = 0
+        for start, end in _cells(line):
+            while k < len(reference) and start != reference[k][0] and end != reference[k][1]:
+                k += 1
+            assert k < len(reference), f"misaligned cell {line[start:end]!r} in\n" + "\n".join(table)
+            k += 1
+
+
+def _tables(text):
+    """The report's tables: runs of lines of two or more cells."""
+    tables, current = [], []
+    for line in text.splitlines() + [""]:
+        if len(_cells(line)) >= 3:
+            current.append(line)
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+@pytest.mark.parametrize("step", [10.0, 1.0])
+def test_report_columns_are_aligned_and_nothing_sticks_out(step):
+    circle = circle_study(step_deg=step)
+    text = format_circle_report(circle)
+    tables = _tables(text)
+    assert [len(t) for t in tables] == [1 + 2 * len(circle.tensions), 1 + len(circle.tensions)]
+    for table in tables:
+        _assert_aligned(table)
+    widest = max(len(line) for table in tables for line in table)
+    assert all(len(line) <= widest for line in text.splitlines())
+    heights = format_height_report(height_study(z=np.array([41.0, 46.0, 49.5]), step_deg=10.0))
+    (table,) = _tables(heights)
+    _assert_aligned(table)
+
+
+def test_cable_sets_are_named_compactly(geometry):
+    names = geometry.cable_names
+    assert cable_set([], names) == "none"
+    assert cable_set(names, names) == "all"
+    assert cable_set(names[:8], names) == "upper" and cable_set(names[8:], names) == "lower"
+    assert cable_set(["1a", "5"], names) == "t1a t5"

@@ -39,24 +39,49 @@ def _check(args):
         raise InputError(f"--lower-tension = {args.lower_tension!r}: must be a positive number (N)")
 
 
+def columns(rows, right=()) -> list[str]:
+    """Rows of cells as lines: each column as wide as its widest cell, two spaces apart,
+    indented by two; the columns numbered in `right` right-aligned."""
+    widths = [max(len(row[k]) for row in rows) for k in range(len(rows[0]))]
+    return ["  " + "  ".join(cell.rjust(w) if k in right else cell.ljust(w)
+                             for k, (cell, w) in enumerate(zip(row, widths))).rstrip()
+            for row in rows]
+
+
+def cable_set(cables, names=C4_CABLE_NAMES) -> str:
+    """Cable names as a short cell: "none", "all", "upper" (t1a … t4b), "lower" (t5 … t8) or a
+    list."""
+    cables = list(cables)
+    for label, group in (("none", []), ("all", list(names)), ("upper", list(names[:8])),
+                         ("lower", list(names[8:]))):
+        if cables == group:
+            return label
+    return " ".join("t" + n for n in cables)
+
+
 def format_circle_report(study, names=C4_CABLE_NAMES) -> str:
     lines = ["Tension study along the circle: centre (0, 0, 5) m, R = 15 m, lower pulleys at 3 m, "
              f"{len(study.theta)} poses.",
-             f"  homogeneous: h = c·1 with c = {study.null_vector:.2f} N (smallest uniform vector "
-             f"with every tension ≥ {study.t_min:g} N); specified values: t5…t8 = "
-             f"{study.lower_tension:g} N; QP: {study.t_min:g} ≤ T ≤ {study.t_max:g} N.",
-             "  method            " + " ".join(f"{'t' + n:>8}" for n in names)]
+             f"  homogeneous: h = c·1 with c = {study.null_vector:.2f} N (the smallest uniform "
+             f"vector with every tension ≥ {study.t_min:g} N);",
+             f"  specified values: t5…t8 = {study.lower_tension:g} N; "
+             f"QP: {study.t_min:g} ≤ T ≤ {study.t_max:g} N.",
+             "  Tensions along the circle, N:"]
+    rows = [["method", ""] + ["t" + n for n in names]]
     for method, T in study.tensions.items():
-        lines.append(f"  {method:<16} min " + " ".join(f"{v:8.1f}" for v in T.min(axis=0)))
-        lines.append(f"  {'':<16} max " + " ".join(f"{v:8.1f}" for v in T.max(axis=0)))
-    lines.append("  negative cables:")
+        rows.append([method, "min"] + [f"{v:.1f}" for v in T.min(axis=0)])
+        rows.append(["", "max"] + [f"{v:.1f}" for v in T.max(axis=0)])
+    lines += columns(rows, right=range(2, 2 + len(names)))
+    lines.append("  Cables < 0 (negative) or ≤ 0 (slack) somewhere on the circle "
+                 "(upper: t1a … t4b, lower: t5 … t8):")
+    rows = [["method", "status (poses)", "max residual", "negative", "slack"]]
     for method, T in study.tensions.items():
-        neg = study.negative_cables(method, names)
-        slack = [n for n, k in zip(names, np.sum(T <= 0.0, axis=0)) if k]
-        counts = {str(s): int(np.sum(study.status[method] == s)) for s in np.unique(study.status[method])}
-        lines.append(f"    {method:<16} {', '.join('t' + n for n in neg) or 'none':<22} "
-                     f"zero or below: {', '.join('t' + n for n in slack) or 'none':<40} "
-                     f"max residual {study.residual[method].max():.1e}  status {counts}")
+        status = study.status[method]
+        counts = ", ".join(f"{s} {int(np.sum(status == s))}" for s in np.unique(status))
+        rows.append([method, counts, f"{study.residual[method].max():.1e}",
+                     cable_set(study.negative_cables(method, names), names),
+                     cable_set([n for n, k in zip(names, np.sum(T <= 0.0, axis=0)) if k], names)])
+    lines += columns(rows, right={2})
     return "\n".join(lines)
 
 
