@@ -20,6 +20,7 @@ import matplotlib
 import matplotlib.image
 import numpy as np
 import pytest
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Meshcat
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -320,18 +321,45 @@ def hue_mask(image, rgb, tolerance=0.02):
     return (distance < tolerance) & (chroma > 0.4 * top) & (top > 0.1)
 
 
+FETCH = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
+                   r'\.then\(res => res\.arrayBuffer\(\)\)\s*'
+                   r'\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);')
+
+
+def fixed_frame_page(page, time, width, height):
+    """The page made to draw one fixed frame, whatever the machine's load: every command applied
+    at once and in order (instead of by asynchronous fetches), the animation paused at `time` (s),
+    the frame rendered at width × height by the viewer's own `capture_image` and put into the DOM
+    (element `#frame`, a PNG data URL), all before the page's load event."""
+    page, n = FETCH.subn(lambda m: 'viewer.handle_command_bytearray(Uint8Array.from(atob("'
+                         + m.group(1) + '"), c => c.charCodeAt(0)));', page)
+    draw = ("<script>viewer.animator.pause(); "
+            f"viewer.animator.seek({float(time)!r}); "
+            "const frame = document.createElement('pre'); frame.id = 'frame'; "
+            f"frame.textContent = viewer.capture_image({int(width)}, {int(height)}); "
+            "document.body.appendChild(frame);</script>\n")
+    marker = '<script id="embedded-json">'
+    assert page.count(marker) == 1
+    return page.replace(marker, draw + marker), n
+
+
 def test_page_in_headless_chromium_shows_the_scene(run, tmp_path):
     chromium = chromium_executable()
-    screenshot = tmp_path / "c4.png"
+    page, replaced = fixed_frame_page(run["page"], 0.0, 800, 600)
+    assert replaced == len(page_commands(run["page"])) > 0
+    page_file = tmp_path / "c4_fixed_frame.html"
+    page_file.write_text(page, encoding="utf-8")
     command = [chromium, "--headless", "--no-sandbox", "--disable-gpu",
                "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
                "--no-first-run", "--disable-background-networking", "--disable-component-update",
-               "--disable-sync", "--disable-dev-shm-usage", "--hide-scrollbars",
-               "--force-device-scale-factor=1", f"--user-data-dir={tmp_path / 'profile'}",
-               f"--screenshot={screenshot}", "--window-size=800,600",
-               "--timeout=5000", run["page_file"].resolve().as_uri()]
+               "--disable-sync", "--disable-dev-shm-usage", "--force-device-scale-factor=1",
+               f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
+               "--dump-dom", page_file.resolve().as_uri()]
     done = subprocess.run(command, capture_output=True, text=True, timeout=180)
-    assert done.returncode == 0 and screenshot.exists(), done.stderr[-2000:]
+    frame = re.search(r'<pre id="frame">data:image/png;base64,([A-Za-z0-9+/=]+)</pre>', done.stdout)
+    assert done.returncode == 0 and frame, done.stderr[-2000:]
+    screenshot = tmp_path / "c4.png"
+    screenshot.write_bytes(base64.b64decode(frame.group(1)))
     image = matplotlib.image.imread(screenshot)[..., :3].astype(float)
     assert image.shape == (600, 800, 3)
     assert image.std() > 0.05                                          # not blank
@@ -442,7 +470,33 @@ def test_bad_arguments_are_input_errors(tmp_path):
 
 
 def test_diagram_with_visualizer_converts_to_autodiff(run):
-    assert run["diagram"].ToAutoDiffXd() is not None
+    """The AutoDiffXd copy has the same ports and states, and its time derivatives are the float
+    diagram's, with the gradient of a central difference of them."""
+    diagram = run["diagram"]
+    ad = diagram.ToAutoDiffXd()
+    assert (ad.num_input_ports(), ad.num_output_ports()) == (diagram.num_input_ports(),
+                                                             diagram.num_output_ports())
+    assert (ad.num_continuous_states(), ad.num_discrete_state_groups(),
+            ad.num_abstract_states()) == (diagram.num_continuous_states(),
+                                          diagram.num_discrete_state_groups(),
+                                          diagram.num_abstract_states())
+    assert [s.get_name() for s in ad.GetSystems()] == [s.get_name() for s in diagram.GetSystems()]
+    context, ad_context = diagram.CreateDefaultContext(), ad.CreateDefaultContext()
+    x = np.concatenate([START + [0.3, -0.2, 0.1], [0.02, -0.03, 0.05], [0.1, 0.2, -0.1],
+                        [0.01, 0.02, -0.03]])
+    assert diagram.num_continuous_states() == x.size
+
+    def derivatives(state):
+        context.SetContinuousState(state)
+        return diagram.EvalTimeDerivatives(context).CopyToVector()
+
+    ad_context.SetContinuousState(InitializeAutoDiff(x))
+    xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector()
+    np.testing.assert_allclose(ExtractValue(xdot)[:, 0], derivatives(x), rtol=1e-12, atol=1e-12)
+    h = 1e-6
+    central = np.column_stack([(derivatives(x + h * e) - derivatives(x - h * e)) / (2 * h)
+                               for e in np.eye(x.size)])
+    np.testing.assert_allclose(ExtractGradient(xdot), central, rtol=1e-5, atol=1e-6)
 
 
 # ---------------------------------------------------------------------------------------------
