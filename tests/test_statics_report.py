@@ -8,7 +8,6 @@ import pytest
 from c4drake.cli import main
 from c4drake.commands.statics import cable_set, format_circle_report, format_height_report
 from c4drake.statics_report import circle_study, height_study
-from c4drake.tensions import min_uniform_null_vector
 
 
 def test_circle_study_methods(geometry):
@@ -25,12 +24,38 @@ def test_circle_study_methods(geometry):
         geometry.cable_names[:8])
 
 
-def test_height_study_matches_direct_computation(geometry):
-    hs = height_study(z=np.array([46.0]), step_deg=10.0, t_min=0.0, t_max=10_000.0)
+def _uniform_interval(geometry, poses, w, t_min, t_max):
+    """[c_min, c_max] of T = J⁺w + c (I − J⁺J) 1 within [t_min, t_max], cable by cable (pinv)."""
+    lo, hi = -np.inf, np.inf
+    for p in poses:
+        J = geometry.jacobian(p)
+        pinv = np.linalg.pinv(J)
+        Tp, n = pinv @ w, (np.eye(12) - pinv @ J) @ np.ones(12)
+        for t, nk in zip(Tp, n):
+            for limit, below in ((t_min, True), (t_max, False)):
+                bound = (limit - t) / nk
+                if (nk > 0) == below:
+                    lo = max(lo, bound)
+                else:
+                    hi = min(hi, bound)
+    return lo, hi
+
+
+def test_height_study_against_an_independent_computation(geometry, paper_wrench):
+    z = np.array([44.0, 46.0])
+    hs = height_study(z=z, step_deg=10.0, t_min=0.0, t_max=10_000.0)
     g40 = geometry.with_lower_pulley_heights(40.0)
-    direct = min_uniform_null_vector(g40, [[0.0, 0.0, 46.0]], t_min=0.0, t_max=10_000.0)
-    assert abs(hs.centre_c_min[0] - direct.c_min) < 1e-9
-    assert hs.circle_c_min[0] >= hs.centre_c_min[0]
+    theta = np.deg2rad(np.arange(0.0, 360.0, 10.0))
+    for k, zk in enumerate(z):
+        circle = np.column_stack([15 * np.cos(theta), 15 * np.sin(theta), np.full_like(theta, zk)])
+        for (c_min, c_max), poses in (((hs.centre_c_min[k], hs.centre_c_max[k]), [(0, 0, zk)]),
+                                      ((hs.circle_c_min[k], hs.circle_c_max[k]), circle)):
+            lo, hi = _uniform_interval(g40, np.asarray(poses, dtype=float), paper_wrench, 0.0,
+                                       10_000.0)
+            np.testing.assert_allclose([c_min, c_max], [lo, hi], rtol=1e-9)
+    assert np.all(hs.circle_c_min >= hs.centre_c_min)
+    # Section 2.2.1: about 500 N at the centre at z = 46 m (c4drake: 563 N, the README's figure).
+    assert 500.0 < hs.centre_c_min[1] < 600.0
 
 
 def test_statics_command_writes_figures(tmp_path, capsys):

@@ -290,9 +290,19 @@ def test_write_report_and_command(tmp_path, geometry, paper_wrench, capsys):
         head = open(name, "rb").read(8)
         assert head == b"\x89PNG\r\n\x1a\n" or name.endswith(".json")
     saved = json.loads((tmp_path / "workspace.json").read_text())
-    wmap = ws.feasible_map(geometry, ws.horizontal_grid(geometry, 5.0, 6), [3.0, 40.0],
-                           paper_wrench)
-    np.testing.assert_allclose(saved["maps"][0]["feasible_fraction"], wmap.feasible_fraction())
+    # Against an independent LP (scipy's HiGHS): is there 0 ≤ T ≤ 10 kN with J T = w?
+    from scipy.optimize import linprog
+
+    points = ws.horizontal_grid(geometry, 5.0, 6).positions.reshape(-1, 3)
+    fractions = []
+    for h in (3.0, 40.0):
+        g = geometry.with_lower_pulley_heights(h)
+        feasible = [linprog(np.zeros(12), A_eq=g.jacobian(p), b_eq=paper_wrench,
+                            bounds=[(0.0, 10_000.0)] * 12, method="highs").status == 0
+                    for p in points]
+        fractions.append(np.mean(feasible))
+    assert 0.0 < fractions[1] < 1.0                 # h = 40 m: feasible and infeasible points
+    np.testing.assert_allclose(saved["maps"][0]["feasible_fraction"], fractions, atol=1e-12)
     assert saved["height_limits"][1]["t_max"] is None          # the t_max = ∞ companion
 
     # The command on a scenario file: the paper's circle (z = 5 m) with the pulleys at 40 m.
