@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import List, Optional, Union
 
 import numpy as np
-from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from c4drake.errors import InputError
@@ -26,7 +26,23 @@ from c4drake.systems.cable_plant import inertia_matrix
 from c4drake.systems.computed_torque import ControllerGains
 from c4drake.systems.tension_allocator import METHODS, SATURATIONS
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
-from c4drake.validation import finite_number, one_of, positive_number, vector, vector3
+from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
+                                vector, vector3, written_tag, yaml_repr)
+
+#: The longest run, s: 11.6 days of simulated time, about 4 days of computing for the paper's
+#: circle (real-time factor ≈ 3); the clock still resolves 1e-10 s (one ulp of 1e6 s).
+MAX_DURATION = 1.0e6
+#: The most log samples a simulation keeps (≈ 5 GB: 62 numbers a sample, in memory).
+MAX_LOG_SAMPLES = 10_000_000
+
+
+def _check_duration(value, field: str) -> float:
+    """`value` (s) unless it is not a finite number in (0, `MAX_DURATION`]."""
+    duration = finite_number(value, field, "s", 0.0, strict=True)
+    if duration > MAX_DURATION:
+        raise InputError(f"{field} = {value!r}: must be at most {MAX_DURATION:g} s (11.6 days "
+                         "of simulated time, days of computing)")
+    return duration
 
 Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory]
 
@@ -313,7 +329,7 @@ class Scenario:
                                  f"{' or '.join(t.__name__ for t in expected)}")
             value.validate()
         self._validate_simulator()
-        finite_number(self.simulation_duration(), "duration", "s", 0.0, strict=True)
+        _check_duration(self.simulation_duration(), "duration")
         if self.initial_position is not None:
             vector3(self.initial_position, "initial_position")
         finite_number(self.log_period, "log_period", "s; 0 logs every integrator step", 0.0)
@@ -337,6 +353,18 @@ class Scenario:
         if self.faults and self.plant.model != "rigid":
             raise InputError(f"plant.model = {self.plant.model!r}: fault injection needs the "
                              "rigid plant ('rigid')")
+
+    def validate_log_size(self) -> None:
+        """For a simulation: InputError if the loggers would hold more than `MAX_LOG_SAMPLES`
+        samples (the run would not fit in memory)."""
+        if self.log_period > 0.0:
+            samples = self.simulation_duration() / self.log_period
+            if samples > MAX_LOG_SAMPLES:
+                raise InputError(
+                    f"log_period = {self.log_period!r}: a {self.simulation_duration():g} s run "
+                    f"would log {samples:.3g} samples, must be at most {MAX_LOG_SAMPLES:.0e} "
+                    f"(about 0.5 kB each, in memory and again in result.npz); raise log_period "
+                    "or shorten the run")
 
     def path_samples(self, duration=None, max_samples=2001):
         """(t, q_d, q̇_d, q̈_d) of the trajectory at evenly spaced times over the run."""
@@ -457,86 +485,147 @@ def _schema_fields(schema):
     return None if bound is None else {f.name: f.type for f in bound}
 
 
-def _check_keys(raw, schema, where="") -> None:
-    """InputError for the first unknown key, unknown type tag or non-number where a number goes.
+#: What a value of each primitive type must be, for the messages: (one, several).
+_PRIMITIVES = {float: ("a number", "numbers"), int: ("an integer", "integers"),
+               str: ("a string", "strings"), bool: ("true or false", "booleans")}
 
-    Walks the raw YAML (as `yaml_load` gives it) beside the schema, so that the message names
-    the full field path, e.g. `plant.mass`.
-    """
-    fields = _schema_fields(schema)
-    if fields is None or not isinstance(raw, dict):
-        return
-    for key, value in raw.items():
-        if key == "_tag":
-            continue
-        name = f"{where}{key}"
-        if key not in fields:
-            raise InputError(f"unknown key {name!r}: {where.rstrip('.') or 'a scenario'} has "
-                             f"the keys {', '.join(fields)}")
-        options = [t for t in typing.get_args(fields[key]) if t is not type(None)]
-        if typing.get_origin(fields[key]) is not Union:
-            options = [fields[key]]
-        if isinstance(value, dict) and "_tag" in value:
-            tag = value["_tag"][1:]
-            tagged = [t for t in options if getattr(t, "__name__", "") == tag]
+
+def _describe(kind, plural: bool = False) -> str:
+    """What a value of the schema type `kind` must be, e.g. "a list of numbers"."""
+    if kind in _PRIMITIVES:
+        return _PRIMITIVES[kind][plural]
+    args = [t for t in typing.get_args(kind) if t is not type(None)]
+    if typing.get_origin(kind) is Union:
+        return " or ".join(_describe(t, plural) for t in args)
+    if typing.get_origin(kind) is list:
+        return ("lists of " if plural else "a list of ") + _describe(args[0], plural=True)
+    return f"{'mappings' if plural else 'a mapping'} of the keys {', '.join(_schema_fields(kind))}"
+
+
+def _fits_primitive(value, kind) -> bool:
+    """Whether `yaml_load_typed` takes the raw `value` for the primitive type `kind`."""
+    if type(value) is kind or (kind is float and type(value) is int):
+        return True
+    if kind is int and type(value) is float:
+        return value.is_integer()
+    if kind in (float, int) and type(value) is str:
+        try:
+            kind(value)
+        except ValueError:
+            return False
+        return True
+    return kind is bool and value in ("true", "false")
+
+
+def _check_value(value, kind, name: str) -> None:
+    """InputError unless the raw YAML `value` (as `yaml_load` gives it) fits the schema type
+    `kind` of the field `name` (its full path, e.g. `plant.mass`): the first unknown key, wrong
+    type tag or value of the wrong type, named.
+
+    Mirrors what `yaml_load_typed` accepts, so that its own messages are never the user's."""
+    args = typing.get_args(kind)
+    tag = value.get("_tag") if isinstance(value, dict) else None
+    if typing.get_origin(kind) is Union:
+        if value is None and type(None) in args:
+            return
+        options = [t for t in args if t is not type(None)]
+        if tag is not None:
+            tagged = [t for t in options if "!" + getattr(t, "__name__", "") == tag]
             if not tagged:
-                raise InputError(f"{name}: unknown type tag !{tag}; allowed: "
+                raise InputError(f"{name}: unknown type tag {written_tag(tag)}; allowed: "
                                  f"{', '.join('!' + t.__name__ for t in options)}")
+            value = {k: v for k, v in value.items() if k != "_tag"}
             options = tagged
-        if value is None and type(None) in typing.get_args(fields[key]):
-            continue
-        kind = options[0]
-        if isinstance(value, list) and typing.get_origin(kind) is list and \
-                _schema_fields(typing.get_args(kind)[0]) is not None:
+        if all(t in _PRIMITIVES for t in options):
+            if not (type(value) in options or _fits_primitive(value, options[0])):
+                raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+            return
+        _check_value(value, options[0], name)
+    elif kind in _PRIMITIVES:
+        if not _fits_primitive(value, kind):
+            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+    elif typing.get_origin(kind) is list:
+        if not isinstance(value, list):
+            example = f", e.g. [{value!r}]" if type(value) in (int, float) else ""
+            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}{example}")
+        if args[0] not in _PRIMITIVES:
             for i, item in enumerate(value):
-                _check_keys(item, typing.get_args(kind)[0], f"{name}[{i}].")
-            continue
-        if str in options:
-            continue
-        numbers = [value] if kind in (float, int) else (
-            value if isinstance(value, list) and typing.get_args(kind) in ((float,), (int,))
-            else [])
-        for number in numbers:
-            try:
-                float(number)
-            except (TypeError, ValueError):
-                raise InputError(f"{name} = {value!r}: must be "
-                                 f"{'a number' if kind in (float, int) else 'a list of numbers'}"
-                                 ) from None
-        _check_keys(value, kind, f"{name}.")
+                _check_value(item, args[0], f"{name}[{i}]")
+        elif not all(_fits_primitive(item, args[0]) for item in value):
+            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+    else:
+        fields = _schema_fields(kind)
+        if not isinstance(value, dict):
+            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+        if tag is not None:
+            raise InputError(f"{name}: type tag {written_tag(tag)}: not allowed here (only the "
+                             "trajectory takes one)")
+        for key, item in value.items():
+            field = f"{name}.{key}" if name else str(key)
+            if key not in fields:
+                raise InputError(f"unknown key {field!r}: {name or 'a scenario'} has the keys "
+                                 f"{', '.join(fields)}")
+            _check_value(item, fields[key], field)
+
+
+def _check_text(text: str, where: str) -> None:
+    """InputError naming `where` (the file, or --set) unless `text` is YAML syntax whose raw
+    mapping fits the `Scenario` schema."""
+    raw = parse_yaml(text, where)
+    if not isinstance(raw, dict):
+        if where == "--set":
+            what, example = f"--set = {text!r}", "'{controller: {omega_n: 250}}'"
+        else:
+            what = f"{where}: {'empty' if raw is None else f'the document is {raw!r}'}"
+            example = "plant: {mass: 120}"
+        raise InputError(f"{what}: must be a YAML mapping of the scenario's keys "
+                         f"({', '.join(_schema_fields(Scenario))}), e.g. {example}")
+    try:
+        _check_value(raw, Scenario, "")
+    except InputError as e:
+        raise InputError(f"{where}: {e}") from None
 
 
 def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
-                  for_simulation: bool = False) -> Scenario:
-    """Load a scenario from a YAML file, then apply the YAML `text` (overrides) if given.
+                  for_simulation: bool = False, duration: Optional[float] = None) -> Scenario:
+    """Load a scenario from a YAML file, then apply the YAML `text` (overrides) if given, then
+    `duration` (s) if given, before any check.
 
-    Unknown keys, wrong types and out-of-range values raise one InputError naming the field;
-    so do a start or a path outside the frame or below the lower pulleys
-    (`Scenario.validate_motion`), unless `check_motion` is False (a workspace study asks about
-    other pulley heights than the scenario's). `for_simulation` also warns, with a
-    `TensionLimitWarning` (one per finding, with the time and the size of the excess), where the
-    commands would exceed the tension limits (`Scenario.tension_limit_warnings`).
+    Unknown keys, wrong types and out-of-range values raise one InputError naming the field and
+    where it came from — the file, `--set` for `text` (the command line's option), `--duration`
+    for `duration`; a YAML syntax error names the line and column, e.g. `FILE:3:15: …`. So do a
+    start or a path outside the frame or below the lower pulleys (`Scenario.validate_motion`),
+    unless `check_motion` is False (a workspace study asks about other pulley heights than the
+    scenario's). `for_simulation` also checks that the log fits (`MAX_LOG_SAMPLES`) and warns,
+    with a `TensionLimitWarning` (one per finding, with the time and the size of the excess),
+    where the commands would exceed the tension limits (`Scenario.tension_limit_warnings`).
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"scenario file {str(path)!r}: no such file")
+    if duration is not None:
+        _check_duration(duration, "--duration")
+    file_text = read_text(path, "scenario file")
+    _check_text(file_text, str(path))
+    if text:
+        _check_text(text, "--set")
+    given = [option for option, value in (("--set", bool(text)),
+                                          ("--duration", duration is not None)) if value]
+    where = f"{path}{' with ' + ' and '.join(given) if given else ''}"
     try:
-        _check_keys(yaml_load(filename=str(path)), Scenario)
-        if text:
-            _check_keys(yaml_load(data=text), Scenario)
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path), defaults=Scenario())
+        scenario = yaml_load_typed(schema=Scenario, data=file_text, defaults=Scenario())
         if text:
             scenario = yaml_load_typed(schema=Scenario, data=text, defaults=scenario)
-    except InputError as e:
-        raise InputError(f"{path}: {e}") from None
     except (RuntimeError, TypeError, ValueError, AssertionError, AttributeError) as e:
-        raise InputError(f"{path}: {e}") from None
+        raise InputError(f"{where}: {e}") from None
+    if duration is not None:
+        scenario = dataclasses.replace(scenario, duration=float(duration))
     try:
         scenario.validate()
         if check_motion or for_simulation:
             scenario.validate_motion()
+        if for_simulation:
+            scenario.validate_log_size()
     except InputError as e:
-        raise InputError(f"{path}: {e}") from None
+        raise InputError(f"{where}: {e}") from None
     if for_simulation:
         for message in scenario.tension_limit_warnings():
             warnings.warn(TensionLimitWarning(f"{path}: {message}"), stacklevel=2)

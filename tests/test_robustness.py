@@ -61,7 +61,8 @@ BAD = [
 def test_each_bad_field_is_one_line_naming_it(text, message):
     with pytest.raises(InputError, match=message) as error:
         load_scenario(RAMP, text, for_simulation=True)
-    assert "\n" not in str(error.value) and str(error.value).startswith(str(RAMP))
+    assert "\n" not in str(error.value) and str(error.value).startswith(
+        ("--set: ", f"{RAMP} with --set: "))
 
 
 def test_cli_bad_input_is_one_line_and_status_2(tmp_path, capsys):

@@ -7,7 +7,6 @@ import sys
 import warnings
 from pathlib import Path
 
-from c4drake.errors import InputError
 
 HELP = ("Simulate a closed-loop scenario (computed-torque control, tension allocation, cable "
         "plant, injected faults): writes result.npz, result.csv, result_events.csv, the slack "
@@ -43,15 +42,10 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TensionLimitWarning)
-        scenario = load_scenario(args.scenario, args.overrides, for_simulation=True)
+        scenario = load_scenario(args.scenario, args.overrides, for_simulation=True,
+                                 duration=args.duration)
     for warning in caught:
         print(f"c4drake simulate: warning: {warning.message}", file=sys.stderr)
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise InputError(f"--duration {args.duration!r}: must be a positive number (s)")
-        scenario = dataclasses.replace(scenario, duration=args.duration)
-        scenario.validate()
-        scenario.validate_motion()
     out = args.out if args.out is not None else Path("results") / args.scenario.stem
     meshcat = None
     if args.meshcat:
