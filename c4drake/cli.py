@@ -1,16 +1,20 @@
 """The `c4drake` command line: one sub-command per module in `c4drake.commands`.
 
 Each module provides `HELP`, `add_arguments(parser)` and `run(args) -> int`. A user's mistake
-(`InputError`) is printed as one line and exits with status 2, without a traceback.
+(`InputError`) is printed as one line and exits with status 2, without a traceback. SIGTERM
+(e.g. from `timeout` or a job scheduler) is handled as Ctrl-C: exit status 130.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from c4drake.errors import InputError
+from c4drake.io import raise_interrupted
 
 COMMANDS = ("simulate", "diagram", "statics", "workspace", "linearize", "gains", "bench")
 
@@ -29,14 +33,20 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, raise_interrupted) if main_thread else None
     try:
         return int(args._run(args) or 0)
     except InputError as e:
         print(f"c4drake {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"c4drake {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(f"c4drake {args.command}: interrupted ({getattr(e, 'source', 'Ctrl-C')})",
+              file=sys.stderr)
         return 130
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

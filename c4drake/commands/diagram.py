@@ -49,7 +49,7 @@ def render(dot_text: str, fmt: str) -> bytes:
 
 
 def run(args) -> int:
-    from c4drake.io import atomic_path
+    from c4drake.io import atomic_path, output_lock
     from c4drake.scenario import load_scenario
     from c4drake.simulation import build_closed_loop
 
@@ -60,10 +60,11 @@ def run(args) -> int:
                          f"{', '.join('.' + f for f in FORMATS)}")
     if args.max_depth < 0:
         raise InputError(f"--max-depth {args.max_depth}: must be ≥ 0")
-    loop = build_closed_loop(load_scenario(args.scenario))
-    text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
-    data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
-    with atomic_path(output) as tmp:
-        tmp.write_bytes(data)
+    with output_lock(output, "-o", folder=False):
+        loop = build_closed_loop(load_scenario(args.scenario))
+        text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
+        data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
+        with atomic_path(output) as tmp:
+            tmp.write_bytes(data)
     print(f"wrote {output}")
     return 0

@@ -49,6 +49,14 @@ def _layer(scenario):
 
 
 def run(args) -> int:
+    from c4drake.io import output_lock
+
+    out = args.out if args.out is not None else Path("results") / f"gains_{args.scenario.stem}"
+    with output_lock(out, "--out"):  # checked and locked before any work
+        return _run(args, out)
+
+
+def _run(args, out) -> int:
     from c4drake import analysis as an
     from c4drake.io import write_text
     from c4drake.scenario import load_scenario
@@ -60,7 +68,6 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     centre, radius = _layer(scenario)
     positions = an.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
-    out = args.out if args.out is not None else Path("results") / f"gains_{args.scenario.stem}"
     executor = client = None
     if args.dask is not None:
         try:

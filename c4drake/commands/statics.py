@@ -73,6 +73,13 @@ def format_height_report(study) -> str:
 
 
 def run(args) -> int:
+    from c4drake.io import output_lock
+
+    with output_lock(args.out, "--out"):  # checked and locked before any work
+        return _run(args)
+
+
+def _run(args) -> int:
     from c4drake.io import save_figure
     from c4drake.statics_report import (circle_study, height_study, plot_circle_tensions,
                                         plot_height_study)

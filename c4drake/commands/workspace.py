@@ -131,6 +131,13 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
 
 
 def run(args) -> int:
+    from c4drake.io import output_lock
+
+    with output_lock(args.out, "--out"):  # checked and locked before any work
+        return _run(args)
+
+
+def _run(args) -> int:
     from c4drake.scenario import load_scenario
     from c4drake.statics import required_wrench
 
