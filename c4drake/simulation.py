@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import sys
 import time
 from pathlib import Path
@@ -22,7 +23,8 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES
-from c4drake.io import atomic_path
+from c4drake.io import (Interrupted, atomic_path, held_interrupts, pending_interrupt,
+                        take_interrupt, write_npz)
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
@@ -279,11 +281,18 @@ class SimulationResult:
             return np.inf
         return float(self.t[-1] - self.t[0]) / self.wall_time
 
+    def timing(self) -> dict:
+        """How long the run took: wall time (s) and real-time factor (None if undefined). Apart
+        from `summary`, which holds only what a rerun reproduces bit for bit."""
+        factor = self.realtime_factor()
+        return {"wall_time": self.wall_time,
+                "realtime_factor": factor if np.isfinite(factor) else None}
+
     def summary(self, settle_fraction: float = 0.5) -> dict:
-        """Peak errors over the run, steady-state errors over its last `settle_fraction`."""
+        """Peak errors over the run, steady-state errors over its last `settle_fraction` (the run
+        timing is in `timing()`)."""
         info = {"partial": self.partial, "message": self.message,
                 "event_counts": self.event_counts(), "num_slack_events": len(self.slack_events),
-                "wall_time": self.wall_time, "realtime_factor": self.realtime_factor(),
                 "num_steps": self.num_steps}
         if len(self.t) == 0:
             return {"duration": 0.0, **info}
@@ -345,36 +354,55 @@ def log_events(t, tensions, applied, status, shortfall, t_max, faults=(),
 
 
 class _ProgressBar:
-    """Simulator monitor that draws a plain-text progress bar on a stream (stderr)."""
+    """Simulator monitor that reports progress on a stream (stderr). On a terminal: a bar redrawn
+    in place at most every `redraw` s of wall time; elsewhere (a log, a pipe): one line at every
+    tenth of the run and at least every `every` s of wall time, never a carriage return. The
+    simulated time is shown to four digits, so that the report moves even for huge durations."""
 
-    def __init__(self, t_start, duration, stream=sys.stderr, width=40):
+    def __init__(self, t_start, duration, stream=sys.stderr, width=40, clock=time.monotonic,
+                 redraw=0.1, every=30.0):
         self._t_start, self._duration = t_start, duration
-        self._stream, self._width = stream, width
-        self._shown = -1
+        self._stream, self._width, self._clock = stream, width, clock
+        self._redraw, self._every = redraw, every
+        isatty = getattr(stream, "isatty", None)
+        self._tty = bool(isatty and isatty())
+        self._last, self._tenth, self._drawn = -np.inf, -1, False
+
+    def _text(self, fraction):
+        filled = int(self._width * min(fraction, 1.0))
+        return (f"[{'#' * filled}{'.' * (self._width - filled)}] {100.0 * fraction:5.1f}%  "
+                f"t = {fraction * self._duration:.4g} / {self._duration:.4g} s")
 
     def __call__(self, root_context):
-        fraction = (root_context.get_time() - self._t_start) / self._duration
-        percent = min(100, int(100.0 * fraction))
-        if percent != self._shown:
-            self._shown = percent
-            filled = self._width * percent // 100
-            self._stream.write(f"\r[{'#' * filled}{'.' * (self._width - filled)}] {percent:3d}%  "
-                               f"t = {fraction * self._duration:.2f} / {self._duration:g} s")
+        fraction = min(1.0, (root_context.get_time() - self._t_start) / self._duration)
+        now, tenth = self._clock(), int(10.0 * fraction)
+        if self._tty:
+            due = now - self._last >= self._redraw or (fraction >= 1.0 and tenth > self._tenth)
+            line = f"\r{self._text(fraction)}"
+        else:
+            due = tenth > self._tenth or now - self._last >= self._every
+            line = f"{self._text(fraction)}\n"
+        if due:
+            self._last, self._tenth, self._drawn = now, tenth, True
+            self._stream.write(line)
             self._stream.flush()
         return EventStatus.Succeeded()
 
     def finish(self):
-        self._stream.write("\n")
-        self._stream.flush()
+        if self._tty and self._drawn:
+            self._stream.write("\n")
+            self._stream.flush()
 
 
 class _Monitor:
     """The simulator's per-step monitor: stops the run (ReachedTermination) at the first
-    non-finite state, draws the progress bar and calls an extra callback (`simulate`'s
-    `monitor`), which may raise KeyboardInterrupt to interrupt the run."""
+    non-finite state, draws the progress bar, calls an extra callback (`simulate`'s `monitor`,
+    which may raise KeyboardInterrupt to interrupt the run) and raises `Interrupted` for a
+    Ctrl-C or SIGTERM recorded since the last step (`c4drake.io.held_interrupts`) before the
+    end time `t_end` (one at the end is left for the caller: the run is complete)."""
 
-    def __init__(self, diagram, bar=None, extra=None):
-        self._diagram, self._bar, self._extra = diagram, bar, extra
+    def __init__(self, diagram, bar=None, extra=None, t_end=np.inf):
+        self._diagram, self._bar, self._extra, self._t_end = diagram, bar, extra, t_end
         self.failure = ""
 
     def __call__(self, root_context):
@@ -387,6 +415,8 @@ class _Monitor:
             self._bar(root_context)
         if self._extra is not None:
             self._extra(root_context)
+        if root_context.get_time() < self._t_end and pending_interrupt() is not None:
+            raise Interrupted(take_interrupt())
         return EventStatus.Succeeded()
 
 
@@ -401,8 +431,15 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
     The run stops early, keeping the samples logged so far (`result.partial`, `result.message`
     and an "integrator_failure" or "interrupted" event), when the integrator fails (Drake's
     RuntimeError, e.g. a step size below the minimum), a state or an input becomes non-finite,
-    or Ctrl-C (KeyboardInterrupt) arrives.
+    or Ctrl-C or SIGTERM arrives: during the call these are held (`c4drake.io.held_interrupts`)
+    and stop the integration at its next step; one that arrives after the integration is
+    delivered again when the call returns (unless a caller holds them too).
     """
+    with held_interrupts():
+        return _simulate(scenario, progress, meshcat, html, visualizer_config, monitor)
+
+
+def _simulate(scenario, progress, meshcat, html, visualizer_config, monitor):
     loop = build_closed_loop(scenario, meshcat is not None or html is not None, meshcat,
                              visualizer_config)
     simulator = Simulator(loop.diagram)
@@ -416,15 +453,15 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
     set_start_state(loop, scenario, context)
     duration = scenario.simulation_duration()
     bar = _ProgressBar(config.start_time, duration) if progress else None
-    watch = _Monitor(loop.diagram, bar, monitor)
+    watch = _Monitor(loop.diagram, bar, monitor, config.start_time + duration)
     simulator.set_monitor(watch)
     stop = None
     start = time.perf_counter()
     try:
         simulator.Initialize()
         simulator.AdvanceTo(config.start_time + duration)
-    except KeyboardInterrupt:
-        stop = ("interrupted", "interrupted (Ctrl-C)")
+    except KeyboardInterrupt as e:
+        stop = ("interrupted", getattr(e, "source", "Ctrl-C"))
     except (RuntimeError, ValueError) as e:  # Drake's integrator; a system's non-finite check
         stop = ("integrator_failure", str(e).strip().splitlines()[0] if str(e).strip()
                 else type(e).__name__)
@@ -443,7 +480,8 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
         kind, message = stop
         t_stop = context.get_time()
         result.partial = True
-        result.message = f"{kind.replace('_', ' ')} at t = {t_stop:.6g} s: {message}"
+        result.message = (f"interrupted at t = {t_stop:.6g} s ({message})" if kind == "interrupted"
+                          else f"{kind.replace('_', ' ')} at t = {t_stop:.6g} s: {message}")
         result.events.append(Event(t_stop, kind, "", message))
     return result
 
@@ -497,32 +535,36 @@ _ARRAYS = ("t", "position", "desired_position", "orientation", "velocity", "desi
 
 def write_result(result: SimulationResult, directory, stem: str = "result") -> list[Path]:
     """Write `stem`.npz (every array, the events, the status names and whether the run is
-    partial), `stem`.csv (one row per log sample), `stem`_events.csv and
-    `stem`_slack_events.csv into `directory`, each atomically (a temporary file, then a rename)."""
+    partial), `stem`.csv (one row per log sample, the allocation status by name),
+    `stem`_events.csv and `stem`_slack_events.csv into `directory`, each atomically (a
+    temporary file, then a rename) and bit-identical for identical results."""
     directory = Path(directory)
     slack, events = result.slack_events, result.events
     npz, csv, events_csv, slack_csv = (directory / f"{stem}.npz", directory / f"{stem}.csv",
                                        directory / f"{stem}_events.csv",
                                        directory / f"{stem}_slack_events.csv")
-    with atomic_path(npz) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(
-            f, **{name: getattr(result, name) for name in _ARRAYS},
-            slack_event_time=np.array([e.time for e in slack], dtype=float),
-            slack_event_cable=np.array([e.cable for e in slack], dtype=str),
-            slack_event_slack=np.array([e.slack for e in slack], dtype=bool),
-            event_time=np.array([e.time for e in events], dtype=float),
-            event_kind=np.array([e.kind for e in events], dtype=str),
-            event_cable=np.array([e.cable for e in events], dtype=str),
-            event_detail=np.array([e.detail for e in events], dtype=str),
-            partial=np.array(result.partial), message=np.array(result.message),
-            cable_names=np.array(result.cable_names), status_names=np.array(STATUS_NAMES))
+    write_npz(npz, {
+        **{name: getattr(result, name) for name in _ARRAYS},
+        "slack_event_time": np.array([e.time for e in slack], dtype=float),
+        "slack_event_cable": np.array([e.cable for e in slack], dtype=str),
+        "slack_event_slack": np.array([e.slack for e in slack], dtype=bool),
+        "event_time": np.array([e.time for e in events], dtype=float),
+        "event_kind": np.array([e.kind for e in events], dtype=str),
+        "event_cable": np.array([e.cable for e in events], dtype=str),
+        "event_detail": np.array([e.detail for e in events], dtype=str),
+        "partial": np.array(result.partial), "message": np.array(result.message),
+        "cable_names": np.array(result.cable_names), "status_names": np.array(STATUS_NAMES)})
     columns = (["t", "x", "y", "z", "x_d", "y_d", "z_d", "roll", "pitch", "yaw"]
                + [f"T_{name}" for name in result.cable_names] + ["allocation_status"])
     table = np.column_stack([result.t, result.position, result.desired_position,
-                             result.orientation, result.tensions, result.allocation_status])
+                             result.orientation, result.tensions])
+    numbers = io.StringIO()
+    np.savetxt(numbers, table, delimiter=",", fmt="%.10g")
+    status = np.array(STATUS_NAMES)[np.round(result.allocation_status).astype(int)]
     with atomic_path(csv) as tmp, open(tmp, "w") as f:
-        np.savetxt(f, table, delimiter=",", header=",".join(columns), comments="",
-                   fmt="%.10g")
+        f.write(",".join(columns) + "\n")
+        f.writelines(f"{row},{name}\n" for row, name in
+                     zip(numbers.getvalue().splitlines(), status))
     with atomic_path(events_csv) as tmp, open(tmp, "w") as f:
         f.write("time,kind,cable,detail\n")
         for e in events:

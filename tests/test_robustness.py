@@ -2,8 +2,11 @@
 results on failure or Ctrl-C, bit-identical reruns; random invalid files (hypothesis)."""
 
 import dataclasses
+import json
+import re
 import subprocess
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -177,21 +180,29 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch, capsys):
     out = tmp_path / "o"
     assert cli.main(["simulate", str(RAMP), "--out", str(out), "--no-progress",
                      "--no-plots"]) == 130
-    assert "interrupted at t = " in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "interrupted at t = " in err and err.count("interrupted") == 1, err
     assert bool(np.load(out / "result.npz")["partial"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert re.fullmatch(r"interrupted at t = [0-9.]+ s \(Ctrl-C\)", summary["message"])
 
 
-def test_reruns_are_bit_identical(tmp_path):
-    s = dataclasses.replace(_paper_start(0.3), faults=load_scenario(
-        RAMP, "{faults: [{kind: cable_break, cable: 1a, time: 0.1}]}").faults)
-    for k in range(2):
-        write_result(simulate(s), tmp_path / str(k))
-    a, b = np.load(tmp_path / "0" / "result.npz"), np.load(tmp_path / "1" / "result.npz")
-    assert sorted(a.files) == sorted(b.files)
-    for name in a.files:
-        assert np.array_equal(a[name], b[name]), name
-    for name in ("result.csv", "result_events.csv"):
-        assert (tmp_path / "0" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+def test_reruns_are_bit_identical(tmp_path, monkeypatch):
+    """Two runs of the command line, an hour apart as the files' time stamps go: every file but
+    timing.json (the wall time) is bit-identical, result.npz included (a zip archive)."""
+    args = ["simulate", str(DIAGRAMS / "paper_circle.yaml"), "--duration", "0.3", "--no-progress",
+            "--set", "{faults: [{kind: cable_break, cable: 1a, time: 0.1}]}", "--out"]
+    assert cli.main(args + [str(tmp_path / "0")]) == 0
+    real = time.time
+    monkeypatch.setattr(time, "time", lambda: real() + 3600.0)
+    assert cli.main(args + [str(tmp_path / "1")]) == 0
+    monkeypatch.undo()
+    a, b = (sorted((tmp_path / k).iterdir()) for k in "01")
+    assert [p.name for p in a] == [p.name for p in b] and len(a) == 9
+    for x, y in zip(a, b):
+        if x.name != "timing.json":
+            assert x.read_bytes() == y.read_bytes(), x.name
+    assert json.loads((tmp_path / "0" / "timing.json").read_text())["wall_time"] > 0
 
 
 # --- random invalid scenario files (hypothesis) -------------------------------------------------

@@ -2,6 +2,11 @@
 
 import argparse
 import dataclasses
+import io
+import json
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +20,8 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.plotting import save_plots
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
-from c4drake.simulation import simulate, slack_events, write_result
+from c4drake.simulation import _ProgressBar, simulate, slack_events, write_result
+from c4drake.systems.tension_allocator import STATUS_NAMES
 from c4drake.trajectories import CircleTrajectory
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
@@ -187,9 +193,13 @@ def test_results_and_plots_are_written(tmp_path):
     for name in ("t", "position", "desired_position", "orientation", "tensions",
                  "allocation_status"):
         np.testing.assert_array_equal(data[name], getattr(r, name))
-    table = np.loadtxt(tmp_path / "result.csv", delimiter=",", skiprows=1)
-    assert table.shape == (len(r.t), 23)
+    table = np.loadtxt(tmp_path / "result.csv", delimiter=",", skiprows=1, usecols=range(22))
+    assert table.shape == (len(r.t), 22)
     np.testing.assert_allclose(table[:, 1:4], r.position, rtol=1e-9)
+    lines = (tmp_path / "result.csv").read_text().splitlines()
+    assert lines[0].split(",")[-1] == "allocation_status" and len(lines) == len(r.t) + 1
+    assert [line.split(",")[-1] for line in lines[1:]] == [STATUS_NAMES[int(c)]
+                                                           for c in r.allocation_status]
     for name in ("path.png", "errors.png", "tensions.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -228,3 +238,72 @@ def test_diagram_command(tmp_path, monkeypatch):
     monkeypatch.setattr(diagram_command.shutil, "which", lambda name: None)
     with pytest.raises(InputError, match="Graphviz"):
         diagram_command.run(_args(diagram_command, [scenario, "-o", str(tmp_path / "x.svg")]))
+
+
+def test_statuses_in_result_csv_are_names(tmp_path):
+    """The paper's start saturates: result.csv names the statuses it holds."""
+    s = dataclasses.replace(load_scenario(DIAGRAMS / "paper_circle.yaml"), duration=0.05)
+    r = simulate(s)
+    write_result(r, tmp_path)
+    column = [line.rsplit(",", 1)[1] for line in
+              (tmp_path / "result.csv").read_text().splitlines()[1:]]
+    assert "infeasible" in column and set(column) <= set(STATUS_NAMES)
+
+
+class _Context:
+    def __init__(self, t):
+        self.t = t
+
+    def get_time(self):
+        return self.t
+
+
+class _Stream(io.StringIO):
+    def __init__(self, tty):
+        super().__init__()
+        self.tty = tty
+
+    def isatty(self):
+        return self.tty
+
+
+def _draw(bar, times):
+    for t in times:
+        bar(_Context(t))
+    bar.finish()
+
+
+def test_progress_into_a_log_is_one_line_per_tenth_without_carriage_returns():
+    stream, clock = _Stream(tty=False), iter(np.arange(0.0, 100.0, 0.01))
+    _draw(_ProgressBar(0.0, 2.0, stream, clock=lambda: next(clock)), np.linspace(0, 2, 201))
+    lines = stream.getvalue().splitlines()
+    assert "\r" not in stream.getvalue() and len(lines) == 11
+    assert lines[0].endswith("0.0%  t = 0 / 2 s") and lines[-1].endswith("100.0%  t = 2 / 2 s")
+
+
+def test_progress_moves_for_a_huge_duration():
+    """1e12 s simulated, 1 s of wall time per step: in a log one line at least every 30 s of
+    wall time, on a terminal a redraw at every step, each showing a later time."""
+    for tty, expected in ((False, 4), (True, 100)):
+        stream, clock = _Stream(tty), iter(np.arange(0.0, 1000.0))
+        _draw(_ProgressBar(0.0, 1e12, stream, clock=lambda: next(clock)),
+              np.arange(100) * 1e6)
+        shown = [part for part in stream.getvalue().replace("\r", "\n").splitlines() if part]
+        assert len(shown) == expected and len(set(shown)) == expected, shown
+        assert shown[-1].endswith("t = 9.9e+07 / 1e+12 s") == tty
+
+
+def test_meshcat_stays_open_after_the_run_until_sigterm(tmp_path):
+    """stdin not a terminal: the page is held after the results are written, until SIGTERM
+    (exit 0, the result complete)."""
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "c4drake.cli", "simulate",
+         str(DIAGRAMS / "paper_circle_ramp_in.yaml"), "--duration", "0.2", "--no-plots", "--no-progress", "--meshcat", "--out", str(out)],
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    held = next((line for line in process.stdout if line.startswith("Meshcat holds")), "")
+    alive = process.poll() is None
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(60) == 0 and alive, process.stderr.read()
+    assert "Ctrl-C or SIGTERM to quit" in held
+    assert not json.loads((out / "summary.json").read_text())["partial"]
