@@ -440,6 +440,7 @@ def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None
 
 
 def _simulate(scenario, progress, meshcat, html, visualizer_config, monitor):
+    scenario.validate_log_size()
     loop = build_closed_loop(scenario, meshcat is not None or html is not None, meshcat,
                              visualizer_config)
     simulator = Simulator(loop.diagram)

@@ -261,3 +261,14 @@ def test_the_command_line_prints_one_line_and_exits_2(tmp_path, content, argumen
     assert len(lines) == 1 and lines[0].startswith(
         "c4drake simulate: error: " + message.format(path=path)), run.stderr
     assert not marker.exists() and not (tmp_path / "out").exists()
+
+
+def test_simulate_from_python_refuses_a_log_too_large_before_building():
+    """`c4drake.simulate` itself checks the log size (not only the command line)."""
+    import dataclasses
+
+    from c4drake.simulation import simulate
+
+    s = dataclasses.replace(load_scenario(RAMP), duration=MAX_DURATION, log_period=1e-3)
+    with pytest.raises(InputError, match="log_period"):
+        simulate(s)
