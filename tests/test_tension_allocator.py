@@ -132,6 +132,14 @@ def test_infeasible_command_closest_wrench(geometry):
     assert STATUS_NAMES[status] == "infeasible"
     assert T.min() >= 0.0 and T.max() <= 10_000.0
     assert np.isclose(T.max(), 10_000.0)      # the lateral pull saturates some cables
+    # The closest wrench: scipy's bounded least squares finds no tensions in the box that do
+    # better (to 1e-6 of the shortfall), and the allocation is not far worse either.
+    from scipy.optimize import lsq_linear
+    J = independent_jacobian(geometry, p, np.zeros(3))
+    best = lsq_linear(J, w, bounds=(0.0, 10_000.0), tol=1e-12)
+    shortfall = np.linalg.norm(J @ best.x - w)
+    assert shortfall > 1e3
+    assert np.linalg.norm(J @ T - w) == pytest.approx(shortfall, rel=1e-6)
 
 
 def test_warm_start_does_not_change_the_answer(geometry, rng):

@@ -190,12 +190,19 @@ def test_qp_warm_active_set_gives_the_same_answer(circle, paper_wrench):
 def test_qp_matches_random_poses_and_weights(geometry, rng):
     qp = TensionQP(t_min=10.0, t_max=5_000.0, weights=rng.uniform(0.5, 2.0, 12),
                    t_ref=rng.uniform(10, 200, 12))
+    from scipy.optimize import linprog
+    solved = 0
     for p in random_positions(rng, 40, geometry):
         J = geometry.jacobian(p)
         w = c4drake.required_wrench(rng.uniform(50, 150), external_wrench=rng.normal(0, 50, 6))
         r = qp.solve(J, w)
-        if r.status == "ok":
+        feasible = linprog(np.zeros(12), A_eq=J, b_eq=w, bounds=(qp.t_min[0], qp.t_max[0]),
+                           method="highs").status == 0
+        assert r.status == ("ok" if feasible else "infeasible"), (p, w)
+        if feasible:
             _assert_kkt(J, w, r.tensions, qp)
+            solved += 1
+    assert solved >= 30  # most of the random requests are feasible: the KKT check ran on them
 
 
 def test_qp_infeasible_gives_finite_bounded_closest_wrench(geometry, paper_wrench):
@@ -332,3 +339,59 @@ def test_qp_is_silent_on_singular_active_sets():
         _assert_kkt(J, w, r.tensions, qp)
         far = qp._dual_active_set(J, 100.0 * w)  # beyond twelve 1 MN cables
     assert far is None
+
+
+def test_qp_default_reference_is_t_min(geometry, paper_wrench):
+    """T_ref defaults to t_min (`TensionQP`'s docstring): the optimum for t_min = 200 N is the
+    KKT point of min ‖T − 200‖² (checked with T_ref = 200 N written out), not that of
+    min ‖T‖², which differs here by more than 1 N."""
+    from types import SimpleNamespace
+
+    J = geometry.jacobian(np.array([8.0, -6.0, 10.0]))
+    default = TensionQP(t_min=200.0).solve(J, paper_wrench)
+    zero = TensionQP(t_min=200.0, t_ref=0.0).solve(J, paper_wrench)
+    assert default.status == zero.status == "ok"
+    reference = SimpleNamespace(t_min=np.full(12, 200.0), t_max=np.full(12, 10_000.0),
+                                t_ref=np.full(12, 200.0), weights=np.ones(12))
+    _assert_kkt(J, paper_wrench, default.tensions, reference)
+    assert np.abs(default.tensions - zero.tensions).max() > 1.0
+
+
+def test_structure_of_optima(geometry, paper_wrench):
+    """`TensionQP.structure`: a generic optimum is smooth (one piece, its own active set); one
+    built with a vanishing bound multiplier (T_ref chosen so that stationarity holds with μ = 0
+    at a cable held at t_min) has two pieces, held and released; on the frame diagonal five
+    cables span five wrench directions. Every piece's fixed-active-set tensions pass through the
+    optimum and balance w."""
+    qp = TensionQP(t_min=100.0)
+    J = geometry.jacobian(np.array([15.0, 0.0, 3.0]))
+    r = qp.solve(J, paper_wrench)
+    st = qp.structure(J, r.tensions)
+    assert st.smooth and len(st.pieces) == 1 and st.describe() == ""
+    np.testing.assert_array_equal(st.pieces[0], r.active_set)
+    assert np.any(r.active_set != 0)
+
+    T = np.linspace(150.0, 700.0, 12)
+    T[5] = 100.0  # at t_min with multiplier 0: T − T_ref = Jᵀν exactly
+    nu = np.array([1.0, -2.0, 3.0, 0.5, -0.5, 0.2])
+    weak = TensionQP(t_min=100.0, t_ref=T - J.T @ nu)
+    w = J @ T
+    r = weak.solve(J, w)
+    np.testing.assert_allclose(r.tensions, T, atol=1e-8)
+    st = weak.structure(J, r.tensions)
+    assert not st.smooth and st.rank == 6 and len(st.pieces) == 2
+    assert sorted(p[5] for p in st.pieces) == [0, 1]
+    assert "multiplier vanishes" in st.describe()
+
+    diagonal = TensionQP(t_min=0.0)
+    J_d = c4drake.C4Geometry(lower_pulley_heights=[0.0] * 4).jacobian(np.array([23.0, 23.0, 3.0]))
+    r_d = diagonal.solve(J_d, paper_wrench)
+    st_d = diagonal.structure(J_d, r_d.tensions)
+    assert not st_d.smooth and st_d.rank == 5 and len(st_d.pieces) == 2
+    assert "span only 5 of the 6 wrench directions" in st_d.describe()
+    for qp_, J_, w_, st_, T_ in ((weak, J, w, st, T), (diagonal, J_d, paper_wrench, st_d,
+                                                       r_d.tensions)):
+        for piece in st_.pieces:
+            T_piece = qp_.tensions_on_active_set(J_, w_, piece)
+            np.testing.assert_allclose(T_piece, T_, atol=1e-6)
+            np.testing.assert_allclose(J_ @ T_piece, w_, atol=1e-6)
