@@ -38,6 +38,8 @@ from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.simulation import add_control_loop, make_controller, make_plant
 from c4drake.systems.computed_torque import ControllerGains
+from c4drake.systems.tension_allocator import STATUS_NAMES
+from c4drake.tensions import NonSmoothAllocation
 from c4drake.validation import vector3
 
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
@@ -122,6 +124,39 @@ def _rest_state(regulator: Regulator, context) -> None:
     plant.SetStaticEquilibrium(plant_context, p, np.maximum(tensions, 0.0))
 
 
+class SaturatedPoint(RuntimeError):
+    """No tensions within the allocator's bounds hold the end-effector at rest at p_d: the
+    loop has no equilibrium with an exact allocation there, so nothing to linearise."""
+
+
+def _check_not_saturated(regulator: Regulator, context) -> None:
+    allocator = regulator.allocator
+    status = allocator.GetOutputPort("allocation_status").Eval(
+        allocator.GetMyContextFromRoot(context))[0]
+    if STATUS_NAMES[int(status)] == "infeasible":
+        w = allocator.GetInputPort("desired_wrench").Eval(allocator.GetMyContextFromRoot(context))
+        raise SaturatedPoint(
+            f"the allocation is saturated at p_d = {regulator.position.tolist()} m: no tensions "
+            f"within [{allocator._t_min:g}, {allocator._t_max:g}] N supply the wrench that holds "
+            f"the end-effector at rest there ({np.round(w, 3).tolist()}), so the loop has no "
+            "equilibrium to linearise")
+
+
+def _state_jacobian(regulator: Regulator, context) -> np.ndarray:
+    """∂f/∂x for Newton's method (`FirstOrderTaylorApproximation`); where the allocation is
+    non-smooth, that of its first smooth piece (the root does not depend on the piece)."""
+    try:
+        return FirstOrderTaylorApproximation(regulator.diagram, context).A()
+    except NonSmoothAllocation as error:
+        allocator = regulator.allocator
+        allocator_context = allocator.GetMyMutableContextFromRoot(context)
+        allocator.set_derivative_active_set(allocator_context, error.structure.pieces[0])
+        try:
+            return FirstOrderTaylorApproximation(regulator.diagram, context).A()
+        finally:
+            allocator.set_derivative_active_set(allocator_context, None)
+
+
 def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20, context=None):
     """A root context (`context` reused if given) at the loop's equilibrium near
     p_d = `regulator.position`, W_R = 0.
@@ -136,11 +171,12 @@ def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20, context
         diagram.get_input_port(0).FixValue(context, np.zeros(6))
     regulator.set_position(context)
     _rest_state(regulator, context)
+    _check_not_saturated(regulator, context)
     for _ in range(max_iterations):
         f = diagram.EvalTimeDerivatives(context).CopyToVector()
         if np.max(np.abs(f)) <= tolerance:
             return context
-        A = FirstOrderTaylorApproximation(diagram, context).A()
+        A = _state_jacobian(regulator, context)
         x = context.get_continuous_state_vector().CopyToVector()
         step = np.linalg.solve(A, f)
         context.SetContinuousState(x - step)
@@ -154,6 +190,55 @@ def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20, context
 def _residual_tolerance(system, context) -> float:
     """`Linearize`'s equilibrium check: 1e-6, or ten times the round-off left at the root."""
     return max(1e-6, 10.0 * np.max(np.abs(system.EvalTimeDerivatives(context).CopyToVector())))
+
+
+#: Relative agreement (of the largest entry) at which the loop's linearisations on the pieces of a
+#: non-smooth allocation count as one: the loop is then differentiable although the tensions are
+#: not (rigid plant, exact model: J T = w on every piece).
+PIECE_RTOL = 1e-8
+
+
+def allocation_structure(regulator: Regulator, context):
+    """The QP allocation's `ActiveSetStructure` at the root `context` (None for the paper's
+    methods, which are smooth wherever they are defined)."""
+    allocator = regulator.allocator
+    if allocator.method != "qp":
+        return None
+    own = allocator.GetMyContextFromRoot(context)
+    x = allocator.GetInputPort("ee_state").Eval(own)
+    w = allocator.GetInputPort("desired_wrench").Eval(own)
+    J = allocator.jacobian(x)
+    return allocator._qp.structure(J, allocator.allocate(J, w).tensions)
+
+
+def _on_every_piece(error: NonSmoothAllocation, set_piece, linearize) -> LinearSystem:
+    """`linearize()` with the allocator differentiated on each piece of `error.structure`
+    (`set_piece(active_set)`): their common linearisation if A, B and the position-error rows of
+    C, D agree to `PIECE_RTOL` (the tension rows are then the first piece's, one-sided), else
+    `NonSmoothAllocation` saying how the pieces' loops differ."""
+    systems = []
+    try:
+        for piece in error.structure.pieces:
+            set_piece(piece)
+            systems.append(linearize())
+    finally:
+        set_piece(None)
+    first = systems[0]
+
+    def parts(system):
+        return (system.A(), system.B(), system.C()[ERROR], system.D()[ERROR])
+
+    for other in systems[1:]:
+        for a, b in zip(parts(first), parts(other)):
+            if np.abs(a - b).max(initial=0.0) > PIECE_RTOL * max(1.0, np.abs(a).max(initial=0.0)):
+                discrete = is_discrete(first)
+                margins = [stability_margin(np.linalg.eigvals(s_.A()), discrete) for s_ in systems]
+                name = "spectral radius" if discrete else "largest real part"
+                raise NonSmoothAllocation(
+                    f"{error}; the closed loop's linearisations on these pieces differ "
+                    f"({name} {', '.join(f'{m:.6g}' for m in margins)}), so the loop is only "
+                    "piecewise smooth here: no poles", error.structure) from None
+    return first
 
 
 class OperatingPoint:
@@ -202,13 +287,21 @@ class OperatingPoint:
         fixed = allocator.CreateDefaultContext()
         allocator.GetInputPort("ee_state").FixValue(fixed, self.x_ee)
         allocator.GetInputPort("desired_wrench").FixValue(fixed, self.w)
-        self.allocator_state = Linearize(
-            allocator, fixed, allocator.GetInputPort("ee_state").get_index(),
-            command.get_index()).D()
-        self.allocator_wrench = Linearize(
-            allocator, fixed, allocator.GetInputPort("desired_wrench").get_index(),
-            command.get_index()).D()
-        self._controller = controller
+
+        def derivatives(piece=None):
+            allocator.set_derivative_active_set(fixed, piece)
+            return tuple(Linearize(allocator, fixed, allocator.GetInputPort(name).get_index(),
+                                   command.get_index()).D()
+                         for name in ("ee_state", "desired_wrench"))
+
+        try:
+            self.pieces = [derivatives()]
+            self.non_smooth = None
+        except NonSmoothAllocation as error:
+            self.pieces = [derivatives(piece) for piece in error.structure.pieces]
+            self.non_smooth = error
+            allocator.set_derivative_active_set(fixed, None)
+        self.allocator_state, self.allocator_wrench = self.pieces[0]
 
     @property
     def exact(self) -> bool:
@@ -229,26 +322,47 @@ class OperatingPoint:
         return Linearize(controller, context, controller.GetInputPort("ee_state").get_index(),
                          controller.GetOutputPort("desired_wrench").get_index()).D()
 
-    def feedback(self, gains=None) -> np.ndarray:
-        """K = ∂u/∂x_ee + ∂u/∂w ∂w/∂x_ee, the controller + allocator's static map (12 × 12)."""
-        return self.allocator_state + self.allocator_wrench @ self.controller_jacobian(gains)
+    def feedback(self, gains=None, piece=0) -> np.ndarray:
+        """K = ∂u/∂x_ee + ∂u/∂w ∂w/∂x_ee, the controller + allocator's static map (12 × 12)
+        (on the allocation's smooth piece `piece` where it is non-smooth)."""
+        state, wrench = self.pieces[piece]
+        return state + wrench @ self.controller_jacobian(gains)
 
     def closed_loop(self, gains=None, period=0.0) -> LinearSystem:
         """The linear closed loop: input W_R (6), output [e (3) ; tensions (12)]; continuous for
-        `period` = 0, else the zero-order-hold discrete map with that period."""
-        if gains is not None and not self.exact and gains != self.gains:
+        `period` = 0, else the zero-order-hold discrete map with that period. Where the
+        allocation is non-smooth: the common linearisation of its pieces, or
+        `NonSmoothAllocation` if they differ (`_on_every_piece`)."""
+        if self._rebuilt_for(gains):
             return OperatingPoint(self.scenario, self.regulator.position, gains).closed_loop(
                 gains, period)
+        loops = iter(self.closed_loops(gains, period))
+        if self.non_smooth is None:
+            return next(loops)
+        return _on_every_piece(self.non_smooth, lambda _: None, lambda: next(loops))
+
+    def closed_loops(self, gains=None, period=0.0) -> list:
+        """`closed_loop` on each smooth piece of the allocation (one where it is smooth)."""
+        if self._rebuilt_for(gains):
+            return OperatingPoint(self.scenario, self.regulator.position, gains).closed_loops(
+                gains, period)
+        if not (np.isfinite(period) and period >= 0.0):
+            raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
+                             "sampling period (s)")
+        return [self._closed_loop(gains, period, k) for k in range(len(self.pieces))]
+
+    def _rebuilt_for(self, gains) -> bool:
+        """With model error the equilibrium depends on the gains: other gains, another point."""
+        return gains is not None and not self.exact and gains != self.gains
+
+    def _closed_loop(self, gains, period, piece):
         A, B, C, D = self.plant.A(), self.plant.B(), self.plant.C(), self.plant.D()
         C_ee = C[:12]
-        KC = self.feedback(gains) @ C_ee
+        KC = self.feedback(gains, piece) @ C_ee
         Cy = np.vstack([-C_ee[:3], C[12:]]) + np.vstack([-D[:3, :12], D[12:, :12]]) @ KC
         Dy = np.vstack([-D[:3, 12:], D[12:, 12:]])
         if period == 0.0:
             return LinearSystem(A + B[:, :12] @ KC, B[:, 12:], Cy, Dy)
-        if not (np.isfinite(period) and period > 0.0):
-            raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
-                             "sampling period (s)")
         discrete = DiscreteTimeApproximation(LinearSystem(A, B, C, D), period)
         Phi, Gamma = discrete.A(), discrete.B()
         return LinearSystem(Phi + Gamma[:, :12] @ KC, Gamma[:, 12:], Cy, Dy, period)
@@ -261,15 +375,29 @@ def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None)
     cable tensions (12)]. Continuous control (`period` 0, default the scenario's
     `controller.period`): `Linearize` of the whole diagram. Sampled control: the discrete
     zero-order-hold map with `time_period` = period (see the module docstring).
+
+    Where the allocation's active set is degenerate (`TensionQP.structure`) the loop is
+    linearised on every smooth piece of the allocation meeting there (`_on_every_piece`): one
+    answer if they agree, else `NonSmoothAllocation`. `SaturatedPoint` where the allocation
+    cannot hold the end-effector at p_d.
     """
     period = scenario.controller.period if period is None else float(period)
-    if period == 0.0:
-        regulator = build_regulator(scenario, position, gains)
-        context = equilibrium(regulator)
+    if period != 0.0:
+        return OperatingPoint(scenario, position, gains).closed_loop(gains, period)
+    regulator = build_regulator(scenario, position, gains)
+    context = equilibrium(regulator)
+
+    def linearize():
         return Linearize(regulator.diagram, context,
                          equilibrium_check_tolerance=_residual_tolerance(regulator.diagram,
                                                                          context))
-    return OperatingPoint(scenario, position, gains).closed_loop(gains, period)
+
+    try:
+        return linearize()
+    except NonSmoothAllocation as error:
+        allocator_context = regulator.allocator.GetMyMutableContextFromRoot(context)
+        return _on_every_piece(error, lambda piece: regulator.allocator.set_derivative_active_set(
+            allocator_context, piece), linearize)
 
 
 class ClosedLoopLinearizer:
@@ -316,13 +444,23 @@ class ClosedLoopLinearizer:
         x = context.get_continuous_state_vector().CopyToVector()
         n = self._num_states
         ad, ad_context = self._autodiff, self._autodiff_context
-        ad_context.SetTimeStateAndParametersFrom(context)
-        seeded = InitializeAutoDiff(np.concatenate([x, np.zeros(6)]), self._seed)
-        ad_context.SetContinuousState(seeded[:n, 0])
-        ad.get_input_port(0).FixValue(ad_context, seeded[n:, 0])
-        f = ExtractGradient(ad.EvalTimeDerivatives(ad_context).CopyToVector())
-        g = ExtractGradient(ad.get_output_port(0).Eval(ad_context))
-        return LinearSystem(f[:, :n], f[:, n:], g[:, :n], g[:, n:])
+
+        def linearize():
+            ad_context.SetTimeStateAndParametersFrom(context)
+            seeded = InitializeAutoDiff(np.concatenate([x, np.zeros(6)]), self._seed)
+            ad_context.SetContinuousState(seeded[:n, 0])
+            ad.get_input_port(0).FixValue(ad_context, seeded[n:, 0])
+            f = ExtractGradient(ad.EvalTimeDerivatives(ad_context).CopyToVector())
+            g = ExtractGradient(ad.get_output_port(0).Eval(ad_context))
+            return LinearSystem(f[:, :n], f[:, n:], g[:, :n], g[:, n:])
+
+        try:
+            return linearize()
+        except NonSmoothAllocation as error:
+            allocator = self.regulator.allocator
+            allocator_context = allocator.GetMyMutableContextFromRoot(context)
+            return _on_every_piece(error, lambda piece: allocator.set_derivative_active_set(
+                allocator_context, piece), linearize)
 
     def poles(self, position) -> np.ndarray:
         """Eigenvalues of A at `position` (as `closed_loop_poles`)."""
@@ -333,6 +471,26 @@ def closed_loop_poles(scenario: Scenario, position, gains=None, period=None) -> 
     """Eigenvalues of `linearize_closed_loop`'s A: continuous poles, or the discrete map's.
     For many points use `ClosedLoopLinearizer`, which builds the diagram once."""
     return np.linalg.eigvals(linearize_closed_loop(scenario, position, gains, period).A())
+
+
+def point_structure(scenario: Scenario, position):
+    """The allocation's `ActiveSetStructure` at the regulating loop's equilibrium near
+    `position` (continuous control; None for the paper's methods)."""
+    regulator = build_regulator(scenario, position)
+    return allocation_structure(regulator, equilibrium(regulator))
+
+
+#: Imaginary parts below this fraction of |pole| are printed as 0: a defective double pole
+#: (ζ = 1) computed from an A with round-off δ splits by about √δ (±5e-5j at ω_n = 50 rad/s).
+POLE_PRINT_RTOL = 1e-4
+
+
+def clean_poles(poles, rtol=POLE_PRINT_RTOL) -> np.ndarray:
+    """`poles` with imaginary parts below `rtol` × |pole| set to zero (for printing), sorted
+    by real then imaginary part."""
+    poles = np.asarray(poles, dtype=complex)
+    poles = np.where(np.abs(poles.imag) <= rtol * np.abs(poles), poles.real + 0j, poles)
+    return poles[np.lexsort((poles.imag, poles.real))]
 
 
 def is_discrete(system) -> bool:
@@ -436,13 +594,13 @@ def largest_stable_omega_n(point: OperatingPoint, zeta, period, omega_n_values=(
     """The upper end of the first stable ω_n interval: scanned over `omega_n_values`, below
     the smallest by halving when that one is unstable (0 if nothing down to `omega_min` is),
     above the largest by doubling (inf if stable up to `omega_max`), then bisection in log ω_n
-    to relative `rtol`. Stability between the scanned values is assumed."""
+    to relative `rtol`. Stability between the scanned values is assumed. Where the allocation
+    is non-smooth, stable means stable on every smooth piece (`worst_poles`)."""
     discrete = period > 0.0
 
     def stable(omega_n):
         gains = ControllerGains.from_natural_frequency(omega_n, zeta)
-        poles = np.linalg.eigvals(point.closed_loop(gains, period).A())
-        return is_stable(stability_margin(poles, discrete), discrete)
+        return is_stable(stability_margin(worst_poles(point, gains, period), discrete), discrete)
 
     values = np.sort(np.asarray(omega_n_values, dtype=float))
     if not stable(values[0]):
@@ -476,6 +634,15 @@ def largest_stable_omega_n(point: OperatingPoint, zeta, period, omega_n_values=(
     return float(lo)
 
 
+def worst_poles(point: OperatingPoint, gains, period) -> np.ndarray:
+    """The closed-loop poles at `point` with `gains`; where the allocation is non-smooth and the
+    loop's linearisations on its pieces differ, those of the piece with the largest stability
+    margin (a point counts as stable only if every piece is)."""
+    discrete = period > 0.0
+    poles = [np.linalg.eigvals(loop.A()) for loop in point.closed_loops(gains, period)]
+    return max(poles, key=lambda lam: stability_margin(lam, discrete))
+
+
 def _sweep_point(scenario, position, omega_n_values, zeta_values, period, omega_max, rtol):
     """One workspace point of `gain_sweep` (runs in a worker)."""
     point = OperatingPoint(scenario, position)
@@ -488,7 +655,7 @@ def _sweep_point(scenario, position, omega_n_values, zeta_values, period, omega_
     for i, omega_n in enumerate(omega_n_values):
         for j, zeta in enumerate(zeta_values):
             gains = ControllerGains.from_natural_frequency(omega_n, zeta)
-            lam = np.linalg.eigvals(point.closed_loop(gains, period).A())
+            lam = worst_poles(point, gains, period)
             lam = lam[np.lexsort((lam.imag, lam.real))]
             poles[i, j] = lam
             margin[i, j] = stability_margin(lam, discrete)
@@ -505,7 +672,8 @@ class GainSweep:
     `poles` (P, W, Z, n) complex (continuous s or discrete z, sorted by real part),
     `margin` (P, W, Z): max Re s (continuous, stable < 0) or max |z| (discrete, stable < 1),
     `stable` (P, W, Z), `min_damping_ratio` (P, W, Z) (of s = ln z / Δt when discrete),
-    `largest_stable_omega_n` (P, Z) (rad/s; see `largest_stable_omega_n`).
+    `largest_stable_omega_n` (P, Z) (rad/s; see `largest_stable_omega_n`). At a point where
+    the allocation is non-smooth, the poles of its worst smooth piece (`worst_poles`).
     """
 
     positions: np.ndarray
@@ -551,12 +719,49 @@ class GainSweep:
 TASKS_PER_WORKER = 200
 
 
-def default_executor(max_workers=None) -> concurrent.futures.Executor:
-    """A process pool over the machine's cores (spawned workers: no fork of a Drake process),
-    each worker replaced after `TASKS_PER_WORKER` tasks."""
-    return concurrent.futures.ProcessPoolExecutor(
-        max_workers=max_workers or os.cpu_count() or 1,
-        mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=TASKS_PER_WORKER)
+class RecyclingProcessPool(concurrent.futures.Executor):
+    """A process pool of spawned workers (no fork of a Drake process) that recycles them by
+    batches: after `max_workers` × `tasks_per_worker` submissions the next task goes to a fresh
+    pool, and the full one is shut down once its tasks are done.
+
+    Not `ProcessPoolExecutor(max_tasks_per_child=…)`: on Python 3.11 that pool deadlocks once it
+    replaces spawned workers (every worker gone, the parent waiting for ever), e.g. a 451-point
+    `gain_sweep` on two workers; here no pool ever replaces a worker.
+    """
+
+    def __init__(self, max_workers, tasks_per_worker=None):
+        tasks_per_worker = TASKS_PER_WORKER if tasks_per_worker is None else tasks_per_worker
+        if not (int(max_workers) >= 1 and int(tasks_per_worker) >= 1):
+            raise InputError(f"max_workers = {max_workers!r}, tasks_per_worker = "
+                             f"{tasks_per_worker!r}: both must be ≥ 1")
+        self.max_workers = int(max_workers)
+        self.batch = self.max_workers * int(tasks_per_worker)
+        self._pools, self._submitted = [], 0
+        self.pools_started = 0  # one per batch of `batch` tasks
+
+    def submit(self, fn, /, *args, **kwargs):
+        if not self._pools or self._submitted >= self.batch:
+            if self._pools:
+                self._pools[-1].shutdown(wait=False)
+            self._pools.append(concurrent.futures.ProcessPoolExecutor(
+                max_workers=self.max_workers, mp_context=multiprocessing.get_context("spawn")))
+            self._submitted = 0
+            self.pools_started += 1
+        self._submitted += 1
+        return self._pools[-1].submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait=True, *, cancel_futures=False):
+        for pool in self._pools:
+            pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+        if wait:
+            self._pools = []
+
+
+def default_executor(max_workers=None, tasks_per_worker=None) -> concurrent.futures.Executor:
+    """A process pool over the machine's cores (`RecyclingProcessPool`): spawned workers,
+    replaced by a fresh pool after about `tasks_per_worker` (default `TASKS_PER_WORKER`) tasks
+    each."""
+    return RecyclingProcessPool(max_workers or os.cpu_count() or 1, tasks_per_worker)
 
 
 def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, executor=None,

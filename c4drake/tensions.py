@@ -7,6 +7,7 @@ supply (J T = w, the right-hand side of eq. 3, see `c4drake.statics.required_wre
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import math
 
@@ -49,6 +50,56 @@ class TensionResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+
+class NonSmoothAllocation(RuntimeError):
+    """The QP's tensions are only piecewise smooth at this point (`ActiveSetStructure`), so a
+    derivative on one active set is not the allocation's. `structure` says why."""
+
+    def __init__(self, message, structure):
+        super().__init__(message)
+        self.structure = structure
+
+
+@dataclasses.dataclass
+class ActiveSetStructure:
+    """The QP optimum's active set as sensitivity analysis sees it (`TensionQP.structure`).
+
+    `side` (m): +1 at t_min, −1 at t_max, 0 strictly inside (to `rtol`); `rank`: the number of
+    wrench directions the cables strictly inside span; `pieces`: the active sets (same coding)
+    of the smooth pieces of the allocation that meet at this optimum — fixed-active-set maps
+    (`kkt_tensions`) whose free cables span all six wrench directions and that pass through
+    this optimum with bound multipliers ≥ 0. `smooth` when there is exactly one, the cables at
+    their bounds being strongly active (multipliers > `rtol` × their scale) and those inside
+    spanning the wrench space (LICQ and strict complementarity: then the allocation is
+    differentiable and its derivative is that piece's).
+    """
+
+    side: np.ndarray
+    rank: int
+    pieces: list
+    rtol: float
+
+    @property
+    def smooth(self) -> bool:
+        return self.rank == 6 and len(self.pieces) == 1
+
+    def describe(self, names=None) -> str:
+        """Why the allocation is not smooth here, in one sentence ("" if it is)."""
+        if self.smooth:
+            return ""
+        names = names or [str(k + 1) for k in range(len(self.side))]
+        at_min, at_max = np.flatnonzero(self.side > 0), np.flatnonzero(self.side < 0)
+        bounds = ", ".join(f"{len(ks)} at {label} ({' '.join(names[k] for k in ks)})"
+                           for ks, label in ((at_min, "t_min"), (at_max, "t_max")) if len(ks))
+        inside = int(np.count_nonzero(self.side == 0))
+        if self.rank < 6:
+            why = (f"the {inside} cables strictly inside their bounds span only {self.rank} of "
+                   f"the 6 wrench directions ({bounds})")
+        else:
+            why = f"a bound's multiplier vanishes (to {self.rtol:g} of its scale; {bounds})"
+        return (f"degenerate active set: {why}, so {len(self.pieces)} smooth pieces of the "
+                "allocation meet here")
 
 
 def _check(J, w):
@@ -302,6 +353,56 @@ class TensionQP:
         this is the optimum, and for AutoDiffXd its derivative with respect to J and w."""
         side = np.asarray(active_set, dtype=np.int8)
         return kkt_tensions(J, w, side == 0, self._levels[side, self._index], self._qinv)
+
+    def structure(self, J, T, rtol=1e-6) -> ActiveSetStructure:
+        """The optimum T's `ActiveSetStructure` for J (float): which bounds are strongly active
+        and the smooth pieces of the allocation meeting there.
+
+        Cables within `rtol` × max(1, max |T|) of a bound count as at it. With I the cables
+        inside and B those at a bound, a piece holds S ⊆ B and frees F = I ∪ (B − S): it meets
+        here when J_F spans the six wrench directions and some ν satisfies stationarity on F,
+        J_Fᵀ ν = Q_F (T_F − T_ref,F) (the released bounds' multipliers vanish), with the held
+        ones' multipliers μ_S = Q_S (T_S − T_ref,S) − J_Sᵀ ν on the right side of zero (to `rtol`
+        of the scale of Q (T − T_ref)). Every subset of B is tried, fewest released first,
+        unless holding all of B is already the strongly active, regular case.
+        """
+        J = np.asarray(J, dtype=float)
+        T = np.asarray(T, dtype=float)
+        tol = rtol * max(1.0, np.abs(T).max())
+        side = (T <= self.t_min + tol).astype(np.int8) - (T >= self.t_max - tol)
+        g = self.weights * (T - self.t_ref)  # Q (T − T_ref) = Jᵀν + μ
+        mu_tol = rtol * max(1.0, np.abs(g).max())
+        scaled = J * np.sqrt(self._qinv)
+
+        def rank(free):
+            sv = np.linalg.svd(scaled[:, free], compute_uv=False) if free.any() else np.zeros(0)
+            return int(np.count_nonzero(sv > 1e-9 * max(1.0, sv.max(initial=0.0))))
+
+        def meets(free):
+            if rank(free) < 6:
+                return False
+            nu = np.linalg.lstsq(J[:, free].T, g[free], rcond=None)[0]
+            if np.abs(J[:, free].T @ nu - g[free]).max() > mu_tol:
+                return False
+            held = ~free
+            return bool(np.all(side[held] * (g[held] - J[:, held].T @ nu) >= -mu_tol))
+
+        inside = side == 0
+        r = rank(inside)
+        bound = np.flatnonzero(~inside)
+        pieces = []
+        for size in range(len(bound) + 1):
+            for released in itertools.combinations(bound, size):
+                free = inside.copy()
+                free[list(released)] = True
+                if meets(free):
+                    pieces.append(np.where(free, 0, side).astype(np.int8))
+            if size == 0 and pieces and r == 6:
+                nu = np.linalg.lstsq(J[:, inside].T, g[inside], rcond=None)[0]
+                mu = side[bound] * (g[bound] - J[:, bound].T @ nu)
+                if np.all(mu > mu_tol):  # strongly active and regular: the only piece
+                    break
+        return ActiveSetStructure(side, r, pieces, rtol)
 
     # A singular system's NaN is expected and rejected; as a decorator errstate costs ~0.5 µs
     # per call, half of a `with` block.

@@ -275,3 +275,137 @@ def test_sweep_is_identical_on_a_process_pool_and_on_dask():
         np.testing.assert_array_equal(getattr(dask, name), getattr(pool, name))
     np.testing.assert_allclose(pool.largest_stable_omega_n, 1.0 / 0.005, rtol=1e-3)
     assert pool.stable[:, 0, 0].all() and not pool.stable[:, 1, 0].any()
+
+
+SWEEP_451 = """
+import numpy as np
+from c4drake import analysis as an
+from c4drake.scenario import load_scenario
+an.TASKS_PER_WORKER = 50
+s = load_scenario({path!r})
+positions = an.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)
+executor = an.default_executor(2)
+sweep = an.gain_sweep(s, positions, [50.0], [1.0], executor=executor)
+executor.shutdown()
+print(len(positions), int(sweep.stable.sum()), getattr(executor, "pools_started", -1))
+"""
+
+
+def test_gain_sweep_of_451_points_on_two_recycled_workers_completes():
+    """Issue 13: Python 3.11's ProcessPoolExecutor(max_tasks_per_child=…) deadlocked once it
+    replaced spawned workers. 451 tasks on two workers recycled every 50 tasks (nine recycling
+    periods of one worker, 4.5 of the pool) must finish; run in a child process group killed after
+    300 s, so that a regression fails instead of hanging the suite."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    code = SWEEP_451.format(path=str(DIAGRAMS / "paper_circle.yaml"))
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = child.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.communicate()
+        pytest.fail("gain_sweep of 451 points on two recycled workers hung (killed after 300 s)")
+    assert child.returncode == 0, err
+    points, stable, pools = map(int, out.split())
+    assert points == 451 and stable == 451  # the rigid exact loop: every point stable
+    assert pools == 5  # a fresh pool per 2 × 50 tasks
+
+
+#: Points of the paper's layer on the frame diagonal (issue 13) where the QP's optimum is
+#: degenerate: five cables carry the load and span only five wrench directions, seven at t_min.
+DIAGONAL = [(23.0, 23.0, 3.0), (23.9, 23.9, 3.0), (24.0, 24.0, 3.0)]
+
+
+def hold_from(s, point, offset, duration=5.0):
+    """`simulate` holding `point` (a waypoint path at rest there) from `point` + `offset`."""
+    from c4drake.simulation import simulate
+    from c4drake.trajectories import WaypointTrajectory
+
+    path = WaypointTrajectory(times=[0.0, duration], positions=[list(point), list(point)])
+    return simulate(dataclasses.replace(s, trajectory=path, duration=duration,
+                                        initial_position=(np.add(point, offset)).tolist()))
+
+
+@pytest.mark.parametrize("point", DIAGONAL)
+def test_degenerate_active_set_gives_the_designed_poles_as_the_simulation_shows(point):
+    """Issue 13: differentiated on the 5-cable active set the loop looked unstable (+16.3, +30.3,
+    ±2.45j). The allocation is non-smooth there (two smooth pieces meet), but J T = w on each, so
+    the rigid loop's linearisations on both pieces agree and are the designed ones, ζ = 1 and
+    ω_n = 50 rad/s: (A + ω_n I)² = 0 to 1e-9 ω_n². The nonlinear simulation agrees: from a 1 cm
+    offset the error is 0 (to 1e-9 m) after 5 s; from 1 mm (no saturation) it follows the
+    designed response |e(t)| = |e_0| (1 + ω_n t) e^{−ω_n t} to 2 %."""
+    s = scenario()
+    omega_n = s.controller.omega_n
+    for system in (an.linearize_closed_loop(s, point), an.ClosedLoopLinearizer(s).linearize(point),
+                   an.OperatingPoint(s, point).closed_loop()):
+        assert an.is_stable(an.stability_margin(np.linalg.eigvals(system.A()), False), False)
+        S = system.A() + omega_n * np.eye(12)
+        assert np.abs(S @ S).max() <= 1e-9 * omega_n**2
+
+    far = hold_from(s, point, [0.01, -0.006, 0.004])
+    assert np.abs(far.position_error()[-1]).max() <= 1e-9
+    offset = np.array([0.001, -0.0006, 0.0004])
+    near = hold_from(s, point, offset, duration=0.2)
+    assert near.status_counts()["ok"] == len(near.t)
+    k = np.searchsorted(near.t, [0.02, 0.05, 0.1])
+    designed = np.linalg.norm(offset) * (1 + omega_n * near.t[k]) * np.exp(-omega_n * near.t[k])
+    np.testing.assert_allclose(np.linalg.norm(near.position_error()[k], axis=1), designed,
+                               rtol=0.02)
+    structure = an.point_structure(s, point)
+    assert not structure.smooth and structure.rank == 5 and len(structure.pieces) == 2
+    assert np.count_nonzero(structure.side == 1) == 7
+
+
+def test_degenerate_point_of_the_elastic_loop_is_reported_non_smooth():
+    """With elastic cables the tensions drive the dynamics: the loop's linearisations on the two
+    pieces at (23, 23, 3) (t_min = 50 N) differ, and no poles are claimed."""
+    from c4drake.tensions import NonSmoothAllocation
+
+    s = scenario(t_min=50.0)
+    s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, model="elastic"))
+    with pytest.raises(NonSmoothAllocation, match="linearisations on these pieces differ"):
+        an.linearize_closed_loop(s, DIAGONAL[0])
+    point = an.OperatingPoint(s, DIAGONAL[0])
+    loops = point.closed_loops()
+    assert len(loops) == 2 and np.abs(loops[0].A() - loops[1].A()).max() > 1.0
+    with pytest.raises(NonSmoothAllocation):
+        point.closed_loop()
+
+
+def test_clean_poles_drops_imaginary_noise_only():
+    poles = an.clean_poles([-50 + 2.4e-3j, -50 - 2.4e-3j, -3 + 4j, -1e-3 + 1e-6j, 2.0])
+    np.testing.assert_array_equal(poles, [-50, -50, -3 + 4j, -1e-3 + 1e-6j, 2.0])
+
+
+def run_cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "c4drake.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_linearize_cli_verdicts():
+    """Issue 13: the designed poles at (23, 23, 3) with no ±1e-7j noise, never 'NOT stable';
+    points simulate refuses as a start (below the lower pulleys, outside the frame) are refused
+    in one line with status 2; a point the tension limits cannot hold gets a saturated verdict,
+    not a traceback."""
+    path = str(DIAGRAMS / "paper_circle.yaml")
+    r = run_cli("linearize", path, "--at", "23", "23", "3")
+    assert r.returncode == 0, r.stderr
+    assert "NOT stable" not in r.stdout and "largest real part: -" in r.stdout
+    table = r.stdout.split("damping ratio")[1].split("largest real part")[0]
+    assert "non-smooth here" in r.stdout and len(table.strip().splitlines()) == 12
+    assert "e-0" not in table and table.count("+0j") == 12
+    for at in (["15", "0", "-1"], ["100", "0", "3"]):
+        r = run_cli("linearize", path, "--at", *at)
+        assert r.returncode == 2 and "Traceback" not in r.stderr
+        assert r.stderr.count("\n") == 1 and f"--at {' '.join(at)}: must lie inside" in r.stderr
+    r = run_cli("linearize", path, "--at", "0", "0", "3", "--set", "{allocator: {t_max: 100}}")
+    assert r.returncode == 0 and "Traceback" not in r.stderr
+    assert "verdict: saturated, no linearisation" in r.stdout

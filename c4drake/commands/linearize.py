@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -20,28 +21,54 @@ def add_arguments(parser):
                              "{period: 0.001}}'")
 
 
+def _refuse_outside(scenario, at) -> None:
+    """InputError for a point `simulate` would refuse as a start (`Scenario.validate_motion`)."""
+    from c4drake.errors import InputError
+
+    try:
+        dataclasses.replace(scenario, initial_position=list(at)).validate_motion()
+    except InputError as e:
+        reason = str(e).split(": ", 1)[-1]
+        raise InputError(f"--at {' '.join(f'{v:g}' for v in at)}: {reason}") from None
+
+
 def run(args) -> int:
     from c4drake import analysis as an
     from c4drake.scenario import load_scenario
+    from c4drake.tensions import NonSmoothAllocation
 
     scenario = load_scenario(args.scenario, args.overrides)
-    system = an.linearize_closed_loop(scenario, args.at)
-    poles = np.linalg.eigvals(system.A())
-    poles = poles[np.lexsort((poles.imag, poles.real))]
-    period = system.time_period()
+    _refuse_outside(scenario, args.at)
+    period = scenario.controller.period
     discrete = period > 0.0
-    margin = an.stability_margin(poles, discrete)
-    plant = scenario.plant
-    print(f"{args.scenario}: {plant.model} plant, "
+    print(f"{args.scenario}: {scenario.plant.model} plant, "
           + (f"sampled every {period:g} s" if discrete else "continuous control")
           + f", ω_n = {scenario.controller.omega_n:g} rad/s, ζ = {scenario.controller.zeta:g}, "
-          f"at {tuple(args.at)} m: {len(poles)} states")
+          f"at {tuple(args.at)} m")
+    try:
+        system = an.linearize_closed_loop(scenario, args.at)
+    except an.SaturatedPoint as e:
+        print(f"  verdict: saturated, no linearisation: {e}")
+        return 0
+    except NonSmoothAllocation as e:
+        print(f"  verdict: non-smooth, no poles: {e}")
+        return 0
+    poles = an.clean_poles(np.linalg.eigvals(system.A()))
+    margin = an.stability_margin(poles, discrete)
     zetas = an.damping_ratios(poles, period)
     label = "z" if discrete else "s (1/s)"
+    print(f"  {len(poles)} states; imaginary parts below {an.POLE_PRINT_RTOL:g} × |pole| "
+          "printed as 0")
     print(f"  {'pole ' + label:>36}  {'|pole|':>10}  {'damping ratio':>13}")
     for pole, zeta in zip(poles, zetas):
         print(f"  {pole.real:17.6g} {pole.imag:+17.6g}j  {abs(pole):10.6g}  {zeta:13.4f}")
     name = "spectral radius" if discrete else "largest real part"
     verdict = "stable" if an.is_stable(margin, discrete) else "NOT stable"
     print(f"  {name}: {margin:.6g} → {verdict}")
+    structure = an.point_structure(scenario, args.at)
+    if structure is not None and not structure.smooth:
+        names = scenario.geometry.cable_names
+        print(f"  the allocation is non-smooth here ({structure.describe(names)}); the loop's linearisations on the pieces agree to {an.PIECE_RTOL:g}, so these "
+              "are its poles; the tensions are only piecewise smooth (their rows of C, D are one "
+              "piece's)")
     return 0

@@ -20,9 +20,9 @@ from c4drake.errors import InputError
 from c4drake.geometry import (cross3, cyclic_rows, rotation_rows, structure_matrix,
                               structure_matrix_at, unit_vectors)
 from c4drake.statics import gravity_vector
-from c4drake.tensions import (STATUS_CODES, TensionQP, TensionResult, homogeneous_solution,
-                              kkt_tensions, nnls_solution, particular_solution, solve_any,
-                              specified_values_solution)
+from c4drake.tensions import (STATUS_CODES, NonSmoothAllocation, TensionQP, TensionResult,
+                              homogeneous_solution, kkt_tensions, nnls_solution,
+                              particular_solution, solve_any, specified_values_solution)
 from c4drake.validation import one_of, positive_number
 
 #: The allocation methods: the bounded QP (default) and the paper's section 2.2 methods.
@@ -133,7 +133,14 @@ def TensionAllocator_(T):
         for the QP the closed form of its KKT system, T_free = T_ref + Q⁻¹ J_fᵀ ν,
         ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T_fixed), whose derivative is that of the QP wherever the
         active set does not change; for the paper's methods their own closed forms. A saturated
-        ("infeasible") allocation has no such derivative and raises.
+        ("infeasible") allocation has no such derivative and raises. The QP is differentiated on
+        its strongly active set (`TensionQP.structure`: bounds whose multipliers vanish released);
+        where the optimum is degenerate — several smooth pieces of the allocation meet there, e.g.
+        fewer than six free cables spanning the wrench space — the allocation has no derivative
+        and `NonSmoothAllocation` is raised, unless the abstract parameter
+        `derivative_active_set` (`set_derivative_active_set`) names the piece to differentiate
+        (one of `structure.pieces`). The derivative's value is the optimum's tensions clipped to
+        the bounds, so that a plant's max(T, 0) keeps the derivative of a cable at t_min = 0.
         """
 
         def _construct(self, geometry, method="qp", t_min=0.0, t_max=10_000.0, reel_radius=0.1,
@@ -165,6 +172,7 @@ def TensionAllocator_(T):
                               lower_tensions=lower_tensions, saturation=saturation, mass=mass,
                               cg_offset=cg_offset)
             self._anchors = np.array(geometry.anchor_points(), dtype=float)
+            self._cable_names = list(geometry.cable_names)
             self._body = np.array(geometry.body_points(), dtype=float)
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body.T)
@@ -183,6 +191,7 @@ def TensionAllocator_(T):
                 self._weight = float(mass) * gravity_vector()
                 self._cg_offset = np.asarray(cg_offset, dtype=float).reshape(3)
 
+            self._piece = self.DeclareAbstractParameter(AbstractValue.Make(np.zeros(0, np.int8)))
             self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
             self._ee_state = self.DeclareVectorInputPort("ee_state", 12)
             self._available = self.DeclareVectorInputPort("cable_available", m)
@@ -225,6 +234,27 @@ def TensionAllocator_(T):
             r = self._body @ R.T
             unit, _ = unit_vectors(self._anchors, ee_state[:3] + r)
             return structure_matrix(unit, r)
+
+        def set_derivative_active_set(self, context, active_set=None) -> None:
+            """The QP piece (+1 at t_min, −1 at t_max, 0 free) AutoDiffXd differentiates in
+            `context` (this system's); None: the strongly active set, or `NonSmoothAllocation`
+            where the optimum is degenerate."""
+            value = (np.zeros(0, np.int8) if active_set is None
+                     else np.asarray(active_set, dtype=np.int8).copy())
+            context.get_mutable_abstract_parameter(self._piece).set_value(value)
+
+        def _derivative_piece(self, context, J, result, pose):
+            """The active set to differentiate the QP's `result` on (see the class docstring)."""
+            piece = context.get_abstract_parameter(self._piece).get_value()
+            if len(piece):
+                return piece
+            structure = self._qp.structure(J, result.tensions)
+            if not structure.smooth:
+                raise NonSmoothAllocation(
+                    f"TensionAllocator: the allocation has no derivative at ee_state "
+                    f"{np.round(pose, 6).tolist()}: "
+                    f"{structure.describe(self._cable_names)}", structure)
+            return structure.pieces[0]
 
         def static_wrench(self, R):
             """w_0 = −[m g ; (R c) × m g], the wrench that holds the end-effector still (eq. 3)."""
@@ -317,10 +347,17 @@ def TensionAllocator_(T):
                 return result
             if result.status == "infeasible":
                 raise RuntimeError(
-                    f"TensionAllocator at t = {context.get_time()} s: the allocation is saturated "
+                    f"TensionAllocator at ee_state {np.round(xv[:6], 6).tolist()}: the "
+                    f"allocation is saturated "
                     f"(no tensions within [{self._t_min}, {self._t_max}] N supply "
                     f"{wv.tolist()}), so it has no derivative")
-            result.tensions = self.differentiable_tensions(self.jacobian(x), w, result)
+            if self._method != "qp":
+                result.tensions = self.differentiable_tensions(self.jacobian(x), w, result)
+                return result
+            result.active_set = self._derivative_piece(context, J, result, xv[:6])
+            tensions = self.differentiable_tensions(self.jacobian(x), w, result)
+            value = np.clip(result.tensions, self._t_min, self._t_max)
+            result.tensions = tensions + (value - ExtractValue(tensions)[:, 0])
             return result
 
         def _lost_cables(self, context):
