@@ -690,13 +690,19 @@ class GainSweep:
     def discrete(self) -> bool:
         return self.period > 0.0
 
+    @property
+    def margin_name(self) -> str:
+        """What `margin` is: "max_real_part" (continuous) or "spectral_radius" (sampled)."""
+        return "spectral_radius" if self.discrete else "max_real_part"
+
     def rows(self):
-        """One dict per (point, ω_n, ζ), for the CSV."""
+        """One dict per (point, ω_n, ζ), for the CSV (the margin's column named by
+        `margin_name`)."""
         for k, p in enumerate(self.positions):
             for i, omega_n in enumerate(self.omega_n):
                 for j, zeta in enumerate(self.zeta):
                     yield {"x": p[0], "y": p[1], "z": p[2], "omega_n": omega_n, "zeta": zeta,
-                           "period": self.period, "margin": self.margin[k, i, j],
+                           "period": self.period, self.margin_name: self.margin[k, i, j],
                            "stable": int(self.stable[k, i, j]),
                            "min_damping_ratio": self.min_damping_ratio[k, i, j],
                            "largest_stable_omega_n": self.largest_stable_omega_n[k, j]}

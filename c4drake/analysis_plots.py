@@ -45,8 +45,10 @@ def plot_pole_map(sweep, path, omega_index=None, zeta_index=0):
 
 
 def plot_largest_stable(sweep, path):
-    """The largest stable ω_n at each point of a `GainSweep`, against radius, per height."""
+    """The largest stable ω_n at each point of a `GainSweep`, against radius, per height;
+    points stable up to the search limit (inf) are counted in the title, not drawn."""
     fig, ax = _figure(figsize=(6.5, 4.5))
+    unlimited = int(np.count_nonzero(np.isinf(sweep.largest_stable_omega_n)))
     radius = np.hypot(sweep.positions[:, 0], sweep.positions[:, 1])
     for j, zeta in enumerate(sweep.zeta):
         for z in np.unique(sweep.positions[:, 2]):
@@ -59,7 +61,11 @@ def plot_largest_stable(sweep, path):
     ax.set_yscale("log")
     ax.set_xlabel("distance from the frame axis (m)")
     ax.set_ylabel("largest stable ω_n (rad/s)")
-    ax.set_title("stability limit over the workspace (dotted: the paper's 50, 250 rad/s)")
+    title = "stability limit over the workspace (dotted: the paper's 50, 250 rad/s)"
+    if unlimited:
+        title += (f"\n{unlimited} of {sweep.largest_stable_omega_n.size} (point, ζ) stable up to "
+                  "the search limit: not drawn")
+    ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return save_figure(fig, path, dpi=130)

@@ -409,3 +409,24 @@ def test_linearize_cli_verdicts():
     r = run_cli("linearize", path, "--at", "0", "0", "3", "--set", "{allocator: {t_max: 100}}")
     assert r.returncode == 0 and "Traceback" not in r.stderr
     assert "verdict: saturated, no linearisation" in r.stdout
+
+
+def test_gains_cli_names_the_margin_and_skips_an_empty_limit_plot(tmp_path):
+    """Issue 13: the margin column is max Re s for continuous and max |z| for sampled control,
+    named apart (printed and in sweep.csv); with every limit infinite (rigid, continuous) the
+    empty largest_stable_omega_n.png is not written, and the run says why."""
+    path = str(DIAGRAMS / "paper_circle.yaml")
+    common = ["--grid", "1", "1", "--omega-n", "50", "--workers", "1"]
+    r = run_cli("gains", path, *common, "--out", str(tmp_path / "c"))
+    assert r.returncode == 0, r.stderr
+    assert "worst margin" not in r.stdout and "worst largest real part max Re s" in r.stdout
+    assert "largest_stable_omega_n.png not written: every point is stable up to" in r.stdout
+    assert not (tmp_path / "c" / "largest_stable_omega_n.png").exists()
+    header = (tmp_path / "c" / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert "max_real_part" in header and "margin" not in header
+    r = run_cli("gains", path, *common, "--period", "0.01", "--out", str(tmp_path / "d"))
+    assert r.returncode == 0, r.stderr
+    assert "worst spectral radius max |z|" in r.stdout
+    assert (tmp_path / "d" / "largest_stable_omega_n.png").exists()
+    header = (tmp_path / "d" / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert "spectral_radius" in header

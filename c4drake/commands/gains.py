@@ -9,6 +9,9 @@ import numpy as np
 
 from c4drake.errors import InputError
 
+#: ω_n (rad/s) up to which the largest stable ω_n is searched (`largest_stable_omega_n`).
+LIMIT_SEARCH_MAX = 1.0e5
+
 HELP = ("Sweep ω_n and ζ over a grid of workspace points: closed-loop poles, damping ratios, "
         "stability margin and the largest stable ω_n (sweep.csv, summary.json, pole map and "
         "stability-limit plots, the disturbance frequency response). Runs on a process pool, or "
@@ -74,7 +77,7 @@ def run(args) -> int:
         executor = an.default_executor(args.workers)
     try:
         sweep = an.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
-                              period=args.period)
+                              period=args.period, omega_max=LIMIT_SEARCH_MAX)
     finally:
         if client is not None:
             client.close()
@@ -87,12 +90,18 @@ def run(args) -> int:
                "stable_fraction": sweep.stable.mean(axis=0).tolist(),
                "largest_stable_omega_n": [[None if np.isinf(v) else float(v) for v in row]
                                           for row in sweep.largest_stable_omega_n]}
+    notes = []
     if not args.no_plots:
         from c4drake import analysis_plots as plots
 
         for i, omega in enumerate(sweep.omega_n):
             files.append(plots.plot_pole_map(sweep, out / f"poles_wn{omega:g}.png", i))
-        files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png"))
+        if np.all(np.isinf(sweep.largest_stable_omega_n)):
+            notes.append("largest_stable_omega_n.png not written: every point is stable up to "
+                         f"the search limit ω_n = {LIMIT_SEARCH_MAX:g} rad/s for every ζ (no "
+                         "limit to plot)")
+        else:
+            files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png"))
         omega = np.logspace(-1, np.log10(np.pi / sweep.period) if sweep.discrete else 4, 200)
         responses = {}
         for value in sweep.omega_n:
@@ -106,14 +115,22 @@ def run(args) -> int:
     sampling = f"Δt = {sweep.period:g} s" if sweep.discrete else "continuous control"
     print(f"{args.scenario}: {scenario.plant.model} plant, {sampling}, "
           f"{len(positions)} points × {len(sweep.omega_n)} ω_n × {len(sweep.zeta)} ζ")
+    worst = ("worst spectral radius max |z| (stable < 1)" if sweep.discrete
+             else "worst largest real part max Re s (stable < 0)")
     for j, zeta in enumerate(sweep.zeta):
         for i, omega in enumerate(sweep.omega_n):
             print(f"  ζ = {zeta:g}, ω_n = {omega:g} rad/s: stable at "
                   f"{int(sweep.stable[:, i, j].sum())} of {len(positions)} points, "
-                  f"worst margin {sweep.margin[:, i, j].max():.4g}")
+                  f"{worst} {sweep.margin[:, i, j].max():.4g}")
         largest = sweep.largest_stable_omega_n[:, j]
-        print(f"  ζ = {zeta:g}: largest stable ω_n over the grid "
-              f"{largest.min():.4g} … {largest.max():.4g} rad/s")
+        if np.all(np.isinf(largest)):
+            print(f"  ζ = {zeta:g}: stable up to the search limit ω_n = {LIMIT_SEARCH_MAX:g} "
+                  "rad/s at every point")
+        else:
+            print(f"  ζ = {zeta:g}: largest stable ω_n over the grid "
+                  f"{largest.min():.4g} … {largest.max():.4g} rad/s")
+    for note in notes:
+        print(f"  {note}")
     for path in files:
         print(f"  wrote {path}")
     return 0
