@@ -135,9 +135,10 @@ def _check_not_saturated(regulator: Regulator, context) -> None:
         allocator.GetMyContextFromRoot(context))[0]
     if STATUS_NAMES[int(status)] == "infeasible":
         w = allocator.GetInputPort("desired_wrench").Eval(allocator.GetMyContextFromRoot(context))
+        t_min, t_max = allocator.tension_limits
         raise SaturatedPoint(
             f"the allocation is saturated at p_d = {regulator.position.tolist()} m: no tensions "
-            f"within [{allocator._t_min:g}, {allocator._t_max:g}] N supply the wrench that holds "
+            f"within [{t_min:g}, {t_max:g}] N supply the wrench that holds "
             f"the end-effector at rest there ({np.round(w, 3).tolist()}), so the loop has no "
             "equilibrium to linearise")
 
@@ -202,13 +203,9 @@ def allocation_structure(regulator: Regulator, context):
     """The QP allocation's `ActiveSetStructure` at the root `context` (None for the paper's
     methods, which are smooth wherever they are defined)."""
     allocator = regulator.allocator
-    if allocator.method != "qp":
-        return None
     own = allocator.GetMyContextFromRoot(context)
-    x = allocator.GetInputPort("ee_state").Eval(own)
-    w = allocator.GetInputPort("desired_wrench").Eval(own)
-    J = allocator.jacobian(x)
-    return allocator._qp.structure(J, allocator.allocate(J, w).tensions)
+    return allocator.structure(allocator.GetInputPort("ee_state").Eval(own),
+                               allocator.GetInputPort("desired_wrench").Eval(own))
 
 
 def _on_every_piece(error: NonSmoothAllocation, set_piece, linearize) -> LinearSystem:
@@ -256,7 +253,7 @@ class OperatingPoint:
         self.regulator = build_regulator(scenario, position, self.gains)
         self.context = equilibrium(self.regulator)
         reg, context = self.regulator, self.context
-        plant, allocator, controller = reg.plant, reg.allocator, reg.controller
+        plant, allocator = reg.plant, reg.allocator
         self.x_ee = plant.GetOutputPort("ee_state").Eval(plant.GetMyContextFromRoot(context))
         allocator_context = allocator.GetMyContextFromRoot(context)
         command = allocator.GetOutputPort(

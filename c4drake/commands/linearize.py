@@ -9,7 +9,8 @@ import numpy as np
 
 HELP = ("Linearise the scenario's closed loop regulating to a fixed point (Drake's Linearize "
         "through plant, computed torque and tension allocator; the zero-order-hold map for "
-        "sampled control) and print its poles, damping ratios and stability margin.")
+        "sampled control) and print its poles, damping ratios and stability margin, or why "
+        "there are none (a saturated or non-smooth allocation).")
 
 
 def add_arguments(parser):
@@ -68,7 +69,7 @@ def run(args) -> int:
     structure = an.point_structure(scenario, args.at)
     if structure is not None and not structure.smooth:
         names = scenario.geometry.cable_names
-        print(f"  the allocation is non-smooth here ({structure.describe(names)}); the loop's linearisations on the pieces agree to {an.PIECE_RTOL:g}, so these "
-              "are its poles; the tensions are only piecewise smooth (their rows of C, D are one "
-              "piece's)")
+        print(f"  the allocation is non-smooth here ({structure.describe(names)}); the loop's "
+              f"linearisations on the pieces agree to {an.PIECE_RTOL:g}, so these are its poles; "
+              "the tensions are only piecewise smooth (their rows of C, D are one piece's)")
     return 0

@@ -223,6 +223,19 @@ def TensionAllocator_(T):
         def period(self) -> float:
             return self._args["period"]
 
+        @property
+        def tension_limits(self) -> tuple[float, float]:
+            """(t_min, t_max), N."""
+            return self._t_min, self._t_max
+
+        def structure(self, ee_state, w):
+            """The QP optimum's `ActiveSetStructure` (`TensionQP.structure`) for float inputs;
+            None for the paper's methods, smooth wherever they are defined."""
+            if self._qp is None:
+                return None
+            J = self.jacobian(ee_state)
+            return self._qp.structure(J, self.allocate(J, w).tensions)
+
         def jacobian(self, ee_state, R=None):
             """J at the pose in `ee_state` (eq. 4), 6 × m."""
             if np.asarray(ee_state).dtype != object and (R is None or R.dtype != object):
