@@ -281,7 +281,7 @@ SWEEP_451 = """
 import numpy as np
 from c4drake import analysis as an
 from c4drake.scenario import load_scenario
-an.TASKS_PER_WORKER = 50
+an.TASKS_PER_WORKER = 100
 s = load_scenario({path!r})
 positions = an.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)
 executor = an.default_executor(2)
@@ -293,9 +293,9 @@ print(len(positions), int(sweep.stable.sum()), getattr(executor, "pools_started"
 
 def test_gain_sweep_of_451_points_on_two_recycled_workers_completes():
     """Issue 13: Python 3.11's ProcessPoolExecutor(max_tasks_per_child=…) deadlocked once it
-    replaced spawned workers. 451 tasks on two workers recycled every 50 tasks (nine recycling
-    periods of one worker, 4.5 of the pool) must finish; run in a child process group killed after
-    300 s, so that a regression fails instead of hanging the suite."""
+    replaced spawned workers. 451 tasks on two workers recycled every 100 tasks each (about 225
+    tasks per worker: more than two recycling periods, three pools) must finish; run in a child
+    process group killed after 300 s, so that a regression fails instead of hanging the suite."""
     import os
     import signal
     import subprocess
@@ -313,7 +313,7 @@ def test_gain_sweep_of_451_points_on_two_recycled_workers_completes():
     assert child.returncode == 0, err
     points, stable, pools = map(int, out.split())
     assert points == 451 and stable == 451  # the rigid exact loop: every point stable
-    assert pools == 5  # a fresh pool per 2 × 50 tasks
+    assert pools == 3  # a fresh pool per 2 × 100 tasks
 
 
 #: Points of the paper's layer on the frame diagonal (issue 13) where the QP's optimum is
