@@ -363,8 +363,8 @@ class TensionQP:
         here when J_F spans the six wrench directions and some ν satisfies stationarity on F,
         J_Fᵀ ν = Q_F (T_F − T_ref,F) (the released bounds' multipliers vanish), with the held
         ones' multipliers μ_S = Q_S (T_S − T_ref,S) − J_Sᵀ ν on the right side of zero (to `rtol`
-        of the scale of Q (T − T_ref)). Every subset of B is tried, fewest released first,
-        unless holding all of B is already the strongly active, regular case.
+        of the scale of Q (T − T_ref)). Unless holding all of B is the strongly active, regular
+        case (checked first), every subset of B is tried, fewest released first.
         """
         J = np.asarray(J, dtype=float)
         T = np.asarray(T, dtype=float)
@@ -388,6 +388,16 @@ class TensionQP:
             return bool(np.all(side[held] * (g[held] - J[:, held].T @ nu) >= -mu_tol))
 
         inside = side == 0
+        if np.count_nonzero(inside) >= 6:  # the common case first: regular, strongly active
+            Si = scaled[:, inside]
+            M = Si @ Si.T
+            eig = np.linalg.eigvalsh(M)
+            if eig[0] > 1e-18 * eig[-1]:  # singular values within 1e-9 of the largest
+                nu = np.linalg.solve(J[:, inside] @ J[:, inside].T, J[:, inside] @ g[inside])
+                mu = side * (g - J.T @ nu)  # on the cables inside: 0 (side 0)
+                stationary = np.abs(g[inside] - J[:, inside].T @ nu).max() <= mu_tol
+                if stationary and np.all(mu[~inside] > mu_tol):
+                    return ActiveSetStructure(side, 6, [side.copy()], rtol)
         r = rank(inside)
         bound = np.flatnonzero(~inside)
         pieces = []
@@ -397,11 +407,6 @@ class TensionQP:
                 free[list(released)] = True
                 if meets(free):
                     pieces.append(np.where(free, 0, side).astype(np.int8))
-            if size == 0 and pieces and r == 6:
-                nu = np.linalg.lstsq(J[:, inside].T, g[inside], rcond=None)[0]
-                mu = side[bound] * (g[bound] - J[:, bound].T @ nu)
-                if np.all(mu > mu_tol):  # strongly active and regular: the only piece
-                    break
         return ActiveSetStructure(side, r, pieces, rtol)
 
     # A singular system's NaN is expected and rejected; as a decorator errstate costs ~0.5 µs
