@@ -2,7 +2,7 @@
 
 The regulating loop holds the end-effector at a fixed desired position p_d (q_d = p_d,
 q̇_d = q̈_d = 0 in eq. 24): computed torque → tension allocation → plant, built by
-`c4drake.simulation.add_control_loop` exactly as the simulated diagram. Its linearisation is
+`c4drake.builders.add_control_loop` exactly as the simulated diagram. Its linearisation is
 Drake's: `Linearize` on AutoDiffXd through every system (the allocator's QP differentiated on its
 active set, `TensionAllocator.differentiable_tensions`).
 
@@ -36,7 +36,7 @@ from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplex
 
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
-from c4drake.simulation import add_control_loop, make_controller, make_plant
+from c4drake.builders import add_control_loop, make_controller, make_plant, set_rest_state
 from c4drake.control_law import ControllerGains
 from c4drake.systems.tension_allocator import STATUS_NAMES
 from c4drake.tensions import NonSmoothAllocation
@@ -107,21 +107,14 @@ def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
 
 
 def _rest_state(regulator: Regulator, context) -> None:
-    """The end-effector at rest at p_d; an elastic plant's reels wound to carry the tensions the
-    controller and allocator command there (the exact model's equilibrium)."""
+    """The end-effector at rest at p_d, the cables carrying the tensions the controller and
+    allocator command there (the exact model's equilibrium)."""
     plant, p = regulator.plant, regulator.position
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    if not hasattr(plant, "SetStaticEquilibrium"):
-        plant.SetState(plant_context, p)
-        return
-    x_ee = np.concatenate([p, np.zeros(9)])
-    controller_context = regulator.controller.GetMyContextFromRoot(context)
-    w = regulator.controller.GetOutputPort("desired_wrench")
-    allocator = regulator.allocator
     plant.SetState(plant_context, p)
-    wrench = w.Eval(controller_context)
-    tensions = allocator.allocate(allocator.jacobian(x_ee), wrench).tensions
-    plant.SetStaticEquilibrium(plant_context, p, np.maximum(tensions, 0.0))
+    wrench = regulator.controller.GetOutputPort("desired_wrench").Eval(
+        regulator.controller.GetMyContextFromRoot(context))
+    set_rest_state(plant, regulator.allocator, plant_context, p, wrench)
 
 
 class SaturatedPoint(RuntimeError):
@@ -418,10 +411,11 @@ class ClosedLoopLinearizer:
         self.scenario = scenario
         self.gains = gains
         self.period = scenario.controller.period if period is None else float(period)
-        self.reuses_diagram = self.period == 0.0 and scenario.plant.model == "rigid"
+        self.regulator = build_regulator(scenario, scenario.start_position(), gains)
+        self.reuses_diagram = (self.period == 0.0
+                               and not self.regulator.plant.cable.built_for_reference)
         if not self.reuses_diagram:
             return
-        self.regulator = build_regulator(scenario, scenario.start_position(), gains)
         diagram = self.regulator.diagram
         self._context = diagram.CreateDefaultContext()
         diagram.get_input_port(0).FixValue(self._context, np.zeros(6))

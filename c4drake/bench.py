@@ -360,7 +360,7 @@ def _drake_lap(scenario, chunk=1.0):
     evaluations, final state)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-    from c4drake.simulation import build_closed_loop
+    from c4drake.builders import build_closed_loop
 
     loop = build_closed_loop(scenario)
     simulator = Simulator(loop.diagram)

@@ -13,7 +13,7 @@ which answers for all m cables at once:
 - `state_derivatives(cable_state, tensions, command)`;
 - `rest_state(lengths, tensions)`: the cable state that carries `tensions` at rest;
 - `tensions_from_state`: True when the tensions depend on the state only (no feedthrough
-  from the command).
+  from the command); `built_for_reference`: True when the model is built for one reference pose.
 
 Every method works on float arrays and on object arrays of AutoDiffXd alike. A new cable model
 (a cable with mass and sag, say) is one new class here and its tests.
@@ -76,6 +76,9 @@ class CableModel:
     tensions_from_state = False
     #: Whether `tensions` reads the length rates (so the plant computes them only then).
     needs_length_rates = False
+    #: Whether the model is built for one reference pose (e.g. its unstretched lengths), so a
+    #: diagram linearised at another pose needs a model of its own.
+    built_for_reference = False
 
     def num_states(self, num_cables: int) -> int:
         return len(self.state_names) * num_cables
@@ -86,7 +89,8 @@ class CableModel:
     def state_derivatives(self, cable_state, tensions, command):
         return cable_state[:0]
 
-    def rest_state(self, lengths, tensions) -> np.ndarray:
+    def rest_state(self, lengths, tensions=None) -> np.ndarray:
+        """The cable state at rest with straight lengths L_k carrying `tensions` (N)."""
         return np.zeros(0)
 
     def slack(self, tensions, command) -> np.ndarray:
@@ -140,6 +144,7 @@ class ElasticWinchCable(CableModel):
     state_port = "reel_state"
     tensions_from_state = True
     needs_length_rates = True
+    built_for_reference = True
 
     def __init__(self, unstretched_lengths, axial_stiffness=1.45e6, damping=0.0,
                  reel_radius=0.1, reel_inertia=0.2):

@@ -7,7 +7,7 @@ import pytest
 
 from c4drake.plots.simulation import FIGURES, tension_figure
 from c4drake.scenario import load_scenario
-from c4drake.simulation import SimulationResult
+from c4drake.results import SimulationResult
 
 WALL = Path(__file__).resolve().parent.parent / "diagrams" / "contour_crafting_wall.yaml"
 

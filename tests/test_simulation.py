@@ -17,10 +17,11 @@ from pydrake.systems.analysis import SimulatorConfig
 from c4drake.commands import diagram as diagram_command
 from c4drake.commands import simulate as simulate_command
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
+from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.plots.simulation import save_plots
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
-from c4drake.simulation import _ProgressBar, simulate, slack_events, write_result
+from c4drake.results import slack_events, write_result
+from c4drake.simulation import _ProgressBar, simulate
 from c4drake.systems.tension_allocator import STATUS_NAMES
 from c4drake.trajectories import CircleTrajectory
 
@@ -173,7 +174,7 @@ def test_slack_events():
     t = np.array([0.0, 0.1, 0.2, 0.3])
     tensions = np.ones((4, 12))
     tensions[1:3, 9] = 0.0
-    events = slack_events(t, tensions)
+    events = slack_events(t, tensions, C4_CABLE_NAMES)
     assert [(e.time, e.cable, e.slack) for e in events] == [(0.1, "6", True), (0.3, "6", False)]
 
 

@@ -51,7 +51,7 @@ def render(dot_text: str, fmt: str) -> bytes:
 def run(args) -> int:
     from c4drake.io import atomic_path, output_lock
     from c4drake.scenario import load_scenario
-    from c4drake.simulation import build_closed_loop
+    from c4drake.builders import build_closed_loop
 
     output = args.output if args.output is not None else args.scenario.with_suffix(".svg")
     fmt = output.suffix.lstrip(".").lower()

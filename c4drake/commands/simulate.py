@@ -49,7 +49,7 @@ def _write_set(result, folder, plots: bool):
     Returns (summary, why the set is incomplete or "")."""
     from c4drake.io import pending_interrupt, save_figure, write_text
     from c4drake.plots.simulation import FIGURES
-    from c4drake.simulation import write_result
+    from c4drake.results import write_result
 
     staging = folder.staging
     write_result(result, staging)

@@ -181,9 +181,10 @@ def CablePlant_(T):
                                 else np.asarray(cable_state, dtype=float).reshape(n)])
             context.get_mutable_continuous_state_vector().SetFromVector(x)
 
-        def SetStaticEquilibrium(self, context, p, tensions):
+        def SetStaticEquilibrium(self, context, p, tensions=None):
             """At rest at P = p, orientation zero, the cables' state set to carry `tensions`
-            (`CableModel.rest_state`; nothing for ideal cables, whose tension is commanded)."""
+            (`CableModel.rest_state`; none needed for ideal cables, whose tension is the
+            command)."""
             lengths = self._geometry.cable_lengths(vector3(p, "position"))
             self.SetState(context, p, cable_state=self._cable.rest_state(lengths, tensions))
 

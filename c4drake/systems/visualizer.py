@@ -620,7 +620,7 @@ def add_visualizer(builder, plant, geometry=None, meshcat=None, trajectory=None,
 
 
 def replay_result(result, meshcat=None, config=None):
-    """Records a finished simulation (a `c4drake.simulation.SimulationResult`) into Meshcat from
+    """Records a finished simulation (a `c4drake.results.SimulationResult`) into Meshcat from
     its logs, without simulating again, and returns the visualiser (e.g. for `static_html()`).
 
     A frame per log sample, at most 60 per second: `config.publish_period` is set to the log
