@@ -564,7 +564,7 @@ _LINEARIZER = None
 def _poles_init(path):
     """Per process: the scenario's `ClosedLoopLinearizer` (its diagram built once)."""
     global _LINEARIZER
-    from c4drake.analysis import ClosedLoopLinearizer
+    from c4drake.studies.linearization import ClosedLoopLinearizer
     from c4drake.scenario import load_scenario
     _LINEARIZER = ClosedLoopLinearizer(load_scenario(path))
 
@@ -581,7 +581,7 @@ def _worker_ready(_):
 
 def _poles_rebuilt(scenario):
     """`closed_loop_poles`: the diagram built and converted to AutoDiffXd for every point."""
-    from c4drake.analysis import closed_loop_poles
+    from c4drake.studies.linearization import closed_loop_poles
     return lambda position: closed_loop_poles(scenario, position)
 
 
@@ -594,7 +594,7 @@ def linearisation_points(quick=False):
 
 
 def w3_linearisation(quick=False) -> Workload:
-    """W3: closed-loop poles at workspace points with `c4drake.analysis.ClosedLoopLinearizer`,
+    """W3: closed-loop poles at workspace points with `c4drake.studies.linearization.ClosedLoopLinearizer`,
     on one process and on a process pool over all cores; baseline `closed_loop_poles`, which
     builds the diagram for every point."""
     workload = Workload("W3", "linearisation (closed-loop poles, item = one point)")

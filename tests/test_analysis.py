@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c4drake import analysis as an
+from c4drake.studies import executors, gain_sweep as gs, linearization as an
 from c4drake.scenario import load_scenario
 from c4drake.statics import GRAVITY
 from c4drake.control_law import ControllerGains
@@ -200,13 +200,13 @@ def test_sampled_stability_limit_is_omega_n_dt_1_for_critical_damping():
     a < min(1/ζ, 4ζ); for ζ = 1, ω_n Δt < 1 (to 1e-3: the held tensions' geometric stiffness)."""
     point = an.OperatingPoint(scenario(t_min=100.0), [0.0, 8.0, 3.0])
     for dt, zeta in [(1e-3, 1.0), (1e-2, 1.0), (1e-2, 0.4)]:
-        limit = an.largest_stable_omega_n(point, zeta, dt, (10.0, 20.0), rtol=1e-6)
+        limit = gs.largest_stable_omega_n(point, zeta, dt, (10.0, 20.0), rtol=1e-6)
         assert limit == pytest.approx(min(1.0 / zeta, 4.0 * zeta) / dt, rel=1e-3)
 
 
 def test_continuous_rigid_exact_loop_is_stable_for_every_gain():
     point = an.OperatingPoint(scenario(), [0.0, 0.0, 3.0])
-    assert an.largest_stable_omega_n(point, 1.0, 0.0, (10.0, 100.0), omega_max=1e4) == np.inf
+    assert gs.largest_stable_omega_n(point, 1.0, 0.0, (10.0, 100.0), omega_max=1e4) == np.inf
 
 
 def test_model_error_moves_equilibrium_and_poles():
@@ -257,7 +257,7 @@ def test_elastic_default_cable_loses_stability_at_low_gain():
     s = scenario(t_min=100.0)
     s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, model="elastic"))
     point = an.OperatingPoint(s, [15.0, 0.0, 3.0])
-    limit = an.largest_stable_omega_n(point, 1.0, 0.0, (1.0, 2.0, 5.0))
+    limit = gs.largest_stable_omega_n(point, 1.0, 0.0, (1.0, 2.0, 5.0))
     assert 1.0 < limit < 10.0
 
 
@@ -266,11 +266,11 @@ def test_sweep_is_identical_on_a_process_pool_and_on_dask():
     s = scenario(t_min=100.0)
     positions = [[15.0, 0.0, 3.0], [0.0, 0.0, 3.0]]
     args = (s, positions, [20.0, 300.0], [1.0])
-    pool = an.gain_sweep(*args, period=0.005)
+    pool = gs.gain_sweep(*args, period=0.005)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        dask = an.gain_sweep(*args, executor=client.get_executor(), period=0.005)
+        dask = gs.gain_sweep(*args, executor=client.get_executor(), period=0.005)
     for name in ("poles", "margin", "stable", "min_damping_ratio", "largest_stable_omega_n"):
         np.testing.assert_array_equal(getattr(dask, name), getattr(pool, name))
     np.testing.assert_allclose(pool.largest_stable_omega_n, 1.0 / 0.005, rtol=1e-3)
@@ -279,13 +279,13 @@ def test_sweep_is_identical_on_a_process_pool_and_on_dask():
 
 SWEEP_451 = """
 import numpy as np
-from c4drake import analysis as an
+from c4drake.studies import executors, gain_sweep as gs, linearization as an
 from c4drake.scenario import load_scenario
-an.TASKS_PER_WORKER = 100
+executors.TASKS_PER_WORKER = 100
 s = load_scenario({path!r})
-positions = an.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)
-executor = an.default_executor(2)
-sweep = an.gain_sweep(s, positions, [50.0], [1.0], executor=executor)
+positions = gs.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)
+executor = executors.default_executor(2)
+sweep = gs.gain_sweep(s, positions, [50.0], [1.0], executor=executor)
 executor.shutdown()
 print(len(positions), int(sweep.stable.sum()), getattr(executor, "pools_started", -1))
 """

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from c4drake import analysis as an
+from c4drake.studies import linearization as an
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import CableConfig, load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench

@@ -192,7 +192,7 @@ COMMANDS = {  # command line without the destination, the function that does the
     "simulate": (["simulate", str(RAMP), "--no-progress", "--out"], "c4drake.simulation.simulate"),
     "statics": (["statics", "--out"], "c4drake.statics_report.circle_study"),
     "workspace": (["workspace", str(RAMP), "--out"], "c4drake.workspace.feasible_map"),
-    "gains": (["gains", str(RAMP), "--out"], "c4drake.analysis.gain_sweep"),
+    "gains": (["gains", str(RAMP), "--out"], "c4drake.studies.gain_sweep.gain_sweep"),
     "diagram": (["diagram", str(RAMP), "-o"], "c4drake.builders.build_closed_loop"),
 }
 

@@ -60,7 +60,7 @@ def run(args) -> int:
 
 
 def _run(args, out) -> int:
-    from c4drake import analysis as an
+    from c4drake.studies import executors, gain_sweep as gs, linearization as an
     from c4drake.io import write_text
     from c4drake.scenario import load_scenario
 
@@ -70,7 +70,7 @@ def _run(args, out) -> int:
         raise InputError(f"--workers {args.workers}: must be ≥ 1")
     scenario = load_scenario(args.scenario, args.overrides)
     centre, radius = _layer(scenario)
-    positions = an.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
+    positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
     executor = client = None
     if args.dask is not None:
         try:
@@ -81,9 +81,9 @@ def _run(args, out) -> int:
         client = Client(args.dask)
         executor = client.get_executor()
     elif args.workers is not None:
-        executor = an.default_executor(args.workers)
+        executor = executors.default_executor(args.workers)
     try:
-        sweep = an.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
+        sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
                               period=args.period, omega_max=LIMIT_SEARCH_MAX)
     finally:
         if client is not None:

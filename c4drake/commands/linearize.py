@@ -34,7 +34,7 @@ def _refuse_outside(scenario, at) -> None:
 
 
 def run(args) -> int:
-    from c4drake import analysis as an
+    from c4drake.studies import linearization as an
     from c4drake.scenario import load_scenario
     from c4drake.tensions import NonSmoothAllocation
 

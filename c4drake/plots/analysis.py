@@ -1,4 +1,4 @@
-"""Figures of the gain analysis (`c4drake.analysis`): pole maps, stable regions, responses."""
+"""Figures of the gain analysis (`c4drake.studies.linearization`, `c4drake.studies.gain_sweep`): pole maps, stable regions, responses."""
 
 from __future__ import annotations
 
