@@ -126,7 +126,8 @@ def make_faults(scenario: Scenario) -> CableFaults:
     """The scenario's `faults` as a `CableFaults` system (a stuck winch's rope: `plant.cable`)."""
     cable = scenario.plant.cable
     return CableFaults(scenario.geometry,
-                       [(f.kind, f.index, f.time, f.offset, f.rate) for f in scenario.faults],
+                       [(f.kind, scenario.geometry.cable_names.index(str(f.cable)), f.time,
+                         f.offset, f.rate) for f in scenario.faults],
                        scenario.plant.reel_radius, cable.axial_stiffness(), cable.damping_ratio,
                        scenario.plant.mass)
 

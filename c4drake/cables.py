@@ -31,7 +31,13 @@ from c4drake.validation import one_of, positive_number, vector
 #: slack whatever the round-off in its stretch.
 SLACK_TENSION = 1e-6
 
+#: What drives an ideal cable: its tension, or its reel's torque τ = r T (eq. 5, 12).
 ACTUATIONS = ("tensions", "torques")
+#: The default: reel torques, the paper's control variables (section 2.1).
+DEFAULT_ACTUATION = "torques"
+#: The faults a cable can suffer (`c4drake.systems.cable_faults`).
+CABLE_BREAK, WINCH_STICK, SENSOR_DRIFT = "cable_break", "winch_stick", "sensor_drift"
+FAULT_KINDS = (CABLE_BREAK, WINCH_STICK, SENSOR_DRIFT)
 
 
 def wire_rope_axial_stiffness(diameter, modulus, fill_factor) -> float:
@@ -106,7 +112,7 @@ class IdealCable(CableModel):
     (eq. 9), or with T = τ / r for a reel torque τ (eq. 12, `actuation="torques"`); it cannot
     push, so T = max(command, 0). No state of its own."""
 
-    def __init__(self, reel_radius: float = 0.1, actuation: str = "tensions"):
+    def __init__(self, reel_radius: float = 0.1, actuation: str = DEFAULT_ACTUATION):
         self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
         self.actuation = one_of(actuation, "actuation", ACTUATIONS)
         self.command_port = "cable_tensions" if actuation == "tensions" else "actuator_torques"

@@ -19,6 +19,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from c4drake.cables import (ACTUATIONS, DEFAULT_ACTUATION, FAULT_KINDS, SENSOR_DRIFT,
+                            wire_rope_axial_stiffness)
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
@@ -81,7 +83,7 @@ class CableConfig:
 
     def axial_stiffness(self) -> float:
         """EA = E f π d² / 4, N."""
-        return self.modulus * self.fill_factor * np.pi * self.diameter**2 / 4.0
+        return wire_rope_axial_stiffness(self.diameter, self.modulus, self.fill_factor)
 
 
 PLANT_MODELS = ("rigid", "elastic")
@@ -100,7 +102,7 @@ class PlantConfig:
     inertia: Optional[list[float]] = None
     cg_offset: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     reel_radius: float = 0.1
-    actuation: str = "torques"
+    actuation: str = DEFAULT_ACTUATION
     model: str = "rigid"
     cable: CableConfig = dataclasses.field(default_factory=CableConfig)
 
@@ -110,9 +112,7 @@ class PlantConfig:
             inertia_matrix(self.inertia, "plant.inertia")
         vector3(self.cg_offset, "plant.cg_offset")
         positive_number(self.reel_radius, "plant.reel_radius", "m")
-        if self.actuation not in ("torques", "tensions"):
-            raise InputError(f"plant.actuation = {self.actuation!r}: must be 'torques' or "
-                             "'tensions'")
+        one_of(self.actuation, "plant.actuation", ACTUATIONS)
         if self.model not in PLANT_MODELS:
             raise InputError(f"plant.model = {self.model!r}: must be one of "
                              f"{', '.join(PLANT_MODELS)}")
@@ -257,7 +257,6 @@ class AllocatorConfig:
         return None if value is None else vector(value, f"allocator.{name}", size, "")
 
 
-FAULT_KINDS = ("cable_break", "winch_stick", "sensor_drift")
 
 
 @dataclasses.dataclass
@@ -280,20 +279,16 @@ class FaultConfig:
     offset: float = 0.0
     rate: float = 0.0
 
-    def validate(self, where: str = "faults[0]", names=C4_CABLE_NAMES) -> None:
+    def validate(self, names, where: str = "faults[0]") -> None:
         one_of(self.kind, f"{where}.kind", FAULT_KINDS)
         if str(self.cable) not in names:
             raise InputError(f"{where}.cable = {self.cable!r}: must be one of {', '.join(names)}")
         finite_number(self.time, f"{where}.time", "s", 0.0)
         finite_number(self.offset, f"{where}.offset", "N")
         finite_number(self.rate, f"{where}.rate", "N/s")
-        if self.kind != "sensor_drift" and (self.offset != 0.0 or self.rate != 0.0):
+        if self.kind != SENSOR_DRIFT and (self.offset != 0.0 or self.rate != 0.0):
             raise InputError(f"{where}.offset/rate = {self.offset!r}/{self.rate!r}: only a "
                              "sensor_drift fault has them; must be 0")
-
-    @property
-    def index(self) -> int:
-        return C4_CABLE_NAMES.index(str(self.cable))
 
 
 @dataclasses.dataclass
@@ -346,7 +341,7 @@ class Scenario:
             where = f"faults[{k}]"
             if not isinstance(fault, FaultConfig):
                 raise InputError(f"{where} = {fault!r}: must be a fault (kind, cable, time, …)")
-            fault.validate(where)
+            fault.validate(self.geometry.cable_names, where)
             if fault.time >= duration:
                 raise InputError(f"{where}.time = {fault.time!r}: must be before the end of the "
                                  f"run, {duration:g} s")

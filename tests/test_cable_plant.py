@@ -77,7 +77,7 @@ def multibody_accelerations(x, tensions, inertia, cg_offset, external_wrench):
 ])
 def test_accelerations_match_multibody_plant(inertia, cg_offset, with_wrench):
     rng = np.random.default_rng(7)
-    plant = C4CablePlant(GEOMETRY, MASS, inertia, cg_offset=cg_offset)
+    plant = C4CablePlant(GEOMETRY, MASS, inertia, cg_offset=cg_offset, actuation="tensions")
     for _ in range(5):
         x = random_state(rng)
         tensions = rng.uniform(-500, 5000, 12)
@@ -93,7 +93,7 @@ def test_accelerations_match_multibody_plant(inertia, cg_offset, with_wrench):
 
 def test_zero_offset_reduces_to_paper_eq_9():
     # Translation only, ω = 0, CG at P: m ẍ = J T + m g and I ω̇ = rows 4–6 of J T (eq. 9).
-    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA)
+    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, actuation="tensions")
     x = np.r_[2.0, -3.0, 6.0, np.zeros(9)]
     tensions = np.linspace(200, 1400, 12)
     xdot = plant_derivatives(plant, x, tensions)
@@ -104,7 +104,7 @@ def test_zero_offset_reduces_to_paper_eq_9():
 
 
 def test_a_cable_cannot_push():
-    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET)
+    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET, actuation="tensions")
     x = random_state(np.random.default_rng(3))
     commanded = np.array([800, -50, 900, 0, 700, 650, -1e4, 500, -3, 120, 80, 60], dtype=float)
     clipped = np.where(commanded > 0, commanded, 0.0)
@@ -117,7 +117,7 @@ def test_a_cable_cannot_push():
                                   (commanded <= 0).astype(float))
     np.testing.assert_array_equal(plant.GetOutputPort("applied_tensions").Eval(context), clipped)
     # Every cable slack: free fall, a = g and α = 0 with the CG at P.
-    free = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA)
+    free = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, actuation="tensions")
     x[9:12] = 0.0
     xdot = plant_derivatives(free, x, -np.ones(12))
     np.testing.assert_allclose(xdot[6:12], [0, 0, -9.81, 0, 0, 0], rtol=0, atol=1e-12)
@@ -125,7 +125,7 @@ def test_a_cable_cannot_push():
 
 def test_torques_input_is_tension_times_reel_radius():
     r = 0.15
-    tension_plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET)
+    tension_plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET, actuation="tensions")
     torque_plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET,
                                 reel_radius=r, actuation="torques")
     assert torque_plant.get_input_port(0).get_name() == "actuator_torques"
@@ -141,9 +141,9 @@ def test_cable_lengths_and_pulley_heights_port():
     rng = np.random.default_rng(5)
     heights = np.array([2.0, 8.0, 15.0, 30.0])
     moved = GEOMETRY.with_lower_pulley_heights(heights)
-    fixed = C4CablePlant(moved, MASS, FULL_INERTIA, cg_offset=CG_OFFSET)
+    fixed = C4CablePlant(moved, MASS, FULL_INERTIA, cg_offset=CG_OFFSET, actuation="tensions")
     ported = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET,
-                          pulley_heights_port=True)
+                          pulley_heights_port=True, actuation="tensions")
     x = random_state(rng)
     tensions = rng.uniform(0, 3000, 12)
     np.testing.assert_allclose(plant_derivatives(ported, x, tensions, heights=heights),
@@ -159,7 +159,7 @@ def test_cable_lengths_and_pulley_heights_port():
 
 
 def test_ee_state_is_not_direct_feedthrough():
-    plant = C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA, pulley_heights_port=True)
+    plant = C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA, pulley_heights_port=True, actuation="tensions")
     state = plant.GetOutputPort("ee_state").get_index()
     lengths = plant.GetOutputPort("cable_lengths").get_index()
     heights = plant.GetInputPort("lower_pulley_heights").get_index()
@@ -176,7 +176,7 @@ def test_ee_state_is_not_direct_feedthrough():
 
 
 def test_autodiff_derivatives_match_finite_differences():
-    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET)
+    plant = C4CablePlant(GEOMETRY, MASS, FULL_INERTIA, cg_offset=CG_OFFSET, actuation="tensions")
     ad_plant = plant.ToAutoDiffXd()
     rng = np.random.default_rng(13)
     x = random_state(rng)
@@ -217,7 +217,7 @@ def test_bad_arguments_raise_input_error(kwargs, field):
 
 
 def test_non_finite_tension_raises_input_error():
-    plant = C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA)
+    plant = C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA, actuation="tensions")
     x = np.r_[0.0, 0.0, 5.0, np.zeros(9)]
     with pytest.raises(InputError, match="cable_tensions"):
         plant_derivatives(plant, x, np.r_[np.nan, np.ones(11)])

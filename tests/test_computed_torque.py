@@ -103,7 +103,7 @@ def test_controller_linearises_the_plant(inertia, cg_offset):
     gains = ControllerGains(kp=[100.0, 144.0, 81.0], kv=[20.0, 24.0, 18.0],
                             kp_rotation=[50.0, 60.0, 70.0], kv_rotation=[15.0, 16.0, 17.0])
     controller = ComputedTorqueController(MASS, inertia, cg_offset, gains)
-    plant = C4CablePlant(GEOMETRY, MASS, inertia, cg_offset=cg_offset)
+    plant = C4CablePlant(GEOMETRY, MASS, inertia, cg_offset=cg_offset, actuation="tensions")
     controller_context = controller.CreateDefaultContext()
     plant_context = plant.CreateDefaultContext()
     rng = np.random.default_rng(17)
@@ -172,7 +172,7 @@ def test_autodiff_controller_matches_finite_differences():
 
 def closed_loop(p_d, x0, gains, moment=None, duration=1.5):
     builder = DiagramBuilder()
-    plant = builder.AddSystem(C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA))
+    plant = builder.AddSystem(C4CablePlant(GEOMETRY, MASS, CUBE_INERTIA, actuation="tensions"))
     controller = builder.AddSystem(ComputedTorqueController(MASS, CUBE_INERTIA, gains=gains))
     allocator = builder.AddSystem(PinvAllocator())
     for name, value in (("desired_position", p_d), ("desired_velocity", np.zeros(3)),

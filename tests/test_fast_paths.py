@@ -94,7 +94,7 @@ def test_plant_float_derivatives_equal_its_autodiff_values(rng):
     """The rigid plant's float fast path against its generic AutoDiffXd path (values only),
     with the external wrench connected and with CG offset."""
     plant = C4CablePlant(GEOMETRY, mass=101.9, inertia=[30.0, 35.0, 40.0],
-                         cg_offset=[0.02, -0.03, 0.1])
+                         cg_offset=[0.02, -0.03, 0.1], actuation="tensions")
     plant_ad = plant.ToAutoDiffXd()
     context, context_ad = plant.CreateDefaultContext(), plant_ad.CreateDefaultContext()
     for _ in range(20):

@@ -152,7 +152,7 @@ def balancing_tensions():
 def run(tmp_path_factory):
     tensions = balancing_tensions()
     builder = DiagramBuilder()
-    plant = builder.AddSystem(C4CablePlant(GEOMETRY, PAPER_MASS, [PAPER_MASS / 6.0] * 3))
+    plant = builder.AddSystem(C4CablePlant(GEOMETRY, PAPER_MASS, [PAPER_MASS / 6.0] * 3, actuation="tensions"))
     source = builder.AddSystem(ConstantVectorSource(tensions))
     builder.Connect(source.get_output_port(), plant.get_input_port(0))
     config = VisualizerConfig(publish_period=PERIOD, tension_bin_edges=EDGES,
@@ -385,7 +385,7 @@ def test_contour_wall_bead_is_laid_as_printed():
                                  base_height=3.0, ramp_time=0.5)
     meshcat = Meshcat()
     builder = DiagramBuilder()
-    plant = builder.AddSystem(C4CablePlant(GEOMETRY, PAPER_MASS, [PAPER_MASS / 6.0] * 3))
+    plant = builder.AddSystem(C4CablePlant(GEOMETRY, PAPER_MASS, [PAPER_MASS / 6.0] * 3, actuation="tensions"))
     config = VisualizerConfig(publish_period=PERIOD, trail_spacing=0.2)
     visualizer = add_visualizer(builder, plant, meshcat=meshcat, trajectory=wall, config=config)
     visualizer.Reset()

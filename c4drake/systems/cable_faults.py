@@ -12,13 +12,11 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.cables import cable_damping
+from c4drake.cables import CABLE_BREAK, SENSOR_DRIFT, WINCH_STICK, cable_damping
 from c4drake.geometry import unit_vectors
 from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                 VELOCITY, cross_rows, rotation_matrix)
 
-#: Fault kinds, as `c4drake.scenario.FaultConfig.kind`.
-CABLE_BREAK, WINCH_STICK, SENSOR_DRIFT = "cable_break", "winch_stick", "sensor_drift"
 
 #: A period longer than any run: Drake has no one-shot timed event, so a periodic update with
 #: this period and the fault time as its offset fires once.

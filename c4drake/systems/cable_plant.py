@@ -17,7 +17,7 @@ from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.cables import CableModel, ElasticWinchCable, IdealCable
+from c4drake.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
 from c4drake.errors import InputError
 from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
                               cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
@@ -299,7 +299,7 @@ CablePlant = CablePlant_[None]
 
 
 def C4CablePlant(geometry, mass, inertia, cg_offset=(0.0, 0.0, 0.0), reel_radius=0.1,
-                 actuation="tensions", pulley_heights_port=False):
+                 actuation=DEFAULT_ACTUATION, pulley_heights_port=False):
     """The paper's plant: `CablePlant` on ideal (rigid, massless) cables, driven by tensions or
     by reel torques T = τ / r (eq. 12)."""
     return CablePlant(geometry, mass, inertia, IdealCable(reel_radius, actuation), cg_offset,
