@@ -11,7 +11,7 @@ from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS
-from c4drake.systems.cable_plant import C4CablePlant
+from c4drake.systems.cable_plant import C4CablePlant, ElasticCablePlant
 
 GEOMETRY = C4Geometry()
 MASS = PAPER_MASS
@@ -221,3 +221,33 @@ def test_non_finite_tension_raises_input_error():
     x = np.r_[0.0, 0.0, 5.0, np.zeros(9)]
     with pytest.raises(InputError, match="cable_tensions"):
         plant_derivatives(plant, x, np.r_[np.nan, np.ones(11)])
+
+
+def test_rigid_body_is_a_context_parameter(rng):
+    """One plant with the end-effector's mass, inertia and CG set in its Context gives the
+    derivatives of a plant built with them, float and AutoDiffXd alike (ideal and elastic)."""
+    body = (1.2 * MASS, FULL_INERTIA * 1.3, CG_OFFSET)
+    lengths = GEOMETRY.cable_lengths([2.0, 1.0, 20.0]) * 0.999
+    for make in (lambda *b: C4CablePlant(GEOMETRY, *b, actuation="tensions"),
+                 lambda *b: ElasticCablePlant(GEOMETRY, *b[:2], lengths, b[2])):
+        default, built = make(MASS, FULL_INERTIA, np.zeros(3)), make(*body)
+        for plant, reference in ((default, built), (default.ToAutoDiffXd(),
+                                                    built.ToAutoDiffXd())):
+            contexts = plant.CreateDefaultContext(), reference.CreateDefaultContext()
+            x = np.concatenate([[2.0, 1.0, 20.0], 0.05 * rng.normal(size=3), rng.normal(size=6),
+                                np.zeros(contexts[0].num_continuous_states() - 12)])
+            command = rng.uniform(100.0, 300.0, 12)
+            for system, context in zip((plant, reference), contexts):
+                context.SetContinuousState(x)
+                system.get_input_port(0).FixValue(context, command)
+            before = plant.EvalTimeDerivatives(contexts[0]).CopyToVector().copy()
+            plant.SetRigidBody(contexts[0], *body)
+            after, expected = (s.EvalTimeDerivatives(c).CopyToVector()
+                               for s, c in zip((plant, reference), contexts))
+            if after.dtype == object:
+                after, expected, before = (np.array([v.value() for v in a])
+                                           for a in (after, expected, before))
+            np.testing.assert_allclose(after, expected, rtol=1e-13, atol=1e-12)
+            assert np.abs(after - before).max() > 1e-3
+            mass, inertia, cg = plant.GetRigidBody(contexts[0])
+            assert float(getattr(mass, "value", lambda: mass)()) == body[0]

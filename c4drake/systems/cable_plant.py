@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.math import RollPitchYaw_
-from pydrake.systems.framework import LeafSystem_
+from pydrake.common.value import AbstractValue
+from pydrake.math import RollPitchYaw_, inv
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
@@ -62,8 +63,10 @@ def CablePlant_(T):
         Cable k pulls with the cable model's tension T_k ≥ 0 along L̂_k at the current pose,
         rotation included; its wrench is J(p, R) T with the structure matrix of eq. 4.
         `cg_offset` is the CG relative to P in the end-effector frame (^P P_CG of eq. 2 at zero
-        orientation), `inertia` (3 moments or 3 × 3) is about the CG, in the end-effector frame.
-        `ee_state` is a function of the state only. The roll-pitch-yaw rates are singular at
+        orientation), `inertia` (3 moments or 3 × 3) is about the CG, in the end-effector frame;
+        the three are a numeric parameter of the Context (`SetRigidBody`; the constructor's values
+        are the defaults), so that one diagram serves a sweep over them. `ee_state` is a function
+        of the state only. The roll-pitch-yaw rates are singular at
         pitch = ±π/2.
         """
 
@@ -88,7 +91,6 @@ def CablePlant_(T):
             self._cable = copy.deepcopy(cable)
             self._mass = positive_number(mass, "mass", "kg")
             self._inertia = inertia_matrix(inertia)
-            self._inertia_inverse = np.linalg.inv(self._inertia)
             self._cg_offset = vector3(cg_offset, "cg_offset")
             self._pulley_heights_port = bool(pulley_heights_port)
             self._anchors = np.array(geometry.anchor_points(), dtype=float)
@@ -99,8 +101,14 @@ def CablePlant_(T):
             self._fast = isinstance(self._cable, IdealCable)
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body_points.T)
-            self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
             self._zero_wrench = np.zeros(6)
+            self._body_index = self.DeclareNumericParameter(BasicVector_[T](np.concatenate(
+                [[self._mass], self._inertia.reshape(9), self._cg_offset])))
+            if T is float:
+                self._fast_model = self.DeclareCacheEntry(
+                    "rigid_body_model", ValueProducer(
+                        allocate=lambda: AbstractValue.Make(None), calc=self._calc_fast_model),
+                    prerequisites_of_calc={self.all_parameters_ticket()})
 
             num_cable_states = self._cable.num_states(m)
             self._state_index = self.DeclareContinuousState(NUM_EE_STATES + num_cable_states)
@@ -144,6 +152,7 @@ def CablePlant_(T):
 
         @property
         def mass(self) -> float:
+            """The default mass (the Context's may differ: `GetRigidBody`)."""
             return self._mass
 
         @property
@@ -158,6 +167,21 @@ def CablePlant_(T):
         @property
         def reel_radius(self) -> float:
             return self._cable.reel_radius
+
+        def SetRigidBody(self, context, mass, inertia, cg_offset=(0.0, 0.0, 0.0)) -> None:
+            """Set the end-effector's mass, inertia (about the CG) and CG offset in `context`."""
+            context.get_mutable_numeric_parameter(self._body_index).SetFromVector(
+                np.concatenate([[positive_number(mass, "mass", "kg")],
+                                inertia_matrix(inertia).reshape(9), vector3(cg_offset, "cg_offset")]))
+
+        def GetRigidBody(self, context):
+            """(mass, inertia 3 × 3, cg_offset) in `context`."""
+            parameter = context.get_numeric_parameter(self._body_index)
+            p = parameter.get_value() if T is float else parameter.CopyToVector()
+            return p[0], p[1:10].reshape(3, 3), p[10:13]
+
+        def _calc_fast_model(self, context, value):
+            value.set_value(RigidBodyModel(*self.GetRigidBody(context)))
 
         def get_command_input_port(self):
             """`cable_tensions` or `actuator_torques`, whichever the cable model takes."""
@@ -231,9 +255,10 @@ def CablePlant_(T):
             wrench = structure_matrix(unit, arms) @ tensions + external_wrench(
                 self._wrench_port, context, self._zero_wrench)
             omega = x[ANGULAR_VELOCITY]
-            a, alpha = rigid_body_acceleration(R, omega, wrench, self._mass, self._inertia,
-                                               self._cg_offset,
-                                               inertia_inverse=self._inertia_inverse)
+            mass, inertia, cg_offset = self.GetRigidBody(context)
+            a, alpha = rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset,
+                                               inertia_inverse=(np.linalg.inv(inertia) if T is float
+                                                                else inv(inertia)))
             rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(omega)
             derivatives.get_mutable_vector().SetFromVector(np.concatenate([
                 x[VELOCITY], rpy_dot, a, alpha,
@@ -263,7 +288,7 @@ def CablePlant_(T):
                 f = (f[0] + f0, f[1] + f1, f[2] + f2)
                 moment = (moment[0] + m0, moment[1] + m1, moment[2] + m2)
             omega = (wx, wy, wz)
-            a, alpha = self._model.acceleration(R, omega, f, moment)
+            a, alpha = self._fast_model.Eval(context).acceleration(R, omega, f, moment)
             derivatives.SetFromVector(np.array(
                 (vx, vy, vz) + rpy_rates((roll, pitch, yaw), omega) + a + alpha))
 
