@@ -1,4 +1,5 @@
-"""Figures of the gain analysis (`c4drake.studies.linearization`, `c4drake.studies.gain_sweep`): pole maps, stable regions, responses."""
+"""Figures of the gain analysis (`c4drake.studies.linearization`, `c4drake.studies.gain_sweep`):
+pole maps, stable regions, responses."""
 
 from __future__ import annotations
 
@@ -14,6 +15,25 @@ def _figure(**kwargs):
     import matplotlib.pyplot as plt
 
     return plt.subplots(**kwargs)
+
+
+#: The paper's two high-gain designs, ω_n (rad/s), marked on the stability plots.
+PAPER_OMEGA_N = (50.0, 250.0)
+
+
+def _mark_paper_gains(ax, vertical):
+    for omega in PAPER_OMEGA_N:
+        (ax.axvline if vertical else ax.axhline)(omega, color="r", ls=":", lw=0.8)
+
+
+def _finish(fig, ax, xlabel, ylabel, title, path, legend_size=8):
+    """Labels, log grid and legend, then the figure saved to `path` (130 dpi)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=legend_size)
+    return save_figure(fig, path, dpi=130)
 
 
 def plot_pole_map(sweep, path, omega_index=None, zeta_index=0):
@@ -56,19 +76,14 @@ def plot_largest_stable(sweep, path):
             value = np.where(np.isinf(sweep.largest_stable_omega_n[at, j]), np.nan,
                              sweep.largest_stable_omega_n[at, j])
             ax.plot(radius[at], value, "o", label=f"z = {z:g} m, ζ = {zeta:g}")
-    for omega in (50.0, 250.0):
-        ax.axhline(omega, color="r", ls=":", lw=0.8)
+    _mark_paper_gains(ax, vertical=False)
     ax.set_yscale("log")
-    ax.set_xlabel("distance from the frame axis (m)")
-    ax.set_ylabel("largest stable ω_n (rad/s)")
     title = "stability limit over the workspace (dotted: the paper's 50, 250 rad/s)"
     if unlimited:
         title += (f"\n{unlimited} of {sweep.largest_stable_omega_n.size} (point, ζ) stable up to "
                   "the search limit: not drawn")
-    ax.set_title(title)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    return save_figure(fig, path, dpi=130)
+    return _finish(fig, ax, "distance from the frame axis (m)", "largest stable ω_n (rad/s)",
+                   title, path)
 
 
 def plot_stable_region(periods, curves, path):
@@ -80,16 +95,11 @@ def plot_stable_region(periods, curves, path):
     for label, omega in curves.items():
         ax.plot(omega, periods * 1e3, "o-", label=label)
         ax.fill_betweenx(periods * 1e3, 0.0, omega, alpha=0.1)
-    for omega in (50.0, 250.0):
-        ax.axvline(omega, color="r", ls=":", lw=0.8)
+    _mark_paper_gains(ax, vertical=True)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("ω_n (rad/s)")
-    ax.set_ylabel("sample period Δt (ms)")
-    ax.set_title("stable (shaded, left of each curve) in the (ω_n, Δt) plane")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    return save_figure(fig, path, dpi=130)
+    return _finish(fig, ax, "ω_n (rad/s)", "sample period Δt (ms)",
+                   "stable (shaded, left of each curve) in the (ω_n, Δt) plane", path)
 
 
 def plot_stiffness_study(stiffness, heights, largest, path):
@@ -97,16 +107,11 @@ def plot_stiffness_study(stiffness, heights, largest, path):
     fig, ax = _figure(figsize=(6.5, 4.5))
     for k, z in enumerate(heights):
         ax.plot(np.asarray(stiffness) / 1e6, largest[k], "o-", label=f"z = {z:g} m")
-    for omega in (50.0, 250.0):
-        ax.axhline(omega, color="r", ls=":", lw=0.8)
+    _mark_paper_gains(ax, vertical=False)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("axial stiffness EA (MN)")
-    ax.set_ylabel("largest stable ω_n (rad/s)")
-    ax.set_title("stability limit against cable stiffness and height")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    return save_figure(fig, path, dpi=130)
+    return _finish(fig, ax, "axial stiffness EA (MN)", "largest stable ω_n (rad/s)",
+                   "stability limit against cable stiffness and height", path)
 
 
 def plot_frequency_response(omega, responses, path):
@@ -115,9 +120,5 @@ def plot_frequency_response(omega, responses, path):
     for label, H in responses.items():
         for i, axis in enumerate("xyz"):
             ax.loglog(omega, np.abs(H[:, i, i]), label=f"{label}, {axis}")
-    ax.set_xlabel("ω (rad/s)")
-    ax.set_ylabel("|e / F_R| (m/N)")
-    ax.set_title("disturbance response: external force → position error")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    return save_figure(fig, path, dpi=130)
+    return _finish(fig, ax, "ω (rad/s)", "|e / F_R| (m/N)",
+                   "disturbance response: external force → position error", path, legend_size=7)

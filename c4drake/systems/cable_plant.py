@@ -13,9 +13,8 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw_, inv
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
@@ -26,6 +25,8 @@ from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, PO
                                 VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
                                 rigid_body_acceleration, rotation_rows,
                                 rpy_rates)
+from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
+                                        rigid_body_vector)
 from c4drake.validation import positive_number, vector3
 
 
@@ -102,13 +103,12 @@ def CablePlant_(T):
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body_points.T)
             self._zero_wrench = np.zeros(6)
-            self._body_index = self.DeclareNumericParameter(BasicVector_[T](np.concatenate(
-                [[self._mass], self._inertia.reshape(9), self._cg_offset])))
+            self._body_index = self.DeclareNumericParameter(BasicVector_[T](
+                rigid_body_vector(self._mass, self._inertia, self._cg_offset)))
             if T is float:
-                self._fast_model = self.DeclareCacheEntry(
-                    "rigid_body_model", ValueProducer(
-                        allocate=lambda: AbstractValue.Make(None), calc=self._calc_fast_model),
-                    prerequisites_of_calc={self.all_parameters_ticket()})
+                self._fast_model = declare_parameter_cache(
+                    self, "rigid_body_model",
+                    lambda context: RigidBodyModel(*self.GetRigidBody(context)))
 
             num_cable_states = self._cable.num_states(m)
             self._state_index = self.DeclareContinuousState(NUM_EE_STATES + num_cable_states)
@@ -171,17 +171,11 @@ def CablePlant_(T):
         def SetRigidBody(self, context, mass, inertia, cg_offset=(0.0, 0.0, 0.0)) -> None:
             """Set the end-effector's mass, inertia (about the CG) and CG offset in `context`."""
             context.get_mutable_numeric_parameter(self._body_index).SetFromVector(
-                np.concatenate([[positive_number(mass, "mass", "kg")],
-                                inertia_matrix(inertia).reshape(9), vector3(cg_offset, "cg_offset")]))
+                rigid_body_vector(mass, inertia, cg_offset))
 
         def GetRigidBody(self, context):
             """(mass, inertia 3 × 3, cg_offset) in `context`."""
-            parameter = context.get_numeric_parameter(self._body_index)
-            p = parameter.get_value() if T is float else parameter.CopyToVector()
-            return p[0], p[1:10].reshape(3, 3), p[10:13]
-
-        def _calc_fast_model(self, context, value):
-            value.set_value(RigidBodyModel(*self.GetRigidBody(context)))
+            return rigid_body(parameter_value(context, self._body_index, T))
 
         def get_command_input_port(self):
             """`cable_tensions` or `actuator_torques`, whichever the cable model takes."""

@@ -8,13 +8,14 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.control_law import ControllerGains, computed_torque, computed_torque_floats
 from c4drake.errors import InputError
 from c4drake.rigid_body import RigidBodyModel, inertia_matrix
+from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
+                                        rigid_body_vector)
 from c4drake.validation import positive_number, vector3
 
 
@@ -55,13 +56,11 @@ def ComputedTorqueController_(T):
             self._cg_offset = vector3(cg_offset, "controller cg_offset")
             self._gains_index = self.DeclareNumericParameter(
                 BasicVector_[T](np.concatenate(self._gains.diagonals())))
-            self._model_index = self.DeclareNumericParameter(BasicVector_[T](np.concatenate(
-                [[self._mass], self._inertia.reshape(9), self._cg_offset])))
+            self._model_index = self.DeclareNumericParameter(BasicVector_[T](
+                rigid_body_vector(self._mass, self._inertia, self._cg_offset)))
             if T is float:
-                self._fast_model = self.DeclareCacheEntry(
-                    "rigid_body_model", ValueProducer(
-                        allocate=lambda: AbstractValue.Make(None), calc=self._calc_fast_model),
-                    prerequisites_of_calc={self.all_parameters_ticket()})
+                self._fast_model = declare_parameter_cache(self, "rigid_body_model",
+                                                           self._fast_model_and_gains)
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
@@ -94,23 +93,18 @@ def ComputedTorqueController_(T):
         def SetModel(self, context, mass, inertia, cg_offset=(0.0, 0.0, 0.0)) -> None:
             """Set the controller's model of the end-effector in this controller's context."""
             context.get_mutable_numeric_parameter(self._model_index).SetFromVector(
-                np.concatenate([[positive_number(mass, "controller mass", "kg")],
-                                inertia_matrix(inertia, "controller inertia").reshape(9),
-                                vector3(cg_offset, "controller cg_offset")]))
+                rigid_body_vector(mass, inertia, cg_offset, "controller "))
 
         def _parameters(self, context, index):
-            parameter = context.get_numeric_parameter(index)
-            return parameter.get_value() if T is float else parameter.CopyToVector()
+            return parameter_value(context, index, T)
 
         def _model(self, context):
             """(mass, inertia 3 × 3, cg_offset) from the context."""
-            p = self._parameters(context, self._model_index)
-            return p[0], p[1:10].reshape(3, 3), p[10:13]
+            return rigid_body(self._parameters(context, self._model_index))
 
-        def _calc_fast_model(self, context, value):
-            mass, inertia, cg_offset = self._model(context)
+        def _fast_model_and_gains(self, context):
             kp, kv = np.split(self._parameters(context, self._gains_index), 2)
-            value.set_value((RigidBodyModel(mass, inertia, cg_offset), kp.tolist(), kv.tolist()))
+            return RigidBodyModel(*self._model(context)), kp.tolist(), kv.tolist()
 
         def _calc_desired_wrench(self, context, output):
             if T is float:

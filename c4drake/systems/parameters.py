@@ -1,0 +1,38 @@
+"""Numeric parameters of the systems' Contexts: the end-effector's rigid body (mass, inertia about
+the CG, CG offset) as one 13-vector, read for any scalar type, with a float cache built from it."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import ValueProducer
+
+from c4drake.rigid_body import inertia_matrix
+from c4drake.validation import positive_number, vector3
+
+
+def rigid_body_vector(mass, inertia, cg_offset, prefix: str = "") -> np.ndarray:
+    """[m, I (9, row-major, about the CG), c (3)], each checked (`prefix` names the owner)."""
+    return np.concatenate([[positive_number(mass, f"{prefix}mass", "kg")],
+                           inertia_matrix(inertia, f"{prefix}inertia").reshape(9),
+                           vector3(cg_offset, f"{prefix}cg_offset")])
+
+
+def rigid_body(vector):
+    """(mass, inertia 3 × 3, cg_offset) of a `rigid_body_vector`."""
+    return vector[0], vector[1:10].reshape(3, 3), vector[10:13]
+
+
+def parameter_value(context, index, scalar):
+    """The numeric parameter `index` of `context`: a view for float, a copy for AutoDiffXd."""
+    parameter = context.get_numeric_parameter(index)
+    return parameter.get_value() if scalar is float else parameter.CopyToVector()
+
+
+def declare_parameter_cache(system, description, calc):
+    """A cache entry holding `calc(context)` (any Python object), recomputed only when a
+    parameter changes."""
+    return system.DeclareCacheEntry(
+        description, ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                   calc=lambda context, value: value.set_value(calc(context))),
+        prerequisites_of_calc={system.all_parameters_ticket()})
