@@ -5,8 +5,8 @@
                                               └──── ee_state ──┴───────────────────┘
 
 `build_closed_loop(scenario)` wires the systems with a `DiagramBuilder` and logs with
-`VectorLogSink`s; each `make_*` builds one system from its part of the scenario, and the plant's
-cables from `CABLE_MODELS`, keyed by `plant.model`.
+`VectorLogSink`s; each `make_*` builds one system from its part of the scenario, the plant's
+cables by the cable model registered under `plant.model` (`c4drake.cables.CABLE_MODELS`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from c4drake.cables import ElasticWinchCable, IdealCable, cable_damping
-from c4drake.scenario import PLANT_MODELS, Scenario
+from c4drake.cables import CABLE_MODELS
+from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
@@ -41,33 +41,13 @@ class ClosedLoop:
     faults: object = None
 
 
-def _ideal_cables(scenario: Scenario, reference_position):
-    return IdealCable(scenario.plant.reel_radius, scenario.plant.actuation)
-
-
-def _elastic_cables(scenario: Scenario, reference_position):
-    """Elastic cables on winches whose unstretched lengths at reel angle 0 are the straight-line
-    lengths with the end-effector at `reference_position`."""
-    config, rope = scenario.plant, scenario.plant.cable
-    lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
-    EA = rope.axial_stiffness()
-    return ElasticWinchCable(lengths, EA, cable_damping(EA, lengths, config.mass,
-                                                        rope.damping_ratio),
-                             config.reel_radius, rope.reel_inertia)
-
-
-#: The cable model of each `plant.model`: a function (scenario, reference position) → model.
-CABLE_MODELS = {"rigid": _ideal_cables, "elastic": _elastic_cables}
-assert tuple(CABLE_MODELS) == PLANT_MODELS
-
-
 def make_plant(scenario: Scenario, reference_position=None):
     """The scenario's `CablePlant`: its end-effector on the cables of `plant.model`
-    (`CABLE_MODELS`), built for the end-effector at `reference_position` (default: the start
-    position) where the cable model needs one."""
+    (`c4drake.cables.CABLE_MODELS`), built for the end-effector at `reference_position`
+    (default: the start position) where the cable model needs one."""
     geometry, config = scenario.geometry, scenario.plant
     p = scenario.start_position() if reference_position is None else reference_position
-    cable = CABLE_MODELS[config.model](scenario, p)
+    cable = CABLE_MODELS[config.model].from_scenario(scenario, p)
     return CablePlant(geometry, config.mass, config.inertia_moments(geometry.ee_side), cable,
                       config.cg_offset)
 

@@ -15,8 +15,10 @@ which answers for all m cables at once:
 - `tensions_from_state`: True when the tensions depend on the state only (no feedthrough
   from the command); `built_for_reference`: True when the model is built for one reference pose.
 
-Every method works on float arrays and on object arrays of AutoDiffXd alike. A new cable model
-(a cable with mass and sag, say) is one new class here and its tests.
+Every method works on float arrays and on object arrays of AutoDiffXd alike. Each model is
+registered under the name a scenario's `plant.model` gives it (`register_cable_model`,
+`CABLE_MODELS`) and builds itself from a scenario (`from_scenario`), so a new cable model (a cable
+with mass and sag, say) is one new class here and its tests.
 """
 
 from __future__ import annotations
@@ -68,6 +70,21 @@ def elastic_tensions(stretch, stretch_rate, unstretched, axial_stiffness, dampin
     return np.where(taut, tension, 0.0 * tension)
 
 
+#: The registered cable models by name (`plant.model` in a scenario), in registration order.
+CABLE_MODELS: dict[str, type] = {}
+
+
+def register_cable_model(name: str):
+    """Class decorator: register a `CableModel` under `name`."""
+    def register(cls):
+        if name in CABLE_MODELS:
+            raise ValueError(f"cable model {name!r} is registered already")
+        cls.name = name
+        CABLE_MODELS[name] = cls
+        return cls
+    return register
+
+
 def _values(x):
     return x if x.dtype != object else ExtractValue(x)[:, 0]
 
@@ -75,6 +92,8 @@ def _values(x):
 class CableModel:
     """The interface every cable model implements (module docstring)."""
 
+    #: The name it is registered under (`register_cable_model`).
+    name = ""
     command_port = "cable_tensions"
     state_names: tuple[str, ...] = ()
     #: The output port of the cable state, when there is one.
@@ -106,7 +125,14 @@ class CableModel:
     def check(self, num_cables: int) -> None:
         """Raise InputError unless the model fits a robot of `num_cables` cables."""
 
+    @classmethod
+    def from_scenario(cls, scenario, reference_position):
+        """The model of a scenario's plant (`c4drake.scenario.Scenario`), built for the
+        end-effector at `reference_position` where it needs one."""
+        raise NotImplementedError
 
+
+@register_cable_model("rigid")
 class IdealCable(CableModel):
     """The paper's cable: rigid and massless, pulling with the commanded tension along its chord
     (eq. 9), or with T = τ / r for a reel torque τ (eq. 12, `actuation="torques"`); it cannot
@@ -117,6 +143,10 @@ class IdealCable(CableModel):
         self.actuation = one_of(actuation, "actuation", ACTUATIONS)
         self.command_port = "cable_tensions" if actuation == "tensions" else "actuator_torques"
         self.command_scale = 1.0 if actuation == "tensions" else 1.0 / self.reel_radius
+
+    @classmethod
+    def from_scenario(cls, scenario, reference_position):
+        return cls(scenario.plant.reel_radius, scenario.plant.actuation)
 
     def tensions(self, lengths, length_rates, cable_state, command):
         return np.maximum(command * self.command_scale, 0.0)
@@ -129,6 +159,7 @@ class IdealCable(CableModel):
             self.reel_radius, self.actuation)
 
 
+@register_cable_model("elastic")
 class ElasticWinchCable(CableModel):
     """An elastic, massless cable wound on a reel driven by its motor torque τ_k (eq. 5):
 
@@ -164,6 +195,16 @@ class ElasticWinchCable(CableModel):
         self.damping = vector(damping, "damping", m, "N·s/m", minimum=0.0)
         self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
         self.reel_inertia = positive_number(reel_inertia, "reel_inertia", "kg·m²")
+
+    @classmethod
+    def from_scenario(cls, scenario, reference_position):
+        """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
+        at `reference_position`; the rope and reels of `plant.cable`."""
+        config, rope = scenario.plant, scenario.plant.cable
+        lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
+        EA = rope.axial_stiffness()
+        return cls(lengths, EA, cable_damping(EA, lengths, config.mass, rope.damping_ratio),
+                   config.reel_radius, rope.reel_inertia)
 
     def check(self, num_cables: int) -> None:
         if self.unstretched_lengths.size != num_cables:

@@ -19,8 +19,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from c4drake.cables import (ACTUATIONS, DEFAULT_ACTUATION, FAULT_KINDS, SENSOR_DRIFT,
-                            wire_rope_axial_stiffness)
+from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
+                            SENSOR_DRIFT, wire_rope_axial_stiffness)
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
@@ -86,9 +86,6 @@ class CableConfig:
         return wire_rope_axial_stiffness(self.diameter, self.modulus, self.fill_factor)
 
 
-PLANT_MODELS = ("rigid", "elastic")
-
-
 @dataclasses.dataclass
 class PlantConfig:
     """The simulated end-effector (paper eq. 9–12): `mass` (kg), principal moments `inertia`
@@ -113,9 +110,9 @@ class PlantConfig:
         vector3(self.cg_offset, "plant.cg_offset")
         positive_number(self.reel_radius, "plant.reel_radius", "m")
         one_of(self.actuation, "plant.actuation", ACTUATIONS)
-        if self.model not in PLANT_MODELS:
+        if self.model not in CABLE_MODELS:
             raise InputError(f"plant.model = {self.model!r}: must be one of "
-                             f"{', '.join(PLANT_MODELS)}")
+                             f"{', '.join(CABLE_MODELS)}")
         if self.model == "elastic" and self.actuation != "torques":
             raise InputError(f"plant.actuation = {self.actuation!r}: the elastic plant's reels "
                              "are driven by motor torques, so it needs 'torques'")

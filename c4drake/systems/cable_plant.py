@@ -99,7 +99,7 @@ def CablePlant_(T):
             if pulley_heights_port:
                 self._frame_side = float(geometry.frame_side)
             self._num_cables = m
-            self._fast = isinstance(self._cable, IdealCable)
+            self._fast = type(self._cable) is IdealCable
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body_points.T)
             self._zero_wrench = np.zeros(6)
