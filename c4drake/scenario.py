@@ -19,12 +19,13 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from c4drake.allocation import DEFAULT_SATURATION, SATURATIONS
 from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.rigid_body import inertia_matrix
 from c4drake.control_law import ControllerGains
-from c4drake.systems.tension_allocator import METHODS, SATURATIONS
+from c4drake.tensions import METHODS, get_method, method_options
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
@@ -208,9 +209,10 @@ class ControllerConfig:
 
 @dataclasses.dataclass
 class AllocatorConfig:
-    """Tension allocation (`TensionAllocator`): `method` one of "qp" (default), "particular",
-    "homogeneous" (needs `null_vector`, the paper's {w} of eq. 6: 1 or 12 values, N),
-    "nnls" or "specified_values" (needs `lower_tensions` t_5 … t_8, eq. 8: 1 or 4 values, N);
+    """Tension allocation (`TensionAllocator`): `method` one of `c4drake.tensions.METHODS`:
+    "qp" (default), "particular", "homogeneous" (needs `null_vector`, the paper's {w} of eq. 6:
+    1 or 12 values, N), "nnls" or "specified_values" (needs `lower_tensions` t_5 … t_8, eq. 8:
+    1 or 4 values, N);
     bounds `t_min`, `t_max` (N); for the QP, `t_ref` and `weights` (1 or 12 values) of
     min Σ q_k (T_k − T_ref,k)² (T_ref defaults to t_min), and `saturation`, what the QP does
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
@@ -223,15 +225,11 @@ class AllocatorConfig:
     weights: Optional[list[float]] = None
     null_vector: Optional[list[float]] = None
     lower_tensions: Optional[list[float]] = None
-    saturation: str = "scale"
+    saturation: str = DEFAULT_SATURATION
 
     def validate(self) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"allocator.method = {self.method!r}: must be one of "
-                             f"{', '.join(METHODS)}")
-        if self.saturation not in SATURATIONS:
-            raise InputError(f"allocator.saturation = {self.saturation!r}: must be one of "
-                             f"{', '.join(SATURATIONS)}")
+        one_of(self.method, "allocator.method", METHODS)
+        one_of(self.saturation, "allocator.saturation", SATURATIONS)
         t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
         t_max = finite_number(self.t_max, "allocator.t_max", "N", 0.0, strict=True)
         if t_max <= t_min:
@@ -244,12 +242,13 @@ class AllocatorConfig:
                 v = vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
                 if name == "weights" and np.any(v <= 0):
                     raise InputError(f"allocator.weights = {value!r}: must be positive")
-        if self.method == "homogeneous" and self.null_vector is None:
-            raise InputError("allocator.null_vector: method 'homogeneous' needs it (the paper's "
-                             "{w} of eq. 6, 1 or 12 values in N)")
-        if self.method == "specified_values" and self.lower_tensions is None:
-            raise InputError("allocator.lower_tensions: method 'specified_values' needs it "
-                             "(t_5 … t_8 of eq. 8, 1 or 4 values in N)")
+        fields = {field.name for field in dataclasses.fields(self)}
+        options = {name: getattr(self, name) for name in method_options(self.method)
+                   if name in fields}
+        try:
+            get_method(self.method, t_min=t_min, t_max=t_max, **options)
+        except InputError as error:  # "FIELD = value: …" of the method's own option
+            raise InputError(f"allocator.{error}") from None
 
     def vector(self, name: str, size: int):
         """Field `name` broadcast to `size` values, or None."""

@@ -2,19 +2,28 @@
 
 Every function takes the structure matrix J (6 × m, eq. 4) and the wrench w that the cables must
 supply (J T = w, the right-hand side of eq. 3, see `c4drake.statics.required_wrench`).
+
+The methods behind one interface (`TensionMethod`), registered by name (`register`, `METHODS`,
+`get_method`): "qp" (`TensionQP`), "particular" (eq. 6–7), "homogeneous" (eq. 6), "nnls"
+(section 2.2.2) and "specified_values" (eq. 8). A new method is one `TensionMethod` subclass
+decorated with `register`: the allocator system, the scenario schema and the statics report take
+it from the registry.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import itertools
 import logging
 import math
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
 
 from c4drake.errors import InputError
+from c4drake.validation import one_of, vector
 
 try:
     # numpy's gufunc behind np.linalg.solve, without its ~3 µs of Python checks per call (the QP's
@@ -45,7 +54,7 @@ class TensionResult:
     tensions: np.ndarray
     residual: float
     status: str
-    active_set: np.ndarray | None = None  # +1 at t_min, −1 at t_max, 0 free (TensionQP only)
+    active_set: np.ndarray | None = None  # +1 at t_min, −1 at t_max, 0 free (`TensionQP`)
 
     @property
     def ok(self) -> bool:
@@ -112,14 +121,15 @@ def _check(J, w):
     return J, w
 
 
-def _result(J, w, T, t_min=0.0, t_max=np.inf, tol=1e-9):
-    if np.any(T < t_min - tol):
-        status = "negative"
-    elif np.any(T > t_max + tol):
-        status = "above_max"
-    else:
-        status = "ok"
-    return TensionResult(T, float(np.linalg.norm(J @ T - w)), status)
+def _status(T, t_min=0.0, t_max=np.inf, tol=1e-9) -> str:
+    """"negative" if some T_k < t_min − tol, else "above_max" if some T_k > t_max + tol, else
+    "ok"."""
+    return ("negative" if np.any(T < t_min - tol) else
+            "above_max" if np.any(T > t_max + tol) else "ok")
+
+
+def _result(J, w, T):
+    return TensionResult(T, float(np.linalg.norm(J @ T - w)), _status(T))
 
 
 def pseudoinverse(J) -> np.ndarray:
@@ -252,10 +262,126 @@ def specified_values_solution(J, w, lower_tensions, num_upper=8) -> TensionResul
     return _result(J, w, np.concatenate([T14, t58]))
 
 
-class TensionQP:
+def check_bounds(t_min, t_max, num_cables):
+    """(t_min, t_max) as (m,) arrays from 1 or m values each: t_min finite and ≥ 0 (cables
+    cannot push), t_max > t_min (inf for no upper limit)."""
+    lower = vector(t_min, "t_min", num_cables, "N; cables cannot push", minimum=0.0)
+    try:
+        upper = np.broadcast_to(np.asarray(t_max, dtype=float), (num_cables,)).copy()
+    except (TypeError, ValueError):
+        upper = np.full(num_cables, np.nan)
+    if not np.all(upper > lower):
+        raise InputError(f"t_max = {t_max!r}: must be 1 or {num_cables} numbers greater than "
+                         f"t_min = {t_min!r} (N; inf for no upper limit)")
+    return lower, upper
+
+
+def check_num_cables(num_cables) -> int:
+    """`num_cables` as an int: at least six cables, one per wrench direction."""
+    if isinstance(num_cables, bool) or not isinstance(num_cables, (int, np.integer)) or (
+            num_cables < 6):
+        raise InputError(f"num_cables = {num_cables!r}: must be an integer ≥ 6 (J is 6 × m)")
+    return int(num_cables)
+
+
+class TensionMethod:
+    """The interface every tension-distribution method implements, for J T = w (eq. 3–4).
+
+    - `name`: what `register` files it under, e.g. "qp";
+    - the constructor `(t_min=0.0, t_max=10_000.0, num_cables=12, *, its options)`, every value
+      checked (one `InputError` naming the field, the value and what is allowed);
+    - `solve(J, w, warm_start=None) -> TensionResult`, its status judged against the method's
+      bounds [t_min, t_max]; `warm_start` is the previous result's `active_set` (or
+      `warm_start_from` the tensions held) and changes only the time taken;
+    - `enforces_bounds`: True when `solve` keeps t_min ≤ T ≤ t_max and reports a wrench it
+      cannot supply as "infeasible" (what `c4drake.allocation.Allocator`'s saturation is for);
+    - for linearisation, `structure(J, tensions)` — None where the method is smooth wherever it
+      is defined, else the optimum's `ActiveSetStructure` — and
+      `differentiable_tensions(J, w, result)`: `result` re-evaluated for J and w of any scalar
+      type (float or AutoDiffXd) on its active set.
+
+    A new method is one subclass decorated with `register`.
+    """
+
+    name = ""
+    enforces_bounds = False
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        self.num_cables = check_num_cables(num_cables)
+        self.t_min, self.t_max = check_bounds(t_min, t_max, self.num_cables)
+        self._status_tol = 1e-9 * self.t_max.max(where=np.isfinite(self.t_max), initial=1.0)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        raise NotImplementedError
+
+    def differentiable_tensions(self, J, w, result):
+        raise NotImplementedError(f"tension method {self.name!r} has no derivative")
+
+    def structure(self, J, tensions) -> ActiveSetStructure | None:
+        return None
+
+    def warm_start_from(self, tensions):
+        """The warm start for the next `solve` from the tensions of the last (a sampled
+        allocator holds only those); None for a method that takes none."""
+        return None
+
+    def judged(self, result: TensionResult) -> TensionResult:
+        """`result` with its status judged against [t_min, t_max], to 1e-9 × max(1, t_max)
+        (the finite ones); "infeasible" kept."""
+        if result.status != "infeasible":
+            result.status = _status(result.tensions, self.t_min, self.t_max, self._status_tol)
+        return result
+
+
+_REGISTRY: dict[str, type[TensionMethod]] = {}
+#: The registered method names, in the order of registration: "qp", then the paper's (a live
+#: view: a method registered later appears in it).
+METHODS = _REGISTRY.keys()
+_COMMON_OPTIONS = ("t_min", "t_max", "num_cables")
+
+
+def register(cls):
+    """Class decorator: file a `TensionMethod` subclass under its `name` (`get_method`)."""
+    if not (isinstance(cls, type) and issubclass(cls, TensionMethod)):
+        raise TypeError(f"register: {cls!r} is not a TensionMethod subclass")
+    if not cls.name or _REGISTRY.get(cls.name, cls) is not cls:
+        raise ValueError(f"register: name {cls.name!r} of {cls.__name__} is empty or taken")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def method_class(name) -> type[TensionMethod]:
+    """The class registered as `name` (InputError naming the registered ones if none is)."""
+    return _REGISTRY[one_of(name, "method", METHODS)]
+
+
+def method_options(name) -> tuple[str, ...]:
+    """The options of the method registered as `name`, besides t_min, t_max and num_cables:
+    the keyword parameters of its constructor."""
+    cls = method_class(name)
+    return tuple(p.name for p in inspect.signature(cls.__init__).parameters.values()
+                 if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+                 and p.name not in ("self",) + _COMMON_OPTIONS)
+
+
+def get_method(name, **options) -> TensionMethod:
+    """The method registered as `name`, configured with `options` (t_min, t_max, num_cables and
+    its own, `method_options`), e.g. `get_method("qp", t_min=0.0, t_max=10_000.0)`."""
+    allowed = _COMMON_OPTIONS + method_options(name)
+    unknown = [key for key in options if key not in allowed]
+    if unknown:
+        given = ", ".join(f"{key} = {options[key]!r}" for key in unknown)
+        raise InputError(f"{given}: not an option of method {name!r}; its options are "
+                         f"{', '.join(allowed)}")
+    return _REGISTRY[name](**options)
+
+
+@register
+class TensionQP(TensionMethod):
     """min Σ_k q_k (T_k − T_ref,k)²  s.t.  J T = w,  t_min ≤ T ≤ t_max — the modern answer.
 
-    T_ref defaults to t_min and the weights q to 1: the smallest tensions that balance w.
+    Registered as "qp". T_ref defaults to t_min and the weights q to 1: the smallest tensions
+    that balance w.
 
     The Drake MathematicalProgram is built once; each `solve` updates J, w (`UpdateCoefficients`)
     and solves it with a solver instance kept on the object. With `shortcuts` (the default) a
@@ -268,27 +394,19 @@ class TensionQP:
     the tensions within the bounds whose wrench is closest to w in the least-squares sense.
     """
 
-    def __init__(self, t_min=0.0, t_max=10_000.0, t_ref=None, weights=None, num_cables=12,
+    name = "qp"
+    enforces_bounds = True
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, t_ref=None, weights=None,
                  solver="clarabel", shortcuts=True):
-        m = int(num_cables)
-        t_min = np.broadcast_to(np.asarray(t_min, dtype=float), (m,)).copy()
-        t_max = np.broadcast_to(np.asarray(t_max, dtype=float), (m,)).copy()
-        if np.any(t_min < 0) or not np.all(np.isfinite(t_min)):
-            raise InputError(f"t_min = {t_min.tolist()}: must be finite and ≥ 0 N (cables cannot push)")
-        if np.any(t_max <= t_min) or np.any(np.isnan(t_max)):
-            raise InputError(f"t_max = {t_max.tolist()}: must be greater than t_min = "
-                             f"{t_min.tolist()} N")
-        t_ref = t_min.copy() if t_ref is None else np.broadcast_to(
-            np.asarray(t_ref, dtype=float), (m,)).copy()
-        q = np.ones(m) if weights is None else np.broadcast_to(
-            np.asarray(weights, dtype=float), (m,)).copy()
-        if not np.all(np.isfinite(t_ref)):
-            raise InputError(f"t_ref = {t_ref.tolist()}: must be finite")
-        if np.any(q <= 0) or not np.all(np.isfinite(q)):
-            raise InputError(f"weights = {q.tolist()}: must be positive and finite")
-        if solver not in ("clarabel", "osqp"):
-            raise InputError(f"solver = {solver!r}: must be 'clarabel' or 'osqp'")
-        self.t_min, self.t_max, self.t_ref, self.weights = t_min, t_max, t_ref, q
+        super().__init__(t_min, t_max, num_cables)
+        m, t_min, t_max = self.num_cables, self.t_min, self.t_max
+        t_ref = t_min.copy() if t_ref is None else vector(t_ref, "t_ref", m, "N")
+        q = np.ones(m) if weights is None else vector(weights, "weights", m, "1")
+        if np.any(q <= 0):
+            raise InputError(f"weights = {weights!r}: must be 1 or {m} positive numbers")
+        one_of(solver, "solver", ("clarabel", "osqp"))
+        self.t_ref, self.weights = t_ref, q
         self._m = m
         self._qinv = 1.0 / q
         self._unit_weights = bool(np.all(q == 1.0))
@@ -326,10 +444,6 @@ class TensionQP:
         self._fallback_solver = OsqpSolver() if solver == "clarabel" else ClarabelSolver()
         logging.getLogger("drake").setLevel(logging.WARNING)
 
-    @property
-    def num_cables(self) -> int:
-        return len(self.t_min)
-
     def _side_terms(self, side, key):
         """The terms of an active set's KKT point that depend only on `side`, cached by its bytes:
         T0 (T_ref on the free cables, the bound on the held ones), T0 − T_ref (None if zero), the
@@ -353,6 +467,21 @@ class TensionQP:
         this is the optimum, and for AutoDiffXd its derivative with respect to J and w."""
         side = np.asarray(active_set, dtype=np.int8)
         return kkt_tensions(J, w, side == 0, self._levels[side, self._index], self._qinv)
+
+    def differentiable_tensions(self, J, w, result):
+        """`tensions_on_active_set` on `result.active_set`; for AutoDiffXd its value is
+        `result`'s tensions clipped to the bounds, so that a plant's max(T, 0) keeps the
+        derivative of a cable at t_min = 0."""
+        T = self.tensions_on_active_set(J, w, result.active_set)
+        if T.dtype != object:
+            return T
+        value = np.clip(result.tensions, self.t_min, self.t_max)
+        return T + (value - ExtractValue(T)[:, 0])
+
+    def warm_start_from(self, tensions):
+        """The active set of `tensions`: the cables within 1e-6 (t_max − t_min) of a bound."""
+        tol = 1e-6 * (self.t_max - self.t_min)
+        return (tensions <= self.t_min + tol).astype(np.int8) - (tensions >= self.t_max - tol)
 
     def structure(self, J, T, rtol=1e-6) -> ActiveSetStructure:
         """The optimum T's `ActiveSetStructure` for J (float): which bounds are strongly active
@@ -602,8 +731,6 @@ def solve_any(M, b):
     """
     if M.dtype != object and b.dtype != object:
         return np.linalg.solve(M, b)
-    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-
     M = np.asarray(M, dtype=object)
     b = np.asarray(b, dtype=object)
     n = M.shape[0]
@@ -639,3 +766,111 @@ def kkt_tensions(J, w, free, T0, qinv):
     T = np.array(T0, dtype=object if object in (J.dtype, np.asarray(w).dtype) else float)
     T[free] = T[free] + qinv[free] * (Jf.T @ nu)
     return T
+
+
+@register
+class ParticularSolution(TensionMethod):
+    """The minimum-norm tensions J⁺ w (eq. 6–7, `particular_solution`). Unbounded: the status
+    says where they leave [t_min, t_max] (negative lower cables, the paper's figure 5)."""
+
+    name = "particular"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        m = self.num_cables
+        self._free, self._zeros, self._ones = np.ones(m, bool), np.zeros(m), np.ones(m)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        return self.judged(particular_solution(J, w))
+
+    def differentiable_tensions(self, J, w, result):
+        """J⁺ w in closed form (`kkt_tensions` with every cable free)."""
+        return kkt_tensions(J, w, self._free, self._zeros, self._ones)
+
+
+@register
+class HomogeneousSolution(TensionMethod):
+    """J⁺ w + (I − J⁺ J) h (eq. 6, `homogeneous_solution`), `null_vector` h the paper's {w}
+    (1 value: h·1, or m values, N). Unbounded: the status says where T leaves [t_min, t_max]."""
+
+    name = "homogeneous"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, null_vector=None):
+        super().__init__(t_min, t_max, num_cables)
+        m = self.num_cables
+        if null_vector is None:
+            raise InputError(f"null_vector = None: method 'homogeneous' needs the paper's {{w}} "
+                             f"of eq. 6, 1 or {m} finite numbers (N)")
+        vector(null_vector, "null_vector", m, "N, the paper's {w} of eq. 6")
+        self.null_vector = np.broadcast_to(np.asarray(null_vector, dtype=float), (m,))
+        self._free, self._ones = np.ones(m, bool), np.ones(m)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        return self.judged(homogeneous_solution(J, w, self.null_vector))
+
+    def differentiable_tensions(self, J, w, result):
+        """Eq. 6 in closed form (`kkt_tensions` from T0 = h, every cable free)."""
+        return kkt_tensions(J, w, self._free, self.null_vector, self._ones)
+
+
+@register
+class NonNegativeLeastSquares(TensionMethod):
+    """lsqnonneg (section 2.2.2, `nnls_solution`): T ≥ 0, "infeasible" where J T = w has no
+    such solution; t_max not enforced (the status says where T exceeds it)."""
+
+    name = "nnls"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        self._zeros, self._ones = np.zeros(self.num_cables), np.ones(self.num_cables)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        return self.judged(nnls_solution(J, w))
+
+    def differentiable_tensions(self, J, w, result):
+        """Least squares on the positive cables of `result` (minimum norm when more than six
+        are positive, as Lawson–Hanson's answer is)."""
+        positive = result.tensions > 0.0
+        if positive.sum() > J.shape[0]:
+            return kkt_tensions(J, w, positive, self._zeros, self._ones)
+        Jp = J[:, positive]
+        T = np.zeros(self.num_cables, dtype=object)
+        T[:] = 0.0
+        T[positive] = solve_any(Jp.T @ Jp, Jp.T @ w)
+        return T
+
+
+@register
+class SpecifiedValues(TensionMethod):
+    """Lower tensions given, upper ones T_14 = J_14⁺ (w − J_58 t_58) (eq. 8,
+    `specified_values_solution`): `lower_tensions` t_5 … t_8 (1 or m − `num_upper` values, N),
+    `num_upper` the upper cables, listed first (the C4's 8). Unbounded: the status says where
+    the upper tensions leave [t_min, t_max]."""
+
+    name = "specified_values"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, lower_tensions=None,
+                 num_upper=8):
+        super().__init__(t_min, t_max, num_cables)
+        m = self.num_cables
+        if isinstance(num_upper, bool) or not isinstance(num_upper, (int, np.integer)) or not (
+                6 <= num_upper < m):
+            raise InputError(f"num_upper = {num_upper!r}: must be an integer from 6 to {m - 1} "
+                             "(the upper cables span the wrench, at least one is lower)")
+        self.num_upper = int(num_upper)
+        if lower_tensions is None:
+            raise InputError(f"lower_tensions = None: method 'specified_values' needs t_5 … t_8 "
+                             f"of eq. 8, 1 or {m - num_upper} finite numbers (N)")
+        vector(lower_tensions, "lower_tensions", m - self.num_upper, "N")
+        self.lower_tensions = np.broadcast_to(np.asarray(lower_tensions, dtype=float),
+                                              (m - self.num_upper,))
+        self._upper = np.arange(m) < self.num_upper
+        self._fixed = np.r_[np.zeros(self.num_upper), self.lower_tensions]
+        self._ones = np.ones(m)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        return self.judged(specified_values_solution(J, w, self.lower_tensions, self.num_upper))
+
+    def differentiable_tensions(self, J, w, result):
+        """Eq. 8 in closed form (`kkt_tensions`, the lower cables held at t_5 … t_8)."""
+        return kkt_tensions(J, w, self._upper, self._fixed, self._ones)

@@ -9,9 +9,9 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.rigid_body import rotation_matrix
-from c4drake.systems.tension_allocator import (METHODS, STATUS_NAMES, TensionAllocator,
-                                               WrenchScaling)
-from c4drake.tensions import STATUS_CODES, TensionQP
+from c4drake.allocation import WrenchScaling
+from c4drake.systems.tension_allocator import STATUS_NAMES, TensionAllocator
+from c4drake.tensions import METHODS, STATUS_CODES, TensionQP
 
 R_REEL = 0.1
 RPY = np.array([0.02, -0.015, 0.03])
@@ -59,7 +59,7 @@ def test_status_codes_map_to_the_tension_result_strings():
 def test_qp_supplies_the_wrench_within_bounds(geometry, rng):
     """J T = w to 1e-6 N (J built independently), t_min ≤ T ≤ t_max, τ = r T (eq. 5)."""
     allocator = TensionAllocator(geometry, "qp", t_min=50.0, t_max=10_000.0,
-                                 reel_radius=R_REEL)
+                                 reel_radius=R_REEL, saturation="closest")
     for _ in range(10):
         p = np.array([*rng.uniform(-15, 15, 2), rng.uniform(6, 40)])
         w = required_wrench(PAPER_MASS) + np.r_[rng.normal(0, 200, 3), rng.normal(0, 20, 3)]
@@ -145,7 +145,7 @@ def test_infeasible_command_closest_wrench(geometry):
 
 def test_warm_start_does_not_change_the_answer(geometry, rng):
     """The active set kept in the cache entry is a warm start only: same tensions as cold."""
-    allocator = TensionAllocator(geometry, "qp")
+    allocator = TensionAllocator(geometry, "qp", saturation="closest")
     context = allocator.CreateDefaultContext()
     w = required_wrench(PAPER_MASS)
     for k in range(30):
@@ -161,7 +161,7 @@ def test_warm_start_does_not_change_the_answer(geometry, rng):
 def test_sampled_allocator_holds_its_outputs(geometry):
     """period > 0: the inputs are sampled every period (and at initialisation), then held."""
     period = 0.1
-    allocator = TensionAllocator(geometry, "qp", period=period)
+    allocator = TensionAllocator(geometry, "qp", period=period, saturation="closest")
     simulator = Simulator(allocator)
     context = simulator.get_mutable_context()
     x_port, w_port = allocator.GetInputPort("ee_state"), allocator.GetInputPort("desired_wrench")
@@ -171,14 +171,14 @@ def test_sampled_allocator_holds_its_outputs(geometry):
     x_port.FixValue(context, x1)
     w_port.FixValue(context, w)
     simulator.Initialize()
-    T1, _, _ = outputs(TensionAllocator(geometry, "qp"), x1, w)
+    T1, _, _ = outputs(TensionAllocator(geometry, "qp", saturation="closest"), x1, w)
     np.testing.assert_allclose(tensions.Eval(context), T1, atol=1e-9)
     simulator.AdvanceTo(0.05)
     x_port.FixValue(context, x2)
     simulator.AdvanceTo(0.1)   # the sample at t = 0.1 is taken at the start of the next step
     np.testing.assert_allclose(tensions.Eval(context), T1, atol=1e-9)   # still held
     simulator.AdvanceTo(0.1 + 1e-6)
-    T2, _, _ = outputs(TensionAllocator(geometry, "qp"), x2, w)
+    T2, _, _ = outputs(TensionAllocator(geometry, "qp", saturation="closest"), x2, w)
     np.testing.assert_allclose(tensions.Eval(context), T2, atol=1e-9)
     assert np.abs(T2 - T1).max() > 1.0
 
@@ -201,14 +201,16 @@ def test_bad_arguments_name_the_field(geometry, kwargs, field):
 
 def test_non_finite_input_is_not_passed_on(geometry):
     with pytest.raises(RuntimeError, match="non-finite"):
-        outputs(TensionAllocator(geometry), state(np.array([np.nan, 0.0, 5.0])),
+        outputs(TensionAllocator(geometry, saturation="closest"),
+                state(np.array([np.nan, 0.0, 5.0])),
                 required_wrench(PAPER_MASS))
 
 
 def test_every_method_is_constructible(geometry):
     extra = {"homogeneous": dict(null_vector=500.0), "specified_values": dict(lower_tensions=50.0)}
     for method in METHODS:
-        assert TensionAllocator(geometry, method, **extra.get(method, {})).method == method
+        assert TensionAllocator(geometry, method, mass=PAPER_MASS,
+                                **extra.get(method, {})).method == method
 
 
 def test_wrench_scaling_is_the_largest_feasible_step_by_bisection():

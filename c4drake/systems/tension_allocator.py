@@ -1,8 +1,9 @@
 """TensionAllocator: cable tensions and actuator torques for a desired wrench (paper eq. 3–8).
 
 The controller asks for the wrench w that the cables must supply (J T = w, eq. 3); this system
-distributes it over the twelve cables with one of the methods of `c4drake.tensions` and outputs
-the tensions T, the actuator torques τ = r T (eq. 5) and an integer allocation status.
+distributes it over the cables with one `TensionMethod` of `c4drake.tensions`, saturated by
+`c4drake.allocation.Allocator`, and outputs the tensions T, the actuator torques τ = r T (eq. 5)
+and an integer allocation status.
 """
 
 from __future__ import annotations
@@ -12,63 +13,25 @@ import math
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.common.value import AbstractValue
-from pydrake.solvers import ClpSolver, MathematicalProgram
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from c4drake.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.errors import InputError
 from c4drake.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
-from c4drake.rigid_body import cross3, rotation_matrix, rotation_rows
-from c4drake.statics import gravity_vector
-from c4drake.tensions import (STATUS_CODES, NonSmoothAllocation, TensionQP, TensionResult,
-                              homogeneous_solution, kkt_tensions, nnls_solution,
-                              particular_solution, solve_any, specified_values_solution)
-from c4drake.validation import one_of, positive_number
-
-#: The allocation methods: the bounded QP (default) and the paper's section 2.2 methods.
-METHODS = ("qp", "particular", "homogeneous", "nnls", "specified_values")
-#: What the QP does with a wrench no tensions within the bounds can supply.
-SATURATIONS = ("scale", "closest")
+from c4drake.rigid_body import rotation_matrix, rotation_rows
+from c4drake.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,
+                              method_options)
+from c4drake.validation import positive_number
 
 #: `allocation_status` output codes ↔ `TensionResult.status` strings (`c4drake.tensions`).
 STATUS_NAMES = tuple(sorted(STATUS_CODES, key=STATUS_CODES.get))
 _INFEASIBLE = float(STATUS_CODES["infeasible"])
 
 
-class WrenchScaling:
-    """Direction-preserving saturation: the largest s ∈ [0, 1] for which w_0 + s (w − w_0) is
-    feasible, J T = w_0 + s (w − w_0) with t_min ≤ T ≤ t_max (a linear program built once).
-
-    w_0 is the static wrench that holds the end-effector still (the right-hand side of eq. 3
-    with W_R = 0); scaling the controller's correction w − w_0 towards it keeps gravity
-    compensated and the commanded force-to-moment ratio, where the least-squares closest wrench
-    trades the moments (N·m) against the forces (N) and can tumble the end-effector.
-    """
-
-    def __init__(self, t_min, t_max, num_cables=12):
-        m = num_cables
-        self._prog = MathematicalProgram()
-        self._x = self._prog.NewContinuousVariables(m + 1, "T_s")
-        self._prog.AddLinearCost(np.r_[np.zeros(m), -1.0], 0.0, self._x)
-        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m + 1)), np.zeros(6),
-                                                          self._x)
-        self._prog.AddBoundingBoxConstraint(np.r_[np.full(m, t_min), 0.0],
-                                            np.r_[np.full(m, t_max), 1.0], self._x)
-        self._A = np.zeros((6, m + 1))
-        self._solver = ClpSolver()
-
-    def scale(self, J, w0, w):
-        """s* (None when even w_0 is infeasible)."""
-        d = w - w0
-        self._A[:, :-1] = J
-        self._A[:, -1] = -d
-        self._eq.evaluator().UpdateCoefficients(self._A, w0)
-        answer = self._solver.Solve(self._prog)
-        return float(answer.GetSolution(self._x)[-1]) if answer.is_success() else None
-
-
 class _Allocation:
-    """One allocation: tensions, status code and the QP's active set (the next warm start)."""
+    """One allocation: tensions, status code and the active set (the method's next warm
+    start)."""
 
     __slots__ = ("tensions", "status", "active_set", "inputs")
 
@@ -94,16 +57,19 @@ def TensionAllocator_(T):
         `allocation_status` (1): the integer code of the allocation's status, 0 "ok",
         1 "negative", 2 "above_max", 3 "infeasible" (`STATUS_NAMES[code]`).
         A request no tensions within [t_min, t_max] can supply gets status "infeasible" and
-        tensions within the bounds: with `saturation` "closest" (default) the least-squares closest
-        wrench (`TensionQP`'s phase 2, also the fallback when w_0 itself is infeasible), with
-        "scale" those of the largest feasible step w_0 + s (w − w_0) from the static wrench w_0
-        (`WrenchScaling`; needs the end-effector `mass` and its `cg_offset` in its frame).
+        tensions within the bounds: with `saturation` "scale" (default) those of the largest
+        feasible step w_0 + s (w − w_0) from the static wrench w_0 (`WrenchScaling`; needs the
+        end-effector `mass` and its `cg_offset` in its frame), with "closest" the least-squares
+        closest wrench (`TensionQP`'s phase 2, also the fallback when w_0 itself is infeasible).
 
-        `method`: "qp" (`TensionQP`, min ‖T − T_ref‖² s.t. J T = w, t_min ≤ T ≤ t_max),
-        "particular" (eq. 6 first term, eq. 7), "homogeneous" (eq. 6 with `null_vector`),
-        "nnls" (section 2.2.2) or "specified_values" (eq. 8 with `lower_tensions`). The paper's
-        methods do not enforce the bounds; their status reports tensions outside
-        [t_min, t_max].
+        `method`: a name registered in `c4drake.tensions.METHODS` — "qp" (`TensionQP`,
+        min ‖T − T_ref‖² s.t. J T = w, t_min ≤ T ≤ t_max), "particular" (eq. 6 first term,
+        eq. 7), "homogeneous" (eq. 6 with `null_vector`), "nnls" (section 2.2.2) or
+        "specified_values" (eq. 8 with `lower_tensions`) —, configured with `t_min`, `t_max`,
+        the geometry's cable count and those of `t_ref`, `weights`, `null_vector` and
+        `lower_tensions` that it takes; or a `TensionMethod` instance, used as it is (its own
+        bounds and options). The paper's methods do not enforce the bounds; their status reports
+        tensions outside [t_min, t_max].
 
         `period` = 0: the allocation is a continuous function of the inputs, computed once per
         context into a cache entry; the QP's last active set stays in that cache entry (part of
@@ -120,67 +86,55 @@ def TensionAllocator_(T):
         period, Φ = e^{A P}, Γ = ∫₀ᴾ e^{A s} ds B, closed with the allocator's feedthrough.
 
         AutoDiffXd (for `Linearize`): the allocation is solved in float at the inputs' values,
-        then re-evaluated on AutoDiffXd with its active set held fixed (`differentiable_tensions`):
-        for the QP the closed form of its KKT system, T_free = T_ref + Q⁻¹ J_fᵀ ν,
-        ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T_fixed), whose derivative is that of the QP wherever the
-        active set does not change; for the paper's methods their own closed forms. A saturated
-        ("infeasible") allocation has no such derivative and raises. The QP is differentiated on
-        its strongly active set (`TensionQP.structure`: bounds whose multipliers vanish released);
-        where the optimum is degenerate — several smooth pieces of the allocation meet there, e.g.
-        fewer than six free cables spanning the wrench space — the allocation has no derivative
-        and `NonSmoothAllocation` is raised, unless the abstract parameter
-        `derivative_active_set` (`set_derivative_active_set`) names the piece to differentiate
-        (one of `structure.pieces`). The derivative's value is the optimum's tensions clipped to
-        the bounds, so that a plant's max(T, 0) keeps the derivative of a cable at t_min = 0.
+        then re-evaluated on AutoDiffXd with its active set held fixed (the method's
+        `differentiable_tensions`): for the QP the closed form of its KKT system,
+        T_free = T_ref + Q⁻¹ J_fᵀ ν, ν = (J_f Q⁻¹ J_fᵀ)⁻¹ (w − J T_fixed), whose derivative is
+        that of the QP wherever the active set does not change; for the paper's methods their
+        own closed forms. A saturated ("infeasible") allocation has no such derivative and
+        raises. A method with a `structure` (the QP's: bounds whose multipliers vanish released)
+        is differentiated on its strongly active set; where the optimum is degenerate — several
+        smooth pieces of the allocation meet there, e.g. fewer than six free cables spanning the
+        wrench space — the allocation has no derivative and `NonSmoothAllocation` is raised,
+        unless the abstract parameter `derivative_active_set` (`set_derivative_active_set`)
+        names the piece to differentiate (one of `structure.pieces`).
         """
 
         def _construct(self, geometry, method="qp", t_min=0.0, t_max=10_000.0, reel_radius=0.1,
                        period=0.0, t_ref=None, weights=None, null_vector=None,
-                       lower_tensions=None, saturation="closest", mass=None,
+                       lower_tensions=None, saturation=DEFAULT_SATURATION, mass=None,
                        cg_offset=(0.0, 0.0, 0.0), converter=None):
             LeafSystem_[T].__init__(self, converter)
-            one_of(method, "method", METHODS)
-            one_of(saturation, "saturation", SATURATIONS)
-            if saturation == "scale" and method == "qp" and not (
-                    mass is not None and np.isfinite(mass) and mass > 0):
-                raise InputError(f"mass = {mass!r}: saturation 'scale' needs the end-effector "
-                                 "mass (kg) for the static wrench it scales towards")
             positive_number(reel_radius, "reel_radius", "m")
             if not (np.isfinite(period) and period >= 0):
                 raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
                                  "sampling period (s)")
-            if not (np.isfinite(t_min) and 0.0 <= t_min < t_max):
-                raise InputError(f"t_min = {t_min!r}, t_max = {t_max!r}: need "
-                                 "0 ≤ t_min < t_max (N)")
-            if method == "homogeneous" and null_vector is None:
-                raise InputError("method 'homogeneous' needs null_vector (the paper's {w}, eq. 6)")
-            if method == "specified_values" and lower_tensions is None:
-                raise InputError("method 'specified_values' needs lower_tensions (t_5 … t_8, "
-                                 "eq. 8)")
+            m = geometry.num_cables
+            if isinstance(method, TensionMethod):
+                if method.num_cables != m:
+                    raise InputError(f"method = {method.name!r}: configured for "
+                                     f"{method.num_cables} cables, the geometry has {m}")
+                tension_method = method
+            else:
+                options = dict(t_ref=t_ref, weights=weights, null_vector=null_vector,
+                               lower_tensions=lower_tensions)
+                takes = method_options(method)
+                tension_method = get_method(method, t_min=t_min, t_max=t_max, num_cables=m,
+                                            **{k: v for k, v in options.items() if k in takes})
             self._args = dict(geometry=geometry, method=method, t_min=t_min, t_max=t_max,
                               reel_radius=reel_radius, period=period, t_ref=t_ref,
                               weights=weights, null_vector=null_vector,
                               lower_tensions=lower_tensions, saturation=saturation, mass=mass,
                               cg_offset=cg_offset)
+            self._allocator = Allocator(tension_method, saturation, mass, cg_offset)
+            self._method = tension_method
             self._anchors = np.array(geometry.anchor_points(), dtype=float)
             self._cable_names = list(geometry.cable_names)
             self._body = np.array(geometry.body_points(), dtype=float)
             self._anchors5 = cyclic_rows(self._anchors)
             self._body_t = np.ascontiguousarray(self._body.T)
-            m = self._num_cables = len(self._body)
-            self._method = method
-            self._t_min, self._t_max = float(t_min), float(t_max)
+            self._t_min = float(tension_method.t_min.min())
+            self._t_max = float(tension_method.t_max.max())
             self._reel_radius = float(reel_radius)
-            self._null_vector = None if null_vector is None else np.asarray(null_vector, float)
-            self._lower_tensions = (None if lower_tensions is None
-                                    else np.asarray(lower_tensions, float))
-            self._qp = (TensionQP(t_min, t_max, t_ref, weights, num_cables=m)
-                        if method == "qp" else None)
-            self._scaling = (WrenchScaling(t_min, t_max, m)
-                             if method == "qp" and saturation == "scale" else None)
-            if self._scaling is not None:
-                self._weight = float(mass) * gravity_vector()
-                self._cg_offset = np.asarray(cg_offset, dtype=float).reshape(3)
 
             self._piece = self.DeclareAbstractParameter(AbstractValue.Make(np.zeros(0, np.int8)))
             self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
@@ -208,6 +162,11 @@ def TensionAllocator_(T):
 
         @property
         def method(self) -> str:
+            """The name of the tension method (`tension_method.name`)."""
+            return self._method.name
+
+        @property
+        def tension_method(self) -> TensionMethod:
             return self._method
 
         @property
@@ -216,16 +175,14 @@ def TensionAllocator_(T):
 
         @property
         def tension_limits(self) -> tuple[float, float]:
-            """(t_min, t_max), N."""
+            """(t_min, t_max), N (the lowest t_min and highest t_max of per-cable bounds)."""
             return self._t_min, self._t_max
 
         def structure(self, ee_state, w):
-            """The QP optimum's `ActiveSetStructure` (`TensionQP.structure`) for float inputs;
-            None for the paper's methods, smooth wherever they are defined."""
-            if self._qp is None:
-                return None
+            """The method's `structure` at the allocation for float inputs: the QP optimum's
+            `ActiveSetStructure`; None for the paper's methods, smooth wherever defined."""
             J = self.jacobian(ee_state)
-            return self._qp.structure(J, self.allocate(J, w).tensions)
+            return self._method.structure(J, self.allocate(J, w).tensions)
 
         def jacobian(self, ee_state, R=None):
             """J at the pose in `ee_state` (eq. 4), 6 × m."""
@@ -240,19 +197,22 @@ def TensionAllocator_(T):
             return structure_matrix(unit, r)
 
         def set_derivative_active_set(self, context, active_set=None) -> None:
-            """The QP piece (+1 at t_min, −1 at t_max, 0 free) AutoDiffXd differentiates in
-            `context` (this system's); None: the strongly active set, or `NonSmoothAllocation`
-            where the optimum is degenerate."""
+            """The piece (+1 at t_min, −1 at t_max, 0 free) AutoDiffXd differentiates a method
+            with a `structure` (the QP) on in `context` (this system's); None: the strongly
+            active set, or `NonSmoothAllocation` where the optimum is degenerate."""
             value = (np.zeros(0, np.int8) if active_set is None
                      else np.asarray(active_set, dtype=np.int8).copy())
             context.get_mutable_abstract_parameter(self._piece).set_value(value)
 
         def _derivative_piece(self, context, J, result, pose):
-            """The active set to differentiate the QP's `result` on (see the class docstring)."""
+            """The active set to differentiate `result` on: the one set in `context`, else the
+            method's strongly active set (None for a method without a `structure`)."""
             piece = context.get_abstract_parameter(self._piece).get_value()
             if len(piece):
                 return piece
-            structure = self._qp.structure(J, result.tensions)
+            structure = self._method.structure(J, result.tensions)
+            if structure is None:
+                return result.active_set
             if not structure.smooth:
                 raise NonSmoothAllocation(
                     f"TensionAllocator: the allocation has no derivative at ee_state "
@@ -260,74 +220,15 @@ def TensionAllocator_(T):
                     f"{structure.describe(self._cable_names)}", structure)
             return structure.pieces[0]
 
-        def static_wrench(self, R):
-            """w_0 = −[m g ; (R c) × m g], the wrench that holds the end-effector still (eq. 3)."""
-            c = R @ self._cg_offset
-            return -np.concatenate([self._weight, cross3(c, self._weight)])
-
         def allocate(self, J, w, active_set=None, R=None, infeasible_before=False):
-            """The `TensionResult` of the chosen method for J T = w, status against the bounds.
-
-            An infeasible w under saturation "scale" gets the tensions for the feasible
-            w_0 + s* (w − w_0) (`WrenchScaling`, R the orientation for w_0), status "infeasible".
-            `active_set` and `infeasible_before` are the warm start: the previous allocation's
-            active set and whether it was infeasible (then the scaling is tried first).
-            """
-            if self._method == "qp":
-                if self._scaling is None or not infeasible_before:
-                    result = self._qp.solve(J, w, active_set)
-                    if result.status != "infeasible" or self._scaling is None:
-                        return result
-                w0 = self.static_wrench(np.eye(3) if R is None else R)
-                s = self._scaling.scale(J, w0, w)
-                if s is None or s >= 1.0 - 1e-6:  # w_0 infeasible, or w (nearly) feasible
-                    return self._qp.solve(J, w, active_set)
-                scaled = self._qp.solve(J, w0 + (1.0 - 1e-9) * s * (w - w0), active_set)
-                if scaled.status == "infeasible":
-                    return self._qp.solve(J, w, active_set)
-                T_ = scaled.tensions
-                return TensionResult(T_, float(np.linalg.norm(J @ T_ - w)), "infeasible",
-                                     scaled.active_set)
-            if self._method == "particular":
-                result = particular_solution(J, w)
-            elif self._method == "homogeneous":
-                result = homogeneous_solution(J, w, self._null_vector)
-            elif self._method == "nnls":
-                result = nnls_solution(J, w)
-            else:
-                result = specified_values_solution(J, w, self._lower_tensions)
-            if result.status != "infeasible":
-                tol = 1e-9 * max(1.0, self._t_max)
-                T_ = result.tensions
-                result.status = ("negative" if np.any(T_ < self._t_min - tol) else
-                                 "above_max" if np.any(T_ > self._t_max + tol) else "ok")
-            return result
+            """The `TensionResult` of the method for J T = w, status against its bounds,
+            saturated (`c4drake.allocation.Allocator.allocate`)."""
+            return self._allocator.allocate(J, w, active_set, R, infeasible_before)
 
         def differentiable_tensions(self, J, w, result):
             """`result` (the allocation for the values of J and w) re-evaluated for J and w of
-            any scalar type on its active set: the QP's `tensions_on_active_set`, eq. 6–8 in
-            closed form (`kkt_tensions`), NNLS as least squares on its positive cables (minimum
-            norm when more than six are positive)."""
-            m = self._num_cables
-            ones = np.ones(m)
-            if self._method == "qp":
-                return self._qp.tensions_on_active_set(J, w, result.active_set)
-            if self._method == "particular":
-                return kkt_tensions(J, w, np.ones(m, bool), np.zeros(m), ones)
-            if self._method == "homogeneous":
-                return kkt_tensions(J, w, np.ones(m, bool),
-                                    np.broadcast_to(self._null_vector, (m,)), ones)
-            if self._method == "specified_values":
-                lower = np.broadcast_to(self._lower_tensions, (m - 8,))
-                return kkt_tensions(J, w, np.arange(m) < 8, np.r_[np.zeros(8), lower], ones)
-            positive = result.tensions > 0.0
-            if positive.sum() > J.shape[0]:  # Lawson–Hanson's minimum-norm least squares
-                return kkt_tensions(J, w, positive, np.zeros(m), ones)
-            Jp = J[:, positive]
-            T_ = np.zeros(m, dtype=object)
-            T_[:] = 0.0
-            T_[positive] = solve_any(Jp.T @ Jp, Jp.T @ w)
-            return T_
+            any scalar type on its active set (the method's `differentiable_tensions`)."""
+            return self._method.differentiable_tensions(J, w, result)
 
         def _allocate_inputs(self, context, active_set, infeasible_before, x=None, w=None):
             x = self._ee_state.Eval(context) if x is None else x
@@ -355,13 +256,8 @@ def TensionAllocator_(T):
                     f"allocation is saturated "
                     f"(no tensions within [{self._t_min}, {self._t_max}] N supply "
                     f"{wv.tolist()}), so it has no derivative")
-            if self._method != "qp":
-                result.tensions = self.differentiable_tensions(self.jacobian(x), w, result)
-                return result
             result.active_set = self._derivative_piece(context, J, result, xv[:6])
-            tensions = self.differentiable_tensions(self.jacobian(x), w, result)
-            value = np.clip(result.tensions, self._t_min, self._t_max)
-            result.tensions = tensions + (value - ExtractValue(tensions)[:, 0])
+            result.tensions = self._method.differentiable_tensions(self.jacobian(x), w, result)
             return result
 
         def _lost_cables(self, context):
@@ -399,14 +295,8 @@ def TensionAllocator_(T):
             held = context.get_discrete_state(self._held).CopyToVector()
             if T is not float:
                 held = ExtractValue(held)[:, 0]
-            if self._method == "qp":
-                tol = 1e-6 * (self._t_max - self._t_min)
-                T_ = held[:-1]
-                active_set = ((T_ <= self._t_min + tol).astype(np.int8)
-                              - (T_ >= self._t_max - tol))
-            else:
-                active_set = None
-            result = self._allocate_inputs(context, active_set, held[-1] == _INFEASIBLE)
+            result = self._allocate_inputs(context, self._method.warm_start_from(held[:-1]),
+                                           held[-1] == _INFEASIBLE)
             discrete_state.set_value(
                 self._held, np.append(result.tensions, float(STATUS_CODES[result.status])))
 
