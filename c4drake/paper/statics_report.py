@@ -8,10 +8,9 @@ import numpy as np
 
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.tensions import (TensionQP, homogeneous_solution, min_uniform_null_vector,
-                              nnls_solution, particular_solution, specified_values_solution)
+from c4drake.tensions import METHODS, get_method, method_class, min_uniform_null_vector
 
-METHODS = ("particular", "homogeneous", "nnls", "specified_values", "qp")
+#: Figure titles (a method without one is titled by its name).
 TITLES = {
     "particular": "Particular solution J⁺w (eq. 6–7, paper fig. 5)",
     "homogeneous": "Particular + homogeneous, h = c·1 (eq. 6, paper fig. 6)",
@@ -49,11 +48,13 @@ class CircleStudy:
 
 def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=15.0,
                  step_deg=1.0, t_min=10.0, t_max=10_000.0, lower_tension=100.0) -> CircleStudy:
-    """Every tension-distribution method along the paper's circle (section 2.2).
+    """Every registered tension-distribution method (`c4drake.tensions.METHODS`) along the
+    paper's circle (section 2.2).
 
     The homogeneous solution uses the smallest uniform null vector c·1 that keeps every tension
     ≥ t_min on the whole circle (the paper chose its vector by trial and error); the specified-values
-    method sets t_5 … t_8 = `lower_tension`; the QP keeps t_min ≤ T ≤ t_max.
+    method sets t_5 … t_8 = `lower_tension`. The methods that enforce bounds (the QP) keep
+    t_min ≤ T ≤ t_max; the others' status says where they go negative (bounds [0, ∞)).
     """
     geometry = geometry or C4Geometry()
     theta, P = circle_poses(centre, radius, step_deg)
@@ -61,19 +62,16 @@ def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=
     Js = geometry.jacobians(P)
     uniform = min_uniform_null_vector(geometry, P, w, t_min=t_min, t_max=t_max)
     c = uniform.c_min if uniform.exists else np.nan
-    qp = TensionQP(t_min=t_min, t_max=t_max)
-    solvers = {
-        "particular": lambda J: particular_solution(J, w),
-        "homogeneous": lambda J: homogeneous_solution(J, w, c),
-        "nnls": lambda J: nnls_solution(J, w),
-        "specified_values": lambda J: specified_values_solution(J, w, lower_tension),
-        "qp": lambda J: qp.solve(J, w),
-    }
+    options = {"homogeneous": dict(null_vector=c),
+               "specified_values": dict(lower_tensions=lower_tension)}
     tensions, status, residual = {}, {}, {}
-    for name, solve in solvers.items():
+    for name in METHODS:
         if name == "homogeneous" and not uniform.exists:
             continue
-        results = [solve(J) for J in Js]
+        bounds = ((t_min, t_max) if method_class(name).enforces_bounds else (0.0, np.inf))
+        method = get_method(name, t_min=bounds[0], t_max=bounds[1],
+                            num_cables=geometry.num_cables, **options.get(name, {}))
+        results = [method.solve(J, w) for J in Js]
         tensions[name] = np.array([r.tensions for r in results])
         status[name] = np.array([r.status for r in results])
         residual[name] = np.array([r.residual for r in results])
@@ -127,7 +125,7 @@ def plot_circle_tensions(study: CircleStudy, method: str, names):
     ax.set_xlabel("circle angle θ (deg)")
     ax.set_ylabel("cable tension (N)")
     ax.set_xlim(0, 360)
-    ax.set_title(TITLES[method], fontsize=10)
+    ax.set_title(TITLES.get(method, method), fontsize=10)
     ax.legend(ncol=6, fontsize=7, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()
