@@ -291,8 +291,9 @@ class TensionMethod:
     - the constructor `(t_min=0.0, t_max=10_000.0, num_cables=12, *, its options)`, every value
       checked (one `InputError` naming the field, the value and what is allowed);
     - `solve(J, w, warm_start=None) -> TensionResult`, its status judged against the method's
-      bounds [t_min, t_max]; `warm_start` is the previous result's `active_set` (or
-      `warm_start_from` the tensions held) and changes only the time taken;
+      bounds [t_min, t_max]; the third argument, the warm start (`TensionQP` calls it
+      `active_set`), is the previous result's `active_set` (or `warm_start_from` the tensions
+      held) and changes only the time taken;
     - `enforces_bounds`: True when `solve` keeps t_min ≤ T ≤ t_max and reports a wrench it
       cannot supply as "infeasible" (what `c4drake.allocation.Allocator`'s saturation is for);
     - for linearisation, `structure(J, tensions)` — None where the method is smooth wherever it
