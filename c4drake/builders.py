@@ -64,13 +64,13 @@ def make_controller(scenario: Scenario, gains=None):
 def make_allocator(scenario: Scenario, period=None):
     """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
     allocation, plant_config = scenario.allocator, scenario.plant
+    options = {name: allocation.vector(name, size)
+               for name, size in allocation.sizes(scenario.geometry.num_cables).items()}
     return TensionAllocator(
         scenario.geometry, allocation.method, allocation.t_min, allocation.t_max,
         plant_config.reel_radius, scenario.controller.period if period is None else period,
-        t_ref=allocation.vector("t_ref", 12), weights=allocation.vector("weights", 12),
-        null_vector=allocation.vector("null_vector", 12),
-        lower_tensions=allocation.vector("lower_tensions", 4), saturation=allocation.saturation,
-        mass=plant_config.mass, cg_offset=plant_config.cg_offset)
+        saturation=allocation.saturation, mass=plant_config.mass,
+        cg_offset=plant_config.cg_offset, **options)
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,

@@ -22,7 +22,8 @@ from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.validation import finite_number, positive_number, vector
+from c4drake.tensions import check_bounds
+from c4drake.validation import positive_number, vector
 
 #: The tension margin s* is reported up to this value (N); it bounds the LP when t_max = ∞.
 DEFAULT_MARGIN_CAP = 10_000.0
@@ -33,12 +34,9 @@ _COFACTOR_SIGNS = np.array([(-1.0) ** i for i in range(6)])
 
 
 def check_tension_limits(t_min, t_max):
-    t_min = finite_number(t_min, "t_min", "N; cables cannot push", 0.0)
-    t_max = float(t_max)
-    if np.isnan(t_max) or t_max <= t_min:
-        raise InputError(f"t_max = {t_max!r}: must be greater than t_min = {t_min!r} N "
-                         "(inf for no upper limit)")
-    return t_min, t_max
+    """(t_min, t_max) as two floats (`c4drake.tensions.check_bounds` for one value each)."""
+    lower, upper = check_bounds(t_min, t_max, 1)
+    return float(lower[0]), float(upper[0])
 
 
 def check_wrench(wrench, name="wrench"):

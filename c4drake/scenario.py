@@ -19,14 +19,15 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from c4drake.allocation import DEFAULT_SATURATION, SATURATIONS
 from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
                             SENSOR_DRIFT, wire_rope_axial_stiffness)
-from c4drake.errors import InputError
-from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
-from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
-from c4drake.rigid_body import inertia_matrix
 from c4drake.control_law import ControllerGains
-from c4drake.systems.tension_allocator import METHODS, SATURATIONS
+from c4drake.errors import InputError
+from c4drake.geometry import C4Geometry
+from c4drake.rigid_body import inertia_matrix
+from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
+from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
@@ -205,9 +206,10 @@ class ControllerConfig:
 
 @dataclasses.dataclass
 class AllocatorConfig:
-    """Tension allocation (`TensionAllocator`): `method` one of "qp" (default), "particular",
-    "homogeneous" (needs `null_vector`, the paper's {w} of eq. 6: 1 or 12 values, N),
-    "nnls" or "specified_values" (needs `lower_tensions` t_5 … t_8, eq. 8: 1 or 4 values, N);
+    """Tension allocation (`TensionAllocator`): `method` one of `c4drake.tensions.METHODS`:
+    "qp" (default), "particular", "homogeneous" (needs `null_vector`, the paper's {w} of eq. 6:
+    1 or 12 values, N), "nnls" or "specified_values" (needs `lower_tensions` t_5 … t_8, eq. 8:
+    1 or 4 values, N);
     bounds `t_min`, `t_max` (N); for the QP, `t_ref` and `weights` (1 or 12 values) of
     min Σ q_k (T_k − T_ref,k)² (T_ref defaults to t_min), and `saturation`, what the QP does
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
@@ -220,33 +222,35 @@ class AllocatorConfig:
     weights: Optional[list[float]] = None
     null_vector: Optional[list[float]] = None
     lower_tensions: Optional[list[float]] = None
-    saturation: str = "scale"
+    saturation: str = DEFAULT_SATURATION
 
-    def validate(self) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"allocator.method = {self.method!r}: must be one of "
-                             f"{', '.join(METHODS)}")
-        if self.saturation not in SATURATIONS:
-            raise InputError(f"allocator.saturation = {self.saturation!r}: must be one of "
-                             f"{', '.join(SATURATIONS)}")
+    def sizes(self, num_cables: int) -> dict[str, int]:
+        """How many values each per-cable option holds for a robot of `num_cables` cables."""
+        lower = num_cables - SpecifiedValues.NUM_UPPER
+        return {"t_ref": num_cables, "weights": num_cables, "null_vector": num_cables,
+                "lower_tensions": lower}
+
+    def validate(self, num_cables: int) -> None:
+        one_of(self.method, "allocator.method", METHODS)
+        one_of(self.saturation, "allocator.saturation", SATURATIONS)
         t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
         t_max = finite_number(self.t_max, "allocator.t_max", "N", 0.0, strict=True)
         if t_max <= t_min:
             raise InputError(f"allocator.t_min = {self.t_min!r}, allocator.t_max = "
                              f"{self.t_max!r}: must have t_min < t_max (N)")
-        for name, size in (("t_ref", 12), ("weights", 12), ("null_vector", 12),
-                           ("lower_tensions", 4)):
+        for name, size in self.sizes(num_cables).items():
             value = getattr(self, name)
             if value is not None:
                 v = vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
                 if name == "weights" and np.any(v <= 0):
                     raise InputError(f"allocator.weights = {value!r}: must be positive")
-        if self.method == "homogeneous" and self.null_vector is None:
-            raise InputError("allocator.null_vector: method 'homogeneous' needs it (the paper's "
-                             "{w} of eq. 6, 1 or 12 values in N)")
-        if self.method == "specified_values" and self.lower_tensions is None:
-            raise InputError("allocator.lower_tensions: method 'specified_values' needs it "
-                             "(t_5 … t_8 of eq. 8, 1 or 4 values in N)")
+        fields = {field.name for field in dataclasses.fields(self)}
+        options = {name: getattr(self, name) for name in method_options(self.method)
+                   if name in fields}
+        try:
+            get_method(self.method, t_min=t_min, t_max=t_max, num_cables=num_cables, **options)
+        except InputError as error:  # "FIELD = value: …" of the method's own option
+            raise InputError(f"allocator.{error}") from None
 
     def vector(self, name: str, size: int):
         """Field `name` broadcast to `size` values, or None."""
@@ -319,7 +323,10 @@ class Scenario:
             if not isinstance(value, expected):
                 raise InputError(f"{name} = {value!r}: must be a "
                                  f"{' or '.join(t.__name__ for t in expected)}")
-            value.validate()
+            if name == "allocator":
+                value.validate(self.geometry.num_cables)
+            else:
+                value.validate()
         self._validate_simulator()
         _check_duration(self.simulation_duration(), "duration")
         if self.initial_position is not None:
