@@ -16,7 +16,7 @@ from c4drake.errors import InputError
 from c4drake.io import Interrupted, held_interrupts, pending_interrupt, take_interrupt
 from c4drake.results import Event, SimulationResult, log_events, slack_events
 from c4drake.scenario import Scenario
-from c4drake.systems.tension_allocator import STATUS_NAMES
+from c4drake.tensions import STATUS_NAMES
 
 
 class _ProgressBar:

@@ -40,6 +40,8 @@ except ImportError:  # pragma: no cover - depends on the numpy build
 
 #: Allowed `status` values, with the integer codes the Drake systems output.
 STATUS_CODES = {"ok": 0, "negative": 1, "above_max": 2, "infeasible": 3}
+#: The status names by code (the `allocation_status` output of the allocator system).
+STATUS_NAMES = tuple(sorted(STATUS_CODES, key=STATUS_CODES.get))
 
 
 @dataclasses.dataclass

@@ -36,8 +36,7 @@ from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.builders import add_control_loop, make_controller, make_plant, set_rest_state
 from c4drake.control_law import ControllerGains
-from c4drake.systems.tension_allocator import STATUS_NAMES
-from c4drake.tensions import NonSmoothAllocation
+from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
 from c4drake.validation import vector3
 
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).

@@ -19,13 +19,11 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from c4drake.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.errors import InputError
 from c4drake.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
-from c4drake.rigid_body import rotation_matrix, rotation_rows
+from c4drake.rigid_body import ORIENTATION, POSITION, rotation_matrix, rotation_rows
 from c4drake.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,
                               method_options)
 from c4drake.validation import positive_number
 
-#: `allocation_status` output codes ↔ `TensionResult.status` strings (`c4drake.tensions`).
-STATUS_NAMES = tuple(sorted(STATUS_CODES, key=STATUS_CODES.get))
 _INFEASIBLE = float(STATUS_CODES["infeasible"])
 
 
@@ -188,12 +186,12 @@ def TensionAllocator_(T):
             """J at the pose in `ee_state` (eq. 4), 6 × m."""
             if np.asarray(ee_state).dtype != object and (R is None or R.dtype != object):
                 x = np.asarray(ee_state, dtype=float).tolist()
-                rows = (rotation_rows(*x[3:6]) if R is None
+                rows = (rotation_rows(*x[ORIENTATION]) if R is None
                         else tuple(np.asarray(R, dtype=float).reshape(9).tolist()))
-                return structure_matrix_at(self._anchors5, self._body_t, x[:3], rows)
-            R = rotation_matrix(ee_state[3:6]) if R is None else R
+                return structure_matrix_at(self._anchors5, self._body_t, x[POSITION], rows)
+            R = rotation_matrix(ee_state[ORIENTATION]) if R is None else R
             r = self._body @ R.T
-            unit, _ = unit_vectors(self._anchors, ee_state[:3] + r)
+            unit, _ = unit_vectors(self._anchors, ee_state[POSITION] + r)
             return structure_matrix(unit, r)
 
         def set_derivative_active_set(self, context, active_set=None) -> None:
@@ -239,9 +237,9 @@ def TensionAllocator_(T):
                 raise RuntimeError(f"TensionAllocator at t = {context.get_time()} s: non-finite "
                                    f"input (ee_state {xv}, desired_wrench {wv})")
             pose = xv.tolist()
-            rows = rotation_rows(*pose[3:6])
+            rows = rotation_rows(*pose[ORIENTATION])
             R = np.array(rows).reshape(3, 3)
-            J = structure_matrix_at(self._anchors5, self._body_t, pose[:3], rows)
+            J = structure_matrix_at(self._anchors5, self._body_t, pose[POSITION], rows)
             lost = self._lost_cables(context)
             if lost is not None:
                 J[:, lost] = 0.0

@@ -37,7 +37,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS, c4_lower_anchor_points
-from c4drake.rigid_body import cross_rows
+from c4drake.rigid_body import ORIENTATION, POSITION, cross_rows
 from c4drake.trajectories import ContourWallTrajectory
 from c4drake.validation import positive_number, vector3
 
@@ -468,8 +468,8 @@ def C4Visualizer_(T):
                 if self._first_time is None:
                     self._first_time = t
                 self._last_time = t
-            p = np.asarray(ee_state[:3], dtype=float)
-            rpy = RollPitchYaw(np.asarray(ee_state[3:6], dtype=float))
+            p = np.asarray(ee_state[POSITION], dtype=float)
+            rpy = RollPitchYaw(np.asarray(ee_state[ORIENTATION], dtype=float))
             R = rpy.ToRotationMatrix()
             mc.SetTransform(self.end_effector_path(), RigidTransform(rpy, p), t)
 
