@@ -14,8 +14,8 @@ from c4drake.paper.statics_report import circle_study
 from c4drake.scenario import AllocatorConfig
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.systems.tension_allocator import TensionAllocator
-from c4drake.tensions import (METHODS, STATUS_NAMES, TensionMethod, TensionQP, TensionResult, get_method,
-                              homogeneous_solution, kkt_tensions, nnls_solution,
+from c4drake.tensions import (METHODS, STATUS_NAMES, TensionMethod, TensionQP, TensionResult,
+                              get_method, homogeneous_solution, kkt_tensions, nnls_solution,
                               particular_solution, register, specified_values_solution)
 from c4drake.validation import vector
 
