@@ -4,6 +4,7 @@ import argparse
 import dataclasses
 import io
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -221,6 +222,11 @@ def test_simulate_command(tmp_path, capsys):
     assert "peak position error" in capsys.readouterr().out
 
 
+def _svg_labels(path):
+    """The text labels of a rendered diagram (systems, ports, names), sorted."""
+    return sorted(re.findall(r">([^<>]+)</text>", Path(path).read_text()))
+
+
 def test_diagram_command(tmp_path, monkeypatch):
     scenario = str(DIAGRAMS / "paper_circle.yaml")
     dot_file = tmp_path / "loop.dot"
@@ -236,6 +242,7 @@ def test_diagram_command(tmp_path, monkeypatch):
         svg = tmp_path / "loop.svg"
         diagram_command.run(_args(diagram_command, [scenario, "-o", str(svg)]))
         assert "<svg" in svg.read_text()
+        assert _svg_labels(svg) == _svg_labels(DIAGRAMS / "closed_loop.svg")  # the README's
     monkeypatch.setattr(diagram_command.shutil, "which", lambda name: None)
     with pytest.raises(InputError, match="Graphviz"):
         diagram_command.run(_args(diagram_command, [scenario, "-o", str(tmp_path / "x.svg")]))
