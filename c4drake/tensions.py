@@ -496,7 +496,9 @@ class TensionQP(TensionMethod):
         J_Fᵀ ν = Q_F (T_F − T_ref,F) (the released bounds' multipliers vanish), with the held
         ones' multipliers μ_S = Q_S (T_S − T_ref,S) − J_Sᵀ ν on the right side of zero (to `rtol`
         of the scale of Q (T − T_ref)). Unless holding all of B is the strongly active, regular
-        case (checked first), every subset of B is tried, fewest released first.
+        case (checked first), every subset of B is tried, fewest released first. A cable whose
+        column of J is zero (a lost cable, `cable_available`) is held at its bound and never
+        released: it carries nothing on either side, so it has no multiplier to vanish.
         """
         J = np.asarray(J, dtype=float)
         T = np.asarray(T, dtype=float)
@@ -520,6 +522,7 @@ class TensionQP(TensionMethod):
             return bool(np.all(side[held] * (g[held] - J[:, held].T @ nu) >= -mu_tol))
 
         inside = side == 0
+        absent = ~J.any(axis=0)
         if np.count_nonzero(inside) >= 6:  # the common case first: regular, strongly active
             Si = scaled[:, inside]
             M = Si @ Si.T
@@ -528,10 +531,10 @@ class TensionQP(TensionMethod):
                 nu = np.linalg.solve(J[:, inside] @ J[:, inside].T, J[:, inside] @ g[inside])
                 mu = side * (g - J.T @ nu)  # on the cables inside: 0 (side 0)
                 stationary = np.abs(g[inside] - J[:, inside].T @ nu).max() <= mu_tol
-                if stationary and np.all(mu[~inside] > mu_tol):
+                if stationary and np.all(mu[~inside & ~absent] > mu_tol):
                     return ActiveSetStructure(side, 6, [side.copy()], rtol)
         r = rank(inside)
-        bound = np.flatnonzero(~inside)
+        bound = np.flatnonzero(~inside & ~absent)
         pieces = []
         for size in range(len(bound) + 1):
             for released in itertools.combinations(bound, size):

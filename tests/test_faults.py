@@ -120,3 +120,54 @@ def test_drifting_load_cell_takes_its_drift_off_the_applied_tension():
     kp = s.controller.gains().kp[0]
     np.testing.assert_allclose(s.plant.mass * kp * r.position_error()[-1], 300.0 * unit,
                                rtol=1e-3, atol=0.5)          # N; e = q_d − q, towards the pulley
+
+
+# ---------------------------------------------------------------------------------------------
+# Linearising a loop with faults (the fault injector on AutoDiffXd, its discrete state held)
+# ---------------------------------------------------------------------------------------------
+
+from pathlib import Path  # noqa: E402
+
+from c4drake.scenario import load_scenario  # noqa: E402
+from c4drake.studies import linearization as an  # noqa: E402
+
+_DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+_POINT = (10.0, 0.0, 3.0)
+
+
+def test_a_loop_with_a_broken_cable_linearises_to_the_designed_poles():
+    """Before the break the loop is the fault-free one; after it the allocator spreads the
+    wrench over eleven cables and computed torque is still exact: ω_n = 50, ζ = 1 on every
+    axis. The broken cable's tension row is zero."""
+    broken = load_scenario(_DIAGRAMS / "cable_break.yaml")              # cable 5 at 15 s
+    intact = load_scenario(_DIAGRAMS / "paper_circle_ramp_in.yaml")
+    before = an.linearize_closed_loop(broken, _POINT, time=10.0)
+    reference = an.linearize_closed_loop(intact, _POINT)
+    np.testing.assert_allclose(before.A(), reference.A(), rtol=1e-9, atol=1e-9)
+    after = an.linearize_closed_loop(broken, _POINT, time=20.0)
+    poles = np.linalg.eigvals(after.A())
+    assert np.abs(poles + 50.0).max() < 1e-4 * 50.0
+    k = broken.geometry.cable_names.index("5")
+    assert np.abs(after.C()[3 + k]).max() == 0.0 and np.abs(after.D()[3 + k]).max() == 0.0
+
+
+def test_a_stuck_winch_linearises_as_its_finite_differences():
+    """A winch stuck at 1 s (the allocator does not know): A of `linearize_closed_loop` at 2 s
+    against central differences of the nonlinear loop's ẋ with the fault's state held."""
+    stuck = load_scenario(_DIAGRAMS / "paper_circle_ramp_in.yaml",
+                          "{faults: [{kind: winch_stick, cable: '5', time: 1.0}]}")
+    A = an.linearize_closed_loop(stuck, _POINT, time=2.0).A()
+    regulator = an.build_regulator(stuck, _POINT, an.gains_for(stuck), time=2.0)
+    context = an.equilibrium(regulator)
+    x0 = context.get_continuous_state_vector().CopyToVector()
+    columns = []
+    for j in range(len(x0)):
+        h = 1e-6 * max(1.0, abs(x0[j]))
+        f = []
+        for sign in (1.0, -1.0):
+            context.SetContinuousState(x0 + sign * h * np.eye(len(x0))[j])
+            f.append(regulator.diagram.EvalTimeDerivatives(context).CopyToVector())
+        columns.append((f[0] - f[1]) / (2 * h))
+    np.testing.assert_allclose(A, np.array(columns).T, rtol=1e-5, atol=1e-5 * np.abs(A).max())
+    assert np.linalg.eigvals(A).real.max() < -1.0      # stable, but no longer the designed loop
+    assert np.abs(np.linalg.eigvals(A) + 50.0).max() > 1.0

@@ -190,8 +190,8 @@ def test_a_second_run_on_the_same_out_is_refused_with_one_line(tmp_path, capsys)
 
 COMMANDS = {  # command line without the destination, the function that does the work
     "simulate": (["simulate", str(RAMP), "--no-progress", "--out"], "c4drake.simulation.simulate"),
-    "statics": (["statics", "--out"], "c4drake.statics_report.circle_study"),
-    "workspace": (["workspace", str(RAMP), "--out"], "c4drake.workspace.feasible_map"),
+    "statics": (["statics", "--out"], "c4drake.paper.statics_report.circle_study"),
+    "workspace": (["workspace", str(RAMP), "--out"], "c4drake.studies.workspace.feasible_map"),
     "gains": (["gains", str(RAMP), "--out"], "c4drake.studies.gain_sweep.gain_sweep"),
     "diagram": (["diagram", str(RAMP), "-o"], "c4drake.builders.build_closed_loop"),
 }

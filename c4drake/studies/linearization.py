@@ -37,7 +37,7 @@ from c4drake.scenario import Scenario
 from c4drake.builders import add_control_loop, make_controller, make_plant, set_rest_state
 from c4drake.control_law import ControllerGains
 from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
-from c4drake.validation import vector3
+from c4drake.validation import finite_number, vector3
 
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
 ERROR, TENSIONS = slice(0, 3), slice(3, 15)
@@ -67,6 +67,18 @@ class Regulator:
     allocator: object
     setpoint: object
     position: np.ndarray
+    #: The scenario's `CableFaults` (None without faults) and the time the loop is taken at:
+    #: the faults scheduled by then are active (`CableFaults.StartFaults`).
+    faults: object = None
+    time: float = 0.0
+    _autodiff: tuple = None
+
+    def autodiff(self):
+        """The diagram on AutoDiffXd and a context of it, built once."""
+        if self._autodiff is None:
+            diagram = self.diagram.ToAutoDiffXd()
+            self._autodiff = (diagram, diagram.CreateDefaultContext())
+        return self._autodiff
 
     def set_position(self, context, position=None) -> None:
         """p_d in the root `context` := `position` (default: `self.position`)."""
@@ -76,8 +88,9 @@ class Regulator:
         self.setpoint.get_mutable_source_value(source_context).SetFromVector(self.position)
 
 
-def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
-    """The closed loop of `scenario` (continuous control) regulating to the fixed `position`."""
+def build_regulator(scenario: Scenario, position, gains=None, time=0.0) -> Regulator:
+    """The closed loop of `scenario` (continuous control) regulating to the fixed `position`,
+    with the scenario's faults scheduled by `time` active."""
     p = vector3(position, "position")
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(
@@ -100,7 +113,9 @@ def build_regulator(scenario: Scenario, position, gains=None) -> Regulator:
     builder.ExportOutput(outputs.get_output_port(), "position_error_and_tensions")
     diagram = builder.Build()
     diagram.set_name("c4_regulator")
-    return Regulator(diagram, plant, controller, allocator, setpoint, p)
+    faults = diagram.GetSubsystemByName("cable_faults") if scenario.faults else None
+    return Regulator(diagram, plant, controller, allocator, setpoint, p, faults,
+                     finite_number(time, "time", "s", 0.0))
 
 
 def _rest_state(regulator: Regulator, context) -> None:
@@ -112,6 +127,30 @@ def _rest_state(regulator: Regulator, context) -> None:
     wrench = regulator.controller.GetOutputPort("desired_wrench").Eval(
         regulator.controller.GetMyContextFromRoot(context))
     set_rest_state(plant, regulator.allocator, plant_context, p, wrench)
+    if regulator.faults is not None:
+        context.SetTime(regulator.time)
+        regulator.faults.StartFaults(regulator.faults.GetMyMutableContextFromRoot(context),
+                                     regulator.time)
+
+
+def taylor_approximation(regulator: Regulator, context):
+    """(A, B, C, D) of the regulating loop at `context`: ẋ and output 0 differentiated on
+    AutoDiffXd with respect to the continuous state and W_R — what Drake's `Linearize` gives,
+    also for a loop with faults, whose discrete state (piecewise constant: it changes only at
+    the faults' times) is held."""
+    if regulator.faults is None:
+        linear = FirstOrderTaylorApproximation(regulator.diagram, context)
+        return linear.A(), linear.B(), linear.C(), linear.D()
+    ad, ad_context = regulator.autodiff()
+    x = context.get_continuous_state_vector().CopyToVector()
+    n = len(x)
+    ad_context.SetTimeStateAndParametersFrom(context)
+    seeded = InitializeAutoDiff(np.concatenate([x, np.zeros(6)]), np.eye(n + 6))
+    ad_context.SetContinuousState(seeded[:n, 0])
+    ad.get_input_port(0).FixValue(ad_context, seeded[n:, 0])
+    f = ExtractGradient(ad.EvalTimeDerivatives(ad_context).CopyToVector())
+    g = ExtractGradient(ad.get_output_port(0).Eval(ad_context))
+    return f[:, :n], f[:, n:], g[:, :n], g[:, n:]
 
 
 class SaturatedPoint(RuntimeError):
@@ -137,13 +176,13 @@ def _state_jacobian(regulator: Regulator, context) -> np.ndarray:
     """∂f/∂x for Newton's method (`FirstOrderTaylorApproximation`); where the allocation is
     non-smooth, that of its first smooth piece (the root does not depend on the piece)."""
     try:
-        return FirstOrderTaylorApproximation(regulator.diagram, context).A()
+        return taylor_approximation(regulator, context)[0]
     except NonSmoothAllocation as error:
         allocator = regulator.allocator
         allocator_context = allocator.GetMyMutableContextFromRoot(context)
         allocator.set_derivative_active_set(allocator_context, error.structure.pieces[0])
         try:
-            return FirstOrderTaylorApproximation(regulator.diagram, context).A()
+            return taylor_approximation(regulator, context)[0]
         finally:
             allocator.set_derivative_active_set(allocator_context, None)
 
@@ -355,7 +394,8 @@ class OperatingPoint:
         return LinearSystem(Phi + Gamma[:, :12] @ KC, Gamma[:, 12:], Cy, Dy, period)
 
 
-def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None) -> LinearSystem:
+def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None,
+                          time=0.0) -> LinearSystem:
     """The closed loop regulating to `position`, linearised at its equilibrium (Drake).
 
     Input: the external wrench W_R (6, about P in {B}); output: [position error p_d − p (3) ;
@@ -366,15 +406,22 @@ def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None)
     Where the allocation's active set is degenerate (`TensionQP.structure`) the loop is
     linearised on every smooth piece of the allocation meeting there (`_on_every_piece`): one
     answer if they agree, else `NonSmoothAllocation`. `SaturatedPoint` where the allocation
-    cannot hold the end-effector at p_d.
+    cannot hold the end-effector at p_d. With faults (continuous control), the loop after those
+    scheduled by `time` (`CableFaults.StartFaults`), their discrete state held
+    (`taylor_approximation`; Drake's `Linearize` refuses mixed continuous and discrete state).
     """
     period = scenario.controller.period if period is None else float(period)
     if period != 0.0:
+        if scenario.faults:
+            raise InputError("faults: a sampled loop with faults cannot be linearised here "
+                             "(set controller.period to 0, or remove the faults)")
         return OperatingPoint(scenario, position, gains).closed_loop(gains, period)
-    regulator = build_regulator(scenario, position, gains)
+    regulator = build_regulator(scenario, position, gains, time)
     context = equilibrium(regulator)
 
     def linearize():
+        if regulator.faults is not None:
+            return LinearSystem(*taylor_approximation(regulator, context))
         return Linearize(regulator.diagram, context,
                          equilibrium_check_tolerance=_residual_tolerance(regulator.diagram,
                                                                          context))

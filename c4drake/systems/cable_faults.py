@@ -8,7 +8,7 @@ its time through a discrete update, so the integrator steps to it exactly.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -96,6 +96,15 @@ def CableFaults_(T):
         def faults(self):
             return list(self._faults)
 
+        def StartFaults(self, context, time) -> None:
+            """Start in `context` (this system's) every fault scheduled at or before `time`, as
+            their events would (a stuck winch freezes its cable at the current pose and
+            command): the state of the faults for a linearisation after them
+            (`c4drake.studies.linearization`; the root context's time is the caller's)."""
+            for i, (_, _, t0, _, _) in enumerate(self._faults):
+                if t0 <= time:
+                    self._start(context, context.get_mutable_discrete_state(), i)
+
         def _start(self, context, discrete_state, i):
             x = context.get_discrete_state(self._state).CopyToVector()
             kind, k = self._faults[i][:2]
@@ -112,7 +121,8 @@ def CableFaults_(T):
             """The faults started by now, and the frozen lengths and tensions (m each)."""
             x = context.get_discrete_state(self._state).CopyToVector()
             n = len(self._faults)
-            return ([f for f, on in zip(self._faults, x[:n]) if on], x[n:n + self._m],
+            started = x[:n] if T is float else ExtractValue(x[:n])[:, 0]
+            return ([f for f, on in zip(self._faults, started) if on > 0.5], x[n:n + self._m],
                     x[n + self._m:])
 
         def _applied_and_drift(self, context):
