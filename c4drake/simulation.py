@@ -15,6 +15,7 @@ from c4drake.builders import ClosedLoop, build_closed_loop, set_start_state
 from c4drake.errors import InputError
 from c4drake.io import Interrupted, held_interrupts, pending_interrupt, take_interrupt
 from c4drake.results import Event, SimulationResult, log_events, slack_events
+from c4drake.rigid_body import ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY
 from c4drake.scenario import Scenario
 from c4drake.tensions import STATUS_NAMES
 
@@ -175,12 +176,12 @@ def _collect(loop: ClosedLoop, scenario: Scenario, context, wall_time, num_steps
     applied = data["applied_tensions"]
     return SimulationResult(
         t=t,
-        position=state[:, 0:3].copy(),
+        position=state[:, POSITION].copy(),
         desired_position=data["desired_position"],
-        orientation=state[:, 3:6].copy(),
-        velocity=state[:, 6:9].copy(),
+        orientation=state[:, ORIENTATION].copy(),
+        velocity=state[:, VELOCITY].copy(),
         desired_velocity=data["desired_velocity"],
-        angular_velocity=state[:, 9:12].copy(),
+        angular_velocity=state[:, ANGULAR_VELOCITY].copy(),
         desired_wrench=data["desired_wrench"],
         tensions=commanded,
         allocation_status=status.copy(),

@@ -251,3 +251,16 @@ def test_rigid_body_is_a_context_parameter(rng):
             assert np.abs(after - before).max() > 1e-3
             mass, inertia, cg = plant.GetRigidBody(contexts[0])
             assert float(getattr(mass, "value", lambda: mass)()) == body[0]
+
+
+def test_the_state_named_view_matches_the_slices(rng):
+    """`EndEffectorState` names the plant's state entries in the order of the slices."""
+    from c4drake.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
+                                    EndEffectorState)
+
+    x = rng.normal(size=12)
+    view = EndEffectorState(x)
+    assert [view.x, view.y, view.z] == x[POSITION].tolist()
+    assert [view.roll, view.pitch, view.yaw] == x[ORIENTATION].tolist()
+    assert [view.vx, view.vy, view.vz] == x[VELOCITY].tolist()
+    assert [view.wx, view.wy, view.wz] == x[ANGULAR_VELOCITY].tolist()
