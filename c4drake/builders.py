@@ -25,6 +25,7 @@ from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
+from c4drake.tensions import get_method
 
 
 @dataclasses.dataclass
@@ -64,13 +65,13 @@ def make_controller(scenario: Scenario, gains=None):
 def make_allocator(scenario: Scenario, period=None):
     """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
     allocation, plant_config = scenario.allocator, scenario.plant
-    options = {name: allocation.vector(name, size)
-               for name, size in allocation.sizes(scenario.geometry.num_cables).items()}
+    method = get_method(allocation.method,
+                        **allocation.method_arguments(scenario.geometry.num_cables))
     return TensionAllocator(
-        scenario.geometry, allocation.method, allocation.t_min, allocation.t_max,
-        plant_config.reel_radius, scenario.controller.period if period is None else period,
+        scenario.geometry, method, allocation.t_min, allocation.t_max, plant_config.reel_radius,
+        scenario.controller.period if period is None else period,
         saturation=allocation.saturation, mass=plant_config.mass,
-        cg_offset=plant_config.cg_offset, **options)
+        cg_offset=plant_config.cg_offset)
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,

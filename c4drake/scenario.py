@@ -13,7 +13,7 @@ import dataclasses
 import typing
 import warnings
 from pathlib import Path
-from typing import List, Optional, Union
+from typing import Dict, List, Optional, Union
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
@@ -213,7 +213,9 @@ class AllocatorConfig:
     bounds `t_min`, `t_max` (N); for the QP, `t_ref` and `weights` (1 or 12 values) of
     min Σ q_k (T_k − T_ref,k)² (T_ref defaults to t_min), and `saturation`, what the QP does
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
-    the static wrench towards it, same direction) or "closest" (the least-squares closest)."""
+    the static wrench towards it, same direction) or "closest" (the least-squares closest).
+    `options`: the method's further options by name (numbers; `c4drake.tensions.method_options`),
+    e.g. `{method: p_norm, options: {p: 4}}`."""
 
     method: str = "qp"
     t_min: float = 0.0
@@ -223,6 +225,7 @@ class AllocatorConfig:
     null_vector: Optional[list[float]] = None
     lower_tensions: Optional[list[float]] = None
     saturation: str = DEFAULT_SATURATION
+    options: Dict[str, float] = dataclasses.field(default_factory=dict)
 
     def sizes(self, num_cables: int) -> dict[str, int]:
         """How many values each per-cable option holds for a robot of `num_cables` cables."""
@@ -244,13 +247,32 @@ class AllocatorConfig:
                 v = vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
                 if name == "weights" and np.any(v <= 0):
                     raise InputError(f"allocator.weights = {value!r}: must be positive")
-        fields = {field.name for field in dataclasses.fields(self)}
-        options = {name: getattr(self, name) for name in method_options(self.method)
-                   if name in fields}
+        self.method_arguments(num_cables)
+
+    def method_arguments(self, num_cables: int) -> dict:
+        """The keyword arguments of `get_method` for this allocator: the bounds, the cable
+        count, the per-cable fields the method takes and `options` (InputError naming the
+        field where one does not fit)."""
+        takes = method_options(self.method)
+        if not isinstance(self.options, dict):
+            raise InputError(f"allocator.options = {self.options!r}: must be a mapping of "
+                             "option names to numbers")
+        for key, value in self.options.items():
+            if key not in takes or key in self.sizes(num_cables):
+                allowed = [name for name in takes if name not in self.sizes(num_cables)]
+                raise InputError(f"allocator.options.{key} = {value!r}: not an option of method "
+                                 f"{self.method!r}; its options are "
+                                 f"{', '.join(allowed) or 'none'}")
+            finite_number(value, f"allocator.options.{key}", "the method's option")
+        arguments = {name: self.vector(name, size) for name, size in
+                     self.sizes(num_cables).items() if name in takes}
+        arguments.update(self.options)
         try:
-            get_method(self.method, t_min=t_min, t_max=t_max, num_cables=num_cables, **options)
+            get_method(self.method, t_min=self.t_min, t_max=self.t_max, num_cables=num_cables,
+                       **arguments)
         except InputError as error:  # "FIELD = value: …" of the method's own option
             raise InputError(f"allocator.{error}") from None
+        return dict(t_min=self.t_min, t_max=self.t_max, num_cables=num_cables, **arguments)
 
     def vector(self, name: str, size: int):
         """Field `name` broadcast to `size` values, or None."""
@@ -498,6 +520,8 @@ def _describe(kind, plural: bool = False) -> str:
         return " or ".join(_describe(t, plural) for t in args)
     if typing.get_origin(kind) is list:
         return ("lists of " if plural else "a list of ") + _describe(args[0], plural=True)
+    if typing.get_origin(kind) is dict:
+        return ("mappings" if plural else "a mapping") + " of names to " + _describe(args[1], True)
     return f"{'mappings' if plural else 'a mapping'} of the keys {', '.join(_schema_fields(kind))}"
 
 
@@ -543,6 +567,13 @@ def _check_value(value, kind, name: str) -> None:
     elif kind in _PRIMITIVES:
         if not _fits_primitive(value, kind):
             raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+    elif typing.get_origin(kind) is dict:
+        if not isinstance(value, dict) or tag is not None:
+            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
+        for key, item in value.items():
+            if not isinstance(key, str) or not _fits_primitive(item, args[1]):
+                raise InputError(f"{name}.{key} = {yaml_repr(item)}: must be "
+                                 f"{_describe(args[1])}")
     elif typing.get_origin(kind) is list:
         if not isinstance(value, list):
             example = f", e.g. [{value!r}]" if type(value) in (int, float) else ""

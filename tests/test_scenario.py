@@ -1,6 +1,7 @@
 """Scenario files: the shipped ones load with the paper's values; mistakes name the field."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -138,3 +139,41 @@ def test_missing_file(tmp_path):
 def test_simulator_config_is_pydrakes():
     s = load_scenario(DIAGRAMS / "paper_circle.yaml", "{simulator: {accuracy: 1.0e-7}}")
     assert isinstance(s.simulator, SimulatorConfig) and s.simulator.accuracy == 1e-7
+
+
+def test_allocator_options_reach_the_method(tmp_path):
+    """`allocator.options` carries a method's own options from the file to the method object
+    the builder gives the allocator system; a wrong one is one line naming it."""
+    from c4drake import tensions
+    from c4drake.builders import make_allocator
+    from c4drake.errors import InputError
+
+    @tensions.register
+    class Scaled(tensions.ParticularSolution):
+        """The particular solution, scaled (a method with one numeric option)."""
+
+        name = "scaled_particular"
+
+        def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, scale=1.0):
+            super().__init__(t_min, t_max, num_cables)
+            self.scale = scale
+
+    try:
+        base = DIAGRAMS / "paper_circle_ramp_in.yaml"
+        s = load_scenario(base, "{allocator: {method: scaled_particular, options: {scale: 2.5}}}")
+        assert s.allocator.options == {"scale": 2.5}
+        assert make_allocator(s).tension_method.scale == 2.5
+        for text, message in (
+                ("{allocator: {options: {scale: 2.5}}}",
+                 "allocator.options.scale = 2.5: not an option of method 'qp'"),
+                ("{allocator: {method: scaled_particular, options: {scale: [1, 2]}}}",
+                 "allocator.options.scale = [1, 2]: must be a number"),
+                ("{allocator: {method: scaled_particular, options: {scale: .nan}}}",
+                 "allocator.options.scale = nan: must be a finite number"),
+                ("{allocator: {method: homogeneous, options: {null_vector: 5}}}",
+                 "allocator.options.null_vector = 5.0: not an option")):
+            with pytest.raises(InputError, match=re.escape(message)):
+                load_scenario(base, text)
+    finally:
+        del tensions._REGISTRY["scaled_particular"]
+    assert np.isfinite(s.allocator.t_max)
