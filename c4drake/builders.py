@@ -25,7 +25,6 @@ from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
-from c4drake.tensions import get_method
 
 
 @dataclasses.dataclass
@@ -65,10 +64,9 @@ def make_controller(scenario: Scenario, gains=None):
 def make_allocator(scenario: Scenario, period=None):
     """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
     allocation, plant_config = scenario.allocator, scenario.plant
-    method = get_method(allocation.method,
-                        **allocation.method_arguments(scenario.geometry.num_cables))
     return TensionAllocator(
-        scenario.geometry, method, allocation.t_min, allocation.t_max, plant_config.reel_radius,
+        scenario.geometry, allocation.make_method(scenario.geometry.num_cables),
+        allocation.t_min, allocation.t_max, plant_config.reel_radius,
         scenario.controller.period if period is None else period,
         saturation=allocation.saturation, mass=plant_config.mass,
         cg_offset=plant_config.cg_offset)

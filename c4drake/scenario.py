@@ -247,12 +247,12 @@ class AllocatorConfig:
                 v = vector(value, f"allocator.{name}", size, "N" if name != "weights" else "1")
                 if name == "weights" and np.any(v <= 0):
                     raise InputError(f"allocator.weights = {value!r}: must be positive")
-        self.method_arguments(num_cables)
+        self.make_method(num_cables)
 
-    def method_arguments(self, num_cables: int) -> dict:
-        """The keyword arguments of `get_method` for this allocator: the bounds, the cable
-        count, the per-cable fields the method takes and `options` (InputError naming the
-        field where one does not fit)."""
+    def make_method(self, num_cables: int):
+        """The configured `TensionMethod` (`get_method`): the bounds, the cable count, the
+        per-cable fields the method takes and `options` (InputError naming the field where one
+        does not fit)."""
         takes = method_options(self.method)
         if not isinstance(self.options, dict):
             raise InputError(f"allocator.options = {self.options!r}: must be a mapping of "
@@ -268,11 +268,10 @@ class AllocatorConfig:
                      self.sizes(num_cables).items() if name in takes}
         arguments.update(self.options)
         try:
-            get_method(self.method, t_min=self.t_min, t_max=self.t_max, num_cables=num_cables,
-                       **arguments)
+            return get_method(self.method, t_min=self.t_min, t_max=self.t_max,
+                              num_cables=num_cables, **arguments)
         except InputError as error:  # "FIELD = value: …" of the method's own option
             raise InputError(f"allocator.{error}") from None
-        return dict(t_min=self.t_min, t_max=self.t_max, num_cables=num_cables, **arguments)
 
     def vector(self, name: str, size: int):
         """Field `name` broadcast to `size` values, or None."""
