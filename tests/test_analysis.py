@@ -409,6 +409,9 @@ def test_linearize_cli_verdicts():
     r = run_cli("linearize", path, "--at", "0", "0", "3", "--set", "{allocator: {t_max: 100}}")
     assert r.returncode == 0 and "Traceback" not in r.stderr
     assert "verdict: saturated, no linearisation" in r.stdout
+    r = run_cli("linearize", path, "--at", "23", "23", "3", "--set", "{plant: {model: elastic}}")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr   # a free slack reel
+    assert "verdict: non-smooth, no poles" in r.stdout
 
 
 def test_gains_cli_names_the_margin_and_skips_an_empty_limit_plot(tmp_path):

@@ -208,7 +208,9 @@ def equilibrium(regulator: Regulator, tolerance=1e-8, max_iterations=20, context
             return context
         A = _state_jacobian(regulator, context)
         x = context.get_continuous_state_vector().CopyToVector()
-        step = np.linalg.solve(A, f)
+        # Least squares: where A is singular (a slack cable's reel is free, so its angle is no
+        # isolated equilibrium) the minimum-norm Newton step; elsewhere A⁻¹ f.
+        step = np.linalg.lstsq(A, f, rcond=None)[0]
         context.SetContinuousState(x - step)
         if np.all(np.abs(step) <= 1e-13 * (1.0 + np.abs(x))):  # at round-off: converged
             return context
