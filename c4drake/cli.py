@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -44,6 +45,11 @@ def main(argv=None) -> int:
         print(f"c4drake {args.command}: interrupted ({getattr(e, 'source', 'Ctrl-C')})",
               file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`c4drake statics | head`): the rest of the output has nowhere to
+        # go. Point stdout at /dev/null so that the interpreter's final flush is silent too.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a process ended by a broken pipe
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)

@@ -128,3 +128,17 @@ def test_cable_sets_are_named_compactly(geometry):
     assert cable_set(names, names) == "all"
     assert cable_set(names[:8], names) == "upper" and cable_set(names[8:], names) == "lower"
     assert cable_set(["1a", "5"], names) == "t1a t5"
+
+
+def test_a_closed_pipe_ends_the_command_quietly(tmp_path):
+    """`c4drake statics | head -1`: the reader goes away; no BrokenPipeError traceback, the
+    status a shell gives a process ended by SIGPIPE (141)."""
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "c4drake.cli", "statics", "--out", str(tmp_path / "s")]
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    run.stdout.readline()
+    run.stdout.close()
+    stderr = run.stderr.read().decode()
+    assert run.wait(timeout=120) == 141 and "Traceback" not in stderr, stderr
