@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver
+from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, OsqpSolver
 
 from c4drake.errors import InputError
 from c4drake.validation import one_of, vector
@@ -883,3 +883,393 @@ class SpecifiedValues(TensionMethod):
     def differentiable_tensions(self, J, w, result):
         """Eq. 8 in closed form (`kkt_tensions`, the lower cables held at t_5 … t_8)."""
         return kkt_tensions(J, w, self._upper, self._fixed, self._ones)
+
+
+def _newton_step(J, w, T, free, g, h):
+    """T after one Newton step on min f(T) s.t. J T = w over the `free` cables (the others held),
+    g and h the gradient and the diagonal Hessian of f on the free cables at T (float):
+    T_F − h⁻¹ (g + J_Fᵀ ν) with ν = −(J_F h⁻¹ J_Fᵀ)⁻¹ (w − J T + J_F h⁻¹ g) (Boyd and
+    Vandenberghe, Convex Optimization, §10.2, infeasible start). J, w float or AutoDiffXd: at a
+    solution the step is zero and its derivative the implicit-function derivative of the
+    optimality conditions (§10.1), returned with the step's ν."""
+    Jf = J[:, free]
+    Jh = Jf * (1.0 / h)
+    nu = -solve_any(Jh @ Jf.T, w - J @ T + Jh @ g)
+    T = np.array(T, dtype=object if object in (J.dtype, np.asarray(w).dtype) else float)
+    T[free] = T[free] - (g + Jf.T @ nu) / h
+    return T, nu
+
+
+def _with_value(T, value):
+    """AutoDiffXd tensions T with their value replaced by `value` (float), derivatives kept."""
+    if T.dtype != object:
+        return T
+    return T + (value - ExtractValue(T)[:, 0])
+
+
+class _BoundedMethod(TensionMethod):
+    """What the optimisation-based methods share: bounds enforced, an infeasible request answered
+    with the tensions within the bounds whose wrench is closest to w (`TensionQP`'s phase 2)."""
+
+    enforces_bounds = True
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        self._closest_qp = None
+        self._rtol = 1e-7
+
+    def _infeasible(self, J, w) -> TensionResult:
+        if self._closest_qp is None:
+            self._closest_qp = TensionQP(self.t_min, self.t_max, self.num_cables)
+        J, w = _check(J, w)
+        T = self._closest_qp._closest_within_bounds(J, w, self._closest_qp._scale_for(J, w))
+        return TensionResult(T.tensions, T.residual, "infeasible", T.active_set)
+
+    def _side(self, T):
+        """+1 at t_min, −1 at t_max, 0 inside (to 1e-7 × max(1, max |T|))."""
+        tol = self._rtol * max(1.0, np.abs(T).max())
+        return (T <= self.t_min + tol).astype(np.int8) - (T >= self.t_max - tol)
+
+    def _finish(self, J, w, T, side) -> TensionResult:
+        T = np.clip(T, self.t_min, self.t_max)
+        residual = float(np.linalg.norm(J @ T - w))
+        ok = residual <= 1e-6 * max(1.0, np.linalg.norm(w))
+        return TensionResult(T, residual, "ok" if ok else "infeasible", side)
+
+
+class _VertexMethod(_BoundedMethod):
+    """An LP over (T, z), z one scalar besides the tensions (or none), solved by Clp (simplex, a
+    vertex to round-off). Its tensions are piecewise linear in w (piecewise smooth in J) where
+    the optimal vertex is unique and changes only where the active set does:
+    `differentiable_tensions` re-solves the vertex's square system (`_vertex_system`)."""
+
+    def _links(self, T):
+        """(a, b, z_at_cap): per cable T_k = a_k + b_k z on the vertex, b_k = 0 for a cable at a
+        bound (a_k the bound) or NaN for a free one; z_at_cap the value z is held at, if any."""
+        raise NotImplementedError
+
+    def _vertex_system(self, J, w, T):
+        """The vertex through T re-solved for J, w of any scalar type: the free cables and z
+        from J T = w; `NonSmoothAllocation` unless exactly six unknowns remain with a regular
+        6 × 6 system."""
+        a, b = self._links(T)
+        free = np.isnan(b)
+        linked = ~free & (b != 0)
+        held = ~free & ~linked
+        side = self._side(T)
+        cols = [J[:, free]] + ([J[:, linked] @ b[linked]] if linked.any() else [])
+        num = int(np.count_nonzero(free)) + bool(linked.any())
+        Ev = np.column_stack([np.asarray(ExtractValue(c) if c.dtype == object else c,
+                                         dtype=float).reshape(6, -1) for c in cols])
+        sv = np.linalg.svd(Ev, compute_uv=False) if num else np.zeros(0)
+        if num != 6 or sv.min(initial=np.inf) <= 1e-9 * sv.max(initial=1.0):
+            rank = int(np.count_nonzero(sv > 1e-9 * sv.max(initial=1.0)))
+            raise NonSmoothAllocation(
+                f"{self.name}: the LP vertex is not unique or not regular here ({num} unknowns "
+                f"of rank {rank} for the 6 equations J T = w; {int(held.sum())} cables at a "
+                f"bound, {int(linked.sum())} tied to the LP's extra variable), so the "
+                "allocation has no derivative", ActiveSetStructure(side, rank, [], self._rtol))
+        E = np.column_stack(cols) if J.dtype == object else Ev
+        rhs = w - J[:, ~free] @ a[~free]
+        x = solve_any(E, rhs)
+        out = np.array(a, dtype=object if object in (J.dtype, np.asarray(w).dtype) else float)
+        out[free] = x[:int(np.count_nonzero(free))]
+        if linked.any():
+            out[linked] = out[linked] + b[linked] * x[-1]
+        return out
+
+    def differentiable_tensions(self, J, w, result):
+        """The vertex's tensions for J, w of any scalar type (piecewise linear in w, constant
+        active set); `NonSmoothAllocation` where the vertex is not a regular 6 × 6 system."""
+        return _with_value(self._vertex_system(J, w, result.tensions), result.tensions)
+
+    def _polished(self, J, w, T):
+        """The vertex through T re-solved in float (J T = w to round-off), T if irregular."""
+        try:
+            return self._vertex_system(J, w, T)
+        except NonSmoothAllocation:
+            return T
+
+
+@register
+class MinMaxTension(_VertexMethod):
+    """The minimum peak tension: min u s.t. J T = w, t_min ≤ T ≤ t_max, T_k ≤ u — the ∞-norm of
+    the tensions as a linear program (Borgstrom, Jordan, Borgstrom, Stealey, Sukhatme and
+    Batalin, "NIMS-PL: a cable-driven robot with self-calibration capabilities", IEEE T-RO 25(5),
+    2009, its min-max LP; CASPR's "min ∞-norm" method). Built once, J and w updated per solve,
+    Clp. The optimum's peak u* is unique; the tensions below it need not be (then the vertex
+    Clp returns is one of many, and `differentiable_tensions` raises `NonSmoothAllocation`).
+    """
+
+    name = "min_max"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        m = self.num_cables
+        prog = self._prog = MathematicalProgram()
+        self._T = prog.NewContinuousVariables(m, "T")
+        self._u = prog.NewContinuousVariables(1, "u")
+        self._eq = prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), self._T)
+        prog.AddBoundingBoxConstraint(self.t_min, self.t_max, self._T)
+        prog.AddLinearConstraint(np.hstack([np.eye(m), -np.ones((m, 1))]), np.full(m, -np.inf),
+                                 np.zeros(m), np.concatenate([self._T, self._u]))
+        prog.AddLinearCost([1.0], 0.0, self._u)
+        self._solver = ClpSolver()
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        self._eq.evaluator().UpdateCoefficients(J, w)
+        answer = self._solver.Solve(self._prog)
+        if not answer.is_success():
+            return self._infeasible(J, w)
+        T = self._polished(J, w, answer.GetSolution(self._T))
+        return self._finish(J, w, T, self._side(T))
+
+    def _links(self, T):
+        side = self._side(T)
+        tol = self._rtol * max(1.0, np.abs(T).max())
+        a = np.where(side > 0, self.t_min, np.where(side < 0, self.t_max, 0.0))
+        b = np.where(side != 0, 0.0, np.where(T >= T.max() - tol, 1.0, np.nan))
+        return a, b
+
+
+@register
+class MaxMargin(_VertexMethod):
+    """The "optimally safe" distribution: the tensions farthest from their bounds, max s s.t.
+    J T = w, t_min + s ≤ T ≤ t_max − s, s ≤ `margin_cap` — the workspace LP's margin s*
+    (`c4drake.feasibility.FeasibilityLP`; Lim, Yeo, Yang and Mustafa's tension-margin
+    distribution; CASPR's "optimally safe" method). s* < 0: "infeasible" (closest tensions within
+    the bounds). Built once, Clp. Beside the cables at t_min + s* or t_max − s* the tensions are
+    not unique in general (then `differentiable_tensions` raises `NonSmoothAllocation`).
+    """
+
+    name = "max_margin"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, margin_cap=10_000.0):
+        super().__init__(t_min, t_max, num_cables)
+        from c4drake.validation import positive_number
+
+        self.margin_cap = positive_number(margin_cap, "margin_cap", "N")
+        m = self.num_cables
+        prog = self._prog = MathematicalProgram()
+        self._T = prog.NewContinuousVariables(m, "T")
+        self._s = prog.NewContinuousVariables(1, "s")
+        self._eq = prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), self._T)
+        eye, ones, inf = np.eye(m), np.ones((m, 1)), np.full(m, np.inf)
+        prog.AddLinearConstraint(np.block([[eye, -ones], [eye, ones]]),
+                                 np.concatenate([self.t_min, -inf]),
+                                 np.concatenate([inf, self.t_max]),
+                                 np.concatenate([self._T, self._s]))
+        prog.AddBoundingBoxConstraint(-np.inf, self.margin_cap, self._s)
+        prog.AddLinearCost([-1.0], 0.0, self._s)
+        self._solver = ClpSolver()
+        self.margin = np.nan  # s* of the last solve
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        self._eq.evaluator().UpdateCoefficients(J, w)
+        answer = self._solver.Solve(self._prog)
+        self.margin = float(answer.GetSolution(self._s)[0]) if answer.is_success() else -np.inf
+        if self.margin < 0.0:
+            return self._infeasible(J, w)
+        T = self._polished(J, w, answer.GetSolution(self._T))
+        return self._finish(J, w, T, self._side(T))
+
+    def _links(self, T):
+        lower, upper = T - self.t_min, self.t_max - T
+        s = min(lower.min(), upper.min())
+        tol = self._rtol * max(1.0, np.abs(T).max())
+        b = np.where(lower <= s + tol, 1.0, np.where(upper <= s + tol, -1.0, np.nan))
+        a = np.where(b > 0, self.t_min, np.where(b < 0, self.t_max, 0.0))
+        if s >= self.margin_cap - tol:  # s held at its cap: those cables are fixed
+            a, b = np.where(np.isnan(b), a, a + b * self.margin_cap), np.where(np.isnan(b), b, 0.0)
+        return a, b
+
+
+@register
+class PNorm(_BoundedMethod):
+    """min ‖T‖_p s.t. J T = w, t_min ≤ T ≤ t_max, for `p` 1, 2 or 4 (Gosselin and Grenier, "On
+    the determination of the force distribution in overconstrained cable-driven parallel
+    mechanisms", Meccanica 46, 2011: the 2-norm a QP, larger p spreading the load towards the
+    peak-minimising ∞-norm, `MinMaxTension`). The norm of T itself, as in that paper (T ≥ t_min
+    ≥ 0, so ‖T‖_1 = Σ T_k).
+
+    p = 1: a linear program (Clp, built once); a vertex, piecewise linear in w, derivative as
+    `MinMaxTension`'s. p = 2: `TensionQP` with T_ref = 0. p = 4: min Σ T_k⁴ by a primal-dual
+    active-set iteration from the 2-norm answer's active set, each active set solved by Newton's
+    method with equality constraints (`_newton_step`) to a Newton decrement below 1e-24 of
+    (Σ T⁴); accepted only when every KKT condition holds (bounds to 1e-7 × max T, multipliers of
+    the held cables of the right sign), else "infeasible" is not claimed: the last iterate is
+    reported with its status judged. Smooth on each active set; `differentiable_tensions` is
+    the implicit-function derivative on the free cables.
+    """
+
+    name = "p_norm"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, p=2):
+        super().__init__(t_min, t_max, num_cables)
+        if isinstance(p, bool) or p not in (1, 2, 4):
+            raise InputError(f"p = {p!r}: must be 1, 2 or 4 (the norm ‖T‖_p minimised)")
+        self.p = int(p)
+        m = self.num_cables
+        self._qp = TensionQP(self.t_min, self.t_max, m, t_ref=0.0) if p != 1 else None
+        if p == 1:
+            prog = self._prog = MathematicalProgram()
+            self._T = prog.NewContinuousVariables(m, "T")
+            self._eq = prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), self._T)
+            prog.AddBoundingBoxConstraint(self.t_min, self.t_max, self._T)
+            prog.AddLinearCost(np.ones(m), 0.0, self._T)
+            self._solver = ClpSolver()
+            self._vertex = _L1Vertex(self)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        if self.p == 2:
+            return self._qp.solve(J, w, warm_start)
+        J, w = _check(J, w)
+        if self.p == 1:
+            self._eq.evaluator().UpdateCoefficients(J, w)
+            answer = self._solver.Solve(self._prog)
+            if not answer.is_success():
+                return self._infeasible(J, w)
+            T = self._vertex._polished(J, w, answer.GetSolution(self._T))
+            return self._finish(J, w, T, self._side(T))
+        start = self._qp.solve(J, w, warm_start)
+        if start.status == "infeasible":
+            return start
+        return self._quartic(J, w, start.tensions, start.active_set)
+
+    def _quartic(self, J, w, T, side):
+        """Σ T⁴ on active sets: Newton on the free cables, then bounds added or released."""
+        m = self.num_cables
+        side = np.asarray(side, dtype=np.int8).copy()
+        for _ in range(4 * m):
+            free = side == 0
+            if np.count_nonzero(free) < 6:
+                break
+            T = np.where(side > 0, self.t_min, np.where(side < 0, self.t_max, T))
+            for _ in range(50):
+                Tf = T[free]
+                scale = max(1.0, np.abs(Tf).max())
+                h = np.maximum(12.0 * Tf ** 2, 1e-12 * scale ** 2)
+                T_new, nu = _newton_step(J, w, T, free, 4.0 * Tf ** 3, h)
+                step = T_new - T
+                T = T_new
+                if np.dot(step[free] ** 2, h) <= 1e-24 * np.sum(T ** 4):
+                    break
+            tol = self._rtol * max(1.0, np.abs(T).max())
+            mu = 4.0 * T ** 3 + J.T @ nu  # bound multipliers on the held cables
+            low, high = free & (T < self.t_min - tol), free & (T > self.t_max + tol)
+            wrong = ~free & (side * mu < -self._rtol * np.abs(4.0 * T ** 3).max())
+            if not (low.any() or high.any() or wrong.any()):
+                return self.judged(self._finish(J, w, T, side))
+            side[low], side[high] = 1, -1
+            if not (low.any() or high.any()):
+                side[np.flatnonzero(wrong)[np.argmin((side * mu)[wrong])]] = 0
+        logging.getLogger(__name__).warning("p_norm p = 4: the active-set iteration did not "
+                                            "converge; the last iterate is reported")
+        return self.judged(TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", side))
+
+    def warm_start_from(self, tensions):
+        return self._qp.warm_start_from(tensions) if self._qp is not None else None
+
+    def structure(self, J, tensions):
+        return self._qp.structure(J, tensions) if self.p == 2 else None
+
+    def differentiable_tensions(self, J, w, result):
+        """p = 2: `TensionQP`'s; p = 1: the LP vertex's (`_VertexMethod`); p = 4: one Newton
+        step on the free cables of `result` at its tensions, whose derivative is the
+        implicit-function derivative of the optimality conditions there."""
+        if self.p == 2:
+            return self._qp.differentiable_tensions(J, w, result)
+        if self.p == 1:
+            return self._vertex.differentiable_tensions(J, w, result)
+        T = result.tensions
+        free = np.asarray(result.active_set) == 0
+        Tf = T[free]
+        T_ad, _ = _newton_step(J, w, T, free, 4.0 * Tf ** 3,
+                               np.maximum(12.0 * Tf ** 2, 1e-12 * max(1.0, Tf.max()) ** 2))
+        return _with_value(T_ad, T)
+
+
+class _L1Vertex(_VertexMethod):
+    """The 1-norm LP's vertex (no variable besides T): cables at bounds fixed, the rest free."""
+
+    name = "p_norm"
+
+    def __init__(self, owner):
+        self.t_min, self.t_max, self.num_cables = owner.t_min, owner.t_max, owner.num_cables
+        self._rtol = owner._rtol
+
+    def _links(self, T):
+        side = self._side(T)
+        a = np.where(side > 0, self.t_min, np.where(side < 0, self.t_max, 0.0))
+        return a, np.where(side != 0, 0.0, np.nan)
+
+
+@register
+class AnalyticCentre(_BoundedMethod):
+    """The analytic centre of the feasible tensions: max Σ_k log(T_k − t_min) + log(t_max − T_k)
+    s.t. J T = w (Boyd and Vandenberghe, Convex Optimization, 2004, §8.5.3), by Newton's method
+    with equality constraints (§10.2, `_newton_step`) from the maximum-margin tensions
+    (`MaxMargin`, strictly inside when s* > 0), backtracking to stay inside, until the Newton
+    decrement λ² < 1e-20 (at most 100 steps). Needs a finite t_max. s* < 0: "infeasible";
+    s* ≤ 1e-9 × (t_max − t_min) (no interior): the maximum-margin tensions. Smooth everywhere
+    inside: `differentiable_tensions` is the implicit-function derivative of its optimality
+    conditions.
+    """
+
+    name = "analytic_centre"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        if not np.all(np.isfinite(self.t_max)):
+            raise InputError(f"t_max = {t_max!r}: method 'analytic_centre' needs finite upper "
+                             "limits (the centre of an unbounded set does not exist)")
+        self._start = MaxMargin(self.t_min, self.t_max, self.num_cables)
+        self._all = np.ones(self.num_cables, dtype=bool)
+
+    def _derivatives(self, T):
+        lo, hi = T - self.t_min, self.t_max - T
+        return 1.0 / hi - 1.0 / lo, 1.0 / lo ** 2 + 1.0 / hi ** 2
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        start = self._start.solve(J, w)
+        if start.status == "infeasible":
+            return start
+        T = start.tensions
+        if self._start.margin <= 1e-9 * (self.t_max - self.t_min).min():
+            return start
+
+        def barrier(T):
+            return -np.sum(np.log(T - self.t_min) + np.log(self.t_max - T))
+
+        f = barrier(T)
+        for _ in range(100):
+            g, h = self._derivatives(T)
+            T_new, _ = _newton_step(J, w, T, self._all, g, h)
+            step = T_new - T
+            decrement = np.dot(step ** 2, h)
+            if decrement < 1e-20:
+                T = T_new
+                break
+            alpha = 1.0
+            while True:
+                trial = T + alpha * step
+                inside = np.all(trial > self.t_min) and np.all(trial < self.t_max)
+                if inside and barrier(trial) <= f - 0.25 * alpha * decrement:
+                    break
+                alpha *= 0.5
+                if alpha < 1e-12:
+                    break
+            T = trial if inside else T
+            f = barrier(T)
+        return self._finish(J, w, T, np.zeros(self.num_cables, dtype=np.int8))
+
+    def differentiable_tensions(self, J, w, result):
+        """One Newton step at `result`'s tensions for J, w of any scalar type: zero in value,
+        its derivative that of the centre (implicit function theorem on the optimality
+        conditions g(T) + Jᵀν = 0, J T = w)."""
+        g, h = self._derivatives(result.tensions)
+        T, _ = _newton_step(J, w, result.tensions, self._all, g, h)
+        return _with_value(T, result.tensions)

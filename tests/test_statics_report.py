@@ -8,15 +8,19 @@ import pytest
 from c4drake.cli import main
 from c4drake.commands.statics import cable_set, format_circle_report, format_height_report
 from c4drake.paper.statics_report import circle_study, height_study
+from c4drake.tensions import METHODS, method_class
 
 
 def test_circle_study_methods(geometry):
     study = circle_study(step_deg=5.0, t_min=10.0, t_max=10_000.0, lower_tension=100.0)
-    assert set(study.tensions) == {"particular", "homogeneous", "nnls", "specified_values", "qp"}
+    assert set(study.tensions) == set(METHODS)  # every registered method, the paper's among them
+    assert {"particular", "homogeneous", "nnls", "specified_values", "qp"} <= set(METHODS)
     # The homogeneous vector is the tight one: the smallest tension on the circle is t_min.
     assert abs(study.tensions["homogeneous"].min() - 10.0) < 1e-9
-    qp = study.tensions["qp"]
-    assert qp.min() >= 10.0 - 1e-9 and qp.max() <= 10_000.0 + 1e-9
+    for method in METHODS:  # the bounded ones (the QP, the norms) keep [t_min, t_max]
+        if method_class(method).enforces_bounds:
+            T = study.tensions[method]
+            assert T.min() >= 10.0 - 1e-9 and T.max() <= 10_000.0 + 1e-9, method
     for method in study.tensions:
         assert study.residual[method].max() < 1e-8
     assert study.negative_cables("particular", geometry.cable_names) == ["5", "6", "7", "8"]
@@ -63,9 +67,9 @@ def test_statics_command_writes_figures(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "(negative)" in out and "Uniform null-space vector" in out
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert pngs == sorted(["tensions_particular.png", "tensions_homogeneous.png",
-                           "tensions_nnls.png", "tensions_specified_values.png",
-                           "tensions_qp.png", "null_vector_vs_height.png"])
+    assert pngs == sorted([f"tensions_{method}.png" for method in METHODS]
+                          + ["null_vector_vs_height.png"])
+    assert {"tensions_particular.png", "tensions_qp.png", "tensions_min_max.png"} <= set(pngs)
     for p in tmp_path.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind

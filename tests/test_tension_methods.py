@@ -33,6 +33,11 @@ REFERENCES = {
     "specified_values": (dict(lower_tensions=[100.0, 120.0, 140.0, 160.0]),
                          lambda J, w: specified_values_solution(J, w, [100.0, 120.0, 140.0,
                                                                        160.0])),
+    # The optimisation-based methods (tests/test_tension_methods_norms.py checks their optima).
+    "min_max": ({}, lambda J, w: tensions.MinMaxTension().solve(J, w)),
+    "max_margin": ({}, lambda J, w: tensions.MaxMargin().solve(J, w)),
+    "p_norm": (dict(p=4), lambda J, w: tensions.PNorm(p=4).solve(J, w)),
+    "analytic_centre": ({}, lambda J, w: tensions.AnalyticCentre().solve(J, w)),
 }
 
 
@@ -42,7 +47,7 @@ def paper_jacobian():
 
 
 def test_the_registry_lists_qp_then_the_papers_methods():
-    assert tuple(METHODS) == ("qp", "particular", "homogeneous", "nnls", "specified_values")
+    assert tuple(METHODS)[:5] == ("qp", "particular", "homogeneous", "nnls", "specified_values")
     assert get_method("qp", t_min=0.0, t_max=10_000.0).solve(
         C4Geometry().jacobian(PAPER_POSE, np.eye(3)), W).status == "ok"
 
@@ -79,8 +84,9 @@ def test_unknown_method_is_one_line_naming_the_allowed():
     with pytest.raises(InputError) as error:
         get_method("pinv", t_min=0.0)
     message = str(error.value)
-    assert message == ("method = 'pinv': must be one of qp, particular, homogeneous, nnls, "
-                       "specified_values")
+    assert message == "method = 'pinv': must be one of " + ", ".join(METHODS)
+    assert "\n" not in message and message.startswith(
+        "method = 'pinv': must be one of qp, particular, homogeneous, nnls, specified_values")
 
 
 @pytest.mark.parametrize("name, options, field", [
