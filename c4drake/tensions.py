@@ -5,7 +5,9 @@ supply (J T = w, the right-hand side of eq. 3, see `c4drake.statics.required_wre
 
 The methods behind one interface (`TensionMethod`), registered by name (`register`, `METHODS`,
 `get_method`): "qp" (`TensionQP`), "particular" (eq. 6–7), "homogeneous" (eq. 6), "nnls"
-(section 2.2.2) and "specified_values" (eq. 8). A new method is one `TensionMethod` subclass
+(section 2.2.2) and "specified_values" (eq. 8); the optimisation-based "min_max"
+(`MinMaxTension`, the ∞-norm LP), "max_margin" (`MaxMargin`), "p_norm" (`PNorm`, p = 1, 2, 4)
+and "analytic_centre" (`AnalyticCentre`). A new method is one `TensionMethod` subclass
 decorated with `register`: the allocator system, the scenario schema and the statics report take
 it from the registry.
 """
@@ -23,7 +25,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, OsqpSolver
 
 from c4drake.errors import InputError
-from c4drake.validation import one_of, vector
+from c4drake.validation import one_of, positive_number, vector
 
 try:
     # numpy's gufunc behind np.linalg.solve, without its ~3 µs of Python checks per call (the QP's
@@ -994,9 +996,9 @@ class _VertexMethod(_BoundedMethod):
 @register
 class MinMaxTension(_VertexMethod):
     """The minimum peak tension: min u s.t. J T = w, t_min ≤ T ≤ t_max, T_k ≤ u — the ∞-norm of
-    the tensions as a linear program (Borgstrom, Jordan, Borgstrom, Stealey, Sukhatme and
-    Batalin, "NIMS-PL: a cable-driven robot with self-calibration capabilities", IEEE T-RO 25(5),
-    2009, its min-max LP; CASPR's "min ∞-norm" method). Built once, J and w updated per solve,
+    the tensions as a linear program (the min-max LP of Borgstrom et al., "NIMS-PL: a
+    cable-driven robot with self-calibration capabilities", IEEE T-RO 25(5), 2009; CASPR's
+    "min ∞-norm" method). Built once, J and w updated per solve,
     Clp. The optimum's peak u* is unique; the tensions below it need not be (then the vertex
     Clp returns is one of many, and `differentiable_tensions` raises `NonSmoothAllocation`).
     """
@@ -1037,8 +1039,8 @@ class MinMaxTension(_VertexMethod):
 class MaxMargin(_VertexMethod):
     """The "optimally safe" distribution: the tensions farthest from their bounds, max s s.t.
     J T = w, t_min + s ≤ T ≤ t_max − s, s ≤ `margin_cap` — the workspace LP's margin s*
-    (`c4drake.feasibility.FeasibilityLP`; Lim, Yeo, Yang and Mustafa's tension-margin
-    distribution; CASPR's "optimally safe" method). s* < 0: "infeasible" (closest tensions within
+    (`c4drake.feasibility.FeasibilityLP`; the tension-margin distribution of Lim et al., CASPR's
+    "optimally safe" method). s* < 0: "infeasible" (closest tensions within
     the bounds). Built once, Clp. Beside the cables at t_min + s* or t_max − s* the tensions are
     not unique in general (then `differentiable_tensions` raises `NonSmoothAllocation`).
     """
@@ -1047,8 +1049,6 @@ class MaxMargin(_VertexMethod):
 
     def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, margin_cap=10_000.0):
         super().__init__(t_min, t_max, num_cables)
-        from c4drake.validation import positive_number
-
         self.margin_cap = positive_number(margin_cap, "margin_cap", "N")
         m = self.num_cables
         prog = self._prog = MathematicalProgram()
@@ -1097,10 +1097,11 @@ class PNorm(_BoundedMethod):
     p = 1: a linear program (Clp, built once); a vertex, piecewise linear in w, derivative as
     `MinMaxTension`'s. p = 2: `TensionQP` with T_ref = 0. p = 4: min Σ T_k⁴ by a primal-dual
     active-set iteration from the 2-norm answer's active set, each active set solved by Newton's
-    method with equality constraints (`_newton_step`) to a Newton decrement below 1e-24 of
-    (Σ T⁴); accepted only when every KKT condition holds (bounds to 1e-7 × max T, multipliers of
-    the held cables of the right sign), else "infeasible" is not claimed: the last iterate is
-    reported with its status judged. Smooth on each active set; `differentiable_tensions` is
+    method with equality constraints (`_newton_step`) to a Newton decrement below 1e-24 × Σ T⁴
+    (at most 50 steps); an answer is returned when every KKT condition holds (bounds to 1e-7 ×
+    max T, the held cables' multipliers of the right sign). If the iteration does not settle
+    (not seen on the tests' poses) a warning is logged and the last iterate is returned, its
+    status judged against the bounds. Smooth on each active set: `differentiable_tensions` is
     the implicit-function derivative on the free cables.
     """
 
