@@ -300,6 +300,8 @@ class TensionMethod:
       held) and changes only the time taken;
     - `enforces_bounds`: True when `solve` keeps t_min ≤ T ≤ t_max and reports a wrench it
       cannot supply as "infeasible" (what `c4drake.allocation.Allocator`'s saturation is for);
+    - `uses_bounds`: True when the tensions depend on [t_min, t_max] (the bounded methods, the
+      closed form's midpoint);
     - for linearisation, `structure(J, tensions)` — None where the method is smooth wherever it
       is defined, else the optimum's `ActiveSetStructure` — and
       `differentiable_tensions(J, w, result)`: `result` re-evaluated for J and w of any scalar
@@ -310,6 +312,7 @@ class TensionMethod:
 
     name = ""
     enforces_bounds = False
+    uses_bounds = False
 
     def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
         self.num_cables = check_num_cables(num_cables)
@@ -401,6 +404,7 @@ class TensionQP(TensionMethod):
 
     name = "qp"
     enforces_bounds = True
+    uses_bounds = True
 
     def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, t_ref=None, weights=None,
                  solver="clarabel", shortcuts=True):
@@ -914,6 +918,7 @@ class _BoundedMethod(TensionMethod):
     with the tensions within the bounds whose wrench is closest to w (`TensionQP`'s phase 2)."""
 
     enforces_bounds = True
+    uses_bounds = True
 
     def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
         super().__init__(t_min, t_max, num_cables)
@@ -1274,3 +1279,150 @@ class AnalyticCentre(_BoundedMethod):
         g, h = self._derivatives(result.tensions)
         T, _ = _newton_step(J, w, result.tensions, self._all, g, h)
         return _with_value(T, result.tensions)
+
+
+class _MidpointMethod(TensionMethod):
+    """What the closed-form family shares: finite bounds and their midpoint T_m = (t_min +
+    t_max) / 2, the tensions each pulls towards."""
+
+    uses_bounds = True
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        if not np.all(np.isfinite(self.t_max)):
+            raise InputError(f"t_max = {t_max!r}: method {self.name!r} needs finite upper "
+                             "limits (T_m = (t_min + t_max) / 2)")
+        self.t_mid = 0.5 * (self.t_min + self.t_max)
+        self._ones = np.ones(self.num_cables)
+        self._all = np.ones(self.num_cables, dtype=bool)
+
+
+@register
+class ClosedForm(_MidpointMethod):
+    """T = T_m + J⁺ (w − J T_m), T_m = (t_min + t_max) / 2 (Pott, Bruckmann and Mikelsons,
+    "Closed-form force distribution for parallel wire robots", Computational Kinematics, 2009):
+    the tensions closest to T_m that balance w, bounds ignored. Where a tension leaves
+    [t_min, t_max] the status says so ("negative" or "above_max"); the tensions are returned
+    unclipped. An affine map in w, smooth in J (`kkt_tensions` with every cable free)."""
+
+    name = "closed_form"
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        T = kkt_tensions(J, w, self._all, self.t_mid, self._ones)
+        return self.judged(TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok"))
+
+    def differentiable_tensions(self, J, w, result):
+        return kkt_tensions(J, w, self._all, self.t_mid, self._ones)
+
+
+@register
+class ImprovedClosedForm(_MidpointMethod, _BoundedMethod):
+    """The improved closed form (Pott, "An improved force distribution algorithm for
+    over-constrained cable-driven parallel robots", Computational Kinematics, 2014): the closed
+    form (`ClosedForm`); while a tension leaves [t_min, t_max], the cable violating its bound
+    most is fixed at that bound and the closed form redistributes w − J_fixed T_fixed over the
+    remaining cables about their T_m. It ends with all tensions inside ("ok") or when the
+    remaining cables no longer span the six wrench directions (fewer than six, or J_free of
+    rank < 6): then status "infeasible" and the tensions within the bounds whose wrench is
+    closest to w (`TensionQP`'s phase 2). "infeasible" here means the method found no
+    distribution: with six degrees of redundancy it fails on some poses where tensions within
+    the bounds exist (tests/test_tension_methods_closed_form.py measures how often). Piecewise
+    smooth: `differentiable_tensions` is the closed form on the final set of fixed cables."""
+
+    name = "improved_closed_form"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        self._index = np.arange(self.num_cables)
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        side = np.zeros(self.num_cables, dtype=np.int8)
+        T0 = self.t_mid.copy()
+        tol = self._status_tol
+        while True:
+            free = side == 0
+            Jf = J[:, free]
+            sv = np.linalg.svd(Jf, compute_uv=False) if Jf.shape[1] >= 6 else np.zeros(1)
+            if len(sv) < 6 or sv[-1] <= 1e-9 * sv[0]:
+                return self._infeasible(J, w)
+            T = kkt_tensions(J, w, free, T0, self._ones)
+            below, above = self.t_min - T, T - self.t_max
+            violation = np.where(free, np.maximum(below, above), 0.0)
+            k = int(np.argmax(violation))
+            if violation[k] <= tol:
+                return self.judged(TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok",
+                                                 side))
+            side[k] = 1 if below[k] > above[k] else -1
+            T0[k] = self.t_min[k] if side[k] > 0 else self.t_max[k]
+
+    def differentiable_tensions(self, J, w, result):
+        side = np.asarray(result.active_set, dtype=np.int8)
+        T0 = np.where(side > 0, self.t_min, np.where(side < 0, self.t_max, self.t_mid))
+        return kkt_tensions(J, w, side == 0, T0, self._ones)
+
+
+@register
+class Dykstra(_MidpointMethod, _BoundedMethod):
+    """Dykstra's alternating projections between the affine set {T : J T = w} and the box
+    [t_min, t_max], started at T_m = (t_min + t_max) / 2 (Hassan and Khajepour, "Analysis of
+    bounded cable tensions in cable-actuated parallel manipulators", IEEE T-RO 27(5), 2011).
+    It converges to the projection of T_m onto the feasible tensions, min ‖T − T_m‖² s.t.
+    J T = w, t_min ≤ T ≤ t_max (the box's correction term is kept; the affine set needs none).
+    Stops when the two projections agree to `tol` × max(1, max t_max) (default 1e-9, checked
+    every 10 iterations); the answer is then polished on the active set read off it (the cables
+    within 1e-6 of the scale of a bound held, the others by the KKT closed form,
+    `TensionQP.tensions_on_active_set`), kept if within the bounds. After `max_iterations`
+    (default 20 000) without agreement — the set empty, or convergence too slow — status
+    "infeasible" and the tensions within the bounds whose wrench is closest to w (`TensionQP`'s
+    phase 2). Its limit is that QP's optimum (T_ref = T_m), so `structure` and
+    `differentiable_tensions` are that QP's."""
+
+    name = "dykstra"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12, *, tol=1e-9,
+                 max_iterations=20_000):
+        super().__init__(t_min, t_max, num_cables)
+        self.tol = positive_number(tol, "tol", "relative agreement of the two projections")
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+                or max_iterations < 10:
+            raise InputError(f"max_iterations = {max_iterations!r}: must be an integer ≥ 10")
+        self.max_iterations = int(max_iterations)
+        self._qp = TensionQP(self.t_min, self.t_max, self.num_cables, t_ref=self.t_mid)
+        self._scale = max(1.0, float(self.t_max.max()))
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        try:
+            Jp = np.linalg.solve(J @ J.T, J).T  # J⁺ = Jᵀ (J Jᵀ)⁻¹
+        except np.linalg.LinAlgError:
+            return self._infeasible(J, w)
+        N = np.eye(self.num_cables) - Jp @ J  # T ↦ N T + J⁺ w: the projection onto J T = w
+        c = Jp @ w
+        lo, hi = self.t_min, self.t_max
+        x, q = self.t_mid.copy(), np.zeros(self.num_cables)
+        tol = self.tol * self._scale
+        for i in range(self.max_iterations):
+            y = N @ x + c
+            z = y + q
+            x = np.clip(z, lo, hi)
+            q = z - x
+            if i % 10 == 9 and np.abs(x - y).max() <= tol:
+                break
+        else:
+            return self._infeasible(J, w)
+        side = self._side(x)
+        T = self._qp.tensions_on_active_set(J, w, side)
+        if not (np.all(T >= lo - tol) and np.all(T <= hi + tol)):
+            T = x
+        return self.judged(self._finish(J, w, T, side))
+
+    def structure(self, J, tensions):
+        return self._qp.structure(J, tensions)
+
+    def warm_start_from(self, tensions):
+        return None
+
+    def differentiable_tensions(self, J, w, result):
+        return self._qp.differentiable_tensions(J, w, result)

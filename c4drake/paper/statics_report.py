@@ -68,7 +68,7 @@ def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=
     for name in METHODS:
         if name == "homogeneous" and not uniform.exists:
             continue
-        bounds = ((t_min, t_max) if method_class(name).enforces_bounds else (0.0, np.inf))
+        bounds = ((t_min, t_max) if method_class(name).uses_bounds else (0.0, np.inf))
         method = get_method(name, t_min=bounds[0], t_max=bounds[1],
                             num_cables=geometry.num_cables, **options.get(name, {}))
         results = [method.solve(J, w) for J in Js]
