@@ -23,6 +23,9 @@ def test_circle_study_methods(geometry):
             assert T.min() >= 10.0 - 1e-9 and T.max() <= 10_000.0 + 1e-9, method
     for method in study.tensions:
         assert study.residual[method].max() < 1e-8
+    # The closed form is judged on the report's [t_min, t_max]: about T_m = 5005 N it leaves
+    # them below t_min at some poses of the circle.
+    assert "negative" in set(study.status["closed_form"])
     assert study.negative_cables("particular", geometry.cable_names) == ["5", "6", "7", "8"]
     assert set(study.negative_cables("specified_values", geometry.cable_names)) == set(
         geometry.cable_names[:8])

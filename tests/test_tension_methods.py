@@ -38,6 +38,10 @@ REFERENCES = {
     "max_margin": ({}, lambda J, w: tensions.MaxMargin().solve(J, w)),
     "p_norm": (dict(p=4), lambda J, w: tensions.PNorm(p=4).solve(J, w)),
     "analytic_centre": ({}, lambda J, w: tensions.AnalyticCentre().solve(J, w)),
+    # The closed-form family (tests/test_tension_methods_closed_form.py checks them).
+    "closed_form": ({}, lambda J, w: tensions.ClosedForm().solve(J, w)),
+    "improved_closed_form": ({}, lambda J, w: tensions.ImprovedClosedForm().solve(J, w)),
+    "dykstra": ({}, lambda J, w: tensions.Dykstra().solve(J, w)),
 }
 
 
