@@ -7,9 +7,10 @@ The methods behind one interface (`TensionMethod`), registered by name (`registe
 `get_method`): "qp" (`TensionQP`), "particular" (eq. 6–7), "homogeneous" (eq. 6), "nnls"
 (section 2.2.2) and "specified_values" (eq. 8); the optimisation-based "min_max"
 (`MinMaxTension`, the ∞-norm LP), "max_margin" (`MaxMargin`), "p_norm" (`PNorm`, p = 1, 2, 4)
-and "analytic_centre" (`AnalyticCentre`). A new method is one `TensionMethod` subclass
-decorated with `register`: the allocator system, the scenario schema and the statics report take
-it from the registry.
+and "analytic_centre" (`AnalyticCentre`); the closed-form family "closed_form" (`ClosedForm`),
+"improved_closed_form" (`ImprovedClosedForm`) and "dykstra" (`Dykstra`). A new method is one
+`TensionMethod` subclass decorated with `register`: the allocator system, the scenario schema
+and the statics report take it from the registry.
 """
 
 from __future__ import annotations
@@ -1376,7 +1377,8 @@ class Dykstra(_MidpointMethod, _BoundedMethod):
     `TensionQP.tensions_on_active_set`), kept if within the bounds. After `max_iterations`
     (default 20 000) without agreement — the set empty, or convergence too slow — status
     "infeasible" and the tensions within the bounds whose wrench is closest to w (`TensionQP`'s
-    phase 2). Its limit is that QP's optimum (T_ref = T_m), so `structure` and
+    phase 2); an empty set thus costs the whole cap (about 90 ms at the default, against
+    hundreds of microseconds to converge). Its limit is that QP's optimum (T_ref = T_m), so `structure` and
     `differentiable_tensions` are that QP's."""
 
     name = "dykstra"
