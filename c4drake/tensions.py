@@ -1373,7 +1373,7 @@ class Dykstra(_MidpointMethod, _BoundedMethod):
     J T = w, t_min ≤ T ≤ t_max (the box's correction term is kept; the affine set needs none).
     Stops when the two projections agree to `tol` × max(1, max t_max) (default 1e-9, checked
     every 10 iterations); the answer is then polished on the active set read off it (the cables
-    within 1e-6 of the scale of a bound held, the others by the KKT closed form,
+    within 1e-7 × max(1, max T) of a bound held, the others by the KKT closed form,
     `TensionQP.tensions_on_active_set`), kept if within the bounds. After `max_iterations`
     (default 20 000) without agreement — the set empty, or convergence too slow — status
     "infeasible" and the tensions within the bounds whose wrench is closest to w (`TensionQP`'s
@@ -1422,9 +1422,6 @@ class Dykstra(_MidpointMethod, _BoundedMethod):
 
     def structure(self, J, tensions):
         return self._qp.structure(J, tensions)
-
-    def warm_start_from(self, tensions):
-        return None
 
     def differentiable_tensions(self, J, w, result):
         return self._qp.differentiable_tensions(J, w, result)
