@@ -3,7 +3,6 @@ solutions (numpy's pinv, scipy's SLSQP and HiGHS) on the paper's circle and on r
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
@@ -11,7 +10,7 @@ from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.tensions import METHODS, get_method
 
-from conftest import circle_positions, random_positions
+from conftest import check_allocator_derivative, circle_positions, random_positions
 
 optimize = pytest.importorskip("scipy.optimize")
 
@@ -147,13 +146,6 @@ def test_improved_closed_form_in_a_tighter_box():
     assert ok == feasible == 98
 
 
-def _allocation(allocator, x, w):
-    context = allocator.CreateDefaultContext()
-    allocator.GetInputPort("ee_state").FixValue(context, x)
-    allocator.GetInputPort("desired_wrench").FixValue(context, w)
-    return allocator.GetOutputPort("cable_tensions").Eval(context)
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_allocator_derivative_matches_central_differences(name):
     """TensionAllocator (saturation "closest") in float balances w to 1e-6 N, and its
@@ -163,25 +155,7 @@ def test_allocator_derivative_matches_central_differences(name):
     geometry = C4Geometry()
     allocator = TensionAllocator(geometry, name, t_min=10.0, t_max=10_000.0,
                                  saturation="closest")
-    x = np.r_[4.0, -3.0, 12.0, 0.02, -0.015, 0.03, np.zeros(6)]
-    T = _allocation(allocator, x, W)
-    assert np.linalg.norm(allocator.jacobian(x) @ T - W) < 1e-6
-    ad = allocator.ToAutoDiffXd()
-    z = np.r_[x, W]
-    z_ad = InitializeAutoDiff(z)[:, 0]
-    out = _allocation(ad, z_ad[:12], z_ad[12:])
-    np.testing.assert_allclose(ExtractValue(out)[:, 0], T, atol=1e-9)
-    D = ExtractGradient(out)
-    fd = np.empty_like(D)
-    for i in range(len(z)):
-        e = np.zeros(len(z))
-        e[i] = 1e-2 if i >= 12 else 1e-5
-        plus, minus = z + e, z - e
-        fd[:, i] = (_allocation(allocator, plus[:12], plus[12:])
-                    - _allocation(allocator, minus[:12], minus[12:])) / (2 * e[i])
-    errors = np.abs(D - fd).max(axis=0)
-    assert errors[12:].max() <= 1e-6 * np.abs(D[:, 12:]).max()
-    assert errors[:12].max() <= 1e-6 * np.abs(D[:, :6]).max()
+    check_allocator_derivative(allocator, W)
 
 
 @pytest.mark.parametrize("name, options, field", [

@@ -3,7 +3,6 @@ independent solutions from scipy on the paper's circle and on random poses."""
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from c4drake.errors import InputError
 from c4drake.feasibility import FeasibilityLP
@@ -12,7 +11,7 @@ from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.tensions import METHODS, NonSmoothAllocation, TensionQP, get_method
 
-from conftest import circle_positions, random_positions
+from conftest import check_allocator_derivative, circle_positions, random_positions
 
 optimize = pytest.importorskip("scipy.optimize")
 scipy_linalg = pytest.importorskip("scipy.linalg")
@@ -212,13 +211,6 @@ def test_bad_options_name_the_field(name, options, field):
         get_method(name, **options)
 
 
-def _allocation(allocator, x, w):
-    context = allocator.CreateDefaultContext()
-    allocator.GetInputPort("ee_state").FixValue(context, x)
-    allocator.GetInputPort("desired_wrench").FixValue(context, w)
-    return allocator.GetOutputPort("cable_tensions").Eval(context)
-
-
 @pytest.mark.parametrize("name, options", CONFIGS)
 def test_allocator_derivative_matches_central_differences(name, options):
     """TensionAllocator with saturation "closest": its AutoDiffXd derivative of the tensions
@@ -228,25 +220,7 @@ def test_allocator_derivative_matches_central_differences(name, options):
     geometry = C4Geometry()
     allocator = TensionAllocator(geometry, get_method(name, t_min=T_MIN, t_max=T_MAX, **options),
                                  saturation="closest")
-    x = np.r_[4.0, -3.0, 12.0, 0.02, -0.015, 0.03, np.zeros(6)]
-    T = _allocation(allocator, x, W)
-    assert np.linalg.norm(allocator.jacobian(x) @ T - W) < 1e-6
-    ad = allocator.ToAutoDiffXd()
-    z = np.r_[x, W]
-    z_ad = InitializeAutoDiff(z)[:, 0]
-    D = ExtractGradient(_allocation(ad, z_ad[:12], z_ad[12:]))
-    np.testing.assert_allclose(ExtractValue(_allocation(ad, z_ad[:12], z_ad[12:]))[:, 0], T,
-                               atol=1e-9)
-    fd = np.empty_like(D)
-    for i in range(len(z)):
-        e = np.zeros(len(z))
-        e[i] = 1e-2 if i >= 12 else 1e-5
-        plus, minus = z + e, z - e
-        fd[:, i] = (_allocation(allocator, plus[:12], plus[12:])
-                    - _allocation(allocator, minus[:12], minus[12:])) / (2 * e[i])
-    errors = np.abs(D - fd).max(axis=0)
-    assert errors[12:].max() <= 1e-6 * np.abs(D[:, 12:]).max()
-    assert errors[:12].max() <= 1e-6 * np.abs(D[:, :6]).max()
+    check_allocator_derivative(allocator, W)
 
 
 @pytest.mark.parametrize("name, options", CONFIGS)
