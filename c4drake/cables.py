@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
+from c4drake.catenary import CatenarySolution, ElasticCatenary  # noqa: F401 (the rope models)
 from c4drake.errors import InputError
 from c4drake.validation import one_of, positive_number, vector
 

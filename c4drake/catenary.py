@@ -1,0 +1,452 @@
+"""The elastic catenary: a cable with weight and axial elasticity between two points (Irvine,
+*Cable Structures*, MIT Press 1981, ch. 2, eq. 2.21–2.22 for an inclined cable).
+
+The paper's cables (eq. 4, 9) are straight and massless. A cable of unstretched length L0, weight w
+per unstretched metre and axial stiffness EA hangs in the vertical plane through its ends. With
+s ∈ [0, L0] the unstretched arc length from the start (the end-effector attachment) and (H, V) the
+horizontal and vertical components of the tension at the start, pointing along the cable, the
+tension at s is (H, V + w s) and the end lies at horizontal distance l and height h (z up):
+
+    l = H L0 / EA + (H / w) [asinh((V + w L0) / H) − asinh(V / H)]
+    h = (V L0 + w L0² / 2) / EA + (T_B − T_A) / w,   T_A = √(H² + V²),  T_B = √(H² + (V + w L0)²)
+
+The cable pulls its start with H e_h + V e_z (e_h the horizontal unit vector towards the end) and
+its end with −H e_h − (V + w L0) e_z: together, its weight. The two equations are solved for (H, V)
+by Newton's method with backtracking, for all cables at once. It neglects bending stiffness,
+the pulley's own geometry (the cable leaves from a point) and any contact with the floor or the
+part; it is static: the cable's inertia and its transverse and axial waves are neglected.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from c4drake.errors import InputError
+from c4drake.validation import positive_number
+
+_EZ = np.array([0.0, 0.0, 1.0])
+#: Newton converges when both span residuals are below this fraction of the cable's length.
+RELATIVE_TOLERANCE = 1e-13
+MAX_ITERATIONS = 100
+#: The horizontal span below which a chord counts as vertical (fraction of the chord).
+VERTICAL_CHORD = 1e-9
+
+
+class CatenaryError(RuntimeError):
+    """The catenary equations did not converge (the message names the cables and why)."""
+
+
+def _asinh_difference(a, b, H, TA, TB, wL):
+    """asinh(b/H) − asinh(a/H) for b = a + wL, without cancellation when a and b share a sign
+    (sinh of the difference is wL (a + b) / (b T_A + a T_B))."""
+    same = a * b > 0.0
+    safe = np.where(same, b * TA + a * TB, 1.0)
+    stable = np.arcsinh(wL * (a + b) / safe)
+    plain = np.arcsinh(b / H) - np.arcsinh(a / H)
+    return np.where(same, stable, plain)
+
+
+def _quotient_difference(a, b, H, TA, TB, wL, w):
+    """(b / T_B − a / T_A) / w = ∫₀^L0 H² / T(s)³ ds, without cancellation when a and b share a
+    sign."""
+    same = a * b > 0.0
+    safe = np.where(same, (b * TA + a * TB) * TA * TB, 1.0)
+    stable = H * H * (wL / w) * (a + b) / safe
+    plain = (b / TB - a / TA) / w
+    return np.where(same, stable, plain)
+
+
+def spans(H, V, L0, w, compliance, jacobian=True):
+    """Irvine's (l, h) and, with `jacobian`, their partial derivatives by (H, V, L0) as six arrays
+    (l_H, l_V, l_L, h_H, h_V, h_L); `compliance` = 1/EA."""
+    wL = w * L0
+    VB = V + wL
+    TA = np.hypot(H, V)
+    TB = np.hypot(H, VB)
+    D = _asinh_difference(V, VB, H, TA, TB, wL)
+    dT = wL * (V + VB) / (TA + TB)                       # T_B − T_A
+    l = H * (L0 * compliance + D / w)
+    h = (V + 0.5 * wL) * L0 * compliance + dT / w
+    if not jacobian:
+        return l, h, None
+    Q = _quotient_difference(V, VB, H, TA, TB, wL, w)
+    cross = -H * (dT / w) / (TA * TB)                    # ∂l/∂V = ∂h/∂H
+    l_H = L0 * compliance + D / w - Q
+    h_V = L0 * compliance + Q
+    l_L = H * compliance + H / TB
+    h_L = VB * compliance + VB / TB
+    return l, h, (l_H, cross, l_L, cross, h_V, h_L)
+
+
+def _initial_guess(l, h, L0, w, compliance):
+    """(H, V) to start Newton from: Peyrot & Goulois (1979)'s λ for a slack cable, the straight
+    stretched cable for a taut one; V from the parabola, V ≈ H h / l − w L0 / 2."""
+    chord = np.hypot(l, h)
+    ratio = np.maximum((L0 * L0 - h * h) / np.maximum(l * l, 1e-300) - 1.0, 0.0)
+    lam = np.where(L0 > chord, np.sqrt(3.0 * ratio), 0.2)
+    lam = np.clip(lam, 1e-3, 1e6)
+    H_slack = w * l / (2.0 * lam)
+    stretch = np.maximum(chord / L0 - 1.0, 0.0)
+    H_taut = np.where(compliance > 0.0, stretch / np.maximum(compliance, 1e-300), 0.0) * l / chord
+    H = np.maximum(np.maximum(H_slack, H_taut), 1e-9 * w * L0)
+    V = H * h / l - 0.5 * w * L0
+    return H, V
+
+
+def _newton(l, h, L0, w, compliance, H, V):
+    """Solve Irvine's equations for (H, V) from a guess; every cable at once."""
+    scale = np.maximum(L0, np.hypot(l, h))
+    tol = RELATIVE_TOLERANCE * scale
+    x, y, _ = spans(H, V, L0, w, compliance, jacobian=False)
+    rl, rh = x - l, y - h
+    norm = np.hypot(rl, rh)
+    for _ in range(MAX_ITERATIONS):
+        todo = norm > tol
+        if not todo.any():
+            return H, V
+        l_H, l_V, _, h_H, h_V, _ = spans(H, V, L0, w, compliance)[2]
+        det = l_H * h_V - l_V * h_H
+        dH = (h_V * rl - l_V * rh) / det
+        dV = (l_H * rh - h_H * rl) / det
+        step = np.where(todo, 1.0, 0.0)
+        for _ in range(60):
+            H_new = H - step * dH
+            ok = H_new > 0.0
+            H_try = np.where(ok, H_new, H * 0.1)
+            V_try = np.where(ok, V - step * dV, V)
+            x, y, _ = spans(H_try, V_try, L0, w, compliance, jacobian=False)
+            norm_try = np.hypot(x - l, y - h)
+            better = (norm_try < norm) | ~todo
+            if better.all():
+                break
+            step = np.where(better, step, 0.5 * step)
+        H = np.where(better, H_try, H)
+        V = np.where(better, V_try, V)
+        x, y, _ = spans(H, V, L0, w, compliance, jacobian=False)
+        rl, rh = x - l, y - h
+        norm = np.hypot(rl, rh)
+        if not better.any():
+            break
+    bad = np.flatnonzero(norm > tol)
+    if bad.size:
+        raise CatenaryError(f"the catenary of cables {bad.tolist()} did not converge "
+                            f"(span residual {norm[bad].max():.3g} m)")
+    return H, V
+
+
+def _values(x, field="start, end"):
+    """Float values of a float or AutoDiffXd array; InputError for anything else."""
+    x = np.asarray(x)
+    if x.dtype == object:
+        try:
+            return ExtractValue(x.reshape(-1, 1)).reshape(x.shape)
+        except (TypeError, RuntimeError):
+            raise InputError(f"{field} = {x!r}: must be numbers") from None
+    try:
+        return x.astype(float)
+    except (TypeError, ValueError):
+        raise InputError(f"{field} = {x!r}: must be numbers") from None
+
+
+def _gradients(x, n):
+    """d x / d (the AutoDiffXd derivatives), shape x.shape + (n,); zero for float arrays."""
+    x = np.asarray(x)
+    if x.dtype != object:
+        return np.zeros(x.shape + (n,))
+    flat = x.reshape(-1, 1)
+    grad = ExtractGradient(flat)
+    if grad.shape[1] == 0:
+        grad = np.zeros((flat.shape[0], n))
+    return grad.reshape(x.shape + (n,))
+
+
+def _num_derivatives(*arrays) -> int:
+    n = 0
+    for a in arrays:
+        a = np.asarray(a)
+        if a.dtype == object:
+            n = max(n, ExtractGradient(a.reshape(-1, 1)).shape[1])
+    return n
+
+
+def _autodiff(value, gradient):
+    shape = value.shape
+    return InitializeAutoDiff(value.reshape(-1, 1), gradient.reshape(value.size, -1)).reshape(
+        shape)
+
+
+class CatenarySolution:
+    """The elastic catenary of each of m cables (`ElasticCatenary.solve`); forces in N, lengths
+    in m, in the frame of the end points.
+
+    `force_on_start` (m, 3) is what the cable exerts on its start (the end-effector attachment),
+    `force_on_end` on its end (the pulley); `tension_at_start`, `tension_at_end` (m,); `sag` (m,).
+    These four are AutoDiffXd arrays when the end points or lengths were. The derivatives
+    (`stiffness`, `d_force_d_length`, `d_tension_at_end_d_start`, `d_tension_at_end_d_length`) are
+    floats, computed when first asked for."""
+
+    def __init__(self, start, end, unstretched_length, weight_per_length, compliance, l, H, V):
+        self.start, self.end, self.unstretched_length = start, end, unstretched_length
+        self.weight_per_length, self.compliance = weight_per_length, compliance
+        self.horizontal_tension, self.vertical_force = H, V
+        self._l = l
+        d = end - start
+        self._e_h = np.zeros_like(d)
+        self._e_h[:, :2] = d[:, :2] / l[:, None]
+        self._VB = V + weight_per_length * unstretched_length
+        self.force_on_start = H[:, None] * self._e_h
+        self.force_on_start[:, 2] = V
+        self.force_on_end = -self.force_on_start
+        self.force_on_end[:, 2] = -self._VB
+        self.tension_at_start = np.hypot(H, V)
+        self.tension_at_end = np.hypot(H, self._VB)
+
+    @property
+    def guess(self) -> np.ndarray:
+        """(H, V) per cable, to warm-start the next `solve` (`guess=`)."""
+        return np.stack([self.horizontal_tension, self.vertical_force])
+
+    @functools.cached_property
+    def _derivatives(self):
+        """∂(H, V)/∂d (d = end − start) and ∂(H, V)/∂L0, by the implicit-function theorem on
+        Irvine's equations, and ∂ force_on_start / ∂d, ∂ force_on_start / ∂L0."""
+        H = self.horizontal_tension
+        l_H, l_V, l_L, h_H, h_V, h_L = spans(H, self.vertical_force, self.unstretched_length,
+                                             self.weight_per_length, self.compliance)[2]
+        m, e_h = l_H.size, self._e_h
+        det = l_H * h_V - l_V * h_H
+        inv = np.empty((m, 2, 2))
+        inv[:, 0, 0], inv[:, 0, 1], inv[:, 1, 0], inv[:, 1, 1] = h_V, -l_V, -h_H, l_H
+        inv /= det[:, None, None]
+        dspan = np.zeros((m, 2, 3))
+        dspan[:, 0, :] = e_h
+        dspan[:, 1, 2] = 1.0
+        dHV_dd = inv @ dspan
+        dHV_dL = -(inv @ np.stack([l_L, h_L], -1)[..., None])[..., 0]
+        projector = np.zeros((m, 3, 3))
+        projector[:, :2, :2] = np.eye(2) - e_h[:, :2, None] * e_h[:, None, :2]
+        dF_dd = (e_h[:, :, None] * dHV_dd[:, 0, None, :] + _EZ[None, :, None]
+                 * dHV_dd[:, 1, None, :] + (H / self._l)[:, None, None] * projector)
+        dF_dL = e_h * dHV_dL[:, 0, None] + _EZ * dHV_dL[:, 1, None]
+        return dHV_dd, dHV_dL, dF_dd, dF_dL
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """K = −∂ force_on_start / ∂ start (m, 3, 3), N/m: the cable's stiffness at its start."""
+        return self._derivatives[2]
+
+    @property
+    def d_force_d_length(self) -> np.ndarray:
+        """∂ force_on_start / ∂ L0 (m, 3), N/m."""
+        return self._derivatives[3]
+
+    @property
+    def d_hv_d_length(self) -> np.ndarray:
+        """∂(H, V) / ∂ L0 (m, 2), N/m."""
+        return self._derivatives[1]
+
+    @property
+    def d_tension_at_end_d_start(self) -> np.ndarray:
+        """∂ tension_at_end / ∂ start (m, 3), N/m."""
+        dHV_dd = self._derivatives[0]
+        H, VB = self.horizontal_tension, self._VB
+        return -(H[:, None] * dHV_dd[:, 0] + VB[:, None] * dHV_dd[:, 1]) / _values(
+            self.tension_at_end)[:, None]
+
+    @property
+    def d_tension_at_end_d_length(self) -> np.ndarray:
+        """∂ tension_at_end / ∂ L0 (m,), N/m."""
+        dHV_dL = self._derivatives[1]
+        H, VB = self.horizontal_tension, self._VB
+        return (H * dHV_dL[:, 0] + VB * (dHV_dL[:, 1] + self.weight_per_length)) / _values(
+            self.tension_at_end)
+
+    def _propagate(self, gd, gL):
+        """Make the forces and tensions AutoDiffXd, from the derivatives gd (m, 3, n) of
+        end − start and gL (m, n) of L0."""
+        dHV_dd, dHV_dL, dF_dd, dF_dL = self._derivatives
+        w, H, V, VB = self.weight_per_length, self.horizontal_tension, self.vertical_force, \
+            self._VB
+        dHV = dHV_dd @ gd + dHV_dL[..., None] * gL[:, None, :]
+        gF = dF_dd @ gd + dF_dL[..., None] * gL[:, None, :]
+        gF_end = -gF
+        gF_end[:, 2, :] -= w * gL
+        TA, TB = self.tension_at_start, self.tension_at_end
+        gTA = (H[:, None] * dHV[:, 0] + V[:, None] * dHV[:, 1]) / TA[:, None]
+        gTB = (H[:, None] * dHV[:, 0] + VB[:, None] * (dHV[:, 1] + w * gL)) / TB[:, None]
+        self.force_on_start = _autodiff(self.force_on_start, gF)
+        self.force_on_end = _autodiff(self.force_on_end, gF_end)
+        self.tension_at_start = _autodiff(TA, gTA)
+        self.tension_at_end = _autodiff(TB, gTB)
+
+    def _coordinates(self, s):
+        """(x, y) in the cable's plane at unstretched arc lengths s (m, n) from the start."""
+        H = self.horizontal_tension[:, None]
+        V = self.vertical_force[:, None]
+        w, c = self.weight_per_length, self.compliance
+        Vs = V + w * s
+        TA = np.sqrt(H * H + V * V)
+        Ts = np.sqrt(H * H + Vs * Vs)
+        x = H * s * c + H * _asinh_difference(V, Vs, H, TA, Ts, w * s) / w
+        y = (V * s + 0.5 * w * s * s) * c + s * (V + Vs) / (TA + Ts)
+        return x, y
+
+    def points(self, n: int = 50) -> np.ndarray:
+        """n points along each cable from start to end, equally spaced in unstretched length,
+        (m, n, 3)."""
+        s = self.unstretched_length[:, None] * np.linspace(0.0, 1.0, int(n))[None, :]
+        x, y = self._coordinates(s)
+        return (self.start[:, None, :] + x[..., None] * self._e_h[:, None, :]
+                + y[..., None] * _EZ)
+
+    @property
+    def sag(self) -> np.ndarray:
+        """The largest vertical distance from the chord down to the cable (m, ≥ 0), at the point
+        where the cable is parallel to the chord, V + w s = H h / l."""
+        H, V, w = self.horizontal_tension, self.vertical_force, self.weight_per_length
+        slope = (self.end[:, 2] - self.start[:, 2]) / self._l
+        s = np.clip((H * slope - V) / w, 0.0, self.unstretched_length)[:, None]
+        x, y = self._coordinates(s)
+        return np.maximum(slope * x[:, 0] - y[:, 0], 0.0)
+
+
+class ElasticCatenary:
+    """A rope with weight `weight_per_length` w (N per unstretched metre) and axial stiffness
+    `axial_stiffness` EA (N; `np.inf` for an inextensible cable), as an elastic catenary (Irvine
+    1981; module docstring). It reduces to the paper's straight cable (eq. 4) as w → 0 and to the
+    inextensible catenary y = a cosh(x / a) + c as EA → ∞."""
+
+    def __init__(self, weight_per_length: float, axial_stiffness: float = np.inf):
+        self.weight_per_length = positive_number(weight_per_length, "weight_per_length", "N/m")
+        if not (isinstance(axial_stiffness, (int, float, np.floating)) and not isinstance(
+                axial_stiffness, bool) and axial_stiffness > 0.0):
+            raise InputError(f"axial_stiffness = {axial_stiffness!r}: must be a positive number "
+                             "(N), or inf for an inextensible cable")
+        self.axial_stiffness = float(axial_stiffness)
+        self.compliance = 1.0 / self.axial_stiffness
+
+    def __repr__(self):
+        return (f"ElasticCatenary(weight_per_length={self.weight_per_length!r}, "
+                f"axial_stiffness={self.axial_stiffness!r})")
+
+    def _inputs(self, start, end, unstretched_length):
+        if (type(start) is np.ndarray and type(end) is np.ndarray
+                and type(unstretched_length) is np.ndarray and start.dtype == float
+                and end.dtype == float and unstretched_length.dtype == float
+                and start.ndim == 2 and start.shape == end.shape and start.shape[1] == 3
+                and unstretched_length.shape == start.shape[:1]):
+            if np.isfinite(start.sum() + end.sum()) and unstretched_length.min() > 0.0 \
+                    and np.isfinite(unstretched_length.sum()):
+                return start, end, unstretched_length
+        start_v, end_v = _values(start), _values(end)
+        m = max(start_v.reshape(-1, 3).shape[0] if start_v.size else 0,
+                end_v.reshape(-1, 3).shape[0] if end_v.size else 0)
+        L0 = _values(unstretched_length, "unstretched_length").reshape(-1)
+        if start_v.ndim not in (1, 2) or start_v.shape[-1] != 3 or end_v.ndim not in (1, 2) \
+                or end_v.shape[-1] != 3:
+            raise InputError(f"start, end: must be points (3,) or (m, 3) (m), got shapes "
+                             f"{start_v.shape} and {end_v.shape}")
+        m = max(m, L0.size)
+        try:
+            start_v = np.broadcast_to(start_v.reshape(-1, 3), (m, 3)).copy()
+            end_v = np.broadcast_to(end_v.reshape(-1, 3), (m, 3)).copy()
+            L0 = np.broadcast_to(L0, (m,)).copy()
+        except ValueError:
+            raise InputError(f"start, end, unstretched_length: shapes {start_v.shape}, "
+                             f"{end_v.shape}, {L0.shape} do not fit m cables") from None
+        if not (np.all(np.isfinite(start_v)) and np.all(np.isfinite(end_v))):
+            raise InputError("start, end: must be finite (m)")
+        if not (np.all(np.isfinite(L0)) and np.all(L0 > 0.0)):
+            raise InputError(f"unstretched_length = {L0.tolist()}: must be positive numbers (m)")
+        return start_v, end_v, L0
+
+    def solve(self, start, end, unstretched_length, guess=None) -> CatenarySolution:
+        """The catenary of each cable from `start` (its end-effector end, (3,) or (m, 3)) to `end`
+        (its pulley) with unstretched length L0 (m,). `guess`: a previous solution's `guess`.
+        AutoDiffXd inputs give AutoDiffXd forces and tensions (by the implicit-function theorem on
+        Irvine's equations)."""
+        p, q, L0 = self._inputs(start, end, unstretched_length)
+        w, c = self.weight_per_length, self.compliance
+        d = q - p
+        l = np.hypot(d[:, 0], d[:, 1])
+        h = d[:, 2]
+        chord = np.hypot(l, h)
+        if chord.min() <= 0.0:
+            raise InputError(f"start, end: cables {np.flatnonzero(chord <= 0.0).tolist()} have "
+                             "coincident ends")
+        l = np.maximum(l, VERTICAL_CHORD * chord)
+        if c == 0.0 and (L0 <= chord).any():
+            bad = np.flatnonzero(L0 <= chord)
+            raise InputError(f"unstretched_length = {L0[bad].tolist()}: an inextensible cable "
+                             f"must be longer than its chord {chord[bad].tolist()} (cables "
+                             f"{bad.tolist()})")
+        if guess is not None and np.shape(guess) == (2, p.shape[0]) and guess[0].min() > 0.0:
+            H, V = guess[0], guess[1]
+        else:
+            H, V = _initial_guess(l, h, L0, w, c)
+        H, V = _newton(l, h, L0, w, c, H, V)
+        return self._solution(start, end, unstretched_length, p, q, L0, l, H, V)
+
+    def _solution(self, start, end, lengths, p, q, L0, l, H, V):
+        solution = CatenarySolution(p, q, L0, self.weight_per_length, self.compliance, l, H, V)
+        n = 0 if p is start and q is end and L0 is lengths else _num_derivatives(
+            start, end, lengths)
+        if n:
+            m = p.shape[0]
+            gd = (np.broadcast_to(_gradients(end, n).reshape(-1, 3, n), (m, 3, n))
+                  - np.broadcast_to(_gradients(start, n).reshape(-1, 3, n), (m, 3, n)))
+            gL = np.broadcast_to(_gradients(lengths, n).reshape(-1, n), (m, n))
+            solution._propagate(gd, gL)
+        return solution
+
+    def unstretched_length(self, start, end, tension, at: str = "end",
+                           max_iterations: int = 200) -> np.ndarray:
+        """The inverse: the unstretched length L0 (m,) that gives `tension` (N, (m,) or one) at
+        the cable's `at` end ("end": the pulley, what the winch sees; "start": the end-effector).
+
+        The taut branch: of the two lengths that give a tension above the least one a cable
+        between these points can have (a short taut cable and a long hanging one), the shorter.
+        Newton's method on L0 from the straight stretched cable, L0 = chord / (1 + T / EA)."""
+        if at not in ("end", "start"):
+            raise InputError(f"at = {at!r}: must be one of end, start")
+        p, q, _ = self._inputs(start, end, 1.0)
+        m = p.shape[0]
+        wanted = np.broadcast_to(np.asarray(tension, dtype=float).reshape(-1), (m,)).copy() \
+            if np.size(tension) in (1, m) else None
+        if wanted is None or not (np.all(np.isfinite(wanted)) and np.all(wanted > 0.0)):
+            raise InputError(f"tension = {tension!r}: must be 1 or {m} positive numbers (N)")
+        chord = np.linalg.norm(q - p, axis=1)
+        L0 = chord / (1.0 + wanted * self.compliance)
+        if self.compliance == 0.0:
+            L0 = chord * (1.0 + 1e-9)
+        low, high = np.zeros(m), np.full(m, np.inf)
+        guess = None
+        for _ in range(max_iterations):
+            s = self.solve(p, q, L0, guess)
+            guess = s.guess
+            if at == "end":
+                T, dT = s.tension_at_end, s.d_tension_at_end_d_length
+            else:
+                T, dHV = s.tension_at_start, s.d_hv_d_length
+                dT = (s.horizontal_tension * dHV[:, 0] + s.vertical_force * dHV[:, 1]) / T
+            error = T - wanted
+            if np.all(np.abs(error) <= 1e-10 * wanted):
+                return L0
+            taut = dT < 0.0
+            low = np.where(taut & (error > 0.0), L0, low)
+            high = np.where(taut & (error > 0.0), high, L0)
+            newton = L0 - error / np.where(taut, dT, -1.0)
+            inside = taut & (newton > low) & (newton < high)
+            middle = np.where(np.isfinite(high), 0.5 * (low + high), 1.5 * L0)
+            L0 = np.where(np.abs(error) <= 1e-10 * wanted, L0, np.where(inside, newton, middle))
+            closed = (high - low <= 1e-12 * L0) & (error > 0.0)
+            if closed.any():
+                bad = np.flatnonzero(closed)
+                raise InputError(f"tension = {wanted[bad].tolist()} N at the {at}: below the "
+                                 f"least tension {T[bad].tolist()} N that cables {bad.tolist()} "
+                                 "can have between these points")
+        raise CatenaryError(f"the unstretched lengths for tension {wanted.tolist()} N did not "
+                            "converge")
