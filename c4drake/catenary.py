@@ -123,13 +123,12 @@ def _newton(l, h, L0, w, compliance, H, V):
             if better.all():
                 break
             step = np.where(better, step, 0.5 * step)
-        H = np.where(better, H_try, H)
-        V = np.where(better, V_try, V)
-        x, y, _ = spans(H, V, L0, w, compliance, jacobian=False)
-        rl, rh = x - l, y - h
-        norm = np.hypot(rl, rh)
         if not better.any():
             break
+        H = np.where(better, H_try, H)
+        V = np.where(better, V_try, V)
+        rl, rh = np.where(better, x - l, rl), np.where(better, y - h, rh)
+        norm = np.where(better, norm_try, norm)
     bad = np.flatnonzero(norm > tol)
     if bad.size:
         raise CatenaryError(f"the catenary of cables {bad.tolist()} did not converge "
@@ -450,3 +449,83 @@ class ElasticCatenary:
                                  "can have between these points")
         raise CatenaryError(f"the unstretched lengths for tension {wanted.tolist()} N did not "
                             "converge")
+
+    def solve_for_horizontal_tension(self, start, end, horizontal_tension,
+                                     guess=None) -> CatenarySolution:
+        """The catenary between `start` and `end` (float (m, 3)) whose horizontal tension is H
+        (m,): Irvine's two equations solved for (V, L0) instead of (H, V). One cable between two
+        points has exactly one catenary for each H > 0 (the family from hanging, H → 0, to
+        stretched straight, H → ∞). `guess`: (V, L0) of a previous call, (2, m)."""
+        p, q, _ = self._inputs(start, end, 1.0)
+        H = np.broadcast_to(np.asarray(horizontal_tension, dtype=float), p.shape[:1]).copy()
+        if not (np.all(np.isfinite(H)) and np.all(H > 0.0)):
+            raise InputError(f"horizontal_tension = {H.tolist()}: must be positive numbers (N)")
+        w, c = self.weight_per_length, self.compliance
+        d = q - p
+        chord = np.linalg.norm(d, axis=1)
+        l = np.maximum(np.hypot(d[:, 0], d[:, 1]), VERTICAL_CHORD * chord)
+        h = d[:, 2]
+        if guess is not None and np.shape(guess) == (2, p.shape[0]):
+            V, L0 = np.array(guess[0], dtype=float), np.array(guess[1], dtype=float)
+        else:
+            # The inextensible catenary of this H (a = H / w) or the straight stretched cable,
+            # whichever is longer; V from its slope at the start.
+            a = H / w
+            half = np.minimum(l / (2.0 * a), 300.0)
+            hanging = np.hypot(h, 2.0 * a * np.sinh(half))
+            x0 = 0.5 * l - a * np.arcsinh(h / (2.0 * a * np.sinh(half)))
+            straight = chord / (1.0 + H * chord / l * c)
+            L0 = np.maximum(straight, hanging)
+            V = np.where(hanging > straight, -H * np.sinh(np.clip(x0 / a, -300.0, 300.0)),
+                         H * h / l - 0.5 * w * L0)
+        tol = RELATIVE_TOLERANCE * np.maximum(chord, L0)
+        x, y, _ = spans(H, V, L0, w, c, jacobian=False)
+        norm = np.hypot(x - l, y - h)
+        for _ in range(MAX_ITERATIONS):
+            todo = norm > tol
+            if not todo.any():
+                return self._solution(p, q, L0, p, q, L0, l, H, V)
+            _, l_V, l_L, _, h_V, h_L = spans(H, V, L0, w, c)[2]
+            rl, rh = x - l, y - h
+            det = l_V * h_L - l_L * h_V
+            dV = (h_L * rl - l_L * rh) / det
+            dL = (l_V * rh - h_V * rl) / det
+            step = np.where(todo, 1.0, 0.0)
+            for _ in range(60):
+                L_new = L0 - step * dL
+                ok = L_new > 0.0
+                L_try = np.where(ok, L_new, 0.5 * L0)
+                V_try = np.where(ok, V - step * dV, V)
+                x_try, y_try, _ = spans(H, V_try, L_try, w, c, jacobian=False)
+                norm_try = np.hypot(x_try - l, y_try - h)
+                better = (norm_try < norm) | ~todo
+                if better.all():
+                    break
+                step = np.where(better, step, 0.5 * step)
+            if not better.any():
+                break
+            V, L0 = np.where(better, V_try, V), np.where(better, L_try, L0)
+            x, y = np.where(better, x_try, x), np.where(better, y_try, y)
+            norm = np.where(better, norm_try, norm)
+        if guess is not None:
+            return self.solve_for_horizontal_tension(p, q, H)
+        bad = np.flatnonzero(norm > tol)
+        raise CatenaryError(f"the catenary of cables {bad.tolist()} for horizontal tension "
+                            f"{H[bad].tolist()} N did not converge")
+
+
+def family_derivatives(solution: CatenarySolution):
+    """Along the catenaries between fixed end points, parameterised by the horizontal tension H:
+    d force_on_start / dH (m, 3), d tension_at_end / dH (m,) and dL0 / dH (m,)
+    (from l(H, V, L0) and h(H, V, L0) held fixed)."""
+    s = solution
+    H, V, L0, w = s.horizontal_tension, s.vertical_force, s.unstretched_length, \
+        s.weight_per_length
+    l_H, l_V, l_L, h_H, h_V, h_L = spans(H, V, L0, w, s.compliance)[2]
+    det = l_V * h_L - l_L * h_V
+    dV = -(h_L * l_H - l_L * h_H) / det
+    dL = -(l_V * h_H - h_V * l_H) / det
+    dF = s._e_h + dV[:, None] * _EZ
+    VB = V + w * L0
+    dT = (H + VB * (dV + w * dL)) / np.hypot(H, VB)
+    return dF, dT, dL

@@ -7,8 +7,11 @@ w = −[F_R + m g ; M_R + r_CG × m g].
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from c4drake.catenary import family_derivatives
 from c4drake.validation import positive_number, vector, vector3
 
 GRAVITY = 9.81
@@ -39,3 +42,248 @@ def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None
                        broadcast=False)
     return w
 
+
+
+@dataclasses.dataclass
+class SaggingEquilibrium:
+    """The static equilibrium of the end-effector on m elastic catenaries
+    (`sagging_equilibrium`): per cable the unstretched length L0 (m) a winch pays out, the force
+    on the end-effector (N, in {B}), the tensions at the pulley (what the winch and t_max see)
+    and at the attachment (N), the sag (m); `residual` the 6 components of Σ [F_k ; r_k × F_k] − w
+    (N, N·m); `status` "ok", "infeasible" (no pulley tensions in [t_min, t_max] balance w) or
+    "not converged"; `catenary` the cables' `CatenarySolution` (derivatives)."""
+
+    unstretched_lengths: np.ndarray
+    forces: np.ndarray
+    pulley_tensions: np.ndarray
+    attachment_tensions: np.ndarray
+    sag: np.ndarray
+    residual: np.ndarray
+    status: str
+    iterations: int
+    catenary: object = dataclasses.field(repr=False)
+    #: H_k (N), the taut limits H_f,k (N, `taut_limit`) and each cable's lower tension bound
+    #: max(t_min, T_f,k) (N); the active set (+1 at that bound, −1 at t_max) and the six
+    #: multipliers of eq. 3 (what `warm_start` reuses).
+    horizontal_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
+    taut_limits: np.ndarray = dataclasses.field(repr=False, default=None)
+    least_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
+    active_set: np.ndarray = dataclasses.field(repr=False, default=None)
+    multipliers: np.ndarray = dataclasses.field(repr=False, default=None)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+class _BoxLeastSquares:
+    """min Σ q_k (x_k − r_k)² s.t. A x = b, lo ≤ x ≤ hi (A 6 × m), with q, r, lo, hi new at each
+    call: primal-dual active-set iterations from the previous call's active set (as
+    `c4drake.tensions.TensionQP` does with fixed bounds), else a Drake MathematicalProgram solved
+    by Clarabel and refined on its active set. Returns (x, side) or None if infeasible."""
+
+    def __init__(self, m):
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram
+        self._prog = MathematicalProgram()
+        self._x = self._prog.NewContinuousVariables(m, "x")
+        self._cost = self._prog.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, self._x,
+                                                 is_convex=True)
+        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), self._x)
+        self._box = self._prog.AddBoundingBoxConstraint(np.zeros(m), np.zeros(m), self._x)
+        self._solver = ClarabelSolver()
+        self.side = np.zeros(m, dtype=np.int8)
+
+    def _pdas(self, A, b, q, r, lo, hi, side, max_iterations=12):
+        Jq = A / q
+        for _ in range(max_iterations):
+            free = side == 0
+            x0 = np.where(side > 0, lo, np.where(side < 0, hi, r))
+            if np.count_nonzero(free) < 6 or not np.all(np.isfinite(x0)):
+                return None
+            try:
+                nu = np.linalg.solve((Jq * free) @ A.T, b - A @ x0)
+            except np.linalg.LinAlgError:
+                return None
+            u = Jq.T @ nu
+            new = (r + u < lo).astype(np.int8) - (r + u > hi)
+            if np.array_equal(new, side):
+                x = np.where(free, r + u, x0)
+                if np.linalg.norm(A @ x - b) <= 1e-9 * max(1.0, np.linalg.norm(b)):
+                    return x, side
+                return None
+            side = new
+        return None
+
+    def solve(self, A, b, q, r, lo, hi):
+        answer = self._pdas(A, b, q, r, lo, hi, self.side)
+        if answer is None:
+            scale = max(1.0, float(np.abs(r).max()))
+            self._cost.evaluator().UpdateCoefficients(np.diag(2 * q * scale * scale),
+                                                      -2 * q * r * scale, 0.0, is_convex=True)
+            self._eq.evaluator().UpdateCoefficients(A * scale, b)
+            self._box.evaluator().set_bounds(lo / scale, hi / scale)
+            result = self._solver.Solve(self._prog)
+            if not result.is_success():
+                return None
+            x = scale * result.GetSolution(self._x)
+            tol = 1e-7 * np.maximum(np.abs(hi - lo), 1.0)
+            side = (x <= lo + tol).astype(np.int8) - (x >= hi - tol)
+            answer = self._pdas(A, b, q, r, lo, hi, side, 3) or (x, side)
+        self.side = answer[1]
+        return answer
+
+
+#: A cable counts as taut while its pulley tension rises at least this fraction as fast with its
+#: horizontal tension as a straight cable's does (dT/dH ≥ γ L / l); below that it hangs.
+TAUT_FRACTION = 0.5
+
+
+def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
+               iterations=12):
+    """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
+    hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
+    T_f (m,): secant iterations on log H (to `rtol` in dT/dH), from `guess` (a previous H_f) or
+    from H = 2 w × chord."""
+    d = end - start
+    chord = np.linalg.norm(d, axis=1)
+    target = fraction * chord / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9 * chord)
+    state = {}
+
+    def excess(H):
+        """dT/dH − target at H; each solve starts from the last one's (V, L0) moved along the
+        family's tangent to the new H."""
+        guess = None
+        if state:
+            H_last, V, L0, dV, dL = state["last"]
+            guess = np.stack([V + dV * (H - H_last), np.maximum(L0 + dL * (H - H_last),
+                                                                 0.5 * L0)])
+        s = rope.solve_for_horizontal_tension(start, end, H, guess)
+        dF, dT, dL = family_derivatives(s)
+        state["last"] = (H, s.vertical_force, s.unstretched_length, dF[:, 2], dL)
+        return dT - target, s.tension_at_end
+
+    x1 = np.log(2.0 * rope.weight_per_length * chord) if guess is None else np.log(guess)
+    f1, T = excess(np.exp(x1))
+    if np.all(np.abs(f1) <= rtol * target):
+        return np.exp(x1), T
+    x0 = x1 + 0.05
+    f0, _ = excess(np.exp(x0))
+    for _ in range(iterations):
+        step = f1 * (x1 - x0) / np.where(f1 != f0, f1 - f0, 1.0)
+        x0, f0 = x1, f1
+        x1 = x1 - np.clip(step, -1.0, 1.0)
+        f1, T = excess(np.exp(x1))
+        if np.all(np.abs(f1) <= rtol * target):
+            break
+    return np.exp(x1), T
+
+
+def _family_curvature(rope, start, end, H, guess, arms, dF, g, dL, relative_step=1e-5):
+    """d²[F_k ; r_k × F_k] / dT_k² (6, m) along each cable's family of catenaries (T_k its pulley
+    tension), by a forward difference of dF/dH and dT/dH in H: the cables' part of the Hessian of
+    the Lagrangian in `sagging_equilibrium`'s Newton steps."""
+    h = relative_step * H
+    predicted = guess + np.stack([dF[:, 2], dL]) * h
+    plus = family_derivatives(rope.solve_for_horizontal_tension(start, end, H + h, predicted))
+    d2F = (plus[0] - dF) / h[:, None]
+    d2T = (plus[1] - g) / h
+    second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
+    return np.vstack([second.T, np.cross(arms, second).T])
+
+
+_PROGRAMS: dict = {}
+
+
+def _programs(m, t_min, t_max):
+    """The massless QP and the Newton step's QP for m cables and these bounds, built once."""
+    from c4drake.tensions import TensionQP
+
+    key = (m, t_min.tobytes(), t_max.tobytes())
+    if key not in _PROGRAMS:
+        if len(_PROGRAMS) >= 16:
+            _PROGRAMS.clear()
+        _PROGRAMS[key] = (TensionQP(t_min, t_max, num_cables=m), _BoxLeastSquares(m))
+    return _PROGRAMS[key]
+
+
+def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
+                        rotation=None, warm_start=None, tolerance=1e-10, max_iterations=50):
+    """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
+    (`rope`, a `c4drake.catenary.ElasticCatenary`) hold the end-effector at `position` (and
+    `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
+    `required_wrench(PAPER_MASS)`), Σ_k [F_k ; r_k × F_k] = w about P, with every pulley tension
+    T_k in [t_min, t_max].
+
+    Objective: as the QP for straight cables (`c4drake.tensions.TensionQP`), the least
+    Σ_k (T_k − t_min)² of the pulley tensions, over taut cables: a cable may not hang so slack that
+    its pulley tension rises with its pull less than half as fast as a straight cable's
+    (`taut_limit`, `TAUT_FRACTION`); that floor acts as a per-cable t_min. (Below it a cable's
+    force swings with tiny tension changes: the massless optimum's 0 N cables sit there.)
+
+    Method: each cable is parameterised by its horizontal tension H_k, one catenary per H_k
+    (`ElasticCatenary.solve_for_horizontal_tension`); Newton–SQP steps in the pulley tensions:
+    the wrench linearised in T_k, the QP with the Lagrangian's Hessian (the curvature of each
+    cable's force along its family, `_family_curvature`) and the bounds, solved by active-set
+    iterations; steps kept within H_k / 2 … 2 H_k. It starts from the massless QP's tensions,
+    or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path)."""
+    position = vector3(position, "position")
+    R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    w = required_wrench(PAPER_MASS) if wrench is None else vector(
+        wrench, "wrench", 6, "N and N·m", broadcast=False)
+    m = geometry.num_cables
+    from c4drake.tensions import check_bounds
+    t_min, t_max = check_bounds(t_min, t_max, m)
+    straight_qp, subproblem = _programs(m, t_min, t_max)
+    attach = geometry.attachment_points(position, R)
+    arms = attach - position
+    pulleys = geometry.anchor_points()
+    warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
+        warm_start.horizontal_tensions.shape == (m,) else None
+    H_floor, T_floor = taut_limit(rope, attach, pulleys,
+                                  guess=None if warm is None else warm.taut_limits)
+    lower = np.maximum(t_min, T_floor)
+    if warm is None:
+        d = pulleys - attach
+        horizontal = np.maximum(np.hypot(d[:, 0], d[:, 1]) / np.linalg.norm(d, axis=1), 1e-6)
+        straight = straight_qp.solve(geometry.jacobian(position, R), w)
+        H = np.maximum(straight.tensions * horizontal, H_floor)
+        subproblem.side = np.zeros(m, dtype=np.int8)
+        guess, nu = None, np.zeros(6)
+    else:
+        H, nu = np.maximum(warm.horizontal_tensions, H_floor), warm.multipliers
+        guess = np.stack([warm.catenary.vertical_force, warm.catenary.unstretched_length])
+        subproblem.side = warm.active_set.copy()
+    scale = max(1.0, float(np.linalg.norm(w)))
+    status, side = "not converged", subproblem.side
+    for iteration in range(1, max_iterations + 1):
+        s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
+        guess = np.stack([s.vertical_force, s.unstretched_length])
+        F, T = s.force_on_start, s.tension_at_end
+        W = np.concatenate([F.sum(axis=0), np.cross(arms, F).sum(axis=0)])
+        dF, g, dL = family_derivatives(s)
+        A = np.vstack([dF.T, np.cross(arms, dF).T]) / g
+        curvature = _family_curvature(rope, attach, pulleys, H, guess, arms, dF, g, dL)
+        q = np.maximum(1.0 - curvature.T @ nu, 0.1)
+        target = T - (T - t_min) / q
+        answer = subproblem.solve(A, w - W + A @ T, q, target, lower, t_max)
+        if answer is None:
+            status = "infeasible"
+            break
+        u, side = answer
+        free = side == 0
+        nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]), rcond=None)[0]
+        step = u - T
+        if np.linalg.norm(W - w) <= tolerance * scale and np.all(
+                np.abs(step) <= tolerance * np.maximum(T, 1.0)):
+            status = "ok"
+            break
+        H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
+        guess = guess + np.stack([dF[:, 2], dL]) * (H_next - H)
+        H = H_next
+    if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or np.any(T > t_max + 1e-9 * scale)):
+        status = "infeasible"
+    return SaggingEquilibrium(
+        unstretched_lengths=s.unstretched_length, forces=F, pulley_tensions=T,
+        attachment_tensions=s.tension_at_start, sag=s.sag, residual=W - w, status=status,
+        iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
+        least_tensions=lower, active_set=side, multipliers=nu)
