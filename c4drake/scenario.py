@@ -19,9 +19,11 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from c4drake import ropes
 from c4drake.allocation import DEFAULT_SATURATION, SATURATIONS
 from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
                             SENSOR_DRIFT, wire_rope_axial_stiffness)
+from c4drake.catenary import ElasticCatenary
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
@@ -71,8 +73,18 @@ class CableConfig:
     fill_factor: float = 0.58
     damping_ratio: float = 0.02
     reel_inertia: float = 0.2
+    #: A rope of the catalogue (`c4drake.ropes.ROPES`, e.g. "hmpe_12strand_8mm"): its weight and
+    #: EA replace `diameter`, `modulus` and `fill_factor`.
+    rope: Optional[str] = None
+    #: w (N per unstretched metre) for the sagging cables; None: the rope's, or a 6×19 IWRC steel
+    #: rope's of `diameter` (EN 12385-4, `c4drake.ropes.steel_wire_rope`).
+    weight_per_length: Optional[float] = None
 
     def validate(self) -> None:
+        if self.rope is not None:
+            ropes.rope(self.rope, "plant.cable.rope")
+        if self.weight_per_length is not None:
+            positive_number(self.weight_per_length, "plant.cable.weight_per_length", "N/m")
         positive_number(self.diameter, "plant.cable.diameter", "m")
         positive_number(self.modulus, "plant.cable.modulus", "Pa")
         fill = finite_number(self.fill_factor, "plant.cable.fill_factor", "1", 0.0, strict=True)
@@ -83,8 +95,22 @@ class CableConfig:
         positive_number(self.reel_inertia, "plant.cable.reel_inertia", "kg·m²")
 
     def axial_stiffness(self) -> float:
-        """EA = E f π d² / 4, N."""
+        """EA: the catalogue rope's, else E f π d² / 4, N."""
+        if self.rope is not None:
+            return ropes.rope(self.rope).axial_stiffness
         return wire_rope_axial_stiffness(self.diameter, self.modulus, self.fill_factor)
+
+    def weight(self) -> float:
+        """w, N per unstretched metre (`weight_per_length`)."""
+        if self.weight_per_length is not None:
+            return float(self.weight_per_length)
+        if self.rope is not None:
+            return ropes.rope(self.rope).weight_per_length
+        return ropes.steel_wire_rope(self.diameter * 1000.0).weight_per_length
+
+    def catenary(self):
+        """The cable as an `ElasticCatenary` (w, EA)."""
+        return ElasticCatenary(self.weight(), self.axial_stiffness())
 
 
 @dataclasses.dataclass

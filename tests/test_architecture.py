@@ -9,7 +9,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 
 #: The model layer: pure maths, importing no system, study, scenario or command.
-MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary", "cables",
+MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary", "ropes",
+         "cables",
          "control_law",
          "tensions", "allocation", "feasibility", "trajectories"}
 #: What each layer may import from c4drake (besides itself).
