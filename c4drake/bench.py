@@ -24,6 +24,7 @@ import platform
 import subprocess
 import sys
 import time
+import warnings
 from importlib import metadata
 from pathlib import Path
 from typing import Callable, Optional
@@ -33,7 +34,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6")
 _SEED = 20260808
 
 
@@ -818,11 +819,113 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
+# W6 sagging cables
+# ---------------------------------------------------------------------------------------------
+
+def _irvine_residual(x, l, h, L0, w, EA):
+    """Irvine's two span equations for (H, V), written out plainly for the fsolve baseline."""
+    H, V = x
+    VB = V + w * L0
+    return [H * L0 / EA + H / w * (np.arcsinh(VB / H) - np.arcsinh(V / H)) - l,
+            (V * L0 + 0.5 * w * L0**2) / EA + (np.hypot(H, VB) - np.hypot(H, V)) / w - h]
+
+
+def w6_sag(quick=False) -> Workload:
+    """W6: the elastic catenary of the twelve cables and the sagging equilibrium, along the
+    paper's circle (8 mm steel rope), each warm-started from the previous point."""
+    from c4drake.catenary import _initial_guess
+    from c4drake.geometry import C4Geometry
+    from c4drake.ropes import ROPES
+    from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
+    from c4drake.tensions import TensionQP
+
+    geometry = C4Geometry()
+    rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
+    n = 24 if quick else 360
+    theta = np.radians(np.arange(n))  # 1° steps: each point warm-starts the next
+    poses = np.stack([15 * np.cos(theta), 15 * np.sin(theta), np.full(n, 5.0)], axis=1)
+    w = required_wrench(PAPER_MASS)
+    workload = Workload("W6", f"sagging cables ({n} poses 1° apart on the paper's circle, "
+                              "8 mm steel)")
+    pulleys = geometry.anchor_points()
+    starts = [geometry.attachment_points(p) for p in poses]
+    lengths = [1.002 * geometry.cable_lengths(p) for p in poses]
+    last = [None]
+
+    def catenary(k):
+        s = rope.solve(starts[k], pulleys, lengths[k], last[0])
+        last[0] = s
+        return s.force_on_start
+
+    ours = "c4drake ElasticCatenary.solve, 12 cables (warm: previous solution)"
+    F = np.array(_measure(workload, ours, "12 cables", catenary, range(n)))
+    if _have("scipy"):
+        from scipy.optimize import fsolve
+        previous = [None]
+
+        def per_cable(k):
+            d = pulleys - starts[k]
+            l, h = np.hypot(d[:, 0], d[:, 1]), d[:, 2]
+            out = np.empty((12, 3))
+            guesses = previous[0] if previous[0] is not None else list(zip(*_initial_guess(
+                l, h, lengths[k], rope.weight_per_length, rope.compliance)))
+            found = []
+            for j in range(12):
+                with warnings.catch_warnings():  # "not making good progress" once converged
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    H, V = fsolve(_irvine_residual, guesses[j], args=(
+                        l[j], h[j], lengths[k][j], rope.weight_per_length,
+                        rope.axial_stiffness), xtol=1e-12)
+                found.append((H, V))
+                out[j] = np.array([H * d[j, 0] / l[j], H * d[j, 1] / l[j], V])
+            previous[0] = found
+            return out
+
+        peer = "scipy fsolve per cable, 12 cables (warm)"
+        theirs = np.array(_measure(workload, peer, "12 cables", per_cable, range(n),
+                                   baseline=True))
+        diff = float(np.max(np.abs(F - theirs)))
+        workload.row(peer).notes = f"max |F − F_c4drake| {diff:.2g} N"
+        workload.checks[peer] = {"max_force_difference": diff, "tolerance": 1e-6}
+        workload.compare(ours, [peer])
+    else:
+        _missing(workload, "scipy fsolve per cable", "scipy")
+    median = workload.row(ours).median
+    workload.targets.append(Target("12-cable catenary < 50 µs warm", median < 50e-6,
+                                   f"{median * 1e6:.0f} µs"))
+    previous = [None]
+
+    def equilibrium(k):
+        e = sagging_equilibrium(geometry, poses[k], rope, w, warm_start=previous[0])
+        previous[0] = e
+        return e.ok, float(np.abs(e.residual).max())
+
+    mine = "c4drake sagging_equilibrium (warm)"
+    results = _measure(workload, mine, "pose", equilibrium, range(n))
+    workload.row(mine).notes = (f"{sum(ok for ok, _ in results)}/{n} ok, max residual "
+                                f"{max(r for _, r in results):.2g} N")
+    _measure(workload, "c4drake sagging_equilibrium (cold)", "pose",
+             lambda k: sagging_equilibrium(geometry, poses[k], rope, w).ok,
+             range(0, n, max(1, n // 24)))
+    qp = TensionQP()
+    Js = geometry.jacobians(poses)
+    massless = "massless TensionQP, same poses (the model it replaces)"
+    _measure(workload, massless, "pose", lambda k: qp.solve(Js[k], w).tensions, range(n),
+             baseline=True)
+    workload.compare(mine, [massless])
+    workload.compare("c4drake sagging_equilibrium (cold)", [massless])
+    median = workload.row(mine).median
+    workload.targets.append(Target("sagging_equilibrium < 2 ms (warm)", median < 2e-3,
+                                   f"{median * 1e3:.2f} ms"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
 # Running and reporting
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_sag}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

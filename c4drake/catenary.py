@@ -97,20 +97,29 @@ def _initial_guess(l, h, L0, w, compliance):
 
 
 def _newton(l, h, L0, w, compliance, H, V):
-    """Solve Irvine's equations for (H, V) from a guess; every cable at once."""
-    scale = np.maximum(L0, np.hypot(l, h))
-    tol = RELATIVE_TOLERANCE * scale
-    x, y, _ = spans(H, V, L0, w, compliance, jacobian=False)
+    """Solve Irvine's equations for (H, V) from a guess; every cable at once. Full Newton steps
+    while they lower every cable's residual (each evaluation gives the next Jacobian too), else
+    per-cable halving of the step."""
+    tol = RELATIVE_TOLERANCE * np.maximum(L0, np.hypot(l, h))
+    x, y, jac = spans(H, V, L0, w, compliance)
     rl, rh = x - l, y - h
     norm = np.hypot(rl, rh)
     for _ in range(MAX_ITERATIONS):
         todo = norm > tol
         if not todo.any():
-            return H, V
-        l_H, l_V, _, h_H, h_V, _ = spans(H, V, L0, w, compliance)[2]
+            return H, V, jac
+        l_H, l_V, _, h_H, h_V, _ = jac
         det = l_H * h_V - l_V * h_H
-        dH = (h_V * rl - l_V * rh) / det
-        dV = (l_H * rh - h_H * rl) / det
+        dH = np.where(todo, (h_V * rl - l_V * rh) / det, 0.0)
+        dV = np.where(todo, (l_H * rh - h_H * rl) / det, 0.0)
+        H_new, V_new = H - dH, V - dV
+        if H_new.min() > 0.0:
+            x, y, jac_new = spans(H_new, V_new, L0, w, compliance)
+            norm_new = np.hypot(x - l, y - h)
+            if np.all((norm_new < norm) | ~todo):
+                H, V, jac, norm = H_new, V_new, jac_new, norm_new
+                rl, rh = x - l, y - h
+                continue
         step = np.where(todo, 1.0, 0.0)
         for _ in range(60):
             H_new = H - step * dH
@@ -127,13 +136,14 @@ def _newton(l, h, L0, w, compliance, H, V):
             break
         H = np.where(better, H_try, H)
         V = np.where(better, V_try, V)
-        rl, rh = np.where(better, x - l, rl), np.where(better, y - h, rh)
-        norm = np.where(better, norm_try, norm)
+        x, y, jac = spans(H, V, L0, w, compliance)
+        rl, rh = x - l, y - h
+        norm = np.hypot(rl, rh)
     bad = np.flatnonzero(norm > tol)
     if bad.size:
         raise CatenaryError(f"the catenary of cables {bad.tolist()} did not converge "
                             f"(span residual {norm[bad].max():.3g} m)")
-    return H, V
+    return H, V, jac
 
 
 def _values(x, field="start, end"):
@@ -187,11 +197,13 @@ class CatenarySolution:
     (`stiffness`, `d_force_d_length`, `d_tension_at_end_d_start`, `d_tension_at_end_d_length`) are
     floats, computed when first asked for."""
 
-    def __init__(self, start, end, unstretched_length, weight_per_length, compliance, l, H, V):
+    def __init__(self, start, end, unstretched_length, weight_per_length, compliance, l, H, V,
+                 jacobian=None):
         self.start, self.end, self.unstretched_length = start, end, unstretched_length
         self.weight_per_length, self.compliance = weight_per_length, compliance
         self.horizontal_tension, self.vertical_force = H, V
         self._l = l
+        self._jacobian = jacobian
         d = end - start
         self._e_h = np.zeros_like(d)
         self._e_h[:, :2] = d[:, :2] / l[:, None]
@@ -208,13 +220,21 @@ class CatenarySolution:
         """(H, V) per cable, to warm-start the next `solve` (`guess=`)."""
         return np.stack([self.horizontal_tension, self.vertical_force])
 
+    @property
+    def span_jacobian(self):
+        """∂(l, h)/∂(H, V, L0) at the solution, (l_H, l_V, l_L, h_H, h_V, h_L)."""
+        if self._jacobian is None:
+            self._jacobian = spans(self.horizontal_tension, self.vertical_force,
+                                   self.unstretched_length, self.weight_per_length,
+                                   self.compliance)[2]
+        return self._jacobian
+
     @functools.cached_property
     def _derivatives(self):
         """∂(H, V)/∂d (d = end − start) and ∂(H, V)/∂L0, by the implicit-function theorem on
         Irvine's equations, and ∂ force_on_start / ∂d, ∂ force_on_start / ∂L0."""
         H = self.horizontal_tension
-        l_H, l_V, l_L, h_H, h_V, h_L = spans(H, self.vertical_force, self.unstretched_length,
-                                             self.weight_per_length, self.compliance)[2]
+        l_H, l_V, l_L, h_H, h_V, h_L = self.span_jacobian
         m, e_h = l_H.size, self._e_h
         det = l_H * h_V - l_V * h_H
         inv = np.empty((m, 2, 2))
@@ -364,7 +384,8 @@ class ElasticCatenary:
 
     def solve(self, start, end, unstretched_length, guess=None) -> CatenarySolution:
         """The catenary of each cable from `start` (its end-effector end, (3,) or (m, 3)) to `end`
-        (its pulley) with unstretched length L0 (m,). `guess`: a previous solution's `guess`.
+        (its pulley) with unstretched length L0 (m,). `guess`: a previous solution (its
+        derivatives predict the new one) or its `guess` (H, V).
         AutoDiffXd inputs give AutoDiffXd forces and tensions (by the implicit-function theorem on
         Irvine's equations)."""
         p, q, L0 = self._inputs(start, end, unstretched_length)
@@ -382,15 +403,26 @@ class ElasticCatenary:
             raise InputError(f"unstretched_length = {L0[bad].tolist()}: an inextensible cable "
                              f"must be longer than its chord {chord[bad].tolist()} (cables "
                              f"{bad.tolist()})")
-        if guess is not None and np.shape(guess) == (2, p.shape[0]) and guess[0].min() > 0.0:
+        if isinstance(guess, CatenarySolution) and guess.start.shape == p.shape:
+            # first-order prediction from the previous solution's derivatives
+            dHV_dd, dHV_dL = guess._derivatives[:2]
+            change = (q - p) - (guess.end - guess.start)
+            H = guess.horizontal_tension + np.einsum("mj,mj->m", dHV_dd[:, 0], change) \
+                + dHV_dL[:, 0] * (L0 - guess.unstretched_length)
+            V = guess.vertical_force + np.einsum("mj,mj->m", dHV_dd[:, 1], change) \
+                + dHV_dL[:, 1] * (L0 - guess.unstretched_length)
+            if H.min() <= 0.0:
+                H, V = guess.horizontal_tension, guess.vertical_force
+        elif guess is not None and np.shape(guess) == (2, p.shape[0]) and guess[0].min() > 0.0:
             H, V = guess[0], guess[1]
         else:
             H, V = _initial_guess(l, h, L0, w, c)
-        H, V = _newton(l, h, L0, w, c, H, V)
-        return self._solution(start, end, unstretched_length, p, q, L0, l, H, V)
+        H, V, jac = _newton(l, h, L0, w, c, H, V)
+        return self._solution(start, end, unstretched_length, p, q, L0, l, H, V, jac)
 
-    def _solution(self, start, end, lengths, p, q, L0, l, H, V):
-        solution = CatenarySolution(p, q, L0, self.weight_per_length, self.compliance, l, H, V)
+    def _solution(self, start, end, lengths, p, q, L0, l, H, V, jac=None):
+        solution = CatenarySolution(p, q, L0, self.weight_per_length, self.compliance, l, H, V,
+                                    jac)
         n = 0 if p is start and q is end and L0 is lengths else _num_derivatives(
             start, end, lengths)
         if n:
@@ -479,17 +511,24 @@ class ElasticCatenary:
             V = np.where(hanging > straight, -H * np.sinh(np.clip(x0 / a, -300.0, 300.0)),
                          H * h / l - 0.5 * w * L0)
         tol = RELATIVE_TOLERANCE * np.maximum(chord, L0)
-        x, y, _ = spans(H, V, L0, w, c, jacobian=False)
+        x, y, jac = spans(H, V, L0, w, c)
         norm = np.hypot(x - l, y - h)
         for _ in range(MAX_ITERATIONS):
             todo = norm > tol
             if not todo.any():
-                return self._solution(p, q, L0, p, q, L0, l, H, V)
-            _, l_V, l_L, _, h_V, h_L = spans(H, V, L0, w, c)[2]
+                return self._solution(p, q, L0, p, q, L0, l, H, V, jac)
+            _, l_V, l_L, _, h_V, h_L = jac
             rl, rh = x - l, y - h
             det = l_V * h_L - l_L * h_V
-            dV = (h_L * rl - l_L * rh) / det
-            dL = (l_V * rh - h_V * rl) / det
+            dV = np.where(todo, (h_L * rl - l_L * rh) / det, 0.0)
+            dL = np.where(todo, (l_V * rh - h_V * rl) / det, 0.0)
+            V_new, L_new = V - dV, L0 - dL
+            if L_new.min() > 0.0:
+                x_new, y_new, jac_new = spans(H, V_new, L_new, w, c)
+                norm_new = np.hypot(x_new - l, y_new - h)
+                if np.all((norm_new < norm) | ~todo):
+                    V, L0, x, y, jac, norm = V_new, L_new, x_new, y_new, jac_new, norm_new
+                    continue
             step = np.where(todo, 1.0, 0.0)
             for _ in range(60):
                 L_new = L0 - step * dL
@@ -505,8 +544,8 @@ class ElasticCatenary:
             if not better.any():
                 break
             V, L0 = np.where(better, V_try, V), np.where(better, L_try, L0)
-            x, y = np.where(better, x_try, x), np.where(better, y_try, y)
-            norm = np.where(better, norm_try, norm)
+            x, y, jac = spans(H, V, L0, w, c)
+            norm = np.hypot(x - l, y - h)
         if guess is not None:
             return self.solve_for_horizontal_tension(p, q, H)
         bad = np.flatnonzero(norm > tol)
@@ -521,7 +560,7 @@ def family_derivatives(solution: CatenarySolution):
     s = solution
     H, V, L0, w = s.horizontal_tension, s.vertical_force, s.unstretched_length, \
         s.weight_per_length
-    l_H, l_V, l_L, h_H, h_V, h_L = spans(H, V, L0, w, s.compliance)[2]
+    l_H, l_V, l_L, h_H, h_V, h_L = s.span_jacobian
     det = l_V * h_L - l_L * h_V
     dV = -(h_L * l_H - l_L * h_H) / det
     dL = -(l_V * h_H - h_V * l_H) / det

@@ -139,56 +139,49 @@ TAUT_FRACTION = 0.5
 
 
 def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
-               iterations=12):
+               iterations=8):
     """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
     hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
-    T_f (m,): secant iterations on log H (to `rtol` in dT/dH), from `guess` (a previous H_f) or
-    from H = 2 w × chord."""
+    T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started
+    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    m = start.shape[0]
     d = end - start
     chord = np.linalg.norm(d, axis=1)
     target = fraction * chord / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9 * chord)
-    state = {}
 
-    def excess(H):
-        """dT/dH − target at H; each solve starts from the last one's (V, L0) moved along the
-        family's tangent to the new H."""
-        guess = None
-        if state:
-            H_last, V, L0, dV, dL = state["last"]
-            guess = np.stack([V + dV * (H - H_last), np.maximum(L0 + dL * (H - H_last),
-                                                                 0.5 * L0)])
-        s = rope.solve_for_horizontal_tension(start, end, H, guess)
-        dF, dT, dL = family_derivatives(s)
-        state["last"] = (H, s.vertical_force, s.unstretched_length, dF[:, 2], dL)
-        return dT - target, s.tension_at_end
+    def excess(x):
+        """dT/dH − target and T at H = exp(x), x (k, m): one solve for the k × m catenaries."""
+        k = x.shape[0]
+        s = rope.solve_for_horizontal_tension(np.tile(start, (k, 1)), np.tile(end, (k, 1)),
+                                              np.exp(x).reshape(-1))
+        slope = family_derivatives(s)[1].reshape(k, m)
+        return slope - target, s.tension_at_end.reshape(k, m)
 
-    x1 = np.log(2.0 * rope.weight_per_length * chord) if guess is None else np.log(guess)
-    f1, T = excess(np.exp(x1))
-    if np.all(np.abs(f1) <= rtol * target):
-        return np.exp(x1), T
-    x0 = x1 + 0.05
-    f0, _ = excess(np.exp(x0))
+    if guess is None:
+        grid = np.log(rope.weight_per_length * chord) + np.linspace(np.log(0.02), np.log(20.0),
+                                                                    12)[:, None]
+        f, T = excess(grid)
+        above = f >= 0.0
+        j = np.clip(np.argmax(above, axis=0), 1, grid.shape[0] - 1)
+        j = np.where(above.any(axis=0), j, grid.shape[0] - 1)
+        cols = np.arange(m)
+        x0, x1, f0, f1 = grid[j - 1, cols], grid[j, cols], f[j - 1, cols], f[j, cols]
+        T1 = T[j, cols]
+    else:
+        x1 = np.log(np.asarray(guess, dtype=float))
+        x0 = x1 + 0.02
+        f, T = excess(np.stack([x1, x0]))
+        f1, f0, T1 = f[0], f[1], T[0]
     for _ in range(iterations):
+        if np.all(np.abs(f1) <= rtol * target):
+            break
         step = f1 * (x1 - x0) / np.where(f1 != f0, f1 - f0, 1.0)
         x0, f0 = x1, f1
         x1 = x1 - np.clip(step, -1.0, 1.0)
-        f1, T = excess(np.exp(x1))
-        if np.all(np.abs(f1) <= rtol * target):
-            break
-    return np.exp(x1), T
-
-
-def _family_curvature(rope, start, end, H, guess, arms, dF, g, dL, relative_step=1e-5):
-    """d²[F_k ; r_k × F_k] / dT_k² (6, m) along each cable's family of catenaries (T_k its pulley
-    tension), by a forward difference of dF/dH and dT/dH in H: the cables' part of the Hessian of
-    the Lagrangian in `sagging_equilibrium`'s Newton steps."""
-    h = relative_step * H
-    predicted = guess + np.stack([dF[:, 2], dL]) * h
-    plus = family_derivatives(rope.solve_for_horizontal_tension(start, end, H + h, predicted))
-    d2F = (plus[0] - dF) / h[:, None]
-    d2T = (plus[1] - g) / h
-    second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
-    return np.vstack([second.T, np.cross(arms, second).T])
+        f, T = excess(x1[None, :])
+        f1, T1 = f[0], T[0]
+    return np.exp(x1), T1
 
 
 _PROGRAMS: dict = {}
@@ -223,7 +216,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     Method: each cable is parameterised by its horizontal tension H_k, one catenary per H_k
     (`ElasticCatenary.solve_for_horizontal_tension`); Newton–SQP steps in the pulley tensions:
     the wrench linearised in T_k, the QP with the Lagrangian's Hessian (the curvature of each
-    cable's force along its family, `_family_curvature`) and the bounds, solved by active-set
+    cable's force along its family, by a forward difference in H) and the bounds, solved by active-set
     iterations; steps kept within H_k / 2 … 2 H_k. It starts from the massless QP's tensions,
     or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path)."""
     position = vector3(position, "position")
@@ -231,6 +224,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     w = required_wrench(PAPER_MASS) if wrench is None else vector(
         wrench, "wrench", 6, "N and N·m", broadcast=False)
     m = geometry.num_cables
+    from c4drake.rigid_body import cross_rows
     from c4drake.tensions import check_bounds
     t_min, t_max = check_bounds(t_min, t_max, m)
     straight_qp, subproblem = _programs(m, t_min, t_max)
@@ -255,14 +249,25 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         subproblem.side = warm.active_set.copy()
     scale = max(1.0, float(np.linalg.norm(w)))
     status, side = "not converged", subproblem.side
+    both_attach, both_pulleys = np.vstack([attach, attach]), np.vstack([pulleys, pulleys])
+    tangent = np.zeros((2, m))
     for iteration in range(1, max_iterations + 1):
-        s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
-        guess = np.stack([s.vertical_force, s.unstretched_length])
-        F, T = s.force_on_start, s.tension_at_end
-        W = np.concatenate([F.sum(axis=0), np.cross(arms, F).sum(axis=0)])
-        dF, g, dL = family_derivatives(s)
-        A = np.vstack([dF.T, np.cross(arms, dF).T]) / g
-        curvature = _family_curvature(rope, attach, pulleys, H, guess, arms, dF, g, dL)
+        # the catenaries at H and at H + h (for the curvature), in one solve
+        h = 1e-5 * H
+        pair = None if guess is None else np.hstack([guess, guess + tangent * h])
+        both = rope.solve_for_horizontal_tension(both_attach, both_pulleys,
+                                                 np.concatenate([H, H + h]), pair)
+        dF2, g2, dL2 = family_derivatives(both)
+        F, T = both.force_on_start[:m], both.tension_at_end[:m]
+        dF, g, dL = dF2[:m], g2[:m], dL2[:m]
+        guess = np.stack([both.vertical_force[:m], both.unstretched_length[:m]])
+        tangent = np.stack([dF[:, 2], dL])
+        W = np.concatenate([F.sum(axis=0), cross_rows(arms, F).sum(axis=0)])
+        A = np.vstack([dF.T, cross_rows(arms, dF).T]) / g
+        d2F = (dF2[m:] - dF) / h[:, None]
+        d2T = (g2[m:] - g) / h
+        second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
+        curvature = np.vstack([second.T, cross_rows(arms, second).T])
         q = np.maximum(1.0 - curvature.T @ nu, 0.1)
         target = T - (T - t_min) / q
         answer = subproblem.solve(A, w - W + A @ T, q, target, lower, t_max)
@@ -278,8 +283,9 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
             status = "ok"
             break
         H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
-        guess = guess + np.stack([dF[:, 2], dL]) * (H_next - H)
+        guess = guess + tangent * (H_next - H)
         H = H_next
+    s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
     if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or np.any(T > t_max + 1e-9 * scale)):
         status = "infeasible"
     return SaggingEquilibrium(

@@ -148,3 +148,12 @@ def test_unknown_workload_is_an_input_error():
 def test_command_rejects_a_bad_only():
     with pytest.raises(InputError, match="--only"):
         command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
+
+
+def test_w6_catenary_agrees_with_fsolve_and_every_equilibrium_holds(quick_run):
+    w6 = _workload(quick_run[1], "W6")
+    peer = "scipy fsolve per cable, 12 cables (warm)"
+    check = w6["checks"][peer]
+    assert check["max_force_difference"] <= check["tolerance"]
+    row = next(r for r in w6["rows"] if r["variant"] == "c4drake sagging_equilibrium (warm)")
+    assert row["notes"].startswith("24/24 ok")

@@ -255,3 +255,17 @@ def test_inextensible_cable_shorter_than_its_chord_is_refused():
     start, end = CASES["rising"]
     with pytest.raises(InputError, match="longer than its chord"):
         ElasticCatenary(W).solve(start, end, np.array([0.99 * chord("rising")]))
+
+
+def test_a_previous_solution_warm_starts_the_next_to_the_same_answer():
+    g = C4Geometry()
+    rope = ElasticCatenary(W, EA)
+    end = g.anchor_points()
+    previous = None
+    for angle in np.radians([0.0, 1.0, 2.0, 30.0]):
+        p = np.array([15 * np.cos(angle), 15 * np.sin(angle), 5.0])
+        start, L0 = g.attachment_points(p), 1.002 * g.cable_lengths(p)
+        warm = rope.solve(start, end, L0, previous)
+        cold = rope.solve(start, end, L0)
+        np.testing.assert_allclose(warm.force_on_start, cold.force_on_start, atol=1e-7)
+        previous = warm

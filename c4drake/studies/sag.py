@@ -11,12 +11,13 @@ import dataclasses
 
 import numpy as np
 
+from c4drake.rigid_body import cross_rows
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
 from c4drake.tensions import TensionQP
 
 
 def _wrench(arms, forces):
-    return np.concatenate([forces.sum(axis=0), np.cross(arms, forces).sum(axis=0)])
+    return np.concatenate([forces.sum(axis=0), cross_rows(arms, forces).sum(axis=0)])
 
 
 @dataclasses.dataclass
