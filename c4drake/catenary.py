@@ -464,7 +464,9 @@ class ElasticCatenary:
                 T, dHV = s.tension_at_start, s.d_hv_d_length
                 dT = (s.horizontal_tension * dHV[:, 0] + s.vertical_force * dHV[:, 1]) / T
             error = T - wanted
-            if np.all(np.abs(error) <= 1e-10 * wanted):
+            # the catenary resolves the tension to about EA/L × its span tolerance
+            done = np.abs(error) <= 1e-9 * wanted
+            if np.all(done):
                 return L0
             taut = dT < 0.0
             low = np.where(taut & (error > 0.0), L0, low)
@@ -472,7 +474,7 @@ class ElasticCatenary:
             newton = L0 - error / np.where(taut, dT, -1.0)
             inside = taut & (newton > low) & (newton < high)
             middle = np.where(np.isfinite(high), 0.5 * (low + high), 1.5 * L0)
-            L0 = np.where(np.abs(error) <= 1e-10 * wanted, L0, np.where(inside, newton, middle))
+            L0 = np.where(done, L0, np.where(inside, newton, middle))
             closed = (high - low <= 1e-12 * L0) & (error > 0.0)
             if closed.any():
                 bad = np.flatnonzero(closed)

@@ -221,7 +221,7 @@ def test_inverse_gives_the_wanted_tension_on_the_taut_branch(at):
     L0 = rope.unstretched_length(start, end, wanted, at=at)
     s = rope.solve(start, end, L0)
     got = s.tension_at_end if at == "end" else s.tension_at_start
-    np.testing.assert_allclose(got, wanted, rtol=1e-9)
+    np.testing.assert_allclose(got, wanted, rtol=2e-9)
     # the taut branch: a longer cable pulls less at the pulley
     assert np.all(s.d_tension_at_end_d_length < 0)
 

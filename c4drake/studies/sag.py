@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from c4drake.rigid_body import cross_rows
-from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
+from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium, taut_limit
 from c4drake.tensions import TensionQP
 
 
@@ -25,7 +25,8 @@ class SagComparison:
     """One pose, one rope: the massless QP's tensions T⁰ and the sagging equilibrium's.
 
     `force_imbalance`, `moment_imbalance` (N, N·m): what the massless tensions leave unbalanced
-    when the cables sag (each cable pulling with the horizontal tension of its massless one);
+    when the cables sag (each cable with its massless tension at the pulley, or at its taut
+    limit where that is higher);
     `sag` (m), `direction_change` (deg, between the cable's force on the end-effector and its
     chord), `pulley_tensions` (N) and `length_difference` (m, the unstretched length a winch pays
     out minus the massless (straight, elastic) one) per cable, at the sagging equilibrium;
@@ -57,10 +58,11 @@ def compare_at(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
     T0 = TensionQP(t_min, t_max, num_cables=geometry.num_cables).solve(
         geometry.jacobian(p), w).tensions
     pulling = T0 > 1e-6
-    forces = np.zeros_like(start)
-    H = T0[pulling] * np.hypot(d[pulling, 0], d[pulling, 1]) / chord[pulling]
-    forces[pulling] = rope.solve_for_horizontal_tension(start[pulling], end[pulling],
-                                                        H).force_on_start
+    # the massless tensions at the pulleys, on the taut branch; a cable cannot pull less than at
+    # its taut limit (`taut_limit`), where those the massless QP leaves lower are held
+    _, T_floor = taut_limit(rope, start, end)
+    T_held = np.maximum(T0, T_floor)
+    forces = rope.solve(start, end, rope.unstretched_length(start, end, T_held)).force_on_start
     imbalance = _wrench(arms, forces) - w
     e = sagging_equilibrium(geometry, p, rope, w, t_min, t_max, warm_start=warm_start)
     unit = d / chord[:, None]
@@ -137,14 +139,48 @@ def position_errors(geometry, rope, position, t_min=0.0, t_max=10_000.0,
     """Where the end-effector stands (m, distance from `position`) when the winches pay out
     (a) the massless lengths (the paper's inverse kinematics, straight elastic cables) and (b) the
     sagging equilibrium's lengths computed with a rope weight off by `weight_error` (a model error
-    of the sag-aware inverse kinematics)."""
+    of the sag-aware inverse kinematics). nan where no tensions in [t_min, t_max] hold the pose."""
     p = np.asarray(position, dtype=float)
     w = required_wrench(PAPER_MASS)
-    T0 = TensionQP(t_min, t_max, num_cables=geometry.num_cables).solve(
-        geometry.jacobian(p), w).tensions
-    straight = geometry.cable_lengths(p) / (1.0 + T0 / rope.axial_stiffness)
+    massless = TensionQP(t_min, t_max, num_cables=geometry.num_cables).solve(
+        geometry.jacobian(p), w)
+    straight = geometry.cable_lengths(p) / (1.0 + massless.tensions / rope.axial_stiffness)
     naive = static_pose(geometry, rope, straight, guess=p)
     wrong = type(rope)(rope.weight_per_length * (1.0 + weight_error), rope.axial_stiffness)
-    lengths = sagging_equilibrium(geometry, p, wrong, w, t_min, t_max).unstretched_lengths
-    modelled = static_pose(geometry, rope, lengths, guess=p)
-    return float(np.linalg.norm(naive - p)), float(np.linalg.norm(modelled - p))
+    e = sagging_equilibrium(geometry, p, wrong, w, t_min, t_max)
+    modelled = static_pose(geometry, rope, e.unstretched_lengths, guess=p)
+    return (float(np.linalg.norm(naive - p)) if massless.ok else float("nan"),
+            float(np.linalg.norm(modelled - p)) if e.ok else float("nan"))
+
+
+@dataclasses.dataclass
+class EffectiveStiffness:
+    """At the sagging equilibrium: each cable's axial stiffness along its chord, û_kᵀ K_k û_k
+    (N/m, K_k the catenary's stiffness at the end-effector), against the straight elastic
+    cable's EA / L0_k; and the lowest natural frequency of the end-effector's translation on the
+    twelve cables (rad/s, √(λ_min(Σ K_k) / m)) with sag and with straight elastic cables at the same
+    tensions (Σ EA/L û ûᵀ + T/L (I − û ûᵀ))."""
+
+    axial: np.ndarray
+    straight_axial: np.ndarray
+    lowest_frequency: float
+    straight_lowest_frequency: float
+
+
+def effective_stiffness(geometry, position, rope, mass=PAPER_MASS, **limits):
+    p = np.asarray(position, dtype=float)
+    e = sagging_equilibrium(geometry, p, rope, **limits)
+    K = e.catenary.stiffness
+    d = geometry.anchor_points() - geometry.attachment_points(p)
+    chord = np.linalg.norm(d, axis=1)
+    u = d / chord[:, None]
+    axial = np.einsum("mi,mij,mj->m", u, K, u)
+    straight_axial = rope.axial_stiffness / e.unstretched_lengths
+    T = e.pulley_tensions
+    outer = u[:, :, None] * u[:, None, :]
+    straight = (straight_axial[:, None, None] * outer
+                + (T / chord)[:, None, None] * (np.eye(3) - outer)).sum(axis=0)
+    sym = 0.5 * (K.sum(axis=0) + K.sum(axis=0).T)
+    return EffectiveStiffness(axial, straight_axial,
+                              float(np.sqrt(max(np.linalg.eigvalsh(sym)[0], 0.0) / mass)),
+                              float(np.sqrt(np.linalg.eigvalsh(straight)[0] / mass)))
