@@ -322,6 +322,15 @@ class CatenarySolution:
                 + y[..., None] * _EZ)
 
     @property
+    def lowest_height(self) -> np.ndarray:
+        """The height of each cable's lowest point (m): where V + w s = 0 if that lies on it,
+        else its lower end."""
+        s = np.clip(-self.vertical_force / self.weight_per_length, 0.0,
+                    self.unstretched_length)[:, None]
+        _, y = self._coordinates(s)
+        return self.start[:, 2] + y[:, 0]
+
+    @property
     def sag(self) -> np.ndarray:
         """The largest vertical distance from the chord down to the cable (m, ≥ 0), at the point
         where the cable is parallel to the chord, V + w s = H h / l."""

@@ -139,11 +139,12 @@ TAUT_FRACTION = 0.5
 
 
 def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
-               iterations=8):
+               iterations=8, floor=None):
     """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
     hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
     T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started
-    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`."""
+    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`. With a
+    `floor` height (m), H_f is raised where needed so that no cable hangs below it."""
     start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
     m = start.shape[0]
     d = end - start
@@ -181,7 +182,36 @@ def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
         x1 = x1 - np.clip(step, -1.0, 1.0)
         f, T = excess(x1[None, :])
         f1, T1 = f[0], T[0]
-    return np.exp(x1), T1
+    if floor is None:
+        return np.exp(x1), T1
+    return _above_floor(rope, start, end, x1, T1, floor)
+
+
+def _above_floor(rope, start, end, x, T, floor, tol=1e-3, iterations=30):
+    """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
+    iterations on log H for the cables that hang below it (the lowest point rises with H)."""
+    s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
+    gap = s.lowest_height - floor
+    low = gap < -tol
+    if not low.any():
+        return np.exp(x), T
+    T = T.copy()
+    x0, g0 = x[low], gap[low]
+    a, b = start[low], end[low]
+    x1 = x0 + 0.5
+    g1 = rope.solve_for_horizontal_tension(a, b, np.exp(x1)).lowest_height - floor
+    for _ in range(iterations):
+        step = g1 * (x1 - x0) / np.where(g1 != g0, g1 - g0, 1.0)
+        x0, g0 = x1, g1
+        x1 = x1 - np.clip(step, -1.0, 1.0)
+        sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1))
+        g1 = sol.lowest_height - floor
+        if np.all(np.abs(g1) <= tol):
+            break
+    x = x.copy()
+    x[low] = x1 + np.where(g1 < 0.0, 1e-6, 0.0)
+    T[low] = sol.tension_at_end
+    return np.exp(x), T
 
 
 _PROGRAMS: dict = {}
@@ -200,7 +230,8 @@ def _programs(m, t_min, t_max):
 
 
 def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
-                        rotation=None, warm_start=None, tolerance=1e-10, max_iterations=50):
+                        rotation=None, warm_start=None, floor=0.0, tolerance=1e-10,
+                        max_iterations=50):
     """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
     (`rope`, a `c4drake.catenary.ElasticCatenary`) hold the end-effector at `position` (and
     `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
@@ -210,7 +241,8 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     Objective: as the QP for straight cables (`c4drake.tensions.TensionQP`), the least
     Σ_k (T_k − t_min)² of the pulley tensions, over taut cables: a cable may not hang so slack that
     its pulley tension rises with its pull less than half as fast as a straight cable's
-    (`taut_limit`, `TAUT_FRACTION`); that floor acts as a per-cable t_min. (Below it a cable's
+    (`taut_limit`, `TAUT_FRACTION`), nor hang below `floor` (m, the frame's floor; None: no
+    floor); that limit acts as a per-cable t_min. (Below it a cable's
     force swings with tiny tension changes: the massless optimum's 0 N cables sit there.)
 
     Method: each cable is parameterised by its horizontal tension H_k, one catenary per H_k
@@ -233,7 +265,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     pulleys = geometry.anchor_points()
     warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
         warm_start.horizontal_tensions.shape == (m,) else None
-    H_floor, T_floor = taut_limit(rope, attach, pulleys,
+    H_floor, T_floor = taut_limit(rope, attach, pulleys, floor=floor,
                                   guess=None if warm is None else warm.taut_limits)
     lower = np.maximum(t_min, T_floor)
     if warm is None:

@@ -40,6 +40,7 @@ def test_balances_the_weight_along_the_paper_circle_within_the_bounds():
         np.testing.assert_allclose(again.tension_at_end, e.pulley_tensions, atol=1e-6)
         assert np.abs(wrench_of(p, again.force_on_start) - W).max() < 1e-6
         assert np.all(e.pulley_tensions >= -1e-9) and np.all(e.pulley_tensions <= 10_000.0)
+        assert e.catenary.lowest_height.min() >= -1e-3      # no cable hangs through the floor
 
 
 def test_forces_agree_with_an_independent_lumped_mass_chain():
