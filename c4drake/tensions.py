@@ -8,7 +8,8 @@ The methods behind one interface (`TensionMethod`), registered by name (`registe
 (section 2.2.2) and "specified_values" (eq. 8); the optimisation-based "min_max"
 (`MinMaxTension`, the ∞-norm LP), "max_margin" (`MaxMargin`), "p_norm" (`PNorm`, p = 1, 2, 4)
 and "analytic_centre" (`AnalyticCentre`); the closed-form family "closed_form" (`ClosedForm`),
-"improved_closed_form" (`ImprovedClosedForm`) and "dykstra" (`Dykstra`). A new method is one
+"improved_closed_form" (`ImprovedClosedForm`), "dykstra" (`Dykstra`) and "puncture"
+(`Puncture`). A new method is one
 `TensionMethod` subclass decorated with `register`: the allocator system, the scenario schema
 and the statics report take it from the registry.
 """
@@ -1425,3 +1426,123 @@ class Dykstra(_MidpointMethod, _BoundedMethod):
 
     def differentiable_tensions(self, J, w, result):
         return self._qp.differentiable_tensions(J, w, result)
+
+
+class _PunctureStructure(ActiveSetStructure):
+    """`Puncture.structure`: the pieces are the cables whose bound the line from J⁺w towards
+    the closed form crosses last (+1 at t_min, −1 at t_max), all zero for J⁺w itself."""
+
+    def describe(self, names=None) -> str:
+        if self.smooth:
+            return ""
+        names = names or [str(k + 1) for k in range(len(self.side))]
+        cables = [" ".join(f"t{names[k]} at {'t_min' if piece[k] > 0 else 't_max'}"
+                           for k in np.flatnonzero(piece)) or "J⁺w itself"
+                  for piece in self.pieces]
+        return ("the line from J⁺w towards the closed form enters the bounds where "
+                f"{len(self.pieces)} pieces meet ({'; '.join(cables)}), so the puncture "
+                "point has no derivative here")
+
+
+@register
+class Puncture(_MidpointMethod):
+    """The puncture method (Müller, Reichert and Bruckmann, "Analysis of a real-time capable
+    cable force computation method", Cable-Driven Parallel Robots, Springer MMS 32, 2015,
+    pp. 227–238), as CASPR implements it (darwinlau/CASPR,
+    src/Analysis/InverseDynamics/Solvers/ClosedForm/id_cf_pm.m, the solver type
+    PUNCTURE_METHOD of IDSolverClosedForm): T_p = J⁺ w when it is within [t_min, t_max];
+    otherwise, if the closed form T_cf = T_p + (I − J⁺J) T_m (`ClosedForm`) is within them,
+    the point where the segment from T_p to T_cf enters the box, T = T_p + s* (T_cf − T_p),
+    s* = max over the cables outside of the s at which they reach their bound — the balanced
+    tensions within the bounds nearest to J⁺w on that line. Where T_cf leaves the bounds the
+    method finds nothing: T_cf is returned unclipped and the status says which bound
+    ("negative" or "above_max"). CASPR tests only t_min on the segment; here a cable of T_p
+    above t_max bounds s* too, so an "ok" answer is always within both bounds.
+
+    Continuous wherever T_cf stays inside (s* is a maximum of continuous ratios); it jumps
+    where T_cf leaves the bounds. Piecewise smooth: on one piece the cable crossing last is
+    fixed, and `differentiable_tensions` is T_p + s (T_cf − T_p) with s from that cable (or
+    T_p, or T_cf where the method failed); where two cables cross last together, or T_p
+    touches a bound, `structure` lists the pieces that meet (`NonSmoothAllocation` in the
+    allocator system unless one is chosen)."""
+
+    name = "puncture"
+
+    def __init__(self, t_min=0.0, t_max=10_000.0, num_cables=12):
+        super().__init__(t_min, t_max, num_cables)
+        self._zeros = np.zeros(self.num_cables)
+        self._s_tol = 1e-7  # crossings of s within this of the last one meet there
+
+    def _line(self, J, w):
+        """(T_p, T_cf) = (J⁺w, T_p + (I − J⁺J) T_m) for J, w of any scalar type."""
+        return (kkt_tensions(J, w, self._all, self._zeros, self._ones),
+                kkt_tensions(J, w, self._all, self.t_mid, self._ones))
+
+    def _inside(self, T):
+        tol = self._status_tol
+        return bool(np.all(T >= self.t_min - tol) and np.all(T <= self.t_max + tol))
+
+    def _crossings(self, T_p, T_cf, touch=0.0):
+        """(s, side) per cable: the s at which T_p + s (T_cf − T_p) reaches the bound T_p is
+        beyond (or within `touch` of: s = 0), and that bound's side (+1 t_min, −1 t_max, 0
+        for a cable inside)."""
+        below = T_p < self.t_min + touch
+        above = ~below & (T_p > self.t_max - touch)
+        d = T_cf - T_p
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(below, (self.t_min - T_p) / d, np.where(above, (self.t_max - T_p) / d,
+                                                                 0.0))
+        return np.maximum(np.nan_to_num(s), 0.0), below.astype(np.int8) - above
+
+    def solve(self, J, w, warm_start=None) -> TensionResult:
+        J, w = _check(J, w)
+        T_p, T_cf = self._line(J, w)
+        side = np.zeros(self.num_cables, dtype=np.int8)
+        if self._inside(T_p):
+            T = T_p
+        elif not self._inside(T_cf):
+            return self.judged(TensionResult(T_cf, float(np.linalg.norm(J @ T_cf - w)), "ok",
+                                             side))
+        else:
+            s, sides = self._crossings(T_p, T_cf)
+            k = int(np.argmax(s))
+            T = T_p + s[k] * (T_cf - T_p)
+            side[k] = sides[k]
+        return self.judged(TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", side))
+
+    def structure(self, J, tensions) -> _PunctureStructure:
+        """The pieces meeting at the answer for J and w = J `tensions`: the cables whose
+        crossing s is within 1e-7 of the last one's, and J⁺w itself when s* ≤ 1e-7 (a cable of
+        J⁺w within 1e-7 × max(1, max |T|) of its bound counts as crossing at s = 0)."""
+        J = np.asarray(J, dtype=float)
+        T_p, T_cf = self._line(J, J @ np.asarray(tensions, dtype=float))
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.count_nonzero(sv > 1e-9 * sv.max(initial=1.0)))
+        zeros = np.zeros(self.num_cables, dtype=np.int8)
+        if not self._inside(T_cf) and not self._inside(T_p):
+            return _PunctureStructure(zeros, rank, [zeros], self._s_tol)
+        s, sides = self._crossings(T_p, T_cf, 1e-7 * max(1.0, np.abs(T_p).max()))
+        last = s.max(initial=0.0)
+        pieces = [np.where(np.arange(self.num_cables) == k, sides, 0).astype(np.int8)
+                  for k in np.flatnonzero((sides != 0) & (s >= last - self._s_tol))]
+        if last <= self._s_tol:
+            pieces.append(zeros)
+        side = np.sum(pieces, axis=0).astype(np.int8)
+        return _PunctureStructure(side, rank, pieces, self._s_tol)
+
+    def differentiable_tensions(self, J, w, result):
+        """On `result`'s piece, for J and w of any scalar type: T_cf where the method failed
+        (status not "ok"), T_p where no cable crossed (`active_set` all zero), else
+        T_p + s (T_cf − T_p) with s = (b_k − T_p,k) / (T_cf,k − T_p,k) for the cable k that
+        crossed last at its bound b_k."""
+        T_p, T_cf = self._line(J, w)
+        side = (np.zeros(self.num_cables, dtype=np.int8) if result.active_set is None
+                else np.asarray(result.active_set, dtype=np.int8))
+        if result.status != "ok":
+            return _with_value(T_cf, result.tensions)
+        if not side.any():
+            return _with_value(T_p, result.tensions)
+        k = int(np.flatnonzero(side)[0])
+        bound = self.t_min[k] if side[k] > 0 else self.t_max[k]
+        s = (bound - T_p[k]) / (T_cf[k] - T_p[k])
+        return _with_value(T_p + s * (T_cf - T_p), result.tensions)

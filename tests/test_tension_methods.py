@@ -42,6 +42,8 @@ REFERENCES = {
     "closed_form": ({}, lambda J, w: tensions.ClosedForm().solve(J, w)),
     "improved_closed_form": ({}, lambda J, w: tensions.ImprovedClosedForm().solve(J, w)),
     "dykstra": ({}, lambda J, w: tensions.Dykstra().solve(J, w)),
+    # tests/test_tension_methods_puncture.py checks it against a bisection.
+    "puncture": ({}, lambda J, w: tensions.Puncture().solve(J, w)),
 }
 
 
