@@ -69,6 +69,7 @@ def test_statics_command_writes_figures(tmp_path, capsys):
     assert main(["statics", "--out", str(tmp_path), "--step", "10"]) == 0
     out = capsys.readouterr().out
     assert "(negative)" in out and "Uniform null-space vector" in out
+    assert "Tension methods compared" in out and "puncture" in out
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == sorted([f"tensions_{method}.png" for method in METHODS]
                           + ["null_vector_vs_height.png"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +11,9 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4_CABLE_NAMES
 
 HELP = ("Evaluate every tension-distribution method along the paper's circle (centre (0,0,5), "
-        "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; print the "
-        "report and write the figures.")
+        "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; compare "
+        "the methods (successes on the circle, on random poses and with a cable lost, peak "
+        "tension, smoothness, time per solve); print the report and write the figures.")
 
 
 def add_arguments(parser):
@@ -26,6 +28,9 @@ def add_arguments(parser):
                         help="tension limit, N (default: %(default)s, the paper's 10 kN)")
     parser.add_argument("--lower-tension", default=100.0, type=float,
                         help="t5 … t8 for the specified-values method, N (default: %(default)s)")
+    parser.add_argument("--random-poses", default=200, type=int,
+                        help="random centre positions for the method comparison "
+                             "(default: %(default)s)")
 
 
 def _check(args):
@@ -37,6 +42,11 @@ def _check(args):
         raise InputError(f"--t-max = {args.t_max!r}: must be greater than --t-min = {args.t_min!r}")
     if not (np.isfinite(args.lower_tension) and args.lower_tension > 0):
         raise InputError(f"--lower-tension = {args.lower_tension!r}: must be a positive number (N)")
+    if not np.isfinite(args.t_max):
+        raise InputError(f"--t-max = {args.t_max!r}: must be finite (the closed forms pull "
+                         "towards (t_min + t_max) / 2)")
+    if not 0 <= args.random_poses <= 100_000:
+        raise InputError(f"--random-poses = {args.random_poses!r}: must be 0 … 100 000")
 
 
 def columns(rows, right=()) -> list[str]:
@@ -85,6 +95,37 @@ def format_circle_report(study, names=C4_CABLE_NAMES) -> str:
     return "\n".join(lines)
 
 
+def format_method_comparison(comparison) -> str:
+    """`c4drake.paper.statics_report.compare_methods` as a table, with the reference counts."""
+    c = comparison
+    lost = list(c.feasible_loss)
+    prose = [f"Tension methods compared, t_min = {c.t_min:g} N, t_max = {c.t_max:g} N: successes "
+             f"(J T = w to 1e-6 N, tensions within the bounds) on the circle ({len(c.theta)} "
+             f"poses, {c.step_deg:g}° apart), on {c.num_random} random centre positions and "
+             f"along the circle ({c.loss_poses} poses) with one cable lost.",
+             f"  Tensions within the bounds exist (FeasibilityLP) at {c.feasible_circle} circle, "
+             f"{c.feasible_random} random poses; with a cable lost at "
+             + ", ".join(f"{n} (t{name})" for name, n in c.feasible_loss.items()) + ".",
+             "  peak: largest tension where it succeeds on the circle; ΔT/deg: largest change "
+             "between neighbouring poses; jump: what is left of the largest change after "
+             "refining to 2⁻³⁰ of the step (where the cables at a bound change, and the "
+             "steepest steps); time: median per solve on the circle."]
+    lines = [textwrap.fill(prose[0], 100)] + [textwrap.fill(p, 100, initial_indent="  ",
+                                                            subsequent_indent="  ")
+                                              for p in prose[1:]]
+    rows = [["method", "circle", "random", *[f"lost t{name}" for name in lost], "peak N",
+             "ΔT/deg N", "jump N", "continuous", "time µs"]]
+    for r in c.rows:
+        rows.append([r.label, f"{r.circle_ok}/{len(c.theta)}", f"{r.random_ok}/{c.num_random}",
+                     *[f"{r.cable_loss[name]}/{c.loss_poses}" for name in lost],
+                     "-" if not np.isfinite(r.peak) else f"{r.peak:.1f}", f"{r.rate:.2f}",
+                     f"{r.jump:.2g}",
+                     "yes" if r.continuous else f"no (at {r.jump_angle:.2f}°)",
+                     f"{1e6 * r.time:.1f}"])
+    lines += columns(rows, right=set(range(1, len(rows[0]))) - {len(rows[0]) - 2})
+    return "\n".join(lines)
+
+
 def format_height_report(study) -> str:
     lines = [f"Uniform null-space vector c (h = c·1, eq. 6) with lower pulleys at "
              f"h = {study.lower_pulley_height:g} m, every tension in [{study.t_min:g}, "
@@ -106,8 +147,8 @@ def run(args) -> int:
 
 def _run(args) -> int:
     from c4drake.io import save_figure
-    from c4drake.paper.statics_report import (circle_study, height_study, plot_circle_tensions,
-                                        plot_height_study)
+    from c4drake.paper.statics_report import (circle_study, compare_methods, height_study,
+                                              plot_circle_tensions, plot_height_study)
 
     _check(args)
     circle = circle_study(step_deg=args.step, t_min=args.t_min, t_max=args.t_max,
@@ -116,6 +157,10 @@ def _run(args) -> int:
     heights = height_study(step_deg=max(args.step, 1.0), t_min=0.0, t_max=args.t_max)
     print()
     print(format_height_report(heights))
+    print()
+    print(format_method_comparison(compare_methods(
+        step_deg=args.step, num_random=args.random_poses, t_min=args.t_min, t_max=args.t_max,
+        lower_tension=args.lower_tension)))
     written = [save_figure(plot_circle_tensions(circle, m, C4_CABLE_NAMES),
                            args.out / f"tensions_{m}.png", dpi=120) for m in circle.tensions]
     written.append(save_figure(plot_height_study(heights), args.out / "null_vector_vs_height.png",
