@@ -8,6 +8,9 @@ to every baseline of its workload. Peak memory is the peak resident set size (Li
 reset through /proc/self/clear_refs before each variant, so each variant's own peak), or of
 the child process for W5.
 
+W6 times every registered tension method (`c4drake.tensions.METHODS`) along the circle against
+quadprog solving the bounded QP on the same poses.
+
 Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
 `bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
 """
@@ -33,7 +36,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6")
 _SEED = 20260808
 
 
@@ -818,11 +821,72 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
+# W6 tension methods
+# ---------------------------------------------------------------------------------------------
+
+def w6_tension_methods(quick=False) -> Workload:
+    """W6: every registered tension method (`c4drake.paper.statics_report.method_variants`:
+    p_norm as p = 1, 2, 4) along the paper's circle (centre (0, 0, 5), R = 15 m, lower pulleys
+    at 3 m, the 1000 N end-effector; 1° steps, --quick 10°) with t_min = 10 N, t_max = 10 kN,
+    solved in order with the previous answer's warm start (as the allocator does), against
+    quadprog solving the bounded QP min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max (the
+    "qp" method's) on the same poses in the same run."""
+    from c4drake.geometry import C4Geometry
+    from c4drake.paper.statics_report import circle_poses, method_variants
+    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.tensions import min_uniform_null_vector
+
+    t_min, t_max = 10.0, 10_000.0
+    geometry = C4Geometry()
+    _, P = circle_poses(step_deg=10.0 if quick else 1.0)
+    Js = list(geometry.jacobians(P))
+    w = required_wrench(PAPER_MASS)
+    workload = Workload("W6", f"tension methods along the circle ({len(Js)} poses, "
+                              f"[{t_min:g}, {t_max:g}] N, item = one solve)")
+    uniform = min_uniform_null_vector(geometry, P, w, t_min=t_min, t_max=t_max)
+    peer = "quadprog, bounded QP"
+    T_peer = None
+    if _have("quadprog"):
+        solve = QuadprogAllocation(t_min, t_max)
+        T_peer = np.array(_measure(workload, peer, "solve", lambda k: solve(Js[k], w),
+                                   range(len(Js)), baseline=True))
+    else:
+        _missing(workload, peer, "quadprog")
+    tol = 1e-9 * t_max
+    for label, method in method_variants(t_min, t_max, geometry.num_cables,
+                                         uniform.c_min if uniform.exists else None):
+        previous = [None]
+
+        def allocate(k, method=method, previous=previous):
+            result = method.solve(Js[k], w, previous[0])
+            previous[0] = result.active_set
+            return result
+
+        results = _measure(workload, label, "solve", allocate, range(len(Js)), warmup=0)
+        T = np.array([r.tensions for r in results])
+        residual = max(r.residual for r in results)
+        inside = int(np.sum(np.all((T >= t_min - tol) & (T <= t_max + tol), axis=1)))
+        workload.row(label).notes = (f"within the bounds at {inside}/{len(Js)}; max ‖J T − w‖ "
+                                     f"{residual:.2g} N")
+        workload.checks[label] = {"within_bounds": inside, "max_residual": residual}
+        if T_peer is not None:
+            workload.compare(label, [peer])
+            if label == "qp":
+                diff = float(np.max(np.abs(T - T_peer)))
+                workload.checks["qp vs quadprog"] = {"max_tension_difference": diff,
+                                                     "tolerance": 1e-6 * t_max}
+                workload.targets.append(Target("qp tensions = quadprog's within 1e-6 · t_max",
+                                               diff <= 1e-6 * t_max,
+                                               f"max difference {diff:.2g} N"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
 # Running and reporting
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_tension_methods}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

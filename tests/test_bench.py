@@ -148,3 +148,23 @@ def test_unknown_workload_is_an_input_error():
 def test_command_rejects_a_bad_only():
     with pytest.raises(InputError, match="--only"):
         command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
+
+
+def test_w6_has_a_row_per_tension_method_against_quadprog(quick_run):
+    """A row per registered method (p_norm as p = 1, 2, 4), each with its ratio to quadprog on
+    the same poses; the qp method's tensions are quadprog's to 1e-6 t_max; the bounded methods
+    keep every tension within [10, 10 000] N and every method balances w to 1e-6 N."""
+    pytest.importorskip("quadprog", reason="the bench extra is not installed")
+    from c4drake.paper.statics_report import method_variants
+
+    w6 = _workload(quick_run[1], "W6")
+    labels = [label for label, _ in method_variants(null_vector=100.0)]
+    rows = {r["variant"]: r for r in w6["rows"]}
+    assert list(rows) == ["quadprog, bounded QP"] + labels
+    assert rows["quadprog, bounded QP"]["baseline"]
+    for label in labels:
+        assert set(rows[label]["ratios"]) == {"quadprog, bounded QP"}
+        assert rows[label]["count"] == 36 and w6["checks"][label]["max_residual"] < 1e-6
+    assert w6["checks"]["qp vs quadprog"]["max_tension_difference"] <= 1e-6 * T_MAX
+    for label in ("qp", "min_max", "max_margin", "dykstra", "analytic_centre"):
+        assert w6["checks"][label]["within_bounds"] == 36
