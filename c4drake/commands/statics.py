@@ -103,10 +103,10 @@ def format_method_comparison(comparison) -> str:
              f"(J T = w to 1e-6 N, tensions within the bounds) on the circle ({len(c.theta)} "
              f"poses, {c.step_deg:g}° apart), on {c.num_random} random centre positions and "
              f"along the circle ({c.loss_poses} poses) with one cable lost.",
-             f"  Tensions within the bounds exist (FeasibilityLP) at {c.feasible_circle} circle, "
+             f"Tensions within the bounds exist (FeasibilityLP) at {c.feasible_circle} circle, "
              f"{c.feasible_random} random poses; with a cable lost at "
              + ", ".join(f"{n} (t{name})" for name, n in c.feasible_loss.items()) + ".",
-             "  peak: largest tension where it succeeds on the circle; ΔT/deg: largest change "
+             "peak: largest tension where it succeeds on the circle; ΔT/deg: largest change "
              "between neighbouring poses; jump: what is left of the largest change after "
              "refining to 2⁻³⁰ of the step (where the cables at a bound change, and the "
              "steepest steps); time: median per solve on the circle."]
