@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from c4drake.errors import InputError
 from c4drake.feasibility import FeasibilityLP
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
@@ -300,7 +301,6 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
     lost = list(lost)
     for name in lost:
         if name not in names:
-            from c4drake.errors import InputError
             raise InputError(f"lost = {name!r}: must be cable names of the geometry "
                              f"({', '.join(names)})")
     _, P_loss = circle_poses(centre, radius, loss_step_deg)
