@@ -1464,7 +1464,9 @@ class Puncture(_MidpointMethod):
     fixed, and `differentiable_tensions` is T_p + s (T_cf − T_p) with s from that cable (or
     T_p, or T_cf where the method failed); where two cables cross last together, or T_p
     touches a bound, `structure` lists the pieces that meet (`NonSmoothAllocation` in the
-    allocator system unless one is chosen)."""
+    allocator system unless one is chosen). A cable whose column of J is zero (a lost cable,
+    `cable_available`) carries nothing: it bounds neither the segment nor the verdict and is
+    reported at t_min, as the QP holds it."""
 
     name = "puncture"
 
@@ -1478,16 +1480,17 @@ class Puncture(_MidpointMethod):
         return (kkt_tensions(J, w, self._all, self._zeros, self._ones),
                 kkt_tensions(J, w, self._all, self.t_mid, self._ones))
 
-    def _inside(self, T):
+    def _inside(self, T, present):
+        """Every cable of `present` within the bounds (to the status tolerance)."""
         tol = self._status_tol
-        return bool(np.all(T >= self.t_min - tol) and np.all(T <= self.t_max + tol))
+        return bool(np.all((T >= self.t_min - tol) & (T <= self.t_max + tol) | ~present))
 
-    def _crossings(self, T_p, T_cf, touch=0.0):
-        """(s, side) per cable: the s at which T_p + s (T_cf − T_p) reaches the bound T_p is
-        beyond (or within `touch` of: s = 0), and that bound's side (+1 t_min, −1 t_max, 0
-        for a cable inside)."""
-        below = T_p < self.t_min + touch
-        above = ~below & (T_p > self.t_max - touch)
+    def _crossings(self, T_p, T_cf, present, touch=0.0):
+        """(s, side) per cable of `present`: the s at which T_p + s (T_cf − T_p) reaches the
+        bound T_p is beyond (or within `touch` of: s = 0), and that bound's side (+1 t_min,
+        −1 t_max, 0 for a cable inside or absent)."""
+        below = present & (T_p < self.t_min + touch)
+        above = present & ~below & (T_p > self.t_max - touch)
         d = T_cf - T_p
         with np.errstate(divide="ignore", invalid="ignore"):
             s = np.where(below, (self.t_min - T_p) / d, np.where(above, (self.t_max - T_p) / d,
@@ -1497,17 +1500,18 @@ class Puncture(_MidpointMethod):
     def solve(self, J, w, warm_start=None) -> TensionResult:
         J, w = _check(J, w)
         T_p, T_cf = self._line(J, w)
+        present = J.any(axis=0)
         side = np.zeros(self.num_cables, dtype=np.int8)
-        if self._inside(T_p):
+        if self._inside(T_p, present):
             T = T_p
-        elif not self._inside(T_cf):
-            return self.judged(TensionResult(T_cf, float(np.linalg.norm(J @ T_cf - w)), "ok",
-                                             side))
+        elif not self._inside(T_cf, present):
+            T = T_cf
         else:
-            s, sides = self._crossings(T_p, T_cf)
+            s, sides = self._crossings(T_p, T_cf, present)
             k = int(np.argmax(s))
             T = T_p + s[k] * (T_cf - T_p)
             side[k] = sides[k]
+        T = np.where(present, T, self.t_min)
         return self.judged(TensionResult(T, float(np.linalg.norm(J @ T - w)), "ok", side))
 
     def structure(self, J, tensions) -> _PunctureStructure:
@@ -1516,12 +1520,13 @@ class Puncture(_MidpointMethod):
         J⁺w within 1e-7 × max(1, max |T|) of its bound counts as crossing at s = 0)."""
         J = np.asarray(J, dtype=float)
         T_p, T_cf = self._line(J, J @ np.asarray(tensions, dtype=float))
+        present = J.any(axis=0)
         sv = np.linalg.svd(J, compute_uv=False)
         rank = int(np.count_nonzero(sv > 1e-9 * sv.max(initial=1.0)))
         zeros = np.zeros(self.num_cables, dtype=np.int8)
-        if not self._inside(T_cf) and not self._inside(T_p):
+        if not self._inside(T_cf, present) and not self._inside(T_p, present):
             return _PunctureStructure(zeros, rank, [zeros], self._s_tol)
-        s, sides = self._crossings(T_p, T_cf, 1e-7 * max(1.0, np.abs(T_p).max()))
+        s, sides = self._crossings(T_p, T_cf, present, 1e-7 * max(1.0, np.abs(T_p).max()))
         last = s.max(initial=0.0)
         pieces = [np.where(np.arange(self.num_cables) == k, sides, 0).astype(np.int8)
                   for k in np.flatnonzero((sides != 0) & (s >= last - self._s_tol))]

@@ -184,3 +184,27 @@ def test_where_the_crossing_cable_changes_two_pieces_meet_continuously():
 def test_bad_options_name_the_field(options, field):
     with pytest.raises(InputError, match=field):
         get_method("puncture", **options)
+
+
+def test_a_lost_cable_is_the_puncture_of_the_other_eleven():
+    """J with t5's column zeroed (how the allocator system sees a lost cable) gives, on the
+    other cables, the puncture method of the 11-cable J (column dropped) to 1e-9 relative,
+    with the same status, t5 reported at its t_min — whatever t5's own bounds: here its t_min
+    is 600 N. On the circle in [50, 700] N: ok at 18 of 36 poses. Before absent cables were
+    skipped, t5's J⁺w = 0 bounded the segment (at s = 600 / 650) and the tensions differed at
+    all 18."""
+    t_min = np.full(12, 50.0)
+    t_min[8] = 600.0
+    full = get_method("puncture", t_min=t_min, t_max=700.0)
+    eleven = get_method("puncture", t_min=50.0, t_max=700.0, num_cables=11)
+    keep = np.arange(12) != 8
+    ok = 0
+    for J in JACOBIANS[:NUM_CIRCLE]:
+        zeroed = J.copy()
+        zeroed[:, 8] = 0.0
+        result, reference = full.solve(zeroed, W), eleven.solve(J[:, keep], W)
+        assert result.status == reference.status
+        np.testing.assert_allclose(result.tensions[keep], reference.tensions, rtol=1e-9)
+        assert result.tensions[8] == 600.0
+        ok += result.ok
+    assert ok == 18
