@@ -208,3 +208,30 @@ def test_a_lost_cable_is_the_puncture_of_the_other_eleven():
         assert result.tensions[8] == 600.0
         ok += result.ok
     assert ok == 18
+
+
+def test_the_closed_loop_linearises_with_the_puncture_method():
+    """diagrams/paper_circle.yaml with `allocator: {method: puncture, t_min: 10}`: Drake's
+    Linearize runs through the allocator's AutoDiffXd path at (4, −3, 12) m, where the
+    puncture piece is active, and the poles equal the QP allocator's to 1e-6. Every balanced
+    allocation gives the rigid loop the same poles (T_p + s (T_cf − T_p) balances w for any
+    s), so this checks the method in the loop, not its derivative: the central-difference
+    test above does."""
+    import copy
+    import dataclasses
+    from pathlib import Path
+
+    from c4drake.scenario import load_scenario
+    from c4drake.studies.linearization import closed_loop_poles
+
+    scenario = load_scenario(Path(__file__).resolve().parent.parent / "diagrams" /
+                             "paper_circle.yaml")
+    poles = {}
+    for name in ("puncture", "qp"):
+        allocator = copy.copy(scenario.allocator)
+        allocator.method, allocator.t_min = name, 10.0
+        configured = dataclasses.replace(scenario, allocator=allocator)
+        configured.validate()
+        poles[name] = np.sort_complex(closed_loop_poles(configured, np.array([4.0, -3.0, 12.0])))
+    np.testing.assert_allclose(poles["puncture"], poles["qp"], atol=1e-6)
+    assert np.all(poles["puncture"].real < 0)
