@@ -176,7 +176,7 @@ class MethodRow:
     between neighbouring circle poses per degree (N/deg, every pose); `jump` the largest change
     left after refining the candidate intervals (where the cables at a bound or the success
     change, and the three steepest) to 2⁻³⁰ of the step by bisection — `continuous` when it is
-    ≤ `JUMP_TOL`; `time` the median wall-clock time of one `solve` on the circle (s);
+    ≤ `JUMP_TOL`, `jump_angle` where it is (deg); `time` the median wall-clock time of one `solve` on the circle (s);
     `cable_loss` the successes (of `loss_poses`) per lost cable.
     """
 
