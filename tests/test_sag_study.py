@@ -42,3 +42,18 @@ def test_sag_lowers_the_height_limit():
     massless, sagging = sag.sag_height_limit(GEOMETRY, STEEL, tol=0.05, t_max=3_000.0)
     assert np.isfinite(massless) and np.isfinite(sagging)
     assert sagging < massless
+
+
+def test_every_massless_method_leaves_the_sag_unbalanced():
+    """The statics report's sag column: the QP's tensions on 8 mm steel catenaries leave the same
+    imbalance as `tension_imbalance` computes for them, hundreds of newtons."""
+    from c4drake.paper.statics_report import compare_methods
+    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.tensions import TensionQP
+
+    c = compare_methods(step_deg=30.0, num_random=0, lost=(), sag_step_deg=30.0)
+    qp = next(r for r in c.rows if r.label == "qp")
+    p = np.array([15.0, 0.0, 5.0])
+    T = TensionQP(10.0, 10_000.0).solve(GEOMETRY.jacobian(p), required_wrench(PAPER_MASS)).tensions
+    at_zero = np.linalg.norm(sag.tension_imbalance(GEOMETRY, p, STEEL, T)[:3])
+    assert qp.sag_imbalance >= at_zero - 1e-6 and at_zero > 300.0

@@ -109,20 +109,23 @@ def format_method_comparison(comparison) -> str:
              "peak: largest tension where it succeeds on the circle; ΔT/deg: largest change "
              "between neighbouring poses; jump: what is left of the largest change after "
              "refining to 2⁻³⁰ of the step (where the cables at a bound change, and the "
-             "steepest steps); time: median per solve on the circle."]
+             "steepest steps); time: median per solve on the circle; sag ΔF: the largest force "
+             "its tensions leave unbalanced on 8 mm steel catenaries (every 30° of the circle; "
+             "- where a tension is negative)."]
     lines = [textwrap.fill(prose[0], 100)] + [textwrap.fill(p, 100, initial_indent="  ",
                                                             subsequent_indent="  ")
                                               for p in prose[1:]]
     rows = [["method", "circle", "random", *[f"lost t{name}" for name in lost], "peak N",
-             "ΔT/deg N", "jump N", "continuous", "time µs"]]
+             "ΔT/deg N", "jump N", "continuous", "time µs", "sag ΔF N"]]
     for r in c.rows:
         rows.append([r.label, f"{r.circle_ok}/{len(c.theta)}", f"{r.random_ok}/{c.num_random}",
                      *[f"{r.cable_loss[name]}/{c.loss_poses}" for name in lost],
                      "-" if not np.isfinite(r.peak) else f"{r.peak:.1f}", f"{r.rate:.2f}",
                      f"{r.jump:.2g}",
                      "yes" if r.continuous else f"no (at {r.jump_angle:.2f}°)",
-                     f"{1e6 * r.time:.1f}"])
-    lines += columns(rows, right=set(range(1, len(rows[0]))) - {len(rows[0]) - 2})
+                     f"{1e6 * r.time:.1f}",
+                     "-" if not np.isfinite(r.sag_imbalance) else f"{r.sag_imbalance:.0f}"])
+    lines += columns(rows, right=set(range(1, len(rows[0]))) - {len(rows[0]) - 3})
     return "\n".join(lines)
 
 

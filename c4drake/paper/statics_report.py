@@ -177,7 +177,10 @@ class MethodRow:
     left after refining the candidate intervals (where the cables at a bound or the success
     change, and the three steepest) to 2⁻³⁰ of the step by bisection — `continuous` when it is
     ≤ `JUMP_TOL`, `jump_angle` where it is (deg); `time` the median wall-clock time of one `solve` on the circle (s);
-    `cable_loss` the successes (of `loss_poses`) per lost cable.
+    `cable_loss` the successes (of `loss_poses`) per lost cable; `sag_imbalance` the largest
+    force its tensions leave unbalanced (N) at `sag_poses` circle poses when the cables are 8 mm
+    steel catenaries instead of straight (`c4drake.studies.sag.tension_imbalance`; NaN where it
+    returns a negative tension).
     """
 
     label: str
@@ -190,6 +193,7 @@ class MethodRow:
     continuous: bool
     time: float
     cable_loss: dict
+    sag_imbalance: float = np.nan
 
 
 @dataclasses.dataclass
@@ -279,7 +283,7 @@ def _refined_jump(method, geometry, w, centre, radius, a, b, Ta, Tb, halvings=30
 def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=15.0,
                     step_deg=1.0, num_random=200, t_min=10.0, t_max=10_000.0,
                     lower_tension=100.0, lost=("1a", "5"), loss_step_deg=10.0,
-                    seed=19) -> MethodComparison:
+                    seed=19, sag_step_deg=30.0) -> MethodComparison:
     """Every registered tension method (`method_variants`) along the paper's circle (centre
     (0, 0, 5) m, R = 15 m, `step_deg`), on `num_random` random centre positions
     (`random_poses`, R = I) and along the circle (every `loss_step_deg`) with each cable of
@@ -315,6 +319,12 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         lp = FeasibilityLP(num_cables, t_min, t_max)
         return int(sum(lp.solve(J, w).margin >= 0.0 for J in Jset))
 
+    from c4drake.ropes import ROPES
+    from c4drake.studies.sag import tension_imbalance
+
+    rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
+    every = max(1, int(round(sag_step_deg / step_deg))) if sag_step_deg else 0
+    sag_poses = list(range(0, len(P), every)) if every else []
     rows, tensions = [], {}
     for label, method in method_variants(t_min, t_max, m, c, lower_tension, upper):
         results, times = [], []
@@ -343,9 +353,12 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
             loss[name] = sum(_succeeds(Jk, w, reduced.solve(Jk, w).tensions, t_min, t_max)
                              for Jk in J_loss[:, :, keep[name]])
         peak = float(T[ok].max()) if any(ok) else np.nan
+        sagging = [np.linalg.norm(tension_imbalance(geometry, P[i], rope, T[i], w)[:3])
+                   if np.all(T[i] >= 0.0) else np.nan for i in sag_poses]
         rows.append(MethodRow(label, int(sum(ok)), int(random_ok), peak,
                               float(change.max() / step_deg), jump, jump_angle,
-                              jump <= JUMP_TOL, float(np.median(times)), loss))
+                              jump <= JUMP_TOL, float(np.median(times)), loss,
+                              float(np.max(sagging)) if sag_poses else np.nan))
         tensions[label] = T
     return MethodComparison(rows, theta, tensions, len(Jr), len(P_loss), feasible(Js, m),
                             feasible(Jr, m),

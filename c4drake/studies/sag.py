@@ -25,8 +25,7 @@ class SagComparison:
     """One pose, one rope: the massless QP's tensions T⁰ and the sagging equilibrium's.
 
     `force_imbalance`, `moment_imbalance` (N, N·m): what the massless tensions leave unbalanced
-    when the cables sag (each cable with its massless tension at the pulley, or at its taut
-    limit where that is higher);
+    when the cables sag (`tension_imbalance`);
     `sag` (m), `direction_change` (deg, between the cable's force on the end-effector and its
     chord), `pulley_tensions` (N) and `length_difference` (m, the unstretched length a winch pays
     out minus the massless (straight, elastic) one) per cable, at the sagging equilibrium;
@@ -58,12 +57,7 @@ def compare_at(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
     T0 = TensionQP(t_min, t_max, num_cables=geometry.num_cables).solve(
         geometry.jacobian(p), w).tensions
     pulling = T0 > 1e-6
-    # the massless tensions at the pulleys, on the taut branch; a cable cannot pull less than at
-    # its taut limit (`taut_limit`), where those the massless QP leaves lower are held
-    _, T_floor = taut_limit(rope, start, end)
-    T_held = np.maximum(T0, T_floor)
-    forces = rope.solve(start, end, rope.unstretched_length(start, end, T_held)).force_on_start
-    imbalance = _wrench(arms, forces) - w
+    imbalance = tension_imbalance(geometry, p, rope, T0, w)
     e = sagging_equilibrium(geometry, p, rope, w, t_min, t_max, warm_start=warm_start)
     unit = d / chord[:, None]
     cosine = np.einsum("ij,ij->i", e.forces, unit) / np.linalg.norm(e.forces, axis=1)
@@ -78,6 +72,19 @@ def compare_at(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
         cable_weight_share=float(rope.weight_per_length * e.unstretched_lengths.sum()
                                  / (PAPER_MASS * 9.81)), status=e.status)
     return comparison, e
+
+
+def tension_imbalance(geometry, position, rope, tensions, wrench=None):
+    """Σ [F_k ; r_k × F_k] − w (6,) when the cables are catenaries of `rope` carrying `tensions`
+    (N, e.g. a massless method's) at their pulleys, on the taut branch; a cable cannot pull less
+    than at its taut limit (`taut_limit`, floor at z = 0), where a lower tension is held."""
+    p = np.asarray(position, dtype=float)
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    start, end = geometry.attachment_points(p), geometry.anchor_points()
+    _, T_floor = taut_limit(rope, start, end, floor=0.0)
+    held = np.maximum(np.asarray(tensions, dtype=float), T_floor)
+    forces = rope.solve(start, end, rope.unstretched_length(start, end, held)).force_on_start
+    return _wrench(start - p, forces) - w
 
 
 def along_circle(geometry, rope, n=72, centre=(0.0, 0.0, 5.0), radius=15.0, **limits):
