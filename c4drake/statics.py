@@ -92,6 +92,24 @@ class _BoxLeastSquares:
         self._box = self._prog.AddBoundingBoxConstraint(np.zeros(m), np.zeros(m), self._x)
         self._solver = ClarabelSolver()
         self.side = np.zeros(m, dtype=np.int8)
+        # where the linearised request has no answer within the bounds: the closest wrench
+        self._closest = MathematicalProgram()
+        self._xc = self._closest.NewContinuousVariables(m, "x")
+        self._closest_cost = self._closest.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0,
+                                                            self._xc, is_convex=True)
+        self._closest_box = self._closest.AddBoundingBoxConstraint(np.zeros(m), np.zeros(m),
+                                                                   self._xc)
+
+    def closest(self, A, b, q, r, lo, hi):
+        """min ‖A x − b‖² + 1e-8 Σ q (x − r)² within lo ≤ x ≤ hi: the tensions whose linearised
+        wrench comes closest to b, or None."""
+        scale = max(1.0, float(np.abs(r).max()), float(np.abs(b).max()))
+        Q = 2.0 * (A.T @ A + 1e-8 * np.diag(q)) * scale * scale
+        c = -2.0 * (A.T @ b + 1e-8 * q * r) * scale
+        self._closest_cost.evaluator().UpdateCoefficients(Q, c, 0.0, is_convex=True)
+        self._closest_box.evaluator().set_bounds(lo / scale, np.minimum(hi, 1e12) / scale)
+        result = self._solver.Solve(self._closest)
+        return scale * result.GetSolution(self._xc) if result.is_success() else None
 
     def _pdas(self, A, b, q, r, lo, hi, side, max_iterations=12):
         Jq = A / q
@@ -280,7 +298,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         guess = np.stack([warm.catenary.vertical_force, warm.catenary.unstretched_length])
         subproblem.side = warm.active_set.copy()
     scale = max(1.0, float(np.linalg.norm(w)))
-    status, side = "not converged", subproblem.side
+    status, side, relaxed = "not converged", subproblem.side, []
     both_attach, both_pulleys = np.vstack([attach, attach]), np.vstack([pulleys, pulleys])
     tangent = np.zeros((2, m))
     for iteration in range(1, max_iterations + 1):
@@ -302,15 +320,26 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         curvature = np.vstack([second.T, cross_rows(arms, second).T])
         q = np.maximum(1.0 - curvature.T @ nu, 0.1)
         target = T - (T - t_min) / q
-        answer = subproblem.solve(A, w - W + A @ T, q, target, lower, t_max)
+        b = w - W + A @ T
+        answer = subproblem.solve(A, b, q, target, lower, t_max)
         if answer is None:
-            status = "infeasible"
-            break
-        u, side = answer
-        free = side == 0
-        nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]), rcond=None)[0]
+            # no tensions within the bounds meet the linearised request: step towards the
+            # closest; infeasible once those steps stall short of w
+            u = subproblem.closest(A, b, q, target, lower, t_max)
+            shortfall = float(np.linalg.norm(W - w))
+            relaxed.append(shortfall)
+            stalled = len(relaxed) > 5 and shortfall > 0.99 * min(relaxed[:-5])
+            if u is None or stalled or np.all(np.abs(u - T) <= 1e-6 * np.maximum(T, 1.0)):
+                status = "infeasible"
+                break
+            nu = np.zeros(6)
+        else:
+            u, side = answer
+            free = side == 0
+            nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]),
+                                 rcond=None)[0]
         step = u - T
-        if np.linalg.norm(W - w) <= tolerance * scale and np.all(
+        if answer is not None and np.linalg.norm(W - w) <= tolerance * scale and np.all(
                 np.abs(step) <= tolerance * np.maximum(T, 1.0)):
             status = "ok"
             break

@@ -57,3 +57,16 @@ def test_every_massless_method_leaves_the_sag_unbalanced():
     T = TensionQP(10.0, 10_000.0).solve(GEOMETRY.jacobian(p), required_wrench(PAPER_MASS)).tensions
     at_zero = np.linalg.norm(sag.tension_imbalance(GEOMETRY, p, STEEL, T)[:3])
     assert qp.sag_imbalance >= at_zero - 1e-6 and at_zero > 300.0
+
+
+def test_the_sagging_workspace_lies_inside_the_massless_one_and_balances_where_feasible():
+    from c4drake.studies import workspace
+
+    g40 = GEOMETRY.with_lower_pulley_heights(40.0)
+    grid = workspace.vertical_grid(g40, n=5)
+    m = sag.feasible_map(g40, grid, STEEL, t_max=3_000.0)
+    assert 0 < m.feasible.sum() < m.massless_feasible.sum()
+    assert not np.any(m.feasible & ~m.massless_feasible)
+    for p in grid.positions[m.feasible][:4]:
+        e = sagging_equilibrium(g40, p, STEEL, t_max=3_000.0)
+        assert np.abs(e.residual).max() < 1e-6 and e.pulley_tensions.max() <= 3_000.0 + 1e-9

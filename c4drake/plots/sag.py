@@ -53,3 +53,20 @@ def plot_circle(angles_deg, series, path, ylabel):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return save_figure(fig, path)
+
+
+def plot_feasible_maps(maps, path):
+    """One panel per rope: where the massless QP holds the end-effector (light) and where the
+    sagging cables do too (dark), over the grid of `SagMap`s in `maps` (label → map)."""
+    n = len(maps)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.4), squeeze=False, layout="constrained")
+    for ax, (label, m) in zip(axes[0], maps.items()):
+        code = m.massless_feasible.astype(float) + m.feasible.astype(float)
+        ax.pcolormesh(m.grid.u, m.grid.v, code, cmap="Greens", vmin=0, vmax=2, shading="nearest")
+        ax.set_title(f"{label}\nmassless {m.massless_feasible.mean():.0%}, "
+                     f"sagging {m.feasible.mean():.0%}", fontsize=9)
+        ax.set_xlabel(m.grid.u_label)
+        ax.set_ylabel(m.grid.v_label)
+    fig.suptitle(f"Wrench-feasible workspace, {next(iter(maps.values())).grid.title}: massless "
+                 "only (light), also with sag (dark)")
+    return save_figure(fig, path)

@@ -191,3 +191,42 @@ def effective_stiffness(geometry, position, rope, mass=PAPER_MASS, **limits):
     return EffectiveStiffness(axial, straight_axial,
                               float(np.sqrt(max(np.linalg.eigvalsh(sym)[0], 0.0) / mass)),
                               float(np.sqrt(np.linalg.eigvalsh(straight)[0] / mass)))
+
+
+@dataclasses.dataclass
+class SagMap:
+    """The wrench-feasible workspace with sagging cables over a `Grid`
+    (`c4drake.studies.workspace`): `feasible` where `sagging_equilibrium` holds the end-effector
+    within [t_min, t_max], `massless_feasible` where the massless QP does, `peak_tension` the
+    sagging equilibrium's largest pulley tension (N, NaN where infeasible)."""
+
+    grid: object
+    feasible: np.ndarray
+    massless_feasible: np.ndarray
+    peak_tension: np.ndarray
+
+
+def feasible_map(geometry, grid, rope, wrench=None, t_min=0.0, t_max=10_000.0, progress=None):
+    """`SagMap` of `grid` for `rope`, each row warm-started from its previous point."""
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    P = grid.positions
+    shape = P.shape[:2]
+    feasible = np.zeros(shape, dtype=bool)
+    massless = np.zeros(shape, dtype=bool)
+    peak = np.full(shape, np.nan)
+    qp = TensionQP(t_min, t_max, num_cables=geometry.num_cables)
+    for i in range(shape[0]):
+        previous = None
+        for j in range(shape[1]):
+            p = P[i, j]
+            massless[i, j] = qp.solve(geometry.jacobian(p), w).ok
+            e = sagging_equilibrium(geometry, p, rope, w, t_min, t_max,
+                                    warm_start=previous if previous is not None and previous.ok
+                                    else None)
+            previous = e
+            feasible[i, j] = e.ok
+            if e.ok:
+                peak[i, j] = e.pulley_tensions.max()
+        if progress is not None:
+            progress(i + 1, shape[0])
+    return SagMap(grid, feasible, massless, peak)
