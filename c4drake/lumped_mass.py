@@ -193,6 +193,47 @@ def chain_accelerations(nodes, node_velocities, attachments, attachment_velociti
     return accel, on_attachment, _norms(on_pulley), tension[:, 0]
 
 
+def chain_stiffness(points, unstretched_length, axial_stiffness):
+    """K (3(N−1) × 3(N−1)) of one chain's nodes with both ends held, dF = −K dx: each taut
+    segment adds (EA/ℓ_s) û ûᵀ + (T/|d|)(I − û ûᵀ), its axial and its geometric (string)
+    stiffness, at the points x_0 … x_N (N+1, 3) of a state (e.g. `static_chain`'s)."""
+    points = np.asarray(points, dtype=float)
+    N = len(points) - 1
+    ls = float(unstretched_length) / N
+    d = points[1:] - points[:-1]
+    length = _norms(d)
+    unit = d / length[:, None]
+    tension = np.maximum(axial_stiffness * (length - ls) / ls, 0.0)
+    outer = unit[:, :, None] * unit[:, None, :]
+    k = ((axial_stiffness / ls) * outer * (tension > 0)[:, None, None]
+         + (tension / length)[:, None, None] * (np.eye(3) - outer))
+    K = np.zeros((3 * (N + 1), 3 * (N + 1)))
+    for j in range(N):
+        a, b = slice(3 * j, 3 * j + 3), slice(3 * j + 3, 3 * j + 6)
+        K[a, a] += k[j]
+        K[b, b] += k[j]
+        K[a, b] -= k[j]
+        K[b, a] -= k[j]
+    return K[3:-3, 3:-3]
+
+
+def chain_modes(points, unstretched_length, weight_per_length, axial_stiffness, g=GRAVITY):
+    """The natural frequencies ω (rad/s, ascending) of one chain with both ends held, and for
+    each mode its axial share Σ (û·φ)² / Σ |φ|² (φ the node displacements, û the local
+    tangent): near 0 for a transverse mode, near 1 for an axial one. Undamped, from
+    K φ = ω² (μ ℓ_s) φ with `chain_stiffness`."""
+    points = np.asarray(points, dtype=float)
+    N = len(points) - 1
+    node_mass = weight_per_length * float(unstretched_length) / N / g
+    K = chain_stiffness(points, unstretched_length, axial_stiffness)
+    omega2, modes = np.linalg.eigh(K / node_mass)
+    tangent = points[2:] - points[:-2]
+    tangent /= _norms(tangent)[:, None]
+    shapes = modes.T.reshape(len(omega2), N - 1, 3)
+    axial = ((shapes * tangent).sum(axis=-1) ** 2).sum(axis=1) / (shapes ** 2).sum(axis=(1, 2))
+    return np.sqrt(np.maximum(omega2, 0.0)), axial
+
+
 class LumpedMassCable:
     """The cables of a `LumpedMassPlant`: `unstretched_lengths` ℓ0_k (m) at reel angle 0,
     `num_segments` N, `weight_per_length` w (N per unstretched m), `axial_stiffness` EA (N),
