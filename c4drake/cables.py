@@ -10,6 +10,10 @@ which answers for all m cables at once:
   reel angle and rate for a cable on a winch), stored as one block per name, m values each;
 - `tensions(lengths, length_rates, cable_state, command)`: the tensions T ≥ 0 along the chords
   L̂_k, from the straight-line lengths L_k, their rates L̇_k, the cable state and the command;
+- `forces(attachments, anchors, unit, lengths, length_rates, cable_state, command)`: the forces
+  on the end-effector's attachment points (m, 3) and the tensions the winches see (m,); only
+  models with `force_vectors` (a sagging cable does not pull along its chord) are asked for them,
+  the others' forces are T_k L̂_k;
 - `state_derivatives(cable_state, tensions, command)`;
 - `rest_state(lengths, tensions)`: the cable state that carries `tensions` at rest;
 - `tensions_from_state`: True when the tensions depend on the state only (no feedthrough
@@ -26,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.catenary import CatenarySolution, ElasticCatenary  # noqa: F401 (the rope models)
+from c4drake.catenary import (CatenaryError, CatenarySolution,  # noqa: F401 (the rope models)
+                              ElasticCatenary)
 from c4drake.errors import InputError
 from c4drake.validation import one_of, positive_number, vector
 
@@ -105,12 +110,19 @@ class CableModel:
     #: Whether the model is built for one reference pose (e.g. its unstretched lengths), so a
     #: diagram linearised at another pose needs a model of its own.
     built_for_reference = False
+    #: Whether the plant asks `forces` for force vectors instead of `tensions` along the chords.
+    force_vectors = False
 
     def num_states(self, num_cables: int) -> int:
         return len(self.state_names) * num_cables
 
     def tensions(self, lengths, length_rates, cable_state, command):
         raise NotImplementedError
+
+    def forces(self, attachments, anchors, unit, lengths, length_rates, cable_state, command):
+        """(forces on the attachment points (m, 3), tensions at the winches (m,))."""
+        tensions = self.tensions(lengths, length_rates, cable_state, command)
+        return unit * tensions[:, None], tensions
 
     def state_derivatives(self, cable_state, tensions, command):
         return cable_state[:0]
@@ -239,3 +251,156 @@ class ElasticWinchCable(CableModel):
         free = np.asarray(lengths, dtype=float) * EA / (EA + tensions)
         return np.concatenate([(self.unstretched_lengths - free) / self.reel_radius,
                                np.zeros(m)])
+
+
+@register_cable_model("catenary")
+class CatenaryWinchCable(ElasticWinchCable):
+    """An elastic catenary with weight (`ElasticCatenary`, Irvine 1981) wound on a reel driven by
+    its motor torque τ_k, quasi-statically: the cable takes its static shape at every instant.
+
+        unstretched free length   ℓ_k = ℓ0_k − r θ_k                (θ_k > 0 winds cable in)
+        force on the end-effector F_k = force_on_start(attachment, pulley, ℓ_k) + d_k L̂_k
+        reel                      J_r θ̈_k = τ_k − r (tension_at_end + d_k)
+        dashpot                   d_k = c_k (L̇_k + r θ̇_k), along the chord
+
+    It neglects the cable's inertia and so its transverse and axial waves (`c4drake.lumped_mass`
+    is the dynamic reference), bending stiffness, aerodynamic drag and the pulley's geometry; the
+    dashpot is the elastic plant's on the chord's stretch rate (so w → 0 gives
+    `ElasticWinchCable`), not the rope's internal damping of a sagging cable. A hanging cable
+    always pulls (never slack). Parameters as `ElasticWinchCable`, plus `weight_per_length` w
+    (N per unstretched metre). The last solution warm-starts the next solve (it changes Newton's
+    iterations, not the converged answer, to 1e-13 relative); a warm start that fails falls back
+    to the cold start.
+    """
+
+    force_vectors = True
+    needs_length_rates = True
+
+    def __init__(self, unstretched_lengths, weight_per_length=2.45, axial_stiffness=1.45e6,
+                 damping=0.0, reel_radius=0.1, reel_inertia=0.2):
+        super().__init__(unstretched_lengths, axial_stiffness, damping, reel_radius,
+                         reel_inertia)
+        self.rope = ElasticCatenary(weight_per_length, self.axial_stiffness)
+        self._guess = None
+
+    @property
+    def weight_per_length(self) -> float:
+        return self.rope.weight_per_length
+
+    @classmethod
+    def from_scenario(cls, scenario, reference_position):
+        """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
+        at `reference_position`; the rope and reels of `plant.cable`."""
+        config, rope = scenario.plant, scenario.plant.cable
+        lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
+        EA = rope.axial_stiffness()
+        return cls(lengths, rope.weight_per_length(), EA,
+                   cable_damping(EA, lengths, config.mass, rope.damping_ratio),
+                   config.reel_radius, rope.reel_inertia)
+
+    def solve(self, attachments, anchors, free_lengths) -> CatenarySolution:
+        """The catenaries of the cables with free lengths ℓ_k, warm-started."""
+        guess = self._guess
+        try:
+            solution = self.rope.solve(attachments, anchors, free_lengths, guess)
+        except CatenaryError:
+            if guess is None:
+                raise
+            solution = self.rope.solve(attachments, anchors, free_lengths)
+        self._guess = solution.guess
+        return solution
+
+    def forces(self, attachments, anchors, unit, lengths, length_rates, cable_state, command):
+        angles, rates = self._split(cable_state)
+        r = self.reel_radius
+        solution = self.solve(attachments, anchors, self.unstretched_lengths - r * angles)
+        dashpot = self.damping * (length_rates + r * rates)
+        return (solution.force_on_start + unit * dashpot[:, None],
+                solution.tension_at_end + dashpot)
+
+    def tensions(self, lengths, length_rates, cable_state, command):
+        raise NotImplementedError("a catenary cable gives force vectors (`forces`)")
+
+    def rest_state_between(self, attachments, anchors, tensions) -> np.ndarray:
+        """θ that gives the winches `tensions` (all > 0, N) at rest with the end-effector's
+        attachment points `attachments` (the taut branch of `ElasticCatenary.unstretched_length`);
+        θ̇ = 0."""
+        tensions = np.asarray(tensions, dtype=float)
+        m = self.unstretched_lengths.size
+        if tensions.shape != (m,) or not np.all(tensions > 0.0):
+            raise InputError(f"tensions = {tensions.tolist()}: must be {m} numbers > 0 (N)")
+        free = self.rope.unstretched_length(attachments, anchors, tensions, at="end")
+        return self.state_for_lengths(free)
+
+    def state_for_lengths(self, free_lengths) -> np.ndarray:
+        """The cable state at rest with free lengths ℓ_k: θ_k = (ℓ0_k − ℓ_k) / r, θ̇ = 0."""
+        free = np.asarray(free_lengths, dtype=float)
+        return np.concatenate([(self.unstretched_lengths - free) / self.reel_radius,
+                               np.zeros_like(free)])
+
+    def rest_state(self, lengths, tensions) -> np.ndarray:
+        raise NotImplementedError("a catenary cable's rest state needs the end points "
+                                  "(`rest_state_between`)")
+
+
+@register_cable_model("lumped_mass")
+class LumpedMassCable(CableModel):
+    """The cables of a `LumpedMassPlant`: `unstretched_lengths` ℓ0_k (m) at reel angle 0,
+    `num_segments` N, `weight_per_length` w (N per unstretched m), `axial_stiffness` EA (N),
+    `damping` c_k of the massless cable (N·s/m, 1 or m values; each segment gets N c_k),
+    `reel_radius` r (m), `reel_inertia` J_r (kg·m²). The chains' dynamics are
+    `c4drake.lumped_mass`; they drive their own plant
+    (`c4drake.systems.lumped_mass_plant.LumpedMassPlant`), not `CablePlant`."""
+
+    state_names = ("reel_angle", "reel_rate")
+    state_port = "reel_state"
+    command_port = "actuator_torques"
+    built_for_reference = True
+
+    def __init__(self, unstretched_lengths, num_segments=10, weight_per_length=2.45,
+                 axial_stiffness=2.92e6, damping=0.0, reel_radius=0.1, reel_inertia=0.2):
+        lengths = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
+        if lengths.size == 0 or not (np.all(np.isfinite(lengths)) and np.all(lengths > 0)):
+            raise InputError(f"unstretched_lengths = {unstretched_lengths!r}: must be positive "
+                             "numbers (m), one per cable")
+        if not isinstance(num_segments, (int, np.integer)) or isinstance(num_segments, bool) \
+                or num_segments < 2:
+            raise InputError(f"num_segments = {num_segments!r}: must be an integer ≥ 2")
+        self.unstretched_lengths = lengths
+        self.num_segments = int(num_segments)
+        self.weight_per_length = positive_number(weight_per_length, "weight_per_length", "N/m")
+        self.axial_stiffness = positive_number(axial_stiffness, "axial_stiffness", "N")
+        self.damping = vector(damping, "damping", lengths.size, "N·s/m", minimum=0.0)
+        self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
+        self.reel_inertia = positive_number(reel_inertia, "reel_inertia", "kg·m²")
+
+    @classmethod
+    def like(cls, lengths, num_segments, weight_per_length, axial_stiffness, mass,
+             damping_ratio=0.02, reel_radius=0.1, reel_inertia=0.2):
+        """Cables whose dashpots are the elastic plant's (`cable_damping`, ratio ζ_c with the
+        end-effector mass `mass`)."""
+        return cls(lengths, num_segments, weight_per_length, axial_stiffness,
+                   cable_damping(axial_stiffness, lengths, mass, damping_ratio), reel_radius,
+                   reel_inertia)
+
+    @property
+    def num_nodes(self) -> int:
+        return self.num_segments - 1
+
+    def num_states(self, num_cables: int) -> int:
+        return 2 * num_cables + 6 * num_cables * self.num_nodes
+
+    @classmethod
+    def from_scenario(cls, scenario, reference_position, num_segments=None):
+        """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
+        at `reference_position`; the rope and reels of `plant.cable`; `num_segments` (default
+        `plant.cable.num_segments`)."""
+        config, rope = scenario.plant, scenario.plant.cable
+        lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
+        return cls.like(lengths, rope.num_segments if num_segments is None else num_segments,
+                        rope.weight_per_length(), rope.axial_stiffness(), config.mass,
+                        rope.damping_ratio, config.reel_radius, rope.reel_inertia)
+
+    def check(self, num_cables: int) -> None:
+        raise InputError("lumped-mass cables drive their own plant (LumpedMassPlant), not "
+                         "CablePlant")

@@ -27,10 +27,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.cables import SLACK_TENSION, cable_damping
+from c4drake.cables import SLACK_TENSION
 from c4drake.errors import InputError
 from c4drake.statics import GRAVITY
-from c4drake.validation import positive_number, vector
 
 _E_Z = np.array([0.0, 0.0, 1.0])
 
@@ -232,46 +231,3 @@ def chain_modes(points, unstretched_length, weight_per_length, axial_stiffness, 
     shapes = modes.T.reshape(len(omega2), N - 1, 3)
     axial = ((shapes * tangent).sum(axis=-1) ** 2).sum(axis=1) / (shapes ** 2).sum(axis=(1, 2))
     return np.sqrt(np.maximum(omega2, 0.0)), axial
-
-
-class LumpedMassCable:
-    """The cables of a `LumpedMassPlant`: `unstretched_lengths` ℓ0_k (m) at reel angle 0,
-    `num_segments` N, `weight_per_length` w (N per unstretched m), `axial_stiffness` EA (N),
-    `damping` c_k of the massless cable (N·s/m, 1 or m values; each segment gets N c_k),
-    `reel_radius` r (m), `reel_inertia` J_r (kg·m²)."""
-
-    state_names = ("reel_angle", "reel_rate")
-    state_port = "reel_state"
-    command_port = "actuator_torques"
-
-    def __init__(self, unstretched_lengths, num_segments=10, weight_per_length=2.45,
-                 axial_stiffness=2.92e6, damping=0.0, reel_radius=0.1, reel_inertia=0.2):
-        lengths = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
-        if lengths.size == 0 or not (np.all(np.isfinite(lengths)) and np.all(lengths > 0)):
-            raise InputError(f"unstretched_lengths = {unstretched_lengths!r}: must be positive "
-                             "numbers (m), one per cable")
-        if isinstance(num_segments, bool) or int(num_segments) != num_segments or num_segments < 2:
-            raise InputError(f"num_segments = {num_segments!r}: must be an integer ≥ 2")
-        self.unstretched_lengths = lengths
-        self.num_segments = int(num_segments)
-        self.weight_per_length = positive_number(weight_per_length, "weight_per_length", "N/m")
-        self.axial_stiffness = positive_number(axial_stiffness, "axial_stiffness", "N")
-        self.damping = vector(damping, "damping", lengths.size, "N·s/m", minimum=0.0)
-        self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
-        self.reel_inertia = positive_number(reel_inertia, "reel_inertia", "kg·m²")
-
-    @classmethod
-    def like(cls, lengths, num_segments, weight_per_length, axial_stiffness, mass,
-             damping_ratio=0.02, reel_radius=0.1, reel_inertia=0.2):
-        """Cables whose dashpots are the elastic plant's (`cable_damping`, ratio ζ_c with the
-        end-effector mass `mass`)."""
-        return cls(lengths, num_segments, weight_per_length, axial_stiffness,
-                   cable_damping(axial_stiffness, lengths, mass, damping_ratio), reel_radius,
-                   reel_inertia)
-
-    @property
-    def num_nodes(self) -> int:
-        return self.num_segments - 1
-
-    def num_states(self, num_cables: int) -> int:
-        return 2 * num_cables + 6 * num_cables * self.num_nodes

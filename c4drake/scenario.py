@@ -93,8 +93,11 @@ class PlantConfig:
     (kg·m² about the CG; None: a solid cube, m s²/6), `cg_offset` ^P P_CG (m, end-effector
     frame, eq. 2), `reel_radius` r (m, eq. 5) and `actuation`: "torques" (the allocator's τ = r T
     drives the plant, T = τ / r, eq. 12 — the paper's control variables) or "tensions".
-    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`) or "elastic" (elastic
-    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels)."""
+    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`), "elastic" (elastic
+    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels),
+    "catenary" (elastic catenaries with weight on those reels, quasi-static,
+    `c4drake.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
+    reels, `LumpedMassPlant`)."""
 
     mass: float = PAPER_MASS
     inertia: Optional[list[float]] = None
@@ -114,9 +117,10 @@ class PlantConfig:
         if self.model not in CABLE_MODELS:
             raise InputError(f"plant.model = {self.model!r}: must be one of "
                              f"{', '.join(CABLE_MODELS)}")
-        if self.model == "elastic" and self.actuation != "torques":
-            raise InputError(f"plant.actuation = {self.actuation!r}: the elastic plant's reels "
-                             "are driven by motor torques, so it needs 'torques'")
+        if CABLE_MODELS[self.model].command_port == "actuator_torques" \
+                and self.actuation != "torques":
+            raise InputError(f"plant.actuation = {self.actuation!r}: the {self.model} plant's "
+                             "reels are driven by motor torques, so it needs 'torques'")
         if not isinstance(self.cable, CableConfig):
             raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
         self.cable.validate()

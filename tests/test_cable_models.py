@@ -52,8 +52,9 @@ def test_a_registered_cable_model_runs_the_closed_loop(registered):
 
 
 def test_an_unregistered_model_is_one_clear_error():
-    with pytest.raises(InputError, match="plant.model = 'catenary': must be one of rigid, elastic"):
-        load_scenario(DIAGRAMS / "paper_circle.yaml", "{plant: {model: catenary}}")
+    with pytest.raises(InputError, match="plant.model = 'string': must be one of rigid, elastic, "
+                       "catenary, lumped_mass"):
+        load_scenario(DIAGRAMS / "paper_circle.yaml", "{plant: {model: string}}")
 
 
 def test_registration_is_once_per_name():

@@ -9,9 +9,9 @@ from pydrake.systems.primitives import Linearize
 
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
-from c4drake.lumped_mass import (LumpedMassCable, chain_accelerations, chain_modes,
-                                 chain_points, chain_stiffness, static_chain,
-                                 static_chain_length)
+from c4drake.cables import LumpedMassCable
+from c4drake.lumped_mass import (chain_accelerations, chain_modes, chain_points,
+                                 chain_stiffness, static_chain, static_chain_length)
 from c4drake.statics import GRAVITY, PAPER_MASS
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 

@@ -201,10 +201,16 @@ def CablePlant_(T):
 
         def SetStaticEquilibrium(self, context, p, tensions=None):
             """At rest at P = p, orientation zero, the cables' state set to carry `tensions`
-            (`CableModel.rest_state`; none needed for ideal cables, whose tension is the
+            (`CableModel.rest_state`; for a model with `force_vectors`, `rest_state_between`
+            and the tensions at the winches; none needed for ideal cables, whose tension is the
             command)."""
-            lengths = self._geometry.cable_lengths(vector3(p, "position"))
-            self.SetState(context, p, cable_state=self._cable.rest_state(lengths, tensions))
+            p = vector3(p, "position")
+            if self._cable.force_vectors:
+                state = self._cable.rest_state_between(self._geometry.attachment_points(p),
+                                                       self._anchors, tensions)
+            else:
+                state = self._cable.rest_state(self._geometry.cable_lengths(p), tensions)
+            self.SetState(context, p, cable_state=state)
 
         def _anchor_points(self, context):
             if not self._pulley_heights_port:
@@ -226,7 +232,9 @@ def CablePlant_(T):
             return context.get_continuous_state_vector().CopyToVector()
 
         def _cables(self, context, x, command):
-            """(rpy, R, unit vectors, moment arms, tensions) of the cables at the state x."""
+            """(rpy, R, unit vectors, moment arms, tensions) of the cables at the state x; for a
+            model with `force_vectors`, the forces on the attachment points (m, 3) in place of
+            the unit vectors, and the tensions at the winches."""
             rpy = RollPitchYaw_[T](x[ORIENTATION])
             R = rpy.ToRotationMatrix().matrix()
             arms = self._body_points @ R.T
@@ -236,6 +244,11 @@ def CablePlant_(T):
             if self._cable.needs_length_rates:
                 velocity = x[VELOCITY][None, :] + cross_rows(x[ANGULAR_VELOCITY][None, :], arms)
                 rates = -(unit * velocity).sum(axis=1)
+            if self._cable.force_vectors:
+                forces, tensions = self._cable.forces(
+                    x[POSITION][None, :] + arms, self._anchor_points(context), unit, lengths,
+                    rates, x[NUM_EE_STATES:], command)
+                return rpy, R, forces, arms, tensions
             tensions = self._cable.tensions(lengths, rates, x[NUM_EE_STATES:], command)
             return rpy, R, unit, arms, tensions
 
@@ -246,8 +259,9 @@ def CablePlant_(T):
             x = self._state(context)
             command = self._command(context)
             rpy, R, unit, arms, tensions = self._cables(context, x, command)
-            wrench = structure_matrix(unit, arms) @ tensions + external_wrench(
-                self._wrench_port, context, self._zero_wrench)
+            wrench = (structure_matrix(unit, arms) @ tensions if not self._cable.force_vectors
+                      else np.concatenate([unit.sum(axis=0), cross_rows(arms, unit).sum(axis=0)]))
+            wrench = wrench + external_wrench(self._wrench_port, context, self._zero_wrench)
             omega = x[ANGULAR_VELOCITY]
             mass, inertia, cg_offset = self.GetRigidBody(context)
             a, alpha = rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset,

@@ -14,8 +14,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
 from c4drake.geometry import CableRobotGeometry, unit_vectors
-from c4drake.lumped_mass import (LumpedMassCable, chain_accelerations, static_chain,
-                                 static_chain_length)
+from c4drake.cables import LumpedMassCable
+from c4drake.lumped_mass import chain_accelerations, static_chain, static_chain_length
 from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                 VELOCITY, cross_rows, inertia_matrix, rigid_body_acceleration)
 from c4drake.systems.cable_plant import external_wrench
