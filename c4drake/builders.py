@@ -17,12 +17,13 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from c4drake.cables import CABLE_MODELS
+from c4drake.cables import CABLE_MODELS, LumpedMassCable
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
@@ -43,13 +44,15 @@ class ClosedLoop:
 
 def make_plant(scenario: Scenario, reference_position=None):
     """The scenario's `CablePlant`: its end-effector on the cables of `plant.model`
-    (`c4drake.cables.CABLE_MODELS`), built for the end-effector at `reference_position`
-    (default: the start position) where the cable model needs one."""
+    (`c4drake.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
+    end-effector at `reference_position` (default: the start position) where the cable model
+    needs one."""
     geometry, config = scenario.geometry, scenario.plant
     p = scenario.start_position() if reference_position is None else reference_position
     cable = CABLE_MODELS[config.model].from_scenario(scenario, p)
-    return CablePlant(geometry, config.mass, config.inertia_moments(geometry.ee_side), cable,
-                      config.cg_offset)
+    plant = LumpedMassPlant if isinstance(cable, LumpedMassCable) else CablePlant
+    return plant(geometry, config.mass, config.inertia_moments(geometry.ee_side), cable,
+                 config.cg_offset)
 
 
 def make_controller(scenario: Scenario, gains=None):
@@ -73,13 +76,15 @@ def make_allocator(scenario: Scenario, period=None):
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
-                     reference_position=None):
+                     reference_position=None, plant=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
     allocator and the plant. The controller's desired_* inputs are left for the caller.
-    Returns (plant, controller, allocator)."""
-    plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
+    `plant`: a plant system to use in place of the scenario's. Returns (plant, controller,
+    allocator)."""
+    plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position)
+                                   if plant is None else plant)
     controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
     allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
     ee_state = plant.GetOutputPort("ee_state")
@@ -112,7 +117,7 @@ def make_faults(scenario: Scenario) -> CableFaults:
 
 
 def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
-                      visualizer_config=None) -> ClosedLoop:
+                      visualizer_config=None, plant=None) -> ClosedLoop:
     """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
 
     The plant is rigid or elastic (`plant.model`); the controller's model of the end-effector is
@@ -120,13 +125,14 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    The scenario must pass `validate` and `validate_motion` (InputError otherwise).
+    `plant`: a plant system in place of the scenario's (`add_control_loop`). The scenario must
+    pass `validate` and `validate_motion` (InputError otherwise).
     """
     scenario.validate()
     scenario.validate_motion()
     geometry = scenario.geometry
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(builder, scenario)
+    plant, controller, allocator = add_control_loop(builder, scenario, plant=plant)
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))

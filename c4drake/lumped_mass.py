@@ -169,7 +169,8 @@ def static_chain_length(start, end, pulley_tension, num_segments, weight_per_len
         dL = 1e-7 * L0
         slope = (tension(L0 + dL) - t) / dL
         L0 = L0 - np.clip((t - target) / slope, -0.05 * L0, 0.05 * L0)
-    raise InputError(f"static_chain_length: no length carries {target.tolist()} N")
+    raise InputError(f"pulley_tension = {target.tolist()}: no static chain carries it (below the "
+                     "least tension a cable between these points can have?)")
 
 
 def chain_accelerations(nodes, node_velocities, attachments, attachment_velocities, pulleys,

@@ -1,0 +1,113 @@
+"""The quasi-static catenary plant (`plant.model: catenary`, `CatenaryWinchCable` in
+`CablePlant`): its limits, its reels, its linearisation through the catenary solve, and its
+agreement with the lumped-mass plant."""
+
+import numpy as np
+import pytest
+from pydrake.systems.primitives import Linearize
+
+from c4drake.cables import CatenaryWinchCable, ElasticWinchCable, LumpedMassCable, cable_damping
+from c4drake.geometry import C4Geometry
+from c4drake.statics import PAPER_MASS
+from c4drake.systems.cable_plant import CablePlant
+from c4drake.systems.lumped_mass_plant import LumpedMassPlant
+
+W, EA = 2.45, 2.92e6
+GEOMETRY = C4Geometry(lower_pulley_heights=[3.0] * 4)
+PAPER_POSE = np.array([15.0, 0.0, 5.0])
+INERTIA = np.full(3, PAPER_MASS / 6.0)
+MOVING = np.r_[0.1, -0.2, 0.05, 0.01, 0.02, -0.01]        # v, ω of a state off rest
+
+
+def catenary_plant(weight=W, p=PAPER_POSE, tensions=300.0):
+    lengths = GEOMETRY.cable_lengths(p)
+    cable = CatenaryWinchCable(lengths, weight, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02))
+    plant = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, cable)
+    context = plant.CreateDefaultContext()
+    plant.SetStaticEquilibrium(context, p, np.full(12, tensions))
+    plant.get_command_input_port().FixValue(
+        context, 0.1 * plant.GetOutputPort("applied_tensions").Eval(context))
+    return plant, context
+
+
+def moving_state(context):
+    x = context.get_continuous_state_vector().CopyToVector()
+    x[6:12] = MOVING
+    x[24:] = 0.01
+    return x
+
+
+def derivatives(plant, context, x):
+    context.SetContinuousState(x)
+    return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+def test_reels_at_rest_see_the_tension_at_the_pulley():
+    plant, context = catenary_plant()
+    np.testing.assert_allclose(plant.GetOutputPort("applied_tensions").Eval(context), 300.0,
+                               rtol=1e-9)
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    assert np.abs(xdot[24:]).max() < 1e-9
+    # the cables' force on the end-effector is the catenaries' force_on_start, not T L̂
+    x = context.get_continuous_state_vector().CopyToVector()
+    free = plant.cable.unstretched_lengths - 0.1 * x[12:24]
+    s = plant.cable.rope.solve(GEOMETRY.attachment_points(PAPER_POSE), GEOMETRY.anchor_points(),
+                               free)
+    expected = s.force_on_start.sum(axis=0) / PAPER_MASS + [0, 0, -9.81]
+    np.testing.assert_allclose(xdot[6:9], expected, rtol=1e-9, atol=1e-9)
+    along_chords = GEOMETRY.unit_vectors(PAPER_POSE).T @ np.full(12, 300.0) / PAPER_MASS
+    assert np.abs(xdot[6:9] - along_chords - [0, 0, -9.81]).max() > 0.5       # m/s²
+
+
+def test_weightless_catenary_plant_is_the_elastic_plant():
+    plant, context = catenary_plant(weight=1e-9)
+    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
+    elastic = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, ElasticWinchCable(
+        lengths, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02)))
+    elastic_context = elastic.CreateDefaultContext()
+    elastic.get_command_input_port().FixValue(
+        elastic_context, plant.get_command_input_port().Eval(context))
+    x = moving_state(context)
+    a, b = derivatives(plant, context, x), derivatives(elastic, elastic_context, x)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max())
+
+
+def test_linearisation_matches_central_differences():
+    """Drake's Linearize (AutoDiffXd through the catenary solve, by the implicit-function
+    theorem) against central differences of the float plant, 1e-5 relative."""
+    plant, context = catenary_plant()
+    x0 = moving_state(context)
+    context.SetContinuousState(x0)
+    A = Linearize(plant, context, equilibrium_check_tolerance=np.inf).A()
+    h = 1e-6
+    A_fd = np.column_stack([(derivatives(plant, context, x0 + h * e)
+                             - derivatives(plant, context, x0 - h * e)) / (2 * h)
+                            for e in np.eye(x0.size)])
+    assert np.abs(A - A_fd).max() <= 1e-5 * np.abs(A).max()
+    column = np.abs(A - A_fd).max(axis=0) / np.maximum(np.abs(A).max(axis=0), 1e-300)
+    assert np.median(column) < 1e-6
+
+
+def test_lumped_mass_plant_at_rest_converges_to_the_catenary_plant():
+    """Chains of N segments in static equilibrium with the catenaries' unstretched lengths: the
+    pulley tensions and the end-effector's accelerations approach the catenary plant's as 1/N²
+    (measured: 4.8e-3 relative and 0.078 m/s² at N = 10, a quarter of that at N = 20)."""
+    plant, context = catenary_plant()
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    x = context.get_continuous_state_vector().CopyToVector()
+    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
+    free = plant.cable.unstretched_lengths - 0.1 * x[12:24]
+    errors = []
+    for N in (10, 20):
+        lumped = LumpedMassPlant(GEOMETRY, PAPER_MASS, INERTIA,
+                                 LumpedMassCable.like(lengths, N, W, EA, PAPER_MASS))
+        lumped_context = lumped.CreateDefaultContext()
+        lumped.SetStaticEquilibrium(lumped_context, PAPER_POSE, unstretched_lengths=free)
+        tensions = lumped.GetOutputPort("applied_tensions").Eval(lumped_context)
+        lumped.get_command_input_port().FixValue(lumped_context,
+                                                 plant.get_command_input_port().Eval(context))
+        ydot = lumped.EvalTimeDerivatives(lumped_context).CopyToVector()
+        errors.append((np.abs(tensions / 300.0 - 1.0).max(), np.abs(ydot[6:12] - xdot[6:12]).max()))
+    (t10, a10), (t20, a20) = errors
+    assert t10 / t20 == pytest.approx(4.0, rel=0.1) and a10 / a20 == pytest.approx(4.0, rel=0.1)
+    assert t20 < 1.5e-3 and a20 < 0.025
