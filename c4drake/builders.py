@@ -17,9 +17,10 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from c4drake.cables import CABLE_MODELS, LumpedMassCable
+from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable
+from c4drake.errors import InputError
 from c4drake.scenario import Scenario
-from c4drake.statics import required_wrench
+from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
@@ -76,17 +77,18 @@ def make_allocator(scenario: Scenario, period=None):
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
-                     reference_position=None, plant=None):
+                     reference_position=None, plant=None, allocator=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
     allocator and the plant. The controller's desired_* inputs are left for the caller.
-    `plant`: a plant system to use in place of the scenario's. Returns (plant, controller,
-    allocator)."""
+    `plant`, `allocator`: systems to use in place of the scenario's (e.g. other cables, the
+    `SaggingAllocator`). Returns (plant, controller, allocator)."""
     plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position)
                                    if plant is None else plant)
     controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
-    allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
+    allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period)
+                                       if allocator is None else allocator)
     ee_state = plant.GetOutputPort("ee_state")
     builder.Connect(ee_state, controller.GetInputPort("ee_state"))
     builder.Connect(ee_state, allocator.GetInputPort("ee_state"))
@@ -117,7 +119,7 @@ def make_faults(scenario: Scenario) -> CableFaults:
 
 
 def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
-                      visualizer_config=None, plant=None) -> ClosedLoop:
+                      visualizer_config=None, plant=None, allocator=None) -> ClosedLoop:
     """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
 
     The plant is rigid or elastic (`plant.model`); the controller's model of the end-effector is
@@ -125,14 +127,15 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    `plant`: a plant system in place of the scenario's (`add_control_loop`). The scenario must
-    pass `validate` and `validate_motion` (InputError otherwise).
+    `plant`, `allocator`: systems in place of the scenario's (`add_control_loop`). The scenario
+    must pass `validate` and `validate_motion` (InputError otherwise).
     """
     scenario.validate()
     scenario.validate_motion()
     geometry = scenario.geometry
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(builder, scenario, plant=plant)
+    plant, controller, allocator = add_control_loop(builder, scenario, plant=plant,
+                                                    allocator=allocator)
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
@@ -166,12 +169,39 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
 def set_rest_state(plant, allocator, plant_context, p, wrench) -> None:
     """The end-effector at rest at P = p, orientation zero, with the cables' state carrying the
     tensions the allocator gives for `wrench` (J T = w, eq. 3) where the cable model has state
-    (an ideal cable's tension is the command itself)."""
+    (an ideal cable's tension is the command itself); cables that sag hold `wrench` as
+    `sagging_equilibrium` does (`set_sagging_rest_state`)."""
+    weight = getattr(plant.cable, "weight_per_length", None)
+    if weight is not None:
+        set_sagging_rest_state(plant, plant_context, p, wrench, *allocator.tension_limits)
+        return
     tensions = None
     if plant.cable.state_names:
         J = allocator.jacobian(np.concatenate([p, np.zeros(9)]))
         tensions = np.maximum(allocator.allocate(J, wrench).tensions, 0.0)
     plant.SetStaticEquilibrium(plant_context, p, tensions)
+
+
+def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_000.0):
+    """A plant whose cables sag (catenary or lumped-mass) at rest at P = p, orientation zero:
+    the reels paying out the unstretched lengths of `sagging_equilibrium` for `wrench` (the
+    cables' rope, tension bounds [t_min, t_max]), so that the cables hold the end-effector
+    (the lumped-mass chains to O(1/N²)). Returns the `SaggingEquilibrium`; InputError where it
+    has none."""
+    cable = plant.cable
+    rope = ElasticCatenary(cable.weight_per_length, cable.axial_stiffness)
+    equilibrium = sagging_equilibrium(plant.geometry, p, rope, wrench, t_min, t_max)
+    if not equilibrium.ok:
+        raise InputError(f"position = {np.asarray(p).tolist()}: the sagging cables have no "
+                         f"static equilibrium there within [{t_min:g}, {t_max:g}] N "
+                         f"({equilibrium.status})")
+    if isinstance(plant, LumpedMassPlant):
+        plant.SetStaticEquilibrium(plant_context, p,
+                                   unstretched_lengths=equilibrium.unstretched_lengths)
+    else:
+        plant.SetState(plant_context, p,
+                       cable_state=cable.state_for_lengths(equilibrium.unstretched_lengths))
+    return equilibrium
 
 
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:

@@ -294,7 +294,7 @@ class CatenaryWinchCable(ElasticWinchCable):
         config, rope = scenario.plant, scenario.plant.cable
         lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
         EA = rope.axial_stiffness()
-        return cls(lengths, rope.weight_per_length(), EA,
+        return cls(lengths, rope.weight(), EA,
                    cable_damping(EA, lengths, config.mass, rope.damping_ratio),
                    config.reel_radius, rope.reel_inertia)
 
@@ -394,11 +394,11 @@ class LumpedMassCable(CableModel):
     def from_scenario(cls, scenario, reference_position, num_segments=None):
         """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
         at `reference_position`; the rope and reels of `plant.cable`; `num_segments` (default
-        `plant.cable.num_segments`)."""
+        `plant.num_segments`)."""
         config, rope = scenario.plant, scenario.plant.cable
         lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
-        return cls.like(lengths, rope.num_segments if num_segments is None else num_segments,
-                        rope.weight_per_length(), rope.axial_stiffness(), config.mass,
+        return cls.like(lengths, config.num_segments if num_segments is None else num_segments,
+                        rope.weight(), rope.axial_stiffness(), config.mass,
                         rope.damping_ratio, config.reel_radius, rope.reel_inertia)
 
     def check(self, num_cables: int) -> None:

@@ -132,6 +132,8 @@ class PlantConfig:
     actuation: str = DEFAULT_ACTUATION
     model: str = "rigid"
     cable: CableConfig = dataclasses.field(default_factory=CableConfig)
+    #: Segments per cable of the lumped-mass plant (`plant.model: lumped_mass`).
+    num_segments: int = 10
 
     def validate(self) -> None:
         positive_number(self.mass, "plant.mass", "kg")
@@ -147,6 +149,10 @@ class PlantConfig:
                 and self.actuation != "torques":
             raise InputError(f"plant.actuation = {self.actuation!r}: the {self.model} plant's "
                              "reels are driven by motor torques, so it needs 'torques'")
+        if isinstance(self.num_segments, bool) or not isinstance(self.num_segments, int) \
+                or self.num_segments < 2:
+            raise InputError(f"plant.num_segments = {self.num_segments!r}: must be an integer "
+                             "≥ 2 (segments per lumped-mass cable)")
         if not isinstance(self.cable, CableConfig):
             raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
         self.cable.validate()

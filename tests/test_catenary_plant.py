@@ -4,13 +4,18 @@ agreement with the lumped-mass plant."""
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.primitives import Linearize
 
-from c4drake.cables import CatenaryWinchCable, ElasticWinchCable, LumpedMassCable, cable_damping
+from c4drake.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
+                            LumpedMassCable, cable_damping)
+from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.geometry import C4Geometry
-from c4drake.statics import PAPER_MASS
+from c4drake.scenario import load_scenario
+from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
+from c4drake.systems.sagging_allocator import SaggingAllocator
 
 W, EA = 2.45, 2.92e6
 GEOMETRY = C4Geometry(lower_pulley_heights=[3.0] * 4)
@@ -111,3 +116,47 @@ def test_lumped_mass_plant_at_rest_converges_to_the_catenary_plant():
     (t10, a10), (t20, a20) = errors
     assert t10 / t20 == pytest.approx(4.0, rel=0.1) and a10 / a20 == pytest.approx(4.0, rel=0.1)
     assert t20 < 1.5e-3 and a20 < 0.025
+
+
+HOLD = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: elastic}
+trajectory: !WaypointTrajectory {times: [0.0, 10.0], positions: [[15.0, 0.0, 5.0], [15.0, 0.0, 5.0]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.0}
+allocator: {t_min: 100.0, t_max: 10000.0}
+simulator: {integration_scheme: runge_kutta3, accuracy: 1.0e-6, max_step_size: 0.5,
+            use_error_control: true}
+duration: 10.0
+log_period: 0.5
+"""
+
+
+def test_catenary_plant_holds_the_sagging_equilibrium(tmp_path):
+    """The catenary plant at rest in `sagging_equilibrium`'s state at the paper's pose
+    (15, 0, 5) m, in the closed loop with the `SaggingAllocator` (which asks for that
+    equilibrium's pulley tensions) at ω_n = 5 rad/s: the end-effector drifts less than 1e-9 m
+    in 10 s (measured 5e-11 m, and 3e-9 rad). (Open loop, reels on constant torques, the equilibrium is unstable, eigenvalues up
+    to +2.3 /s; at ω_n = 10 the closed loop's reel modes are, +2.4 ± 21 j /s, as the elastic
+    plant's are above 2.8–8 rad/s.)"""
+    path = tmp_path / "hold.yaml"
+    path.write_text(HOLD)
+    scenario = load_scenario(path)
+    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
+    cable = CatenaryWinchCable(lengths, W, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02))
+    plant = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, cable)
+    allocator = SaggingAllocator(GEOMETRY, ElasticCatenary(W, EA), 100.0, 10_000.0)
+    loop = build_closed_loop(scenario, plant=plant, allocator=allocator)
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    context = simulator.get_mutable_context()
+    set_start_state(loop, scenario, context)
+    plant_context = plant.GetMyContextFromRoot(context)
+    equilibrium = sagging_equilibrium(GEOMETRY, PAPER_POSE, ElasticCatenary(W, EA),
+                                      required_wrench(PAPER_MASS), 100.0, 10_000.0)
+    assert equilibrium.ok and np.abs(equilibrium.residual).max() < 1e-6
+    np.testing.assert_allclose(plant.GetOutputPort("applied_tensions").Eval(plant_context),
+                               equilibrium.pulley_tensions, rtol=1e-9)
+    simulator.AdvanceTo(10.0)
+    x = plant.GetOutputPort("ee_state").Eval(plant_context)
+    assert np.abs(x[:3] - PAPER_POSE).max() < 1e-9
+    assert np.abs(x[3:6]).max() < 1e-8        # rad: the allocator's tolerance, 1e-10 of w

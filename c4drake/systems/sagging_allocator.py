@@ -1,0 +1,119 @@
+"""SaggingAllocator: the closed loop's tension allocation with cables that sag (issue 15, item
+4): the pulley tensions for which m elastic catenaries supply the desired wrench
+(`c4drake.statics.sagging_equilibrium`), and the torques τ = r T that hold them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from c4drake.geometry import CableRobotGeometry
+from c4drake.errors import InputError
+from c4drake.rigid_body import ORIENTATION, POSITION, rotation_rows
+from c4drake.statics import sagging_equilibrium
+from c4drake.tensions import STATUS_CODES
+from c4drake.validation import positive_number
+
+
+class _Held:
+    """The last equilibrium (the next warm start) and the inputs it was computed for."""
+
+    __slots__ = ("equilibrium", "inputs", "tensions", "status")
+
+    def __init__(self, m):
+        self.equilibrium, self.inputs = None, None
+        self.tensions, self.status = np.zeros(m), 0.0
+
+
+class SaggingAllocator(LeafSystem):
+    """The tensions at the pulleys for which the cables, elastic catenaries of `rope`, supply
+    the desired wrench w about P at the end-effector's pose, Σ_k [F_k ; r_k × F_k] = w, each in
+    [t_min, t_max] (`sagging_equilibrium`, its objective: least Σ (T_k − t_min)² over taut
+    cables), and the torques τ = r T (eq. 5) a winch needs to hold them at rest.
+
+    @system
+    name: SaggingAllocator
+    input_ports:
+    - desired_wrench
+    - ee_state
+    output_ports:
+    - cable_tensions
+    - actuator_torques
+    - allocation_status
+    @endsystem
+
+    The same ports as `TensionAllocator` (`cable_tensions` are the pulley tensions), so
+    `c4drake.builders` wires either; continuous control only (period 0). The last equilibrium,
+    kept in a cache entry of the context, warm-starts the next; it changes the iterations,
+    not the answer. Where no tensions in the bounds supply w (status "infeasible") the output
+    is the last iterate's tensions clipped to the bounds. Float only: a diagram with it is not
+    `Linearize`d (the massless `TensionAllocator` is).
+    """
+
+    def __init__(self, geometry, rope, t_min=0.0, t_max=10_000.0, reel_radius=0.1):
+        LeafSystem.__init__(self)
+        if not isinstance(geometry, CableRobotGeometry):
+            raise InputError(f"geometry = {geometry!r}: must be a CableRobotGeometry")
+        self._geometry, self._rope = geometry, rope
+        self._t_min, self._t_max = float(t_min), float(t_max)
+        self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
+        m = geometry.num_cables
+        self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
+        self._ee_state = self.DeclareVectorInputPort("ee_state", 12)
+        self._cache = self.DeclareCacheEntry(
+            "sagging_allocation", ValueProducer(allocate=lambda: AbstractValue.Make(_Held(m)),
+                                                calc=self._calc_allocation),
+            {self.all_input_ports_ticket()})
+        source = {self._cache.ticket()}
+        self.DeclareVectorOutputPort("cable_tensions", m, self._calc_tensions, source)
+        self.DeclareVectorOutputPort("actuator_torques", m, self._calc_torques, source)
+        self.DeclareVectorOutputPort("allocation_status", 1, self._calc_status, source)
+
+    @property
+    def rope(self):
+        return self._rope
+
+    @property
+    def period(self) -> float:
+        return 0.0
+
+    @property
+    def tension_limits(self) -> tuple[float, float]:
+        return self._t_min, self._t_max
+
+    def equilibrium(self, ee_state, w, warm_start=None):
+        """`sagging_equilibrium` at the pose in `ee_state` for the wrench w."""
+        x = np.asarray(ee_state, dtype=float).tolist()
+        R = np.array(rotation_rows(*x[ORIENTATION])).reshape(3, 3)
+        return sagging_equilibrium(self._geometry, x[POSITION], self._rope, w, self._t_min,
+                                   self._t_max, rotation=R, warm_start=warm_start)
+
+    def _calc_allocation(self, context, value):
+        held = value.get_mutable_value()
+        x, w = self._ee_state.Eval(context), self._desired_wrench.Eval(context)
+        if not (math.isfinite(x.sum()) and math.isfinite(w.sum())):
+            raise RuntimeError(f"SaggingAllocator at t = {context.get_time()} s: non-finite "
+                               f"input (ee_state {x}, desired_wrench {w})")
+        inputs = x.tobytes() + w.tobytes()
+        if inputs == held.inputs:
+            return
+        result = self.equilibrium(x, w, held.equilibrium)
+        held.inputs = inputs
+        if result.status == "ok":
+            held.equilibrium = result
+            held.tensions, held.status = result.pulley_tensions, 0.0
+        else:
+            held.tensions = np.clip(result.pulley_tensions, self._t_min, self._t_max)
+            held.status = float(STATUS_CODES["infeasible"])
+
+    def _calc_tensions(self, context, output):
+        output.SetFromVector(self._cache.Eval(context).tensions)
+
+    def _calc_torques(self, context, output):
+        output.SetFromVector(self._reel_radius * self._cache.Eval(context).tensions)
+
+    def _calc_status(self, context, output):
+        output.SetAtIndex(0, self._cache.Eval(context).status)
