@@ -19,12 +19,14 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable
 from c4drake.errors import InputError
+from c4drake.lumped_mass import chain_equilibrium_lengths
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
+from c4drake.systems.sagging_allocator import SaggingAllocator
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
@@ -66,8 +68,13 @@ def make_controller(scenario: Scenario, gains=None):
 
 
 def make_allocator(scenario: Scenario, period=None):
-    """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
+    """The scenario's `TensionAllocator` (or `SaggingAllocator` for `allocator.cables:
+    catenary`), sampled every `period` s (default the controller's)."""
     allocation, plant_config = scenario.allocator, scenario.plant
+    if allocation.cables == "catenary":
+        return SaggingAllocator(scenario.geometry, plant_config.cable.catenary(),
+                                allocation.t_min, allocation.t_max, plant_config.reel_radius,
+                                scenario.controller.period if period is None else period)
     return TensionAllocator(
         scenario.geometry, allocation.make_method(scenario.geometry.num_cables),
         allocation.t_min, allocation.t_max, plant_config.reel_radius,
@@ -186,7 +193,8 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
     """A plant whose cables sag (catenary or lumped-mass) at rest at P = p, orientation zero:
     the reels paying out the unstretched lengths of `sagging_equilibrium` for `wrench` (the
     cables' rope, tension bounds [t_min, t_max]), so that the cables hold the end-effector
-    (the lumped-mass chains to O(1/N²)). Returns the `SaggingEquilibrium`; InputError where it
+    (lumped-mass chains: the nearest lengths whose chains hold it, `chain_equilibrium_lengths`,
+    O(1/N²) away; their winches' torques are then O(1/N²) off balance). Returns the `SaggingEquilibrium`; InputError where it
     has none."""
     cable = plant.cable
     rope = ElasticCatenary(cable.weight_per_length, cable.axial_stiffness)
@@ -196,8 +204,12 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
                          f"static equilibrium there within [{t_min:g}, {t_max:g}] N "
                          f"({equilibrium.status})")
     if isinstance(plant, LumpedMassPlant):
-        plant.SetStaticEquilibrium(plant_context, p,
-                                   unstretched_lengths=equilibrium.unstretched_lengths)
+        attachments = plant.geometry.attachment_points(p)
+        lengths = chain_equilibrium_lengths(
+            attachments, plant.geometry.anchor_points(), equilibrium.unstretched_lengths,
+            cable.num_segments, cable.weight_per_length, cable.axial_stiffness,
+            attachments - np.asarray(p, dtype=float), wrench)
+        plant.SetStaticEquilibrium(plant_context, p, unstretched_lengths=lengths)
     else:
         plant.SetState(plant_context, p,
                        cable_state=cable.state_for_lengths(equilibrium.unstretched_lengths))

@@ -232,3 +232,35 @@ def chain_modes(points, unstretched_length, weight_per_length, axial_stiffness, 
     shapes = modes.T.reshape(len(omega2), N - 1, 3)
     axial = ((shapes * tangent).sum(axis=-1) ** 2).sum(axis=1) / (shapes ** 2).sum(axis=(1, 2))
     return np.sqrt(np.maximum(omega2, 0.0)), axial
+
+
+def chain_wrench(start, end, unstretched_length, num_segments, weight_per_length,
+                 axial_stiffness, arms):
+    """[Σ F_0 ; Σ r × F_0] (6,) of the static chains on the end-effector (moments about P,
+    `arms` r_k the attachment points relative to P)."""
+    force = static_chain(start, end, unstretched_length, num_segments, weight_per_length,
+                         axial_stiffness)[1]
+    return np.concatenate([force.sum(axis=0), np.cross(arms, force).sum(axis=0)])
+
+
+def chain_equilibrium_lengths(start, end, unstretched_length, num_segments, weight_per_length,
+                              axial_stiffness, arms, wrench, tol=1e-9, max_iterations=20):
+    """The unstretched lengths nearest `unstretched_length` (least Σ δL0²) whose static chains
+    supply `wrench` w (6,) on the end-effector: Gauss–Newton with a forward-difference
+    Jacobian (6 × m). From the catenaries' lengths (`sagging_equilibrium`) this is the
+    lumped-mass plant's own rest state, O(1/N²) away. InputError if it does not converge."""
+    args = (start, end)
+    rest = (num_segments, weight_per_length, axial_stiffness, arms)
+    L0 = np.array(unstretched_length, dtype=float)
+    w = np.asarray(wrench, dtype=float)
+    scale = max(1.0, float(np.linalg.norm(w)))
+    for _ in range(max_iterations):
+        residual = chain_wrench(*args, L0, *rest) - w
+        if np.linalg.norm(residual) <= tol * scale:
+            return L0
+        step = 1e-6 * L0
+        J = np.column_stack([(chain_wrench(*args, L0 + step[k] * e, *rest) - w - residual)
+                             / step[k] for k, e in enumerate(np.eye(L0.size))])
+        L0 = L0 - np.linalg.lstsq(J, residual, rcond=None)[0]
+    raise InputError(f"chain_equilibrium_lengths: the chains do not supply {w.tolist()} "
+                     f"(residual {np.linalg.norm(residual):.3g})")

@@ -251,7 +251,10 @@ class AllocatorConfig:
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
     the static wrench towards it, same direction) or "closest" (the least-squares closest).
     `options`: the method's further options by name (numbers; `c4drake.tensions.method_options`),
-    e.g. `{method: p_norm, options: {p: 4}}`."""
+    e.g. `{method: p_norm, options: {p: 4}}`. `cables`: the allocator's model of the cables,
+    "straight" (massless, eq. 3–4: `method` on J) or "catenary" (the elastic catenaries of
+    `plant.cable`, `SaggingAllocator` by `c4drake.statics.sagging_equilibrium`, within t_min,
+    t_max; `method` and its options unused; no faults)."""
 
     method: str = "qp"
     t_min: float = 0.0
@@ -262,6 +265,9 @@ class AllocatorConfig:
     lower_tensions: Optional[list[float]] = None
     saturation: str = DEFAULT_SATURATION
     options: Dict[str, float] = dataclasses.field(default_factory=dict)
+    cables: str = "straight"
+
+    CABLES = ("straight", "catenary")
 
     def sizes(self, num_cables: int) -> dict[str, int]:
         """How many values each per-cable option holds for a robot of `num_cables` cables."""
@@ -270,6 +276,7 @@ class AllocatorConfig:
                 "lower_tensions": lower}
 
     def validate(self, num_cables: int) -> None:
+        one_of(self.cables, "allocator.cables", self.CABLES)
         one_of(self.method, "allocator.method", METHODS)
         one_of(self.saturation, "allocator.saturation", SATURATIONS)
         t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
@@ -394,6 +401,9 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        if self.allocator.cables == "catenary" and self.faults:
+            raise InputError("allocator.cables = 'catenary': takes no faults (the sagging "
+                             "allocator has no cable_available input); use 'straight'")
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):

@@ -4,7 +4,7 @@ agreement with the lumped-mass plant."""
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.primitives import Linearize
 
 from c4drake.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
@@ -13,6 +13,7 @@ from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
+from c4drake.studies.cable_dynamics import compare_plants
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.sagging_allocator import SaggingAllocator
@@ -160,3 +161,37 @@ def test_catenary_plant_holds_the_sagging_equilibrium(tmp_path):
     x = plant.GetOutputPort("ee_state").Eval(plant_context)
     assert np.abs(x[:3] - PAPER_POSE).max() < 1e-9
     assert np.abs(x[3:6]).max() < 1e-8        # rad: the allocator's tolerance, 1e-10 of w
+
+
+SLOW_MOVE = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: catenary, num_segments: 4}
+trajectory: !WaypointTrajectory {times: [0.0, 3.0], positions: [[15.0, 0.0, 5.0], [14.9, 0.0, 5.1]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.05}
+allocator: {t_min: 100.0, t_max: 10000.0, cables: catenary}
+simulator: {integration_scheme: runge_kutta3, accuracy: 1.0e-5, max_step_size: 0.05,
+            use_error_control: true}
+duration: 3.0
+log_period: 0.05
+"""
+
+
+def test_quasi_static_and_lumped_mass_plants_agree_on_a_slow_move(tmp_path):
+    """The same closed loop (computed torque at ω_n = 5 rad/s, the sagging allocator sampled at
+    20 Hz) moves the end-effector 0.14 m in 3 s from (15, 0, 5) m, on the catenary plant and on
+    the lumped-mass plant (N = 4, fixed steps of 1.5 ms), each from its own rest state: the two
+    paths stay within 1 cm (measured 7.7 mm at N = 4, 3.5 mm at N = 8: the chains' pulley
+    tensions are O(1/N²) off the catenaries', which the allocator asks for, and the cables'
+    inertia) and end within 3 mm."""
+    path = tmp_path / "slow_move.yaml"
+    path.write_text(SLOW_MOVE)
+    scenario = load_scenario(path)
+    fixed = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.0015,
+                            use_error_control=False)
+    comparison = compare_plants(scenario, lumped_simulator=fixed)
+    assert not any(r.partial for r in comparison.results)
+    assert comparison.t[-1] == pytest.approx(3.0)
+    assert 1e-4 < comparison.gap() < 0.01
+    assert np.linalg.norm(comparison.lumped_mass[-1] - comparison.catenary[-1]) < 0.003
+    moved = np.linalg.norm(comparison.catenary[-1] - PAPER_POSE)
+    assert moved == pytest.approx(np.hypot(0.1, 0.1), abs=0.005)

@@ -95,3 +95,41 @@ def _node_masses(plant, x):
     free = cable.unstretched_lengths - cable.reel_radius * x[plant.state_slices()[0]]
     return np.repeat(cable.weight_per_length * free / cable.num_segments / GRAVITY,
                      cable.num_nodes)
+
+
+@dataclasses.dataclass
+class PlantComparison:
+    """The end-effector's path in the same closed loop on the quasi-static catenary plant and
+    on the lumped-mass plant: sample times `t` (s), `catenary` and `lumped_mass` positions
+    (n, 3), m, and the two `SimulationResult`s."""
+
+    t: np.ndarray
+    catenary: np.ndarray
+    lumped_mass: np.ndarray
+    results: tuple
+
+    def gap(self, until=None) -> float:
+        """The largest distance between the two paths (m), up to time `until` (s)."""
+        keep = slice(None) if until is None else self.t <= until
+        return float(np.linalg.norm(self.lumped_mass[keep] - self.catenary[keep], axis=1).max())
+
+
+def compare_plants(scenario, lumped_simulator=None, num_segments=None) -> PlantComparison:
+    """Simulate `scenario` (from rest in the sagging equilibrium) with `plant.model` catenary
+    and lumped_mass (`num_segments`, default the scenario's; `lumped_simulator`, a
+    `SimulatorConfig` for the stiffer lumped-mass run, default the scenario's)."""
+    from c4drake.simulation import simulate
+
+    plant = scenario.plant
+    catenary = simulate(dataclasses.replace(
+        scenario, plant=dataclasses.replace(plant, model="catenary")))
+    if lumped_simulator is None:
+        lumped_simulator = scenario.simulator
+    lumped = simulate(dataclasses.replace(
+        scenario, plant=dataclasses.replace(
+            plant, model="lumped_mass",
+            num_segments=plant.num_segments if num_segments is None else num_segments),
+        simulator=lumped_simulator))
+    n = min(len(catenary.t), len(lumped.t))
+    return PlantComparison(catenary.t[:n], catenary.position[:n], lumped.position[:n],
+                           (catenary, lumped))

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -46,28 +47,44 @@ class SaggingAllocator(LeafSystem):
     @endsystem
 
     The same ports as `TensionAllocator` (`cable_tensions` are the pulley tensions), so
-    `c4drake.builders` wires either; continuous control only (period 0). The last equilibrium,
-    kept in a cache entry of the context, warm-starts the next; it changes the iterations,
-    not the answer. Where no tensions in the bounds supply w (status "infeasible") the output
-    is the last iterate's tensions clipped to the bounds. Float only: a diagram with it is not
-    `Linearize`d (the massless `TensionAllocator` is).
+    `c4drake.builders` wires either. `period` = 0: continuous, the allocation a cache entry
+    of the context; `period` > 0: sampled every period (and at initialisation) and held, in an
+    abstract state. The last equilibrium, kept there, warm-starts the next (it changes the
+    iterations, not the answer, to sagging_equilibrium's tolerance). Where no tensions in the
+    bounds supply w (status "infeasible") the output is the last iterate's tensions clipped to
+    the bounds. Float only: a diagram with it is not `Linearize`d (the massless
+    `TensionAllocator` is).
     """
 
-    def __init__(self, geometry, rope, t_min=0.0, t_max=10_000.0, reel_radius=0.1):
+    def __init__(self, geometry, rope, t_min=0.0, t_max=10_000.0, reel_radius=0.1, period=0.0):
         LeafSystem.__init__(self)
         if not isinstance(geometry, CableRobotGeometry):
             raise InputError(f"geometry = {geometry!r}: must be a CableRobotGeometry")
+        if not (np.isfinite(period) and period >= 0):
+            raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
+                             "sampling period (s)")
         self._geometry, self._rope = geometry, rope
         self._t_min, self._t_max = float(t_min), float(t_max)
         self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
+        self._period = float(period)
         m = geometry.num_cables
         self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
         self._ee_state = self.DeclareVectorInputPort("ee_state", 12)
-        self._cache = self.DeclareCacheEntry(
-            "sagging_allocation", ValueProducer(allocate=lambda: AbstractValue.Make(_Held(m)),
-                                                calc=self._calc_allocation),
-            {self.all_input_ports_ticket()})
-        source = {self._cache.ticket()}
+        if period > 0:
+            self._held = self.DeclareAbstractState(AbstractValue.Make(_Held(m)))
+            self.DeclareInitializationUnrestrictedUpdateEvent(self._sample)
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
+            source = {self.abstract_state_ticket(self._held)}
+            self._read = lambda context: context.get_abstract_state(self._held).get_value()
+        else:
+            self._cache = self.DeclareCacheEntry(
+                "sagging_allocation", ValueProducer(
+                    allocate=lambda: AbstractValue.Make(_Held(m)),
+                    calc=lambda context, value: self._allocate(context,
+                                                               value.get_mutable_value())),
+                {self.all_input_ports_ticket()})
+            source = {self._cache.ticket()}
+            self._read = self._cache.Eval
         self.DeclareVectorOutputPort("cable_tensions", m, self._calc_tensions, source)
         self.DeclareVectorOutputPort("actuator_torques", m, self._calc_torques, source)
         self.DeclareVectorOutputPort("allocation_status", 1, self._calc_status, source)
@@ -78,7 +95,7 @@ class SaggingAllocator(LeafSystem):
 
     @property
     def period(self) -> float:
-        return 0.0
+        return self._period
 
     @property
     def tension_limits(self) -> tuple[float, float]:
@@ -91,8 +108,12 @@ class SaggingAllocator(LeafSystem):
         return sagging_equilibrium(self._geometry, x[POSITION], self._rope, w, self._t_min,
                                    self._t_max, rotation=R, warm_start=warm_start)
 
-    def _calc_allocation(self, context, value):
-        held = value.get_mutable_value()
+    def _sample(self, context, state):
+        held = copy.copy(context.get_abstract_state(self._held).get_value())
+        self._allocate(context, held)
+        state.get_mutable_abstract_state(self._held).set_value(held)
+
+    def _allocate(self, context, held):
         x, w = self._ee_state.Eval(context), self._desired_wrench.Eval(context)
         if not (math.isfinite(x.sum()) and math.isfinite(w.sum())):
             raise RuntimeError(f"SaggingAllocator at t = {context.get_time()} s: non-finite "
@@ -110,10 +131,10 @@ class SaggingAllocator(LeafSystem):
             held.status = float(STATUS_CODES["infeasible"])
 
     def _calc_tensions(self, context, output):
-        output.SetFromVector(self._cache.Eval(context).tensions)
+        output.SetFromVector(self._read(context).tensions)
 
     def _calc_torques(self, context, output):
-        output.SetFromVector(self._reel_radius * self._cache.Eval(context).tensions)
+        output.SetFromVector(self._reel_radius * self._read(context).tensions)
 
     def _calc_status(self, context, output):
-        output.SetAtIndex(0, self._cache.Eval(context).status)
+        output.SetAtIndex(0, self._read(context).status)
