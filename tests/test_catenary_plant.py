@@ -13,7 +13,7 @@ from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
-from c4drake.studies.cable_dynamics import compare_plants
+from c4drake.studies.cable_dynamics import closed_loop_eigenvalues, compare_plants
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.sagging_allocator import SaggingAllocator
@@ -195,3 +195,30 @@ def test_quasi_static_and_lumped_mass_plants_agree_on_a_slow_move(tmp_path):
     assert np.linalg.norm(comparison.lumped_mass[-1] - comparison.catenary[-1]) < 0.003
     moved = np.linalg.norm(comparison.catenary[-1] - PAPER_POSE)
     assert moved == pytest.approx(np.hypot(0.1, 0.1), abs=0.005)
+
+
+LOOP = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: catenary, num_segments: 5}
+trajectory: !WaypointTrajectory {times: [0.0, 1.0], positions: [[15.0, 0.0, 5.0], [15.0, 0.0, 5.0]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.0}
+allocator: {t_min: 100.0, t_max: 10000.0, cables: catenary}
+"""
+
+
+def test_closed_loop_stability_with_sag(tmp_path):
+    """At rest at (15, 0, 5) m with the sagging allocator: the catenary plant's loop is stable
+    at ω_n = 5 rad/s (slowest −0.046 /s, the reels') and its reel modes (≈ 20 rad/s) unstable
+    at 7; the lumped-mass plant's loop (N = 5) has growing reel–cable oscillations
+    (≈ 1.5–4.3 rad/s, up to +0.09 /s) already at ω_n = 5, which the quasi-static plant
+    cannot show."""
+    path = tmp_path / "loop.yaml"
+    path.write_text(LOOP)
+    stable = closed_loop_eigenvalues(load_scenario(path))
+    assert -0.06 < stable[0].real < -0.03
+    unstable = closed_loop_eigenvalues(load_scenario(path, "{controller: {omega_n: 7.0}}"))
+    assert unstable[0].real > 0.3 and 15.0 < abs(unstable[0].imag) < 25.0
+    lumped = closed_loop_eigenvalues(load_scenario(path, "{plant: {model: lumped_mass}}"))
+    growing = lumped[(lumped.real > 0.01) & (np.abs(lumped.imag) > 0.5)]
+    assert len(growing) >= 10 and np.all(np.abs(growing.imag) < 6.0)
+    assert growing.real.max() < 0.2

@@ -79,3 +79,11 @@ def test_bad_scenario_fields(scenario_path):
         load_scenario(scenario_path, "{plant: {num_segments: 1}}")
     with pytest.raises(InputError, match="plant.actuation = 'tensions': the catenary plant"):
         load_scenario(scenario_path, "{plant: {actuation: tensions}}")
+
+
+def test_the_closed_loop_linearisation_refuses_cables_that_sag(scenario_path):
+    from c4drake.studies.linearization import closed_loop_poles
+    with pytest.raises(InputError, match="plant.model = 'lumped_mass': the closed-loop "
+                                         "linearisation takes rigid or elastic cables"):
+        closed_loop_poles(load_scenario(scenario_path, "{plant: {model: lumped_mass}}"),
+                          (15.0, 0.0, 5.0))

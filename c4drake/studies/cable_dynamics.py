@@ -133,3 +133,30 @@ def compare_plants(scenario, lumped_simulator=None, num_segments=None) -> PlantC
     n = min(len(catenary.t), len(lumped.t))
     return PlantComparison(catenary.t[:n], catenary.position[:n], lumped.position[:n],
                            (catenary, lumped))
+
+
+def closed_loop_eigenvalues(scenario, step=1e-7) -> np.ndarray:
+    """The eigenvalues (1/s, largest real part first) of `scenario`'s closed loop linearised
+    at rest at its start position (`set_start_state`; for cables that sag, their static
+    equilibrium), by central differences of `step` of the whole diagram's derivatives: the
+    route for the plants and allocators Drake's `Linearize` cannot take (the lumped-mass
+    plant's hundreds of states, the float-only `SaggingAllocator`). Continuous control only."""
+    from c4drake.builders import build_closed_loop, set_start_state
+    from c4drake.errors import InputError
+
+    if scenario.controller.period != 0.0:
+        raise InputError(f"controller.period = {scenario.controller.period!r}: the eigenvalues "
+                         "are of the continuous loop (period 0)")
+    loop = build_closed_loop(scenario)
+    context = loop.diagram.CreateDefaultContext()
+    set_start_state(loop, scenario, context)
+    x0 = context.get_continuous_state_vector().CopyToVector()
+
+    def derivatives(x):
+        context.SetContinuousState(x)
+        return loop.diagram.EvalTimeDerivatives(context).CopyToVector()
+
+    A = np.column_stack([(derivatives(x0 + step * e) - derivatives(x0 - step * e)) / (2 * step)
+                         for e in np.eye(x0.size)])
+    eigenvalues = np.linalg.eigvals(A)
+    return eigenvalues[np.argsort(-eigenvalues.real)]

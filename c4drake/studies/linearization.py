@@ -39,6 +39,8 @@ from c4drake.control_law import ControllerGains
 from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
 from c4drake.validation import finite_number, vector3
 
+#: The cable models whose closed loop `build_regulator` refuses.
+SAGGING_MODELS = ("catenary", "lumped_mass")
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
 ERROR, TENSIONS = slice(0, 3), slice(3, 15)
 
@@ -90,7 +92,13 @@ class Regulator:
 
 def build_regulator(scenario: Scenario, position, gains=None, time=0.0) -> Regulator:
     """The closed loop of `scenario` (continuous control) regulating to the fixed `position`,
-    with the scenario's faults scheduled by `time` active."""
+    with the scenario's faults scheduled by `time` active. Cables that sag (`plant.model`
+    catenary or lumped_mass) are not linearised here: InputError."""
+    if scenario.plant.model in SAGGING_MODELS:
+        raise InputError(f"plant.model = {scenario.plant.model!r}: the closed-loop linearisation "
+                         "takes rigid or elastic cables (with sag the massless allocator's loop "
+                         "need not have an equilibrium, and the sagging allocator has no "
+                         "derivative yet); linearise the plant alone with Drake's Linearize")
     p = vector3(position, "position")
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(
