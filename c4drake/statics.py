@@ -139,56 +139,79 @@ TAUT_FRACTION = 0.5
 
 
 def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
-               iterations=12):
+               iterations=8, floor=None):
     """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
     hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
-    T_f (m,): secant iterations on log H (to `rtol` in dT/dH), from `guess` (a previous H_f) or
-    from H = 2 w × chord."""
+    T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started
+    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`. With a
+    `floor` height (m), H_f is raised where needed so that no cable hangs below it."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    m = start.shape[0]
     d = end - start
     chord = np.linalg.norm(d, axis=1)
     target = fraction * chord / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9 * chord)
-    state = {}
 
-    def excess(H):
-        """dT/dH − target at H; each solve starts from the last one's (V, L0) moved along the
-        family's tangent to the new H."""
-        guess = None
-        if state:
-            H_last, V, L0, dV, dL = state["last"]
-            guess = np.stack([V + dV * (H - H_last), np.maximum(L0 + dL * (H - H_last),
-                                                                 0.5 * L0)])
-        s = rope.solve_for_horizontal_tension(start, end, H, guess)
-        dF, dT, dL = family_derivatives(s)
-        state["last"] = (H, s.vertical_force, s.unstretched_length, dF[:, 2], dL)
-        return dT - target, s.tension_at_end
+    def excess(x):
+        """dT/dH − target and T at H = exp(x), x (k, m): one solve for the k × m catenaries."""
+        k = x.shape[0]
+        s = rope.solve_for_horizontal_tension(np.tile(start, (k, 1)), np.tile(end, (k, 1)),
+                                              np.exp(x).reshape(-1))
+        slope = family_derivatives(s)[1].reshape(k, m)
+        return slope - target, s.tension_at_end.reshape(k, m)
 
-    x1 = np.log(2.0 * rope.weight_per_length * chord) if guess is None else np.log(guess)
-    f1, T = excess(np.exp(x1))
-    if np.all(np.abs(f1) <= rtol * target):
-        return np.exp(x1), T
-    x0 = x1 + 0.05
-    f0, _ = excess(np.exp(x0))
+    if guess is None:
+        grid = np.log(rope.weight_per_length * chord) + np.linspace(np.log(0.02), np.log(20.0),
+                                                                    12)[:, None]
+        f, T = excess(grid)
+        above = f >= 0.0
+        j = np.clip(np.argmax(above, axis=0), 1, grid.shape[0] - 1)
+        j = np.where(above.any(axis=0), j, grid.shape[0] - 1)
+        cols = np.arange(m)
+        x0, x1, f0, f1 = grid[j - 1, cols], grid[j, cols], f[j - 1, cols], f[j, cols]
+        T1 = T[j, cols]
+    else:
+        x1 = np.log(np.asarray(guess, dtype=float))
+        x0 = x1 + 0.02
+        f, T = excess(np.stack([x1, x0]))
+        f1, f0, T1 = f[0], f[1], T[0]
     for _ in range(iterations):
+        if np.all(np.abs(f1) <= rtol * target):
+            break
         step = f1 * (x1 - x0) / np.where(f1 != f0, f1 - f0, 1.0)
         x0, f0 = x1, f1
         x1 = x1 - np.clip(step, -1.0, 1.0)
-        f1, T = excess(np.exp(x1))
-        if np.all(np.abs(f1) <= rtol * target):
+        f, T = excess(x1[None, :])
+        f1, T1 = f[0], T[0]
+    if floor is None:
+        return np.exp(x1), T1
+    return _above_floor(rope, start, end, x1, T1, floor)
+
+
+def _above_floor(rope, start, end, x, T, floor, tol=1e-3, iterations=30):
+    """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
+    iterations on log H for the cables that hang below it (the lowest point rises with H)."""
+    s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
+    gap = s.lowest_height - floor
+    low = gap < -tol
+    if not low.any():
+        return np.exp(x), T
+    T = T.copy()
+    x0, g0 = x[low], gap[low]
+    a, b = start[low], end[low]
+    x1 = x0 + 0.5
+    g1 = rope.solve_for_horizontal_tension(a, b, np.exp(x1)).lowest_height - floor
+    for _ in range(iterations):
+        step = g1 * (x1 - x0) / np.where(g1 != g0, g1 - g0, 1.0)
+        x0, g0 = x1, g1
+        x1 = x1 - np.clip(step, -1.0, 1.0)
+        sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1))
+        g1 = sol.lowest_height - floor
+        if np.all(np.abs(g1) <= tol):
             break
-    return np.exp(x1), T
-
-
-def _family_curvature(rope, start, end, H, guess, arms, dF, g, dL, relative_step=1e-5):
-    """d²[F_k ; r_k × F_k] / dT_k² (6, m) along each cable's family of catenaries (T_k its pulley
-    tension), by a forward difference of dF/dH and dT/dH in H: the cables' part of the Hessian of
-    the Lagrangian in `sagging_equilibrium`'s Newton steps."""
-    h = relative_step * H
-    predicted = guess + np.stack([dF[:, 2], dL]) * h
-    plus = family_derivatives(rope.solve_for_horizontal_tension(start, end, H + h, predicted))
-    d2F = (plus[0] - dF) / h[:, None]
-    d2T = (plus[1] - g) / h
-    second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
-    return np.vstack([second.T, np.cross(arms, second).T])
+    x = x.copy()
+    x[low] = x1 + np.where(g1 < 0.0, 1e-6, 0.0)
+    T[low] = sol.tension_at_end
+    return np.exp(x), T
 
 
 _PROGRAMS: dict = {}
@@ -207,7 +230,8 @@ def _programs(m, t_min, t_max):
 
 
 def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
-                        rotation=None, warm_start=None, tolerance=1e-10, max_iterations=50):
+                        rotation=None, warm_start=None, floor=0.0, tolerance=1e-10,
+                        max_iterations=50):
     """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
     (`rope`, a `c4drake.catenary.ElasticCatenary`) hold the end-effector at `position` (and
     `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
@@ -217,13 +241,14 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     Objective: as the QP for straight cables (`c4drake.tensions.TensionQP`), the least
     Σ_k (T_k − t_min)² of the pulley tensions, over taut cables: a cable may not hang so slack that
     its pulley tension rises with its pull less than half as fast as a straight cable's
-    (`taut_limit`, `TAUT_FRACTION`); that floor acts as a per-cable t_min. (Below it a cable's
+    (`taut_limit`, `TAUT_FRACTION`), nor hang below `floor` (m, the frame's floor; None: no
+    floor); that limit acts as a per-cable t_min. (Below it a cable's
     force swings with tiny tension changes: the massless optimum's 0 N cables sit there.)
 
     Method: each cable is parameterised by its horizontal tension H_k, one catenary per H_k
     (`ElasticCatenary.solve_for_horizontal_tension`); Newton–SQP steps in the pulley tensions:
     the wrench linearised in T_k, the QP with the Lagrangian's Hessian (the curvature of each
-    cable's force along its family, `_family_curvature`) and the bounds, solved by active-set
+    cable's force along its family, by a forward difference in H) and the bounds, solved by active-set
     iterations; steps kept within H_k / 2 … 2 H_k. It starts from the massless QP's tensions,
     or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path)."""
     position = vector3(position, "position")
@@ -231,6 +256,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     w = required_wrench(PAPER_MASS) if wrench is None else vector(
         wrench, "wrench", 6, "N and N·m", broadcast=False)
     m = geometry.num_cables
+    from c4drake.rigid_body import cross_rows
     from c4drake.tensions import check_bounds
     t_min, t_max = check_bounds(t_min, t_max, m)
     straight_qp, subproblem = _programs(m, t_min, t_max)
@@ -239,7 +265,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     pulleys = geometry.anchor_points()
     warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
         warm_start.horizontal_tensions.shape == (m,) else None
-    H_floor, T_floor = taut_limit(rope, attach, pulleys,
+    H_floor, T_floor = taut_limit(rope, attach, pulleys, floor=floor,
                                   guess=None if warm is None else warm.taut_limits)
     lower = np.maximum(t_min, T_floor)
     if warm is None:
@@ -255,14 +281,25 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         subproblem.side = warm.active_set.copy()
     scale = max(1.0, float(np.linalg.norm(w)))
     status, side = "not converged", subproblem.side
+    both_attach, both_pulleys = np.vstack([attach, attach]), np.vstack([pulleys, pulleys])
+    tangent = np.zeros((2, m))
     for iteration in range(1, max_iterations + 1):
-        s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
-        guess = np.stack([s.vertical_force, s.unstretched_length])
-        F, T = s.force_on_start, s.tension_at_end
-        W = np.concatenate([F.sum(axis=0), np.cross(arms, F).sum(axis=0)])
-        dF, g, dL = family_derivatives(s)
-        A = np.vstack([dF.T, np.cross(arms, dF).T]) / g
-        curvature = _family_curvature(rope, attach, pulleys, H, guess, arms, dF, g, dL)
+        # the catenaries at H and at H + h (for the curvature), in one solve
+        h = 1e-5 * H
+        pair = None if guess is None else np.hstack([guess, guess + tangent * h])
+        both = rope.solve_for_horizontal_tension(both_attach, both_pulleys,
+                                                 np.concatenate([H, H + h]), pair)
+        dF2, g2, dL2 = family_derivatives(both)
+        F, T = both.force_on_start[:m], both.tension_at_end[:m]
+        dF, g, dL = dF2[:m], g2[:m], dL2[:m]
+        guess = np.stack([both.vertical_force[:m], both.unstretched_length[:m]])
+        tangent = np.stack([dF[:, 2], dL])
+        W = np.concatenate([F.sum(axis=0), cross_rows(arms, F).sum(axis=0)])
+        A = np.vstack([dF.T, cross_rows(arms, dF).T]) / g
+        d2F = (dF2[m:] - dF) / h[:, None]
+        d2T = (g2[m:] - g) / h
+        second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
+        curvature = np.vstack([second.T, cross_rows(arms, second).T])
         q = np.maximum(1.0 - curvature.T @ nu, 0.1)
         target = T - (T - t_min) / q
         answer = subproblem.solve(A, w - W + A @ T, q, target, lower, t_max)
@@ -278,8 +315,9 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
             status = "ok"
             break
         H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
-        guess = guess + np.stack([dF[:, 2], dL]) * (H_next - H)
+        guess = guess + tangent * (H_next - H)
         H = H_next
+    s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
     if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or np.any(T > t_max + 1e-9 * scale)):
         status = "infeasible"
     return SaggingEquilibrium(
