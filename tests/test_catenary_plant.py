@@ -121,10 +121,10 @@ def test_lumped_mass_plant_at_rest_converges_to_the_catenary_plant():
 
 HOLD = """
 geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
-plant: {model: elastic}
+plant: {model: catenary}
 trajectory: !WaypointTrajectory {times: [0.0, 10.0], positions: [[15.0, 0.0, 5.0], [15.0, 0.0, 5.0]]}
-controller: {omega_n: 5.0, zeta: 1.0, period: 0.0}
-allocator: {t_min: 200.0, t_max: 10000.0}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.05}
+allocator: {t_min: 200.0, t_max: 10000.0, cables: catenary}
 simulator: {integration_scheme: runge_kutta3, accuracy: 1.0e-6, max_step_size: 0.5,
             use_error_control: true}
 duration: 10.0
@@ -133,35 +133,33 @@ log_period: 0.5
 
 
 def test_catenary_plant_holds_the_sagging_equilibrium(tmp_path):
-    """The catenary plant at rest in `sagging_equilibrium`'s state at the paper's pose
-    (15, 0, 5) m, in the closed loop with the `SaggingAllocator` (which asks for that
-    equilibrium's pulley tensions) at ω_n = 5 rad/s, t_min = 200 N: the end-effector drifts
-    less than 1e-9 m in 10 s. (Open loop, reels on constant torques, the equilibrium is
-    unstable, eigenvalues up to +2.3 /s. With t_min = 100 N four cables sit on their taut
-    limits, which sagging_equilibrium computes to ≈ 3e-4 N between warm and cold starts: the
-    allocation's steps then move the end-effector ≈ 1e-7 m.)"""
+    """The catenary plant (`plant.model: catenary`) at rest in `sagging_equilibrium`'s state at
+    the paper's pose (15, 0, 5) m, in the closed loop with the sagging allocator
+    (`allocator.cables: catenary`, sampled at 20 Hz, asking for that equilibrium's pulley
+    tensions), ω_n = 5 rad/s, t_min = 200 N: the end-effector drifts less than 1e-9 m and
+    1e-9 rad in 10 s (measured 2e-12 m). (Open loop, reels on constant torques, the
+    equilibrium is unstable, eigenvalues up to +2.3 /s. With t_min = 100 N four cables sit on
+    their taut limits, which sagging_equilibrium computes to ≈ 3e-4 N between warm and cold
+    starts: the allocation's steps then move the end-effector ≈ 1e-7 m.)"""
     path = tmp_path / "hold.yaml"
     path.write_text(HOLD)
     scenario = load_scenario(path)
-    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
-    cable = CatenaryWinchCable(lengths, W, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02))
-    plant = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, cable)
-    allocator = SaggingAllocator(GEOMETRY, ElasticCatenary(W, EA), 200.0, 10_000.0)
-    loop = build_closed_loop(scenario, plant=plant, allocator=allocator)
+    loop = build_closed_loop(scenario)
+    assert isinstance(loop.allocator, SaggingAllocator)
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()
     set_start_state(loop, scenario, context)
+    plant = loop.plant
     plant_context = plant.GetMyContextFromRoot(context)
-    equilibrium = sagging_equilibrium(GEOMETRY, PAPER_POSE, ElasticCatenary(W, EA),
-                                      required_wrench(PAPER_MASS), 200.0, 10_000.0)
+    equilibrium = sagging_equilibrium(GEOMETRY, PAPER_POSE, scenario.plant.cable.catenary(),
+                                      required_wrench(scenario.plant.mass), 200.0, 10_000.0)
     assert equilibrium.ok and np.abs(equilibrium.residual).max() < 1e-6
     np.testing.assert_allclose(plant.GetOutputPort("applied_tensions").Eval(plant_context),
                                equilibrium.pulley_tensions, rtol=1e-9)
     simulator.AdvanceTo(10.0)
     x = plant.GetOutputPort("ee_state").Eval(plant_context)
-    assert np.abs(x[:3] - PAPER_POSE).max() < 1e-9
-    assert np.abs(x[3:6]).max() < 1e-8        # rad: the allocator's tolerance, 1e-10 of w
+    assert np.abs(x[:3] - PAPER_POSE).max() < 1e-9 and np.abs(x[3:6]).max() < 1e-9
 
 
 SLOW_MOVE = """
