@@ -119,8 +119,11 @@ class PlantConfig:
     (kg·m² about the CG; None: a solid cube, m s²/6), `cg_offset` ^P P_CG (m, end-effector
     frame, eq. 2), `reel_radius` r (m, eq. 5) and `actuation`: "torques" (the allocator's τ = r T
     drives the plant, T = τ / r, eq. 12 — the paper's control variables) or "tensions".
-    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`) or "elastic" (elastic
-    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels)."""
+    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`), "elastic" (elastic
+    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels),
+    "catenary" (elastic catenaries with weight on those reels, quasi-static,
+    `c4drake.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
+    reels, `LumpedMassPlant`)."""
 
     mass: float = PAPER_MASS
     inertia: Optional[list[float]] = None
@@ -129,6 +132,8 @@ class PlantConfig:
     actuation: str = DEFAULT_ACTUATION
     model: str = "rigid"
     cable: CableConfig = dataclasses.field(default_factory=CableConfig)
+    #: Segments per cable of the lumped-mass plant (`plant.model: lumped_mass`).
+    num_segments: int = 10
 
     def validate(self) -> None:
         positive_number(self.mass, "plant.mass", "kg")
@@ -140,9 +145,14 @@ class PlantConfig:
         if self.model not in CABLE_MODELS:
             raise InputError(f"plant.model = {self.model!r}: must be one of "
                              f"{', '.join(CABLE_MODELS)}")
-        if self.model == "elastic" and self.actuation != "torques":
-            raise InputError(f"plant.actuation = {self.actuation!r}: the elastic plant's reels "
-                             "are driven by motor torques, so it needs 'torques'")
+        if CABLE_MODELS[self.model].command_port == "actuator_torques" \
+                and self.actuation != "torques":
+            raise InputError(f"plant.actuation = {self.actuation!r}: the {self.model} plant's "
+                             "reels are driven by motor torques, so it needs 'torques'")
+        if isinstance(self.num_segments, bool) or not isinstance(self.num_segments, int) \
+                or self.num_segments < 2:
+            raise InputError(f"plant.num_segments = {self.num_segments!r}: must be an integer "
+                             "≥ 2 (segments per lumped-mass cable)")
         if not isinstance(self.cable, CableConfig):
             raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
         self.cable.validate()
@@ -241,7 +251,10 @@ class AllocatorConfig:
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
     the static wrench towards it, same direction) or "closest" (the least-squares closest).
     `options`: the method's further options by name (numbers; `c4drake.tensions.method_options`),
-    e.g. `{method: p_norm, options: {p: 4}}`."""
+    e.g. `{method: p_norm, options: {p: 4}}`. `cables`: the allocator's model of the cables,
+    "straight" (massless, eq. 3–4: `method` on J) or "catenary" (the elastic catenaries of
+    `plant.cable`, `SaggingAllocator` by `c4drake.statics.sagging_equilibrium`, within t_min,
+    t_max; `method` and its options unused; no faults)."""
 
     method: str = "qp"
     t_min: float = 0.0
@@ -252,6 +265,9 @@ class AllocatorConfig:
     lower_tensions: Optional[list[float]] = None
     saturation: str = DEFAULT_SATURATION
     options: Dict[str, float] = dataclasses.field(default_factory=dict)
+    cables: str = "straight"
+
+    CABLES = ("straight", "catenary")
 
     def sizes(self, num_cables: int) -> dict[str, int]:
         """How many values each per-cable option holds for a robot of `num_cables` cables."""
@@ -260,6 +276,7 @@ class AllocatorConfig:
                 "lower_tensions": lower}
 
     def validate(self, num_cables: int) -> None:
+        one_of(self.cables, "allocator.cables", self.CABLES)
         one_of(self.method, "allocator.method", METHODS)
         one_of(self.saturation, "allocator.saturation", SATURATIONS)
         t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
@@ -384,6 +401,9 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        if self.allocator.cables == "catenary" and self.faults:
+            raise InputError("allocator.cables = 'catenary': takes no faults (the sagging "
+                             "allocator has no cable_available input); use 'straight'")
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):
