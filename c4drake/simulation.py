@@ -171,8 +171,8 @@ def _collect(loop: ClosedLoop, scenario: Scenario, context, wall_time, num_steps
     infeasible = np.flatnonzero(np.round(status) == STATUS_NAMES.index("infeasible"))
     shortfall = np.zeros(n)
     for i in infeasible:
-        shortfall[i] = np.linalg.norm(loop.allocator.jacobian(state[i]) @ commanded[i]
-                                      - data["desired_wrench"][i])
+        shortfall[i] = loop.allocator.wrench_shortfall(state[i], commanded[i],
+                                                       data["desired_wrench"][i])
     applied = data["applied_tensions"]
     return SimulationResult(
         t=t,

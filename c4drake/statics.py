@@ -156,8 +156,8 @@ class _BoxLeastSquares:
 TAUT_FRACTION = 0.5
 
 
-def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
-               iterations=8, floor=None):
+def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-9,
+               iterations=30, floor=None):
     """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
     hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
     T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started

@@ -2,6 +2,8 @@
 `CablePlant`): its limits, its reels, its linearisation through the catenary solve, and its
 agreement with the lumped-mass plant."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
@@ -14,6 +16,8 @@ from c4drake.geometry import C4Geometry
 from c4drake.scenario import load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
 from c4drake.studies.cable_dynamics import closed_loop_eigenvalues, compare_plants
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.sagging_allocator import SaggingAllocator
@@ -220,3 +224,19 @@ def test_closed_loop_stability_with_sag(tmp_path):
     growing = lumped[(lumped.real > 0.01) & (np.abs(lumped.imag) > 0.5)]
     assert len(growing) >= 6 and np.all(np.abs(growing.imag) < 6.0)
     assert growing.real.max() < 0.3
+
+
+def test_shipped_sagging_circle_starts_on_its_path_and_tracks_the_ramp_in():
+    """diagrams/sagging_circle.yaml: at rest in the sagging equilibrium on the path (zero error
+    at t = 0), then within 1 cm over the first 3 s of the ramp-in (measured 5.6 mm), every
+    allocation ok and within [200, 10 000] N."""
+    import dataclasses
+
+    from c4drake.simulation import simulate
+
+    s = load_scenario(DIAGRAMS / "sagging_circle.yaml")
+    r = simulate(dataclasses.replace(s, duration=3.0))
+    error = np.linalg.norm(r.position_error(), axis=1)
+    assert error[0] < 1e-9 and error.max() < 0.01
+    assert np.all(r.allocation_status == 0)
+    assert r.tensions.min() >= 200.0 - 1e-6 and r.tensions.max() <= 10_000.0

@@ -194,6 +194,10 @@ def TensionAllocator_(T):
             unit, _ = unit_vectors(self._anchors, ee_state[POSITION] + r)
             return structure_matrix(unit, r)
 
+        def wrench_shortfall(self, ee_state, tensions, desired_wrench) -> float:
+            """‖J T − w‖ (N, N·m mixed) at the pose in `ee_state`: what `tensions` leave of w."""
+            return float(np.linalg.norm(self.jacobian(ee_state) @ tensions - desired_wrench))
+
         def set_derivative_active_set(self, context, active_set=None) -> None:
             """The piece (+1 at t_min, −1 at t_max, 0 free) AutoDiffXd differentiates a method
             with a `structure` (the QP) on in `context` (this system's); None: the strongly
