@@ -26,6 +26,7 @@ from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.rigid_body import inertia_matrix
+from c4drake.robots import GenericRobot
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
@@ -48,6 +49,8 @@ def _check_duration(value, field: str) -> float:
     return duration
 
 Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory]
+#: The robot: the C4 (untagged, as always) or any cable robot (`!GenericRobot`).
+Geometry = Union[C4Geometry, GenericRobot]
 
 
 @dataclasses.dataclass
@@ -324,7 +327,7 @@ class Scenario:
     (`FaultConfig`), rigid plant only.
     """
 
-    geometry: C4Geometry = dataclasses.field(default_factory=C4Geometry)
+    geometry: Geometry = dataclasses.field(default_factory=C4Geometry)
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     trajectory: Trajectory = dataclasses.field(default_factory=CircleTrajectory)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
@@ -339,8 +342,9 @@ class Scenario:
         """Raise InputError naming the first field that is out of range."""
         for name in ("geometry", "plant", "trajectory", "controller", "allocator"):
             value = getattr(self, name)
-            expected = typing.get_args(Trajectory) if name == "trajectory" else (
-                _FIELD_TYPES[name],)
+            expected = (typing.get_args(Trajectory) if name == "trajectory" else
+                        typing.get_args(Geometry) if name == "geometry" else
+                        (_FIELD_TYPES[name],))
             if not isinstance(value, expected):
                 raise InputError(f"{name} = {value!r}: must be a "
                                  f"{' or '.join(t.__name__ for t in expected)}")
@@ -348,6 +352,8 @@ class Scenario:
                 value.validate(self.geometry.num_cables)
             else:
                 value.validate()
+        if isinstance(self.geometry, GenericRobot):
+            _check_robot_values(self)
         self._validate_simulator()
         _check_duration(self.simulation_duration(), "duration")
         if self.initial_position is not None:
@@ -400,15 +406,24 @@ class Scenario:
         Separate from `validate`: a workspace study may take an outline outside that range."""
         duration = self.simulation_duration()
         g = self.geometry
-        half = 0.5 * (g.frame_side - g.ee_side)
-        z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
-        allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
-                   f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
+        if isinstance(g, GenericRobot):
+            low, high = g.workspace_box()
+            allowed = (f"must lie inside the robot's box (geometry.box), {low.tolist()} < "
+                       f"(x, y, z) < {high.tolist()} m")
 
-        def outside(p):
-            p = np.atleast_2d(p)
-            return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
-                    | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
+            def outside(p):
+                p = np.atleast_2d(p)
+                return np.any((p <= low) | (p >= high), axis=1)
+        else:
+            half = 0.5 * (g.frame_side - g.ee_side)
+            z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
+            allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
+                       f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
+
+            def outside(p):
+                p = np.atleast_2d(p)
+                return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
+                        | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
 
         if self.initial_position is not None and outside(vector3(
                 self.initial_position, "initial_position"))[0]:
@@ -491,6 +506,71 @@ class Scenario:
         if self.initial_position is None:
             return np.asarray(self.trajectory.start_position(), dtype=float)
         return vector3(self.initial_position, "initial_position")
+
+
+#: The robot's values a generic robot gives the plant and the allocator (`apply_robot`).
+_ROBOT_FIELDS = (("plant.mass", "mass"), ("plant.cg_offset", "com"), ("plant.inertia", "inertia"),
+                 ("allocator.t_min", "t_min"), ("allocator.t_max", "t_max"))
+
+
+def _robot_values(robot) -> dict:
+    """{field: value} of a `CableRobot` for the scenario's plant and allocator; InputError
+    unless its tension limits are one value for every cable (the allocator's t_min, t_max)."""
+    for name in ("t_min", "t_max"):
+        limits = getattr(robot, name)
+        if np.ptp(limits) != 0.0:
+            raise InputError(f"geometry.{name} = {limits.tolist()}: the allocator takes one "
+                             f"{name} for every cable; per-cable limits are not yet supported "
+                             "in a scenario")
+    return {"plant.mass": robot.mass, "plant.cg_offset": robot.com.tolist(),
+            "plant.inertia": robot.inertia.tolist(), "allocator.t_min": float(robot.t_min[0]),
+            "allocator.t_max": float(robot.t_max[0])}
+
+
+def _get(scenario, field):
+    part, name = field.split(".")
+    return getattr(getattr(scenario, part), name)
+
+
+def _check_robot_values(scenario) -> None:
+    """InputError unless the plant's and the allocator's values are the generic robot's."""
+    for field, value in _robot_values(scenario.geometry.robot()).items():
+        if not np.array_equal(np.asarray(_get(scenario, field), dtype=float), value):
+            raise InputError(f"{field} = {_get(scenario, field)!r}: a generic robot gives it "
+                             f"(geometry.{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave "
+                             f"{field} out (c4drake.scenario.apply_robot fills it)")
+
+
+def apply_robot(scenario: "Scenario") -> "Scenario":
+    """The scenario with a generic robot's mass, CoM, inertia and tension limits as the plant's
+    and the allocator's (a C4 scenario unchanged). A field given both ways must agree; one left
+    at its default takes the robot's."""
+    if not isinstance(scenario.geometry, GenericRobot):
+        return scenario
+    values = _robot_values(scenario.geometry.robot())
+    defaults = Scenario(geometry=scenario.geometry)
+    changes = {"plant": {}, "allocator": {}}
+    for field, value in values.items():
+        given = _get(scenario, field)
+        if given != _get(defaults, field) and not np.array_equal(
+                np.asarray(given, dtype=float), value):
+            raise InputError(f"{field} = {given!r}: a generic robot gives it (geometry."
+                             f"{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave {field} out")
+        part, name = field.split(".")
+        changes[part][name] = value
+    return dataclasses.replace(
+        scenario, plant=dataclasses.replace(scenario.plant, **changes["plant"]),
+        allocator=dataclasses.replace(scenario.allocator, **changes["allocator"]))
+
+
+def _relative_files(scenario: "Scenario", folder: Path) -> "Scenario":
+    """A generic robot's CASPR file names taken relative to the scenario file's `folder`."""
+    g = scenario.geometry
+    if not isinstance(g, GenericRobot) or g.caspr_bodies is None and g.caspr_cables is None:
+        return scenario
+    files = {name: str(folder / getattr(g, name)) for name in ("caspr_bodies", "caspr_cables")
+             if getattr(g, name) is not None}
+    return dataclasses.replace(scenario, geometry=dataclasses.replace(g, **files))
 
 
 _FIELD_TYPES = {"geometry": C4Geometry, "plant": PlantConfig, "controller": ControllerConfig,
@@ -648,6 +728,7 @@ def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
     if duration is not None:
         scenario = dataclasses.replace(scenario, duration=float(duration))
     try:
+        scenario = apply_robot(_relative_files(scenario, path.parent))
         scenario.validate()
         if check_motion or for_simulation:
             scenario.validate_motion()
