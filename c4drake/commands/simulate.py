@@ -147,7 +147,8 @@ def run(args) -> int:
     if result.partial or stopped:
         print(f"c4drake simulate: {'; '.join(m for m in (result.message, stopped) if m)}; "
               f"written (partial) in {out}: {written}", file=sys.stderr)
-        interrupted = stopped.startswith("interrupted") or result.events[-1].kind == "interrupted"
+        interrupted = stopped.startswith("interrupted") or bool(
+            result.events and result.events[-1].kind == "interrupted")
         return 130 if interrupted else 1
     if late is not None:
         print(f"c4drake simulate: interrupted ({late}) after the results were written, complete, "

@@ -23,10 +23,12 @@ def _span(values, unit="m") -> str:
 def _title(result) -> str:
     scenario = result.scenario
     gains = scenario.controller
-    h = _span(scenario.geometry.lower_pulley_heights)
+    heights = getattr(scenario.geometry, "lower_pulley_heights", None)
+    robot = (f"h = {_span(heights)}, " if heights is not None
+             else f"{scenario.geometry.robot().name or 'generic robot'}, ")
     z = _span(result.desired_position[:, 2])
     sampled = f", sampled {gains.period:g} s" if gains.period > 0 else ""
-    return f"h = {h}, z = {z}, ω_n = {gains.omega_n:g} rad/s, ζ = {gains.zeta:g}{sampled}"
+    return f"{robot}z = {z}, ω_n = {gains.omega_n:g} rad/s, ζ = {gains.zeta:g}{sampled}"
 
 
 def path_figure(result) -> Figure:
@@ -77,16 +79,19 @@ def _tension_axis(ax, T, t_min, t_max):
 
 
 def tension_figure(result) -> Figure:
-    """The twelve commanded cable tensions versus time, upper pairs and lower cables apart; the
-    axes are scaled to the tensions, with t_min and t_max drawn (or named when far off)."""
+    """The commanded cable tensions versus time — the C4's upper pairs and lower cables apart, a
+    generic robot's in two halves of its cable order; the axes are scaled to the tensions, with t_min and t_max drawn (or named when far off)."""
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     names = result.cable_names
     allocator = result.scenario.allocator
-    for ax, cables, label in ((axes[0], slice(0, 8), "upper cables"),
-                              (axes[1], slice(8, 12), "lower cables")):
+    m = len(names)
+    groups = (((axes[0], slice(0, 8), "upper cables"), (axes[1], slice(8, 12), "lower cables"))
+              if m == 12 else ((axes[0], slice(0, m // 2), f"cables 1 … {m // 2}"),
+                               (axes[1], slice(m // 2, m), f"cables {m // 2 + 1} … {m}")))
+    for ax, cables, label in groups:
         T = result.tensions[:, cables]
-        for k, column in zip(range(12)[cables], T.T):
+        for k, column in zip(range(m)[cables], T.T):
             ax.plot(result.t, column, lw=1.0, label=names[k])
         _tension_axis(ax, T, allocator.t_min, allocator.t_max)
         ax.set_ylabel(f"{label}: T (N)")

@@ -39,7 +39,8 @@ from c4drake.control_law import ControllerGains
 from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
 from c4drake.validation import finite_number, vector3
 
-#: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (12).
+#: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (m,
+#: 12 for the C4).
 ERROR, TENSIONS = slice(0, 3), slice(3, 15)
 
 
@@ -106,7 +107,7 @@ def build_regulator(scenario: Scenario, position, gains=None, time=0.0) -> Regul
     error = builder.AddSystem(Adder(2, 3))
     builder.Connect(setpoint.get_output_port(), error.get_input_port(0))
     builder.Connect(position_of.get_output_port(), error.get_input_port(1))
-    outputs = builder.AddSystem(Multiplexer([3, 12]))
+    outputs = builder.AddSystem(Multiplexer([3, scenario.geometry.num_cables]))
     builder.Connect(error.get_output_port(), outputs.get_input_port(0))
     builder.Connect(plant.GetOutputPort("applied_tensions"), outputs.get_input_port(1))
     builder.ExportInput(plant.GetInputPort("external_wrench"), "external_wrench")
@@ -272,8 +273,8 @@ def _on_every_piece(error: NonSmoothAllocation, set_piece, linearize) -> LinearS
 class OperatingPoint:
     """The loop's pieces linearised (Drake `Linearize`) at its equilibrium near `position`.
 
-    `plant`: LinearSystem with input [command u (12) ; W_R (6)], output [ee_state (12) ;
-    tensions (12)]; `allocator_state`, `allocator_wrench`: ∂u/∂x_ee and ∂u/∂w of the allocator;
+    `plant`: LinearSystem with input [command u (m) ; W_R (6)], output [ee_state (12) ;
+    tensions (m)] (m cables, 12 for the C4); `allocator_state`, `allocator_wrench`: ∂u/∂x_ee and ∂u/∂w of the allocator;
     `controller_jacobian(gains)`: ∂w/∂x_ee of computed torque. The equilibrium of the exact
     model does not depend on the gains, so one operating point serves a whole gain sweep.
     """
@@ -282,6 +283,7 @@ class OperatingPoint:
         self.scenario = scenario
         self.gains = gains_for(scenario) if gains is None else gains
         self.regulator = build_regulator(scenario, position, self.gains)
+        self.num_cables = scenario.geometry.num_cables
         self.context = equilibrium(self.regulator)
         reg, context = self.regulator, self.context
         plant, allocator = reg.plant, reg.allocator
@@ -295,10 +297,11 @@ class OperatingPoint:
 
         builder = DiagramBuilder()
         plant_copy = builder.AddSystem(make_plant(scenario, reg.position))
-        inputs = builder.AddSystem(Demultiplexer([12, 6]))
+        m = self.num_cables
+        inputs = builder.AddSystem(Demultiplexer([m, 6]))
         builder.Connect(inputs.get_output_port(0), plant_copy.get_command_input_port())
         builder.Connect(inputs.get_output_port(1), plant_copy.GetInputPort("external_wrench"))
-        outputs = builder.AddSystem(Multiplexer([12, 12]))
+        outputs = builder.AddSystem(Multiplexer([12, m]))
         builder.Connect(plant_copy.GetOutputPort("ee_state"), outputs.get_input_port(0))
         builder.Connect(plant_copy.GetOutputPort("applied_tensions"), outputs.get_input_port(1))
         builder.ExportInput(inputs.get_input_port(), "command_and_external_wrench")
@@ -351,7 +354,7 @@ class OperatingPoint:
                          controller.GetOutputPort("desired_wrench").get_index()).D()
 
     def feedback(self, gains=None, piece=0) -> np.ndarray:
-        """K = ∂u/∂x_ee + ∂u/∂w ∂w/∂x_ee, the controller + allocator's static map (12 × 12)
+        """K = ∂u/∂x_ee + ∂u/∂w ∂w/∂x_ee, the controller + allocator's static map (m × 12)
         (on the allocation's smooth piece `piece` where it is non-smooth)."""
         state, wrench = self.pieces[piece]
         return state + wrench @ self.controller_jacobian(gains)
@@ -385,15 +388,16 @@ class OperatingPoint:
 
     def _closed_loop(self, gains, period, piece):
         A, B, C, D = self.plant.A(), self.plant.B(), self.plant.C(), self.plant.D()
+        m = self.num_cables
         C_ee = C[:12]
         KC = self.feedback(gains, piece) @ C_ee
-        Cy = np.vstack([-C_ee[:3], C[12:]]) + np.vstack([-D[:3, :12], D[12:, :12]]) @ KC
-        Dy = np.vstack([-D[:3, 12:], D[12:, 12:]])
+        Cy = np.vstack([-C_ee[:3], C[12:]]) + np.vstack([-D[:3, :m], D[12:, :m]]) @ KC
+        Dy = np.vstack([-D[:3, m:], D[12:, m:]])
         if period == 0.0:
-            return LinearSystem(A + B[:, :12] @ KC, B[:, 12:], Cy, Dy)
+            return LinearSystem(A + B[:, :m] @ KC, B[:, m:], Cy, Dy)
         discrete = DiscreteTimeApproximation(LinearSystem(A, B, C, D), period)
         Phi, Gamma = discrete.A(), discrete.B()
-        return LinearSystem(Phi + Gamma[:, :12] @ KC, Gamma[:, 12:], Cy, Dy, period)
+        return LinearSystem(Phi + Gamma[:, :m] @ KC, Gamma[:, m:], Cy, Dy, period)
 
 
 def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None,
@@ -605,8 +609,9 @@ def lqr_comparison(scenario: Scenario, position, omega_n=None, zeta=None) -> Lqr
     point = OperatingPoint(scenario, position, gains)
     A, B, C = point.plant.A(), point.plant.B(), point.plant.C()
     C_ee = C[:12]
-    A_w = A + B[:, :12] @ point.allocator_state @ C_ee
-    B_w = B[:, :12] @ point.allocator_wrench
+    m = point.num_cables
+    A_w = A + B[:, :m] @ point.allocator_state @ C_ee
+    B_w = B[:, :m] @ point.allocator_wrench
     K_ct = -point.controller_jacobian(gains) @ C_ee
     mass, inertia, _ = scenario.controller.model.resolve(scenario.plant,
                                                          scenario.geometry.ee_side)
