@@ -11,7 +11,12 @@ from c4drake.errors import InputError
 
 HELP = ("Wrench-feasible workspace of a scenario's robot and load: horizontal and vertical maps "
         "for several lower-pulley heights, feasible height limits, the paper's uniform null vector "
-        "against height and the lower-pulley heights that keep the trajectory's layer feasible.")
+        "against height and the lower-pulley heights that keep the trajectory's layer feasible; "
+        "for a generic robot, maps over its box, height limits, the total-orientation workspace "
+        "and the largest feasible tilt.")
+#: The C4's defaults of the options a generic robot takes from its box instead.
+C4_DEFAULTS = {"z": [5.0, 25.0, 46.0], "azimuth": [0.0, 45.0], "heights": [3.0, 20.0, 40.0],
+               "xy": ["0,0", "15,0", "10.607,10.607"]}
 
 
 def add_arguments(parser):
@@ -20,15 +25,26 @@ def add_arguments(parser):
                         help="folder for the figures and workspace.json (default: %(default)s)")
     parser.add_argument("--n", default=50, type=int,
                         help="grid points per side of each map (default: %(default)s)")
-    parser.add_argument("--z", default=[5.0, 25.0, 46.0], type=float, nargs="+",
-                        help="heights of the horizontal slices, m (default: %(default)s)")
-    parser.add_argument("--azimuth", default=[0.0, 45.0], type=float, nargs="+",
+    parser.add_argument("--z", default=None, type=float, nargs="+",
+                        help="heights of the horizontal slices, m (default: "
+                             f"{C4_DEFAULTS['z']} for the C4; a generic robot's trajectory "
+                             "height and the middle of its box)")
+    parser.add_argument("--azimuth", default=None, type=float, nargs="+",
                         help="azimuths of the vertical sections through the frame axis, degrees "
+                             f"(default: {C4_DEFAULTS['azimuth']}; a generic robot: the x–z "
+                             "section through its box's centre)")
+    parser.add_argument("--heights", default=None, type=float, nargs="+",
+                        help="uniform lower-pulley heights to map, m (C4 only; default: "
+                             f"{C4_DEFAULTS['heights']})")
+    parser.add_argument("--xy", default=None, nargs="+",
+                        help="points x,y (m) for the height limits (default: "
+                             f"{C4_DEFAULTS['xy']}; a generic robot: its box's centre)")
+    parser.add_argument("--tilt", default=10.0, type=float,
+                        help="generic robot: the total-orientation workspace over |roll|, "
+                             "|pitch|, |yaw| ≤ TILT degrees (default: %(default)s)")
+    parser.add_argument("--max-tilt", default=30.0, type=float,
+                        help="generic robot: largest tilt searched for the tilt map, degrees "
                              "(default: %(default)s)")
-    parser.add_argument("--heights", default=[3.0, 20.0, 40.0], type=float, nargs="+",
-                        help="uniform lower-pulley heights to map, m (default: %(default)s)")
-    parser.add_argument("--xy", default=["0,0", "15,0", "10.607,10.607"], nargs="+",
-                        help="points x,y (m) for the height limits (default: %(default)s)")
     parser.add_argument("--margin", default=100.0, type=float,
                         help="margin required along the layer outline, N (default: %(default)s)")
     parser.add_argument("--margin-kind", default="tension", choices=("tension", "capacity"),
@@ -137,7 +153,98 @@ def run(args) -> int:
         return _run(args)
 
 
+def write_robot_report(robot, box, out, n=40, z_slices=(1.0,), y_sections=(0.0,),
+                       xy_points=((0.0, 0.0),), tilt_deg=10.0, max_tilt_deg=30.0) -> dict:
+    """A generic robot's workspace (`c4drake.studies.robot_workspace`): at each height of
+    `z_slices` the level map and the total-orientation map (every |roll|, |pitch|, |yaw| ≤
+    `tilt_deg`, 3 samples per angle), the largest feasible tilt over the first slice, the
+    vertical x–z sections at `y_sections` and the height limits above `xy_points`; figures and
+    `workspace.json` into `out`; returns the summary."""
+    from c4drake.io import write_text
+    from c4drake.plots import workspace as plots
+    from c4drake.studies import robot_workspace as rw
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_min, t_max = rw.uniform_limits(robot)
+    tilt = np.deg2rad(tilt_deg)
+    rotations = rw.orientation_box(tilt, tilt, tilt)
+    summary = {"robot": robot.name, "t_min": t_min, "t_max": _number(t_max),
+               "wrench": robot.gravity_wrench().tolist(), "box": np.asarray(box).tolist(),
+               "tilt_deg": tilt_deg, "maps": [], "height_limits": [], "files": []}
+    for z in z_slices:
+        result = rw.total_orientation_workspace(robot, rw.box_grid(box, n, z=z), rotations)
+        summary["maps"].append({"name": f"slice_z{z:g}", "title": result.grid.title,
+                                "level_fraction": float((result.level_margin >= 0).mean()),
+                                "total_orientation_fraction": result.feasible_fraction()})
+        summary["files"].append(str(plots.plot_margin_panels(
+            result.grid, [("level", result.level_margin),
+                          (f"every |roll|, |pitch|, |yaw| ≤ {tilt_deg:g}°", result.worst_margin)],
+            t_min, t_max, out / f"slice_z{z:g}.png")))
+    for y in y_sections:
+        grid = rw.box_grid(box, n, y=y)
+        margin = rw.tension_margins(robot, grid.positions.reshape(-1, 3)).reshape(
+            grid.positions.shape[:-1])
+        summary["maps"].append({"name": f"section_y{y:g}", "title": grid.title,
+                                "level_fraction": float((margin >= 0).mean())})
+        summary["files"].append(str(plots.plot_margin_panels(
+            grid, [("level", margin)], t_min, t_max, out / f"section_y{y:g}.png")))
+    grid = rw.box_grid(box, max(2, min(n, 15)), z=z_slices[0])
+    tilts = np.rad2deg(rw.largest_tilt_map(robot, grid, np.deg2rad(max_tilt_deg)))
+    summary["largest_tilt"] = {"z": z_slices[0], "max_tilt_deg": max_tilt_deg,
+                               "median_deg": float(np.median(tilts[tilts >= 0]))
+                               if np.any(tilts >= 0) else None}
+    summary["files"].append(str(plots.plot_tilt_map(grid, tilts, max_tilt_deg,
+                                                    out / "largest_tilt.png")))
+    for x, y in xy_points:
+        intervals = rw.height_limits(robot, (x, y), box)
+        summary["height_limits"].append({"xy": [x, y], "intervals": [list(iv) for iv in
+                                                                     intervals]})
+    path = out / "workspace.json"
+    summary["files"].append(str(path))
+    write_text(path, json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def _run_robot(args, scenario) -> int:
+    for name in ("tilt", "max_tilt"):
+        value = getattr(args, name)
+        if not (np.isfinite(value) and 0.0 <= value < 90.0):
+            raise InputError(f"--{name.replace('_', '-')} = {value!r}: must be in [0, 90) "
+                             "degrees")
+    if args.heights is not None:
+        raise InputError("--heights: a generic robot has no lower pulleys to move")
+    robot, box = scenario.geometry.robot(), scenario.geometry.workspace_box()
+    centre = 0.5 * (box[0] + box[1])
+    z = args.z or [float(scenario.start_position()[2]), float(centre[2])]
+    xy = _parse_xy(args.xy) if args.xy else [(float(centre[0]), float(centre[1]))]
+    if args.azimuth is not None:
+        raise InputError("--azimuth: a generic robot's vertical section is the x–z plane "
+                         "through its box's centre")
+    for value in z:
+        if not box[0, 2] <= value <= box[1, 2]:
+            raise InputError(f"--z {value:g}: must lie in the robot's box, {box[0, 2]:g} … "
+                             f"{box[1, 2]:g} m")
+    summary = write_robot_report(robot, box, args.out, args.n, z, [float(centre[1])], xy,
+                                 args.tilt, args.max_tilt)
+    for entry in summary["maps"]:
+        total = entry.get("total_orientation_fraction")
+        print(f"{entry['title']:<32} feasible level {entry['level_fraction']:.1%}"
+              + ("" if total is None else f", every orientation within ±{args.tilt:g}°: "
+                 f"{total:.1%}"))
+    tilt = summary["largest_tilt"]
+    print(f"largest feasible tilt at z = {tilt['z']:g} m: median "
+          + ("none" if tilt["median_deg"] is None else f"{tilt['median_deg']:.3g}°")
+          + f" (searched up to {tilt['max_tilt_deg']:g}°)")
+    for entry in summary["height_limits"]:
+        print(f"feasible z above {tuple(entry['xy'])}: "
+              + (", ".join(f"[{a:.3f}, {b:.3f}] m" for a, b in entry["intervals"]) or "none"))
+    print(f"wrote {len(summary['files'])} files to {args.out}")
+    return 0
+
+
 def _run(args) -> int:
+    from c4drake.robots import GenericRobot
     from c4drake.scenario import load_scenario
     from c4drake.statics import required_wrench
 
@@ -147,8 +254,13 @@ def _run(args) -> int:
         raise InputError(f"--outline-samples = {args.outline_samples!r}: must be at least 2")
     if not (np.isfinite(args.margin) and args.margin >= 0):
         raise InputError(f"--margin = {args.margin!r}: must be a number ≥ 0 (N)")
-    xy = _parse_xy(args.xy)
     scenario = load_scenario(args.scenario, check_motion=False)
+    if isinstance(scenario.geometry, GenericRobot):
+        return _run_robot(args, scenario)
+    for name, value in C4_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    xy = _parse_xy(args.xy)
     wrench = required_wrench(scenario.plant.mass, scenario.plant.cg_offset)
     times = np.linspace(0.0, scenario.simulation_duration(), args.outline_samples)
     outline = np.array([scenario.trajectory.evaluate(t)[0] for t in times])

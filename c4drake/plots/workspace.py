@@ -98,3 +98,42 @@ def plot_pulley_height_range(result, path, title=""):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return save_figure(fig, path)
+
+
+def plot_margin_panels(grid, panels, t_min, t_max, path):
+    """One panel per (title, tension margin over `grid`) of a generic robot's map (N, symmetric
+    log scale), the feasible region's boundary outlined in black."""
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.8, 4.2), squeeze=False,
+                             layout="constrained")
+    finite = np.concatenate([v[np.isfinite(v)] for _, v in panels])
+    vmax = max(float(np.max(np.abs(finite), initial=1.0)), 10.0)
+    norm = SymLogNorm(linthresh=10.0, vmin=-vmax, vmax=vmax)
+    image = None
+    for ax, (title, v) in zip(axes[0], panels):
+        feasible = v >= 0.0
+        image = ax.pcolormesh(grid.u, grid.v, np.clip(v, -vmax, vmax), cmap="RdYlGn", norm=norm,
+                              shading="nearest")
+        if 0 < feasible.sum() < feasible.size:
+            ax.contour(grid.u, grid.v, feasible.astype(float), levels=[0.5], colors="k",
+                       linewidths=1.0)
+        ax.set_title(f"{title}: feasible {feasible.mean():.1%}", fontsize="medium")
+        ax.set_xlabel(grid.u_label)
+        ax.set_ylabel(grid.v_label)
+        ax.set_aspect("equal")
+    fig.suptitle(f"Wrench-feasible workspace, {grid.title}, {t_min:g} N ≤ T ≤ {t_max:g} N")
+    fig.colorbar(image, ax=axes[0].tolist(), label="tension margin s* (N)", shrink=0.9)
+    return save_figure(fig, path)
+
+
+def plot_tilt_map(grid, tilts_deg, max_tilt_deg, path):
+    """The largest feasible tilt (degrees) over `grid`; grey where even the level pose fails."""
+    fig, ax = plt.subplots(figsize=(5.6, 4.6), layout="constrained")
+    shown = np.ma.masked_less(tilts_deg, 0.0)
+    ax.set_facecolor("0.8")
+    image = ax.pcolormesh(grid.u, grid.v, shown, cmap="viridis", vmin=0.0, vmax=max_tilt_deg,
+                          shading="nearest")
+    ax.set(xlabel=grid.u_label, ylabel=grid.v_label, aspect="equal",
+           title=f"largest feasible tilt, {grid.title} (grey: not even level)")
+    fig.colorbar(image, ax=ax, label=f"tilt (degrees, searched up to {max_tilt_deg:g})")
+    return save_figure(fig, path)
