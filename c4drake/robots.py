@@ -143,7 +143,7 @@ def _read_platform(path):
                          "(ref=\"com\")")
     inertia = np.array([[_numbers(inertia_element, tag, 1, f"{where} <inertia>")[0]
                          for tag in row] for row in _INERTIA])
-    inertia = inertia_matrix(inertia, f"{where} <inertia>")
+    inertia = inertia_matrix(inertia.tolist(), f"{where} <inertia>")
     return link.get("name", ""), mass, com, inertia
 
 
