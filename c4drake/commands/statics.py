@@ -26,6 +26,11 @@ def add_arguments(parser):
                         help="tension limit, N (default: %(default)s, the paper's 10 kN)")
     parser.add_argument("--lower-tension", default=100.0, type=float,
                         help="t5 … t8 for the specified-values method, N (default: %(default)s)")
+    parser.add_argument("--scenario", default=None, type=Path,
+                        help="instead of the paper's circle: every method along this "
+                             "scenario's trajectory, for its robot (any robot, e.g. "
+                             "diagrams/robots/cogiro.yaml), its load (CoM included) and its "
+                             "tension limits; --t-min and --t-max are then the scenario's")
 
 
 def _check(args):
@@ -104,12 +109,66 @@ def run(args) -> int:
         return _run(args)
 
 
+def format_path_report(study, names, where: str) -> str:
+    """The tension report of a `path_study` along a scenario's trajectory."""
+    lines = [f"Tension study along the trajectory of {where}: {len(study.theta)} level poses, "
+             f"every tension method;",
+             f"  homogeneous: h = c·1 with c = {study.null_vector:.2f} N (the smallest uniform "
+             f"vector with every tension ≥ {study.t_min:g} N);",
+             f"  specified values: the last cables at {study.lower_tension:g} N; bounded "
+             f"methods: {study.t_min:g} ≤ T ≤ {study.t_max:g} N.",
+             "  Tensions along the path, N:"]
+    rows = [["method", ""] + ["t" + n for n in names]]
+    for method, T in study.tensions.items():
+        rows.append([method, "min"] + [f"{v:.1f}" for v in T.min(axis=0)])
+        rows.append(["", "max"] + [f"{v:.1f}" for v in T.max(axis=0)])
+    lines += columns(rows, right=range(2, 2 + len(names)))
+    rows = [["method", "status (poses)", "max residual"]]
+    for method in study.tensions:
+        status = study.status[method]
+        rows.append([method, ", ".join(f"{s} {int(np.sum(status == s))}"
+                                       for s in np.unique(status)),
+                     f"{study.residual[method].max():.1e}"])
+    lines += columns(rows, right={2})
+    return "\n".join(lines)
+
+
+def _run_scenario(args) -> int:
+    from c4drake.io import save_figure
+    from c4drake.paper.statics_report import path_study, plot_circle_tensions
+    from c4drake.scenario import load_scenario
+    from c4drake.statics import required_wrench
+
+    scenario = load_scenario(args.scenario)
+    geometry, plant, allocator = scenario.geometry, scenario.plant, scenario.allocator
+    duration = scenario.simulation_duration()
+    t = np.linspace(0.0, duration, int(round(360.0 / args.step)), endpoint=False)
+    positions = scenario.trajectory.evaluate(t)[0]
+    m = geometry.num_cables
+    study = path_study(geometry, positions, required_wrench(plant.mass, plant.cg_offset),
+                       allocator.t_min, allocator.t_max, args.lower_tension,
+                       num_upper=8 if m == 12 else max(6, m - 2),
+                       theta=2.0 * np.pi * t / duration)
+    names = geometry.cable_names
+    print(format_path_report(study, names, args.scenario))
+    written = [save_figure(plot_circle_tensions(study, method, names,
+                                                f"phase of the {duration:g} s run (deg)"),
+                           args.out / f"tensions_{method}.png", dpi=120)
+               for method in study.tensions]
+    print()
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 def _run(args) -> int:
     from c4drake.io import save_figure
     from c4drake.paper.statics_report import (circle_study, height_study, plot_circle_tensions,
                                         plot_height_study)
 
     _check(args)
+    if args.scenario is not None:
+        return _run_scenario(args)
     circle = circle_study(step_deg=args.step, t_min=args.t_min, t_max=args.t_max,
                           lower_tension=args.lower_tension)
     print(format_circle_report(circle))

@@ -8,7 +8,8 @@ import numpy as np
 
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.tensions import METHODS, get_method, method_class, min_uniform_null_vector
+from c4drake.tensions import (METHODS, SpecifiedValues, get_method, method_class,
+                              min_uniform_null_vector)
 
 #: Figure titles (a method without one is titled by its name).
 TITLES = {
@@ -58,12 +59,22 @@ def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=
     """
     geometry = geometry or C4Geometry()
     theta, P = circle_poses(centre, radius, step_deg)
-    w = required_wrench(mass)
+    return path_study(geometry, P, required_wrench(mass), t_min, t_max, lower_tension,
+                      theta=theta)
+
+
+def path_study(geometry, positions, wrench, t_min=10.0, t_max=10_000.0, lower_tension=100.0,
+               num_upper=SpecifiedValues.NUM_UPPER, theta=None) -> CircleStudy:
+    """Every registered tension-distribution method at each of N level `positions` (N, 3) for
+    `wrench` (J T = w, eq. 3), as `circle_study` does along the paper's circle: any robot's
+    geometry, its specified-values method with the first `num_upper` cables free (eq. 8).
+    `theta`: the path parameter kept for the plots (default the sample index)."""
+    P = np.asarray(positions, dtype=float)
     Js = geometry.jacobians(P)
-    uniform = min_uniform_null_vector(geometry, P, w, t_min=t_min, t_max=t_max)
+    uniform = min_uniform_null_vector(geometry, P, wrench, t_min=t_min, t_max=t_max)
     c = uniform.c_min if uniform.exists else np.nan
     options = {"homogeneous": dict(null_vector=c),
-               "specified_values": dict(lower_tensions=lower_tension)}
+               "specified_values": dict(lower_tensions=lower_tension, num_upper=num_upper)}
     tensions, status, residual = {}, {}, {}
     for name in METHODS:
         if name == "homogeneous" and not uniform.exists:
@@ -71,10 +82,11 @@ def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=
         bounds = ((t_min, t_max) if method_class(name).uses_bounds else (0.0, np.inf))
         method = get_method(name, t_min=bounds[0], t_max=bounds[1],
                             num_cables=geometry.num_cables, **options.get(name, {}))
-        results = [method.solve(J, w) for J in Js]
+        results = [method.solve(J, wrench) for J in Js]
         tensions[name] = np.array([r.tensions for r in results])
         status[name] = np.array([r.status for r in results])
         residual[name] = np.array([r.residual for r in results])
+    theta = np.arange(len(P), dtype=float) if theta is None else theta
     return CircleStudy(theta, P, tensions, status, residual, c, lower_tension, t_min, t_max)
 
 
@@ -112,8 +124,10 @@ def height_study(geometry=None, mass=PAPER_MASS, lower_pulley_height=40.0,
                        rows[:, 0, 1], rows[:, 1, 0], rows[:, 1, 1], t_min, t_max)
 
 
-def plot_circle_tensions(study: CircleStudy, method: str, names):
-    """Tensions against the circle angle for one method (the paper's figures 5–7)."""
+def plot_circle_tensions(study: CircleStudy, method: str, names,
+                         xlabel="circle angle θ (deg)"):
+    """Tensions against the circle angle for one method (the paper's figures 5–7); a path
+    study's against its `theta` (degrees of the run's phase, `xlabel`)."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -122,7 +136,7 @@ def plot_circle_tensions(study: CircleStudy, method: str, names):
     for k, name in enumerate(names):
         ax.plot(deg, T[:, k], lw=1.2, ls="-" if k < 8 else "--", label=f"t{name}")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("circle angle θ (deg)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("cable tension (N)")
     ax.set_xlim(0, 360)
     ax.set_title(TITLES.get(method, method), fontsize=10)
