@@ -24,7 +24,8 @@ from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.tension_allocator import TensionAllocator
-from c4drake.systems.trajectory_source import make_trajectory_source
+from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
+                                               make_trajectory_source)
 
 
 @dataclasses.dataclass
@@ -130,6 +131,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    if scenario.orientation is not None:
+        orientation = builder.AddSystem(make_orientation_source(scenario.orientation))
+        for name in ORIENTATION_PORTS:
+            builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     ee_state = plant.GetOutputPort("ee_state")
 
     ports = {"ee_state": ee_state,

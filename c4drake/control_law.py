@@ -121,3 +121,32 @@ def computed_torque_floats(model, kp, kv, desired_position, desired_velocity,
          adz + kv2 * (vdz - vz) + kp2 * (pdz - pz))
     alpha = (-kv3 * wx - kp3 * roll, -kv4 * wy - kp4 * pitch, -kv5 * wz - kp5 * yaw)
     return model.wrench(rotation_rows(roll, pitch, yaw), (wx, wy, wz), a, alpha)
+
+
+def rotation_error(R_desired, R):
+    """e_R = ½ vee(Q − Qᵀ) for Q = R_d Rᵀ: sin φ times the axis (base frame) of the rotation φ
+    that takes R to R_d — the rotation vector to first order, smooth for every φ < π/2 and
+    made of products only (any scalar type)."""
+    Q = R_desired @ R.T
+    return 0.5 * np.array([Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]])
+
+
+def computed_torque_tracking_orientation(ee_state, desired_position, desired_velocity,
+                                         desired_acceleration, desired_orientation,
+                                         desired_angular_velocity,
+                                         desired_angular_acceleration, kp, kv, mass, inertia,
+                                         cg_offset=(0.0, 0.0, 0.0), g=GRAVITY):
+    """`computed_torque` (eq. 18–24) with an orientation profile θ_d(t) instead of θ_d = 0:
+    α_cmd = α_d + k_v (ω_d − ω) + k_p e_R (`rotation_error` of R(θ_d) and R(θ)), ω_d and α_d
+    in the base frame. On the profile (e_R = 0, ω = ω_d) the exact model gives α = α_d, so the
+    platform stays on it; off it the rotational error obeys eq. 25 to first order."""
+    x = ee_state
+    R = rotation_matrix(x[ORIENTATION])
+    a = (desired_acceleration + kv[:3] * (desired_velocity - x[VELOCITY])
+         + kp[:3] * (desired_position - x[POSITION]))
+    alpha = (desired_angular_acceleration + kv[3:] * (desired_angular_velocity
+                                                      - x[ANGULAR_VELOCITY])
+             + kp[3:] * rotation_error(rotation_matrix(desired_orientation), R))
+    inertia = np.diag(inertia) if np.ndim(inertia) == 1 else np.asarray(inertia)
+    return rigid_body_wrench(R, x[ANGULAR_VELOCITY], a, alpha, mass, inertia,
+                             np.asarray(cg_offset), g)

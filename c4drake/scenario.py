@@ -29,7 +29,8 @@ from c4drake.rigid_body import inertia_matrix
 from c4drake.robots import GenericRobot
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
-from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
+from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
+                                  WaypointTrajectory)
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
 
@@ -324,7 +325,8 @@ class Scenario:
     `duration` (s; None: the trajectory's own duration, one period for the circle).
     `log_period` (s): the loggers sample every `log_period` seconds (0: every integrator
     step — memory then grows with the number of steps). `faults`: injected cable faults
-    (`FaultConfig`), rigid plant only.
+    (`FaultConfig`), rigid plant only. `orientation`: the platform's orientation profile
+    (`OrientationProfile`; None: held level, the paper's translation-only motion).
     """
 
     geometry: Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -337,6 +339,7 @@ class Scenario:
     initial_position: Optional[list[float]] = None
     log_period: float = 0.01
     faults: List[FaultConfig] = dataclasses.field(default_factory=list)
+    orientation: Optional[OrientationProfile] = None
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -364,6 +367,11 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        if self.orientation is not None:
+            if not isinstance(self.orientation, OrientationProfile):
+                raise InputError(f"orientation = {self.orientation!r}: must be an "
+                                 "OrientationProfile (times, rpy)")
+            self.orientation.validate()
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):

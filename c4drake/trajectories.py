@@ -553,3 +553,92 @@ class WaypointTrajectory:
     def duration(self) -> float:
         """The time of the last waypoint (s)."""
         return float(self.times[-1])
+
+
+# ---------------------------------------------------------------------------------------------
+# Orientation profiles
+# ---------------------------------------------------------------------------------------------
+
+def rpy_angular_kinematics(rpy, rpy_dot, rpy_ddot):
+    """ω and α (base frame) of R = R_z(yaw) R_y(pitch) R_x(roll) from θ, θ̇, θ̈ (..., 3):
+    ω = ṙ a + ṗ b + ẏ e_z with a = R_z R_y e_x = (cy cp, sy cp, −sp), b = R_z e_y = (−sy, cy, 0),
+    and α = ω̇ = r̈ a + ṙ ȧ + p̈ b + ṗ ḃ + ÿ e_z."""
+    r, p, y = np.moveaxis(np.asarray(rpy, dtype=float), -1, 0)
+    dr, dp, dy = np.moveaxis(np.asarray(rpy_dot, dtype=float), -1, 0)
+    ddr, ddp, ddy = np.moveaxis(np.asarray(rpy_ddot, dtype=float), -1, 0)
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    zero = np.zeros_like(cp)
+    a = np.stack([cy * cp, sy * cp, -sp], axis=-1)
+    b = np.stack([-sy, cy, zero], axis=-1)
+    e_z = np.stack([zero, zero, zero + 1.0], axis=-1)
+    a_dot = np.stack([-sy * dy * cp - cy * sp * dp, cy * dy * cp - sy * sp * dp, -cp * dp],
+                     axis=-1)
+    b_dot = np.stack([-cy * dy, -sy * dy, zero], axis=-1)
+    omega = dr[..., None] * a + dp[..., None] * b + dy[..., None] * e_z
+    alpha = (ddr[..., None] * a + dr[..., None] * a_dot + ddp[..., None] * b
+             + dp[..., None] * b_dot + ddy[..., None] * e_z)
+    return omega, alpha
+
+
+@dataclasses.dataclass
+class OrientationProfile:
+    """The platform's desired orientation θ_d(t) (roll, pitch, yaw, rad; R = R_z R_y R_x) at
+    given times, a C² cubic spline with zero rates at both ends, held before the first and after
+    the last time; it starts level (`rpy[0]` = 0, the platform starts at rest, level).
+    `evaluate(t)` gives (θ_d, ω_d, α_d), the rates in the base frame."""
+
+    times: List[float] = dataclasses.field(default_factory=lambda: [0.0, 10.0])
+    rpy: list[list[float]] = dataclasses.field(
+        default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+    def __post_init__(self):
+        self._cache_key = None
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise InputError naming the first field that is out of range."""
+        try:
+            times = np.asarray(self.times, dtype=float)
+        except (TypeError, ValueError):
+            times = None
+        if times is None or times.ndim != 1 or len(times) < 2 or not np.all(np.isfinite(times)) \
+                or times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
+            raise InputError(f"orientation.times = {self.times!r}: must be at least 2 finite "
+                             "times (s), from t ≥ 0, strictly increasing")
+        try:
+            rpy = np.asarray(self.rpy, dtype=float)
+        except (TypeError, ValueError):
+            rpy = None
+        if rpy is None or rpy.shape != (len(times), 3) or not np.all(np.isfinite(rpy)):
+            raise InputError(f"orientation.rpy = {self.rpy!r}: must be {len(times)} [roll, "
+                             "pitch, yaw] (rad, one per time, finite)")
+        if np.any(np.abs(rpy[:, 1]) >= 1.5):
+            raise InputError(f"orientation.rpy = {self.rpy!r}: pitch must stay within ±1.5 rad "
+                             "(roll-pitch-yaw are singular at ±π/2)")
+        if np.any(rpy[0] != 0.0):
+            raise InputError(f"orientation.rpy[0] = {self.rpy[0]!r}: must be [0, 0, 0] (the "
+                             "platform starts level, at rest)")
+
+    def _polynomials(self):
+        key = (tuple(self.times), tuple(map(tuple, self.rpy)))
+        if key != self._cache_key:
+            self.validate()
+            pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+                [float(t) for t in self.times], np.asarray(self.rpy, dtype=float).T,
+                np.zeros(3), np.zeros(3))
+            self._pp = (pp, pp.derivative(1), pp.derivative(2))
+            self._cache_key = key
+        return self._pp
+
+    def evaluate(self, t):
+        """(θ_d, ω_d, α_d) at time(s) t, (3,) each for a scalar t, (..., 3) for an array."""
+        pp, vel, acc = self._polynomials()
+        t = np.asarray(t, dtype=float)
+        flat = t.reshape(-1)
+        inside = ((flat >= pp.start_time()) & (flat <= pp.end_time()))[:, None]
+        rpy = pp.vector_values(flat).T
+        rates = np.where(inside, vel.vector_values(flat).T, 0.0)
+        accelerations = np.where(inside, acc.vector_values(flat).T, 0.0)
+        omega, alpha = rpy_angular_kinematics(rpy, rates, accelerations)
+        shape = t.shape + (3,)
+        return rpy.reshape(shape), omega.reshape(shape), alpha.reshape(shape)

@@ -204,3 +204,43 @@ def test_a_failed_figure_without_events_exits_1_not_index_error(tmp_path, monkey
                                      "--no-progress"])
     assert simulate_command.run(args) == 1
     assert "writing path.png failed: RuntimeError: no figure today" in capsys.readouterr().err
+
+
+def test_rpy_angular_kinematics_match_drake_and_differences(rng):
+    from c4drake.trajectories import rpy_angular_kinematics
+
+    for _ in range(10):
+        rpy, rates, accelerations = rng.uniform(-1.0, 1.0, (3, 3))
+        omega, alpha = rpy_angular_kinematics(rpy, rates, accelerations)
+        expected = RollPitchYaw(rpy).CalcAngularVelocityInParentFromRpyDt(rates)
+        np.testing.assert_allclose(omega, expected, rtol=0, atol=1e-14)
+        h = 1e-6
+        ahead = rpy_angular_kinematics(rpy + h * rates + 0.5 * h * h * accelerations,
+                                       rates + h * accelerations, accelerations)[0]
+        behind = rpy_angular_kinematics(rpy - h * rates + 0.5 * h * h * accelerations,
+                                        rates - h * accelerations, accelerations)[0]
+        np.testing.assert_allclose(alpha, (ahead - behind) / (2 * h), rtol=0, atol=1e-8)
+
+
+def test_orientation_profile_is_tracked(tmp_path):
+    """Waypoints with an orientation profile, started on it: position and orientation follow
+    to 1e-6 (exact model, continuous control), the tensions within the limits."""
+    s = load_scenario(ROBOTS / "ipanema3_tilting.yaml", for_simulation=True)
+    r = simulate(dataclasses.replace(s, duration=3.0, log_period=0.02))
+    assert np.all(r.allocation_status == 0)
+    rpy_d = s.orientation.evaluate(r.t)[0]
+    assert np.abs(rpy_d).max() > 0.25                      # it did turn
+    np.testing.assert_allclose(r.orientation, rpy_d, rtol=0, atol=1e-6)
+    assert np.abs(r.position_error()).max() < 1e-6
+    assert r.tensions.min() >= s.allocator.t_min - 1e-9
+
+
+def test_orientation_profile_must_start_level(tmp_path):
+    from c4drake.errors import InputError
+
+    path = tmp_path / "bad.yaml"
+    path.write_text((ROBOTS / "ipanema3_tilting.yaml").read_text().replace(
+        "rpy: [[0.0, 0.0, 0.0],", "rpy: [[0.1, 0.0, 0.0],"))
+    with pytest.raises(InputError, match=r"orientation.rpy\[0\] = \[0.1, 0.0, 0.0\]: must be "
+                                         r"\[0, 0, 0\] \(the platform starts level"):
+        load_scenario(path)

@@ -11,7 +11,8 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.control_law import ControllerGains, computed_torque, computed_torque_floats
+from c4drake.control_law import (ControllerGains, computed_torque, computed_torque_floats,
+                                 computed_torque_tracking_orientation)
 from c4drake.errors import InputError
 from c4drake.rigid_body import RigidBodyModel, inertia_matrix
 from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
@@ -32,6 +33,9 @@ def ComputedTorqueController_(T):
         - desired_velocity
         - desired_acceleration
         - ee_state
+        - desired_orientation (optional)
+        - desired_angular_velocity (optional)
+        - desired_angular_acceleration (optional)
         output_ports:
         - desired_wrench
         @endsystem
@@ -40,7 +44,10 @@ def ComputedTorqueController_(T):
         model, which may differ from the plant's. `desired_wrench` = [f ; M] about P in {B},
         J T = w; it is direct-feedthrough from every input. The gains and the model are numeric
         parameters of the Context (`SetGains`, `SetModel`; the constructor's values are the
-        defaults), so that one diagram serves a sweep over them.
+        defaults), so that one diagram serves a sweep over them. With `desired_orientation`
+        connected (roll-pitch-yaw θ_d, with ω_d and α_d in the base frame) the orientation
+        tracks θ_d(t) (`computed_torque_tracking_orientation`); unconnected, it is held at zero
+        (the paper's law).
         """
 
         def _construct(self, mass, inertia, cg_offset=(0.0, 0.0, 0.0), gains=None,
@@ -64,6 +71,9 @@ def ComputedTorqueController_(T):
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
+            self._orientation_inputs = tuple(self.DeclareVectorInputPort(name, 3) for name in (
+                "desired_orientation", "desired_angular_velocity",
+                "desired_angular_acceleration"))
             self.DeclareVectorOutputPort("desired_wrench", 6, self._calc_desired_wrench,
                                          prerequisites_of_calc={self.all_input_ports_ticket(),
                                                                 self.all_parameters_ticket()})
@@ -107,6 +117,9 @@ def ComputedTorqueController_(T):
             return RigidBodyModel(*self._model(context)), kp.tolist(), kv.tolist()
 
         def _calc_desired_wrench(self, context, output):
+            if self._orientation_inputs[0].HasValue(context):
+                self._orientation_desired_wrench(context, output)
+                return
             if T is float:
                 self._float_desired_wrench(context, output)
                 return
@@ -115,6 +128,21 @@ def ComputedTorqueController_(T):
             kp, kv = np.split(self._parameters(context, self._gains_index), 2)
             output.SetFromVector(computed_torque(ee_state, *desired, kp, kv,
                                                  *self._model(context)))
+
+        def _orientation_desired_wrench(self, context, output):
+            """Computed torque along an orientation profile (all three orientation inputs)."""
+            desired = [port.Eval(context) for port in self._inputs[:3]]
+            ee_state = self._inputs[3].Eval(context)
+            orientation = [port.Eval(context) for port in self._orientation_inputs]
+            kp, kv = np.split(self._parameters(context, self._gains_index), 2)
+            wrench = computed_torque_tracking_orientation(ee_state, *desired, *orientation, kp,
+                                                          kv, *self._model(context))
+            if T is float and not np.all(np.isfinite(wrench)):
+                for port in self._inputs + self._orientation_inputs:
+                    value = port.Eval(context)
+                    if not np.all(np.isfinite(value)):
+                        raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
+            output.SetFromVector(wrench)
 
         def _float_desired_wrench(self, context, output):
             """The float fast path: `computed_torque` (eq. 18–24) on Python floats

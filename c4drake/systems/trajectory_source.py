@@ -16,24 +16,30 @@ from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
+from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
+                                  WaypointTrajectory)
 
 OUTPUT_PORTS = ("desired_position", "desired_velocity", "desired_acceleration")
+#: The ports of an orientation profile's source (`make_orientation_source`).
+ORIENTATION_PORTS = ("desired_orientation", "desired_angular_velocity",
+                     "desired_angular_acceleration")
 
 
 @TemplateSystem.define("AnalyticTrajectorySource_", T_list=(float, AutoDiffXd))
 def AnalyticTrajectorySource_(T):
 
     class Impl(LeafSystem_[T]):
-        """Outputs `config.evaluate(t)`: position, velocity and acceleration (3 each).
+        """Outputs `config.evaluate(t)`: position, velocity and acceleration (3 each), on the
+        ports `port_names` (default `OUTPUT_PORTS`; an orientation profile's `ORIENTATION_PORTS`).
 
         The three come from one evaluation per time, kept in a cache entry that depends on time
         only. For T = AutoDiffXd the outputs are constants (the trajectory does not depend on
         state or inputs), so the source does not stop a Diagram's scalar conversion.
         """
 
-        def _construct(self, config, converter=None):
+        def _construct(self, config, port_names=OUTPUT_PORTS, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            self._port_names = tuple(port_names)
             config.validate()
             self._config = copy.deepcopy(config)
             self._rows = hasattr(config, "evaluate_rows")
@@ -42,7 +48,7 @@ def AnalyticTrajectorySource_(T):
                 ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros((3, 3))),
                               calc=self._calc_values),
                 {self.time_ticket()})
-            for row, name in enumerate(OUTPUT_PORTS):
+            for row, name in enumerate(self._port_names):
                 self.DeclareVectorOutputPort(
                     name, 3,
                     lambda context, output, row=row: output.SetFromVector(
@@ -50,7 +56,7 @@ def AnalyticTrajectorySource_(T):
                     {self._values.ticket()})
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._config, converter)
+            Impl._construct(self, other._config, other._port_names, converter)
 
         def config(self):
             """A copy of the trajectory config this source evaluates."""
@@ -85,6 +91,13 @@ def make_waypoint_source(config: WaypointTrajectory) -> System:
     diagram = builder.Build()
     diagram.set_name("trajectory_source")
     return diagram
+
+
+def make_orientation_source(profile: OrientationProfile) -> System:
+    """The System that outputs an orientation profile's θ_d, ω_d, α_d (`ORIENTATION_PORTS`)."""
+    source = AnalyticTrajectorySource(profile, ORIENTATION_PORTS)
+    source.set_name("orientation_source")
+    return source
 
 
 def make_trajectory_source(config) -> System:
