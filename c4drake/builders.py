@@ -55,11 +55,13 @@ def make_plant(scenario: Scenario, reference_position=None):
 
 def make_controller(scenario: Scenario, gains=None):
     """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
-    plant's, exact) and `gains` (default the scenario's)."""
+    plant's, exact) and `gains` (default the scenario's); with the orientation ports when the
+    scenario has an orientation profile."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
     return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
-                                    if gains is None else gains)
+                                    if gains is None else gains,
+                                    scenario.orientation is not None)
 
 
 def make_allocator(scenario: Scenario, period=None):

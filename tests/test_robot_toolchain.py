@@ -244,3 +244,31 @@ def test_orientation_profile_must_start_level(tmp_path):
     with pytest.raises(InputError, match=r"orientation.rpy\[0\] = \[0.1, 0.0, 0.0\]: must be "
                                          r"\[0, 0, 0\] \(the platform starts level"):
         load_scenario(path)
+
+
+def test_orientation_tracking_controller_converts_to_autodiff(rng):
+    """With track_orientation the controller still converts (Linearize, AutoDiffXd): its wrench
+    on AutoDiffXd equals the float one, and the orientation inputs change it."""
+    from pydrake.autodiffutils import ExtractValue
+    from c4drake.control_law import ControllerGains
+    from c4drake.systems.computed_torque import ComputedTorqueController
+
+    controller = ComputedTorqueController(25.0, [5.2, 0.6, 4.7], [0.01, 0.0, -0.02],
+                                          ControllerGains.from_natural_frequency(30.0), True)
+    values = {"desired_position": [0.1, 0.2, 1.3], "desired_velocity": [0.0, 0.1, 0.0],
+              "desired_acceleration": [0.2, 0.0, 0.0],
+              "ee_state": np.r_[0.0, 0.2, 1.3, 0.05, -0.02, 0.1, rng.uniform(-0.1, 0.1, 6)],
+              "desired_orientation": [0.1, 0.0, 0.2], "desired_angular_velocity": [0.0, 0.1, 0.0],
+              "desired_angular_acceleration": [0.3, 0.0, 0.0]}
+
+    def wrench(system, orientation=True):
+        context = system.CreateDefaultContext()
+        for name, value in values.items():
+            if orientation or "angular" not in name and name != "desired_orientation":
+                system.GetInputPort(name).FixValue(context, np.asarray(value, dtype=float))
+        return system.GetOutputPort("desired_wrench").Eval(context)
+
+    w = wrench(controller)
+    w_ad = wrench(controller.ToAutoDiffXd())
+    np.testing.assert_allclose(ExtractValue(w_ad)[:, 0], w, rtol=0, atol=1e-9)
+    assert np.abs(wrench(controller, orientation=False) - w).max() > 1.0

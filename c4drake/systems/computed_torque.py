@@ -33,9 +33,9 @@ def ComputedTorqueController_(T):
         - desired_velocity
         - desired_acceleration
         - ee_state
-        - desired_orientation (optional)
-        - desired_angular_velocity (optional)
-        - desired_angular_acceleration (optional)
+        - desired_orientation (with track_orientation)
+        - desired_angular_velocity (with track_orientation)
+        - desired_angular_acceleration (with track_orientation)
         output_ports:
         - desired_wrench
         @endsystem
@@ -44,14 +44,15 @@ def ComputedTorqueController_(T):
         model, which may differ from the plant's. `desired_wrench` = [f ; M] about P in {B},
         J T = w; it is direct-feedthrough from every input. The gains and the model are numeric
         parameters of the Context (`SetGains`, `SetModel`; the constructor's values are the
-        defaults), so that one diagram serves a sweep over them. With `desired_orientation`
-        connected (roll-pitch-yaw θ_d, with ω_d and α_d in the base frame) the orientation
-        tracks θ_d(t) (`computed_torque_tracking_orientation`); unconnected, it is held at zero
-        (the paper's law).
+        defaults), so that one diagram serves a sweep over them. With `track_orientation` the
+        controller has three more inputs, `desired_orientation` (roll-pitch-yaw θ_d) and ω_d,
+        α_d in the base frame, and, when they are connected, the orientation tracks θ_d(t)
+        (`computed_torque_tracking_orientation`); otherwise it is held at zero (the paper's
+        law).
         """
 
         def _construct(self, mass, inertia, cg_offset=(0.0, 0.0, 0.0), gains=None,
-                       converter=None):
+                       track_orientation=False, converter=None):
             LeafSystem_[T].__init__(self, converter)
             gains = ControllerGains() if gains is None else gains
             if not isinstance(gains, ControllerGains):
@@ -71,16 +72,17 @@ def ComputedTorqueController_(T):
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
+            self._track_orientation = bool(track_orientation)
             self._orientation_inputs = tuple(self.DeclareVectorInputPort(name, 3) for name in (
                 "desired_orientation", "desired_angular_velocity",
-                "desired_angular_acceleration"))
+                "desired_angular_acceleration") if self._track_orientation)
             self.DeclareVectorOutputPort("desired_wrench", 6, self._calc_desired_wrench,
                                          prerequisites_of_calc={self.all_input_ports_ticket(),
                                                                 self.all_parameters_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._mass, other._inertia, other._cg_offset, other._gains,
-                            converter=converter)
+                            other._track_orientation, converter=converter)
 
         @property
         def gains(self) -> ControllerGains:
@@ -117,7 +119,7 @@ def ComputedTorqueController_(T):
             return RigidBodyModel(*self._model(context)), kp.tolist(), kv.tolist()
 
         def _calc_desired_wrench(self, context, output):
-            if self._orientation_inputs[0].HasValue(context):
+            if self._orientation_inputs and self._orientation_inputs[0].HasValue(context):
                 self._orientation_desired_wrench(context, output)
                 return
             if T is float:
