@@ -213,7 +213,8 @@ class GenericRobot(CableRobotGeometry):
     principal moments, kg·m², about the CoM), `t_min`, `t_max` (1 or m values, N) — or CASPR's
     two files `caspr_bodies` and `caspr_cables` (paths relative to the scenario file) with
     `cable_set`. `box` [[x, y, z]_low, [x, y, z]_high] (m) is where the platform's reference
-    point may go (default: the anchors' bounding box). The mass, CoM, inertia and limits become
+    point may go (default: the anchors' bounding box, down to the floor z = 0 when all anchors
+    are above it). The mass, CoM, inertia and limits become
     the scenario's plant and allocator values (`c4drake.scenario.apply_robot`)."""
 
     anchors: list[list[float]] = dataclasses.field(default_factory=list)
@@ -280,7 +281,9 @@ class GenericRobot(CableRobotGeometry):
         """(2, 3): the lowest and highest corner where the reference point P may go."""
         if self.box is None:
             anchors = (robot or self.robot()).geometry.anchor_points()
-            return np.stack([anchors.min(axis=0), anchors.max(axis=0)])
+            low, high = anchors.min(axis=0), anchors.max(axis=0)
+            low[2] = min(low[2], 0.0)
+            return np.stack([low, high])
         try:
             box = np.array(self.box, dtype=float)
         except (TypeError, ValueError):

@@ -272,3 +272,17 @@ def test_orientation_tracking_controller_converts_to_autodiff(rng):
     w_ad = wrench(controller.ToAutoDiffXd())
     np.testing.assert_allclose(ExtractValue(w_ad)[:, 0], w, rtol=0, atol=1e-9)
     assert np.abs(wrench(controller, orientation=False) - w).max() > 1.0
+
+
+def test_the_visualiser_is_refused_by_name_for_a_generic_robot(tmp_path):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "c4drake.cli", "simulate",
+                          str(ROBOTS / "ipanema3.yaml"), "--duration", "0.05", "--html",
+                          str(tmp_path / "x.html"), "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.strip().endswith("--html: the Meshcat visualiser draws the C4 only; "
+                                       f"{ROBOTS / 'ipanema3.yaml'} has a GenericRobot")
+    assert not (tmp_path / "out").exists()

@@ -94,6 +94,8 @@ def _hold_meshcat():
 
 
 def run(args) -> int:
+    from c4drake.errors import InputError
+    from c4drake.geometry import C4Geometry
     from c4drake.io import OutputFolder, check_destination, held_interrupts, take_interrupt
     from c4drake.scenario import TensionLimitWarning, load_scenario
     from c4drake.simulation import simulate
@@ -105,6 +107,10 @@ def run(args) -> int:
     for warning in caught:
         print(f"c4drake simulate: warning: {warning.message}", file=sys.stderr)
     out = args.out if args.out is not None else Path("results") / args.scenario.stem
+    if (args.html is not None or args.meshcat) and not isinstance(scenario.geometry, C4Geometry):
+        raise InputError(f"{'--html' if args.html is not None else '--meshcat'}: the Meshcat "
+                         f"visualiser draws the C4 only; {args.scenario} has a "
+                         f"{type(scenario.geometry).__name__}")
     if args.html is not None:
         check_destination(args.html, "--html", folder=False)
     with held_interrupts(), OutputFolder(out, "--out", FILES) as folder:
