@@ -231,11 +231,11 @@ class GenericRobot(CableRobotGeometry):
     box: Optional[list[list[float]]] = None
     name: str = ""
 
-    def __post_init__(self):
-        self._cache_key = None
-
     #: No cube: the platform's inertia is given (`PlantConfig.inertia_moments` never needs it).
     ee_side = None
+
+    def __post_init__(self):
+        self._cache_key = None
 
     def _key(self):
         return repr(dataclasses.astuple(self))
