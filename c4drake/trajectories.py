@@ -546,6 +546,12 @@ class WaypointTrajectory:
         shape = t.shape + (3,)
         return p.reshape(shape), v.reshape(shape), a.reshape(shape)
 
+    def __getstate__(self):
+        """Without the cached polynomials (Drake's are not picklable: a process pool)."""
+        state = dict(self.__dict__, _cache_key=None)
+        state.pop("_polynomials", None)
+        return state
+
     def start_position(self) -> np.ndarray:
         """The first waypoint (held until times[0])."""
         return np.asarray(self.positions[0], dtype=float)
@@ -618,6 +624,12 @@ class OrientationProfile:
         if np.any(rpy[0] != 0.0):
             raise InputError(f"orientation.rpy[0] = {self.rpy[0]!r}: must be [0, 0, 0] (the "
                              "platform starts level, at rest)")
+
+    def __getstate__(self):
+        """Without the cached polynomials (Drake's are not picklable: a process pool)."""
+        state = dict(self.__dict__, _cache_key=None)
+        state.pop("_pp", None)
+        return state
 
     def _polynomials(self):
         key = (tuple(self.times), tuple(map(tuple, self.rpy)))

@@ -286,3 +286,39 @@ def test_the_visualiser_is_refused_by_name_for_a_generic_robot(tmp_path):
     assert run.stderr.strip().endswith("--html: the Meshcat visualiser draws the C4 only; "
                                        f"{ROBOTS / 'ipanema3.yaml'} has a GenericRobot")
     assert not (tmp_path / "out").exists()
+
+
+def test_evaluated_waypoints_and_orientation_profiles_pickle():
+    """A process pool (the gains command's workers) pickles the scenario after its trajectory
+    was evaluated: the cached Drake polynomials are left out and rebuilt."""
+    import pickle
+
+    s = load_scenario(ROBOTS / "ipanema3_tilting.yaml")
+    t = np.linspace(0.0, 9.0, 7)
+    for profile in (s.trajectory, s.orientation):
+        before = profile.evaluate(t)
+        copy = pickle.loads(pickle.dumps(profile))
+        for a, b in zip(before, copy.evaluate(t)):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_gains_on_waypoints_of_a_generic_robot_and_a_saturated_grid(tmp_path, capsys):
+    """Without a circle the grid spans a quarter of the robot's box; a grid point the tensions
+    cannot hold is one line naming the options (exit status 2), not a traceback."""
+    import subprocess
+    import sys
+
+    path = str(ROBOTS / "ipanema3_tilting.yaml")
+    assert gains_command.run(_parse(gains_command, [
+        path, "--grid", "2", "2", "--omega-n", "10", "--workers", "1", "--no-plots",
+        "--out", str(tmp_path / "gains")])) == 0
+    assert "stable at 3 of 3 points" in capsys.readouterr().out
+    run = subprocess.run([sys.executable, "-m", "c4drake.cli", "gains",
+                          str(ROBOTS.parent / "paper_circle.yaml"), "--grid", "1", "1",
+                          "--omega-n", "10", "--workers", "1", "--no-plots", "--set",
+                          "{allocator: {t_max: 20.0}}", "--out", str(tmp_path / "bad")],
+                         capture_output=True, text=True)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.strip().count("\n") == 0
+    assert "--grid/--z: a point of the grid cannot be linearised: the allocation is saturated" \
+        in run.stderr

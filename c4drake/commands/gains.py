@@ -26,8 +26,10 @@ def add_arguments(parser):
                         help="YAML overrides, e.g. '{plant: {model: elastic}}'")
     parser.add_argument("--grid", nargs=2, type=int, default=[3, 4],
                         metavar=("RADII", "ANGLES"),
-                        help="points on RADII circles (radius 0 … the trajectory's) × ANGLES "
-                             "azimuths around the trajectory's centre (default: %(default)s)")
+                        help="points on RADII circles (radius 0 … the trajectory's; without a "
+                             "circle 15 m, or a quarter of a generic robot's box across) × "
+                             "ANGLES azimuths around the trajectory's centre (default: "
+                             "%(default)s)")
     parser.add_argument("--z", nargs="+", type=float, default=None,
                         help="layer heights, m (default: the trajectory's)")
     parser.add_argument("--omega-n", nargs="+", type=float, default=[10.0, 50.0, 250.0],
@@ -44,11 +46,18 @@ def add_arguments(parser):
 
 
 def _layer(scenario):
+    """The grid's centre and radius: the circle's, else the start and 15 m (the C4) or a quarter
+    of a generic robot's box across."""
     trajectory = scenario.trajectory
     centre = getattr(trajectory, "center", None)
     if centre is None:
         centre = scenario.start_position()
-    return np.asarray(centre, dtype=float), float(getattr(trajectory, "radius", 15.0))
+    default = 15.0
+    box = getattr(scenario.geometry, "workspace_box", None)
+    if box is not None:
+        low, high = box()
+        default = 0.25 * float(np.min(high[:2] - low[:2]))
+    return np.asarray(centre, dtype=float), float(getattr(trajectory, "radius", default))
 
 
 def run(args) -> int:
@@ -85,6 +94,9 @@ def _run(args, out) -> int:
     try:
         sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
                               period=args.period, omega_max=LIMIT_SEARCH_MAX)
+    except an.SaturatedPoint as error:
+        raise InputError(f"--grid/--z: a point of the grid cannot be linearised: {error}") \
+            from None
     finally:
         if client is not None:
             client.close()
