@@ -254,8 +254,10 @@ class GenericRobot(CableRobotGeometry):
             if None in files:
                 raise InputError("geometry.caspr_bodies/caspr_cables: give both CASPR files "
                                  "(bodies and cables) or neither")
-            given = [name for name in ("anchors", "attachments", "names", "mass", "inertia")
-                     if getattr(self, name)]
+            defaults = GenericRobot()
+            given = [name for name in ("anchors", "attachments", "names", "mass", "com",
+                                       "inertia", "t_min", "t_max")
+                     if getattr(self, name) != getattr(defaults, name)]
             if given:
                 raise InputError(f"geometry.{given[0]}: the CASPR files give the robot; leave "
                                  f"{', '.join(given)} out")

@@ -188,6 +188,9 @@ def test_a_scenario_names_the_caspr_files_or_gives_the_numbers(tmp_path):
      r"trajectory.center/radius: the path at t = 0 s, .* must lie inside the robot's box"),
     ({"box": [[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]]}, "", r"geometry.box = .*: must be"),
     ({"caspr_bodies": "'b.xml'"}, "", r"geometry.caspr_bodies/caspr_cables: give both"),
+    ({"caspr_bodies": "'b.xml'", "caspr_cables": "'c.xml'", "anchors": None,
+      "attachments": None, "mass": None, "com": None, "inertia": None, "t_min": None},
+     "", r"geometry.t_max: the CASPR files give the robot; leave t_max out"),
 ])
 def test_generic_robot_mistakes_are_one_line(tmp_path, changes, extra, message):
     path = tmp_path / "bad.yaml"
