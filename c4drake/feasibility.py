@@ -100,13 +100,18 @@ class FeasibilityLP:
     cable from its limit. LP duality makes the multiplier y of J T = w, normalised to ‖Jᵀy‖₁ = 1,
     satisfy yᵀw − h(Jᵀy) = −s* (h: `box_support`), so for s* < 0 it is a Farkas certificate.
     Each `solve` only updates the equality's coefficients (`UpdateCoefficients`); Clp (simplex)
-    solves it, which gives tensions on a vertex to round-off and the dual values.
+    solves it, which gives tensions on a vertex to round-off and the dual values. `t_min`,
+    `t_max`: one bound for every cable, or a sequence of m (per-cable limits, e.g. a CASPR
+    model's force_min, force_max; `c4drake.tensions.check_bounds`).
     """
 
     def __init__(self, num_cables=12, t_min=0.0, t_max=10_000.0,
                  margin_cap=DEFAULT_MARGIN_CAP):
         m = int(num_cables)
-        self.t_min, self.t_max = check_tension_limits(t_min, t_max)
+        if np.ndim(t_min) or np.ndim(t_max):
+            self.t_min, self.t_max = check_bounds(t_min, t_max, m)
+        else:
+            self.t_min, self.t_max = check_tension_limits(t_min, t_max)
         self.margin_cap = positive_number(margin_cap, "margin_cap", "N")
         prog = self._prog = MathematicalProgram()
         self._T = prog.NewContinuousVariables(m, "T")

@@ -235,3 +235,25 @@ def test_shipped_robots_load_with_their_published_numbers(name):
     assert ("Gouttefarde" in text) if name == "cogiro" else ("Pott" in text)
     expected = {"cogiro": (91.058, 100.0, 5000.0), "ipanema3": (25.0, 100.0, 3000.0)}[name]
     assert (robot.mass, s.allocator.t_min, s.allocator.t_max) == expected
+
+
+def test_per_cable_limits_in_the_workspace_lp(rng):
+    """The fixture's per-cable force limits (400 N upper, 300 N lower cables): s* of the
+    workspace LP equals scipy's HiGHS on max s s.t. J T = w, t_min,k + s ≤ T_k ≤ t_max,k − s."""
+    from scipy.optimize import linprog
+
+    from c4drake.studies.robot_workspace import tension_margins
+
+    robot = from_caspr(BODIES, CABLES)
+    for _ in range(6):
+        p = rng.uniform([-1.5, -0.8, 0.6], [1.5, 0.8, 2.4])
+        R = RollPitchYaw(rng.uniform(-0.1, 0.1, 3)).ToRotationMatrix().matrix()
+        J, w = robot.geometry.jacobian(p, R), robot.gravity_wrench(R)
+        m = 8
+        A_ub = np.block([[-np.eye(m), np.ones((m, 1))], [np.eye(m), np.ones((m, 1))]])
+        b_ub = np.concatenate([-robot.t_min, robot.t_max])
+        ref = linprog(np.r_[np.zeros(m), -1.0], A_ub=A_ub, b_ub=b_ub,
+                      A_eq=np.hstack([J, np.zeros((6, 1))]), b_eq=w,
+                      bounds=[(None, None)] * m + [(None, 10_000.0)], method="highs")
+        assert ref.status == 0
+        assert tension_margins(robot, [p], R)[0] == pytest.approx(-ref.fun, abs=1e-7)

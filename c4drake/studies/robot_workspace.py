@@ -11,7 +11,6 @@ samples.
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
@@ -34,18 +33,13 @@ def pose_jacobians(geometry, positions, R) -> np.ndarray:
 def tension_margins(robot, positions, R=None, wrench=None,
                     margin_cap=DEFAULT_MARGIN_CAP) -> np.ndarray:
     """s* of `FeasibilityLP` at each of N positions with orientation R (default level), for
-    `wrench` (default the robot's gravity wrench at R, CoM offset included): feasible ≥ 0 (N).
-    The robot's bounds must be one value for every cable."""
+    `wrench` (default the robot's gravity wrench at R, CoM offset included) within the robot's
+    per-cable limits: feasible where ≥ 0 (N)."""
     R = np.eye(3) if R is None else np.asarray(R, dtype=float)
     w = robot.gravity_wrench(R) if wrench is None else np.asarray(wrench, dtype=float)
-    lp = _lp(robot.geometry.num_cables, *uniform_limits(robot), float(margin_cap))
+    lp = shared_lp(robot.geometry.num_cables, tuple(robot.t_min.tolist()),
+                   tuple(robot.t_max.tolist()), float(margin_cap))
     return np.array([lp.solve(J, w).margin for J in pose_jacobians(robot.geometry, positions, R)])
-
-
-@functools.lru_cache(maxsize=8)
-def _lp(num_cables, t_min, t_max, margin_cap):
-    """One `FeasibilityLP` per robot size and bounds, reused for every pose."""
-    return shared_lp(num_cables, t_min, t_max, margin_cap)
 
 
 def uniform_limits(robot):
