@@ -28,7 +28,8 @@ from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.sagging_allocator import SaggingAllocator
 from c4drake.systems.tension_allocator import TensionAllocator
-from c4drake.systems.trajectory_source import make_trajectory_source
+from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
+                                               make_trajectory_source)
 
 
 @dataclasses.dataclass
@@ -60,11 +61,13 @@ def make_plant(scenario: Scenario, reference_position=None):
 
 def make_controller(scenario: Scenario, gains=None):
     """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
-    plant's, exact) and `gains` (default the scenario's)."""
+    plant's, exact) and `gains` (default the scenario's); with the orientation ports when the
+    scenario has an orientation profile."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
     return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
-                                    if gains is None else gains)
+                                    if gains is None else gains,
+                                    scenario.orientation is not None)
 
 
 def make_allocator(scenario: Scenario, period=None):
@@ -146,6 +149,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    if scenario.orientation is not None:
+        orientation = builder.AddSystem(make_orientation_source(scenario.orientation))
+        for name in ORIENTATION_PORTS:
+            builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     ee_state = plant.GetOutputPort("ee_state")
 
     ports = {"ee_state": ee_state,
