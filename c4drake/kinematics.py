@@ -1,0 +1,299 @@
+"""Forward kinematics: the end-effector's 6-DoF pose from its (over-determined) cable lengths.
+
+The inverse map is the geometry's (`CableRobotGeometry.cable_lengths`): L_k(p, R) = ‖a_k − p − R b_k‖.
+Its derivative is the structure matrix of eq. 4 (`lengths_and_jacobian`):
+dL_k = −L̂_k · dp − (r_k × L̂_k) · δφ, i.e. ∂L/∂(p, φ) = −Jᵀ, with δφ the rotation vector of a
+small rotation R ← exp([δφ]×) R in {B}. The pose that fits the m measured lengths ℓ in the least-
+squares sense, min ‖L(p, R) − ℓ‖², is found by Gauss–Newton with Levenberg–Marquardt damping:
+(J Jᵀ + λ I) δ = J (L − ℓ). Lengths that no pose fits (a cable too short, or too long: slack) get a
+status saying so, never a pose silently.
+
+AutoDiffXd lengths: the pose is solved on the values and its derivative is that of the least-
+squares solution at zero residual (implicit-function theorem): d(p, φ) = −(J Jᵀ)⁻¹ J dℓ.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.math import RollPitchYaw_, RotationMatrix_
+
+from c4drake.errors import InputError
+from c4drake.geometry import cyclic_rows
+
+#: Statuses of `forward_kinematics`.
+OK, SLACK, INCONSISTENT, NOT_CONVERGED = "ok", "slack", "inconsistent", "not_converged"
+#: Default largest |L_k(pose) − ℓ_k| (m) for the lengths to count as consistent.
+DEFAULT_TOLERANCE = 1e-6
+#: Gauss–Newton stops after a step below this (m, and rad × 1 m); converging quadratically, the
+#: error left is then of the order of STEP_TOLERANCE² / (the shortest cable), ≈ 1e-13 m.
+STEP_TOLERANCE = 1e-6
+#: Steps below this (m) are taken without checking that the cost falls (near the fit).
+TRUSTED_STEP = 1e-2
+_DIAGONAL = np.diag_indices(6)
+#: The fewest taut cables a pose is fitted to when others are slack: six lengths fit some pose
+#: whatever they are, so only a seventh checks them.
+MIN_TAUT = 7
+
+
+@dataclasses.dataclass
+class ForwardKinematics:
+    """The pose (`position` P, 3; `rotation` R, 3 × 3) fitting the cable lengths, the `residual`
+    L_k(P, R) − ℓ_k (m, per cable: > 0 the measured cable is too short for the pose, < 0 it is
+    longer than its chord, slack), the `status` (`OK`; `SLACK`: fitted by the taut cables, the
+    `slack` ones longer than their chords; `INCONSISTENT`: no pose fits within `tolerance`, the pose
+    is only the least-squares one; `NOT_CONVERGED`) and the Gauss–Newton `iterations`."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    residual: np.ndarray
+    status: str
+    iterations: int
+    slack: np.ndarray
+    tolerance: float
+
+    @property
+    def ok(self) -> bool:
+        """True when the pose fits the (taut) cables within `tolerance`."""
+        return self.status in (OK, SLACK)
+
+    @property
+    def max_residual(self) -> float:
+        return float(np.max(np.abs(_values(self.residual)[~self.slack]), initial=0.0))
+
+    @property
+    def rpy(self) -> np.ndarray:
+        """(roll, pitch, yaw) of `rotation` (R = R_z R_y R_x, the state's convention)."""
+        scalar = AutoDiffXd if self.rotation.dtype == object else float
+        return RollPitchYaw_[scalar](RotationMatrix_[scalar](self.rotation)).vector()
+
+
+def _values(x):
+    x = np.asarray(x)
+    return x if x.dtype != object else ExtractValue(x).reshape(x.shape)
+
+
+def initial_guess(anchors, body_points, lengths) -> np.ndarray:
+    """A position for R = I from the squared lengths: ‖(a_k − b_k) − p‖² = ℓ_k² differenced
+    against their mean is linear in p (least squares); the centroid of the c_k = a_k − b_k if
+    that is singular."""
+    c = anchors - body_points
+    q = (c * c).sum(axis=1) - lengths * lengths
+    A = 2.0 * (c - c.mean(axis=0))
+    b = q - q.mean()
+    p, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return p if np.all(np.isfinite(p)) else c.mean(axis=0)
+
+
+def _guess_pose(guess, anchors, body_points, lengths):
+    if guess is None:
+        return initial_guess(anchors, body_points, lengths), np.eye(3)
+    if isinstance(guess, ForwardKinematics):
+        if guess.position.dtype == object:
+            return _values(guess.position).astype(float), _values(guess.rotation).astype(float)
+        return guess.position, guess.rotation
+    if isinstance(guess, (tuple, list)) and len(guess) == 2 and np.size(guess[0]) == 3:
+        p, R = guess
+        R = np.asarray(R, dtype=float)
+        if R.shape == (3,):
+            R = RollPitchYaw_[float](R).ToRotationMatrix().matrix()
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+            raise InputError(f"guess rotation = {R.tolist()}: must be 3 × 3 or roll-pitch-yaw (3)")
+        return np.asarray(p, dtype=float).reshape(3), R
+    p = np.asarray(guess, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise InputError(f"guess = {guess!r}: must be a position (3), (position, rotation) or a "
+                         "ForwardKinematics result")
+    return p, np.eye(3)
+
+
+#: Rows x, y, z, x, y: with them a cross product r × u is two products of row slices.
+_CYCLIC = np.array([0, 1, 2, 0, 1])
+
+try:  # numpy's own kernel of `np.linalg.solve`, without its per-call checks (≈ 4 µs less)
+    from numpy.linalg._umath_linalg import solve1 as _solve
+except ImportError:  # pragma: no cover - another numpy layout
+    _solve = np.linalg.solve
+
+
+def lengths_and_jacobian(anchors5, body_t, p, R):
+    """L_k(p, R) (m) and J (6 × m, eq. 4) at the pose, float; `anchors5` the anchors as the
+    rows x, y, z, x, y (5 × m), `body_t` the body points (3 × m)."""
+    arms5 = R.take(_CYCLIC, axis=0) @ body_t
+    v5 = anchors5 - arms5
+    v5 -= p.take(_CYCLIC)[:, None]
+    v = v5[:3]
+    lengths = np.sqrt((v * v).sum(axis=0))
+    u5 = v5 / lengths
+    moments = arms5[1:4] * u5[2:5]
+    moments -= arms5[2:5] * u5[1:4]
+    return lengths, np.concatenate((u5[:3], moments))
+
+
+def cable_lengths_at(anchors5, body_t, p, R):
+    """L_k(p, R) alone (m), arguments as `lengths_and_jacobian`."""
+    v = anchors5[:3] - R @ body_t
+    v -= p[:, None]
+    return np.sqrt((v * v).sum(axis=0))
+
+
+def rotate(phi, R) -> np.ndarray:
+    """exp([φ]×) R: R turned by |φ| about φ / |φ| in {B} (Rodrigues' formula), float."""
+    x, y, z = phi
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-16:
+        s, c = 1.0, 0.5
+    else:
+        a = math.sqrt(a2)
+        s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    return np.array(((1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
+                     (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
+                     (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)))) @ R
+
+
+def gauss_newton(anchors5, body_t, lengths, p, R, max_iterations=50):
+    """Levenberg–Marquardt on min ‖L(p, R) − ℓ‖² from (p, R), float: (J Jᵀ + λ diag) δ =
+    J (L − ℓ), p ← p + δ_p, R ← exp([δ_φ]×) R; λ = 0 (Gauss–Newton) while the cost falls
+    (checked for steps over `TRUSTED_STEP`). Stops after a step below `STEP_TOLERANCE`: near a
+    fit the error left is of the order of the step's square over the cable lengths. Returns
+    (p, R, residual L − ℓ, J, iterations, converged)."""
+    lam = 0.0
+    L, J = lengths_and_jacobian(anchors5, body_t, p, R)
+    r = L - lengths
+    cost = None
+    for k in range(1, max_iterations + 1):
+        JJ = J @ J.T
+        if lam > 0.0:
+            JJ[_DIAGONAL] *= 1.0 + lam
+        step = _solve(JJ, J @ r)
+        x, y, z, *phi = step.tolist()
+        size = x * x + y * y + z * z + phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2
+        p_new = p + step[:3]
+        R_new = rotate(phi, R)
+        if size < STEP_TOLERANCE**2:
+            return p_new, R_new, cable_lengths_at(anchors5, body_t, p_new, R_new) - lengths, J, \
+                k, True
+        L, J_new = lengths_and_jacobian(anchors5, body_t, p_new, R_new)
+        r_new = L - lengths
+        if size < TRUSTED_STEP**2 and lam == 0.0:
+            p, R, r, J, cost = p_new, R_new, r_new, J_new, None
+            continue
+        cost = float(r @ r) if cost is None else cost
+        cost_new = float(r_new @ r_new)
+        if cost_new <= cost:
+            p, R, r, J, cost = p_new, R_new, r_new, J_new, cost_new
+            lam = 0.0 if lam < 1e-6 else lam / 10.0
+        else:
+            lam = 1e-3 if lam == 0.0 else 10.0 * lam
+            if lam > 1e12:
+                return p, R, r, J, k, False
+    return p, R, r, J, max_iterations, False
+
+
+def _with_derivatives(p, R, J, lengths_ad):
+    """(P, R) as AutoDiffXd with d(p, φ) = −(J Jᵀ)⁻¹ J dℓ (zero-residual least squares)."""
+    d = -np.linalg.solve(J @ J.T, J) @ ExtractGradient(lengths_ad)
+    position = InitializeAutoDiff(p, d[:3]).reshape(3)
+    phi = InitializeAutoDiff(np.zeros(3), d[3:]).reshape(3)
+    zero = 0.0 * phi[0]
+    K = np.array(((zero, -phi[2], phi[1]), (phi[2], zero, -phi[0]), (-phi[1], phi[0], zero)))
+    return position, (np.eye(3) + K) @ R
+
+
+_ARRAYS = {}
+
+
+def _arrays(geometry):
+    """(anchors, body points, anchors as rows x, y, z, x, y, body points transposed), kept
+    while the geometry's anchor and body arrays are the same objects."""
+    anchors, body = geometry.anchor_points(), geometry.body_points()
+    kept = _ARRAYS.get(id(geometry))
+    if kept is None or kept[0] is not anchors or kept[1] is not body:
+        kept = (anchors, body, cyclic_rows(anchors), np.ascontiguousarray(body.T))
+        if len(_ARRAYS) > 64:
+            _ARRAYS.clear()
+        _ARRAYS[id(geometry)] = kept
+    return kept
+
+
+def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
+                       tolerance=DEFAULT_TOLERANCE, max_iterations=50) -> ForwardKinematics:
+    """The end-effector pose whose cable lengths L_k(P, R) = ‖a_k − P − R b_k‖ are
+    `cable_lengths` ℓ (m, one per cable in cable order; float, or AutoDiffXd for the pose's
+    derivatives), by Levenberg–Marquardt (`gauss_newton`) from `guess`: a `ForwardKinematics`
+    result (the warm start when tracking), a position, or (position, rotation 3 × 3 or
+    roll-pitch-yaw); default `initial_guess`.
+
+    If the least-squares pose leaves a residual beyond `tolerance` (m), the cables longest over
+    their chords are taken as slack one by one while at least `MIN_TAUT` remain: status `SLACK`
+    if the taut ones then fit, else `INCONSISTENT` (the least-squares pose of all cables, not to be
+    used as the pose). `cable`: None for straight (rigid) cables.
+    """
+    if cable is not None:
+        raise InputError(f"cable = {cable!r}: only None (straight cables) is supported")
+    anchors, body, anchors5, body_t = _arrays(geometry)
+    m = len(anchors)
+    lengths_in = np.asarray(cable_lengths)
+    autodiff = lengths_in.dtype == object
+    lengths = (ExtractValue(lengths_in).reshape(-1) if autodiff
+               else lengths_in.astype(float, copy=False).reshape(-1))
+    if lengths.shape != (m,) or not math.isfinite(lengths.sum()) or lengths.min() <= 0.0:
+        raise InputError(f"cable_lengths = {np.round(lengths, 6).tolist()}: must be {m} "
+                         "positive, finite lengths (m), in cable order")
+    p, R = _guess_pose(guess, anchors, body, lengths)
+    p, R, r, J, iterations, converged = gauss_newton(anchors5, body_t, lengths, p, R,
+                                                     max_iterations)
+    slack = np.zeros(m, dtype=bool)
+    status = OK if converged else NOT_CONVERGED
+    if converged and max(r.max(), -r.min()) > tolerance:
+        status, p, R, r, J, slack, iterations = _fit_taut(anchors5, body_t, lengths, p, R, r,
+                                                          J, tolerance, max_iterations,
+                                                          iterations)
+    if autodiff:
+        taut = ~slack
+        position, rotation = _with_derivatives(p, R, J, lengths_in.reshape(-1)[taut])
+        return ForwardKinematics(position, rotation, r, status, iterations, slack, tolerance)
+    return ForwardKinematics(p, R, r, status, iterations, slack, tolerance)
+
+
+def _fit_taut(anchors5, body_t, lengths, p, R, r, J, tolerance, max_iterations, iterations):
+    """Take the cable longest over its chord (most negative residual) as slack while more than
+    `MIN_TAUT` remain and the others do not fit; (status, p, R, residual of all cables, J of
+    the taut ones, slack mask, iterations)."""
+    m = len(lengths)
+    slack = np.zeros(m, dtype=bool)
+    everything = (p, R, r, J)
+    while (~slack).sum() > MIN_TAUT:
+        candidate = np.where(slack, np.inf, r)
+        k = int(np.argmin(candidate))
+        if candidate[k] >= -tolerance:
+            break
+        slack[k] = True
+        taut = ~slack
+        p, R, _, J, n, converged = gauss_newton(anchors5[:, taut], body_t[:, taut],
+                                                lengths[taut], p, R, max_iterations)
+        iterations += n
+        r = cable_lengths_at(anchors5, body_t, p, R) - lengths
+        if not converged:
+            break
+        if np.abs(r[taut]).max() <= tolerance and r[slack].max() <= tolerance:
+            return SLACK, p, R, r, J, slack, iterations
+    return (INCONSISTENT, *everything, np.zeros(m, dtype=bool), iterations)
+
+
+def length_sensitivity(geometry, position, rotation=None) -> np.ndarray:
+    """G = ∂(P, φ)/∂ℓ = −(J Jᵀ)⁻¹ J (6 × m): the pose error of forward kinematics per unit
+    error of each cable length (at zero residual, eq. 4's J at the pose)."""
+    J = geometry.jacobian(np.asarray(position, dtype=float), rotation)
+    return -np.linalg.solve(J @ J.T, J)
+
+
+def worst_case_position_error(geometry, position, length_error, rotation=None) -> float:
+    """max ‖δP‖ over all length errors |δℓ_k| ≤ `length_error` (m): the largest of
+    ‖G_p s‖ over the sign vectors s — the vertices of the box — bounded here per axis as
+    √Σ_i (Σ_k |G_ik|)² (the norm of the per-axis worst cases, an upper bound, exact per axis)."""
+    G = length_sensitivity(geometry, position, rotation)[:3]
+    return float(length_error * np.sqrt(((np.abs(G).sum(axis=1)) ** 2).sum()))
