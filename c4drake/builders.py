@@ -23,8 +23,12 @@ from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.load_cells import LoadCells
+from c4drake.systems.pose_sensor import PoseSensor
+from c4drake.systems.state_estimator import StateEstimator
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
+from c4drake.systems.winch_encoders import WinchEncoders
 
 
 @dataclasses.dataclass
@@ -39,6 +43,7 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink]
     visualizer: object = None
     faults: object = None
+    estimator: object = None
 
 
 def make_plant(scenario: Scenario, reference_position=None):
@@ -77,14 +82,20 @@ def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
-    allocator and the plant. The controller's desired_* inputs are left for the caller.
+    allocator and the plant, and with `estimator.source` "estimate" the controller and the
+    allocator fed by the `StateEstimator` on the encoders (`add_state_estimator`) instead of
+    the plant's state. The controller's desired_* inputs are left for the caller.
     Returns (plant, controller, allocator)."""
     plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
     controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
     allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
     ee_state = plant.GetOutputPort("ee_state")
-    builder.Connect(ee_state, controller.GetInputPort("ee_state"))
-    builder.Connect(ee_state, allocator.GetInputPort("ee_state"))
+    feedback = ee_state
+    if scenario.estimator.source == "estimate":
+        feedback = add_state_estimator(builder, scenario, plant, controller, period,
+                                       reference_position)
+    builder.Connect(feedback, controller.GetInputPort("ee_state"))
+    builder.Connect(feedback, allocator.GetInputPort("ee_state"))
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))
     command = "cable_tensions" if scenario.plant.actuation == "tensions" else "actuator_torques"
@@ -99,6 +110,71 @@ def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
     else:
         builder.Connect(allocator.GetOutputPort(command), plant.GetInputPort(command))
     return plant, controller, allocator
+
+
+def make_encoders(scenario: Scenario, period=None, reference_position=None) -> WinchEncoders:
+    """The scenario's `WinchEncoders` (`sensors.encoders`), zeroed at the straight cable lengths
+    of `reference_position` (default the start), read every `period` s (default the
+    scenario's encoder period; 0 continuously, without noise)."""
+    config = scenario.sensors.encoders
+    p = scenario.start_position() if reference_position is None else reference_position
+    period = config.period if period is None else float(period)
+    return WinchEncoders(scenario.geometry.cable_lengths(np.asarray(p, dtype=float)),
+                         scenario.plant.reel_radius, config.counts_per_turn, period,
+                         config.noise if period > 0.0 else 0.0, config.seed)
+
+
+def make_estimator(scenario: Scenario, sample_period=None) -> StateEstimator:
+    """The scenario's `StateEstimator` (`estimator`) with the controller's model, for encoders
+    read every `sample_period` s (default the scenario's encoder period)."""
+    mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
+                                                          scenario.geometry.ee_side)
+    config = scenario.estimator
+    period = scenario.sensors.encoders.period if sample_period is None else sample_period
+    return StateEstimator(scenario.geometry, mass, inertia, cg, config.bandwidth,
+                          config.damping, scenario.estimator_tolerance(), period)
+
+
+def add_state_estimator(builder, scenario: Scenario, plant, controller, period=None,
+                        reference_position=None):
+    """Add "winch_encoders" on the plant's cable lengths and "state_estimator" on them and on the
+    controller's desired wrench; returns the estimator's `ee_state` port. With the loop's
+    `period` 0 (the linearisation's continuous loop) the encoders are read continuously, else
+    every `sensors.encoders.period`."""
+    sample_period = 0.0 if period == 0.0 else None
+    encoders = builder.AddNamedSystem("winch_encoders", make_encoders(
+        scenario, sample_period, reference_position))
+    estimator = builder.AddNamedSystem("state_estimator", make_estimator(scenario,
+                                                                         sample_period))
+    builder.Connect(plant.GetOutputPort("cable_lengths"), encoders.GetInputPort("cable_lengths"))
+    builder.Connect(encoders.GetOutputPort("measured_lengths"),
+                    estimator.GetInputPort("measured_lengths"))
+    builder.Connect(controller.GetOutputPort("desired_wrench"),
+                    estimator.GetInputPort("desired_wrench"))
+    return estimator.GetOutputPort("ee_state")
+
+
+def add_sensors(builder, scenario: Scenario, plant, faults=None) -> dict:
+    """The enabled `LoadCells` ("load_cells", reading the applied tensions, or `faults`'
+    measured ones with their drift) and `PoseSensor` ("pose_sensor"); their output ports by
+    log name."""
+    ports = {}
+    config = scenario.sensors
+    if config.load_cells.enabled:
+        cells = config.load_cells
+        load_cells = builder.AddNamedSystem("load_cells", LoadCells(
+            scenario.geometry.num_cables, cells.period, cells.noise, cells.bias, cells.seed))
+        sensed = (faults.GetOutputPort("measured_tensions") if faults is not None
+                  else plant.GetOutputPort("applied_tensions"))
+        builder.Connect(sensed, load_cells.GetInputPort("tensions"))
+        ports["load_cell_tensions"] = load_cells.GetOutputPort("measured_tensions")
+    if config.pose_sensor.enabled:
+        tracker = config.pose_sensor
+        sensor = builder.AddNamedSystem("pose_sensor", PoseSensor(
+            tracker.period, tracker.position_noise, tracker.orientation_noise, tracker.seed))
+        builder.Connect(plant.GetOutputPort("ee_state"), sensor.GetInputPort("ee_state"))
+        ports["external_pose"] = sensor.GetOutputPort("measured_pose")
+    return ports
 
 
 def make_faults(scenario: Scenario) -> CableFaults:
@@ -142,6 +218,12 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     faults = (builder.GetMutableSubsystemByName("cable_faults") if scenario.faults else None)
     if faults is not None:
         ports["measured_tensions"] = faults.GetOutputPort("measured_tensions")
+    if scenario.estimator.source == "estimate":
+        estimator = builder.GetMutableSubsystemByName("state_estimator")
+        ports["estimated_state"] = estimator.GetOutputPort("ee_state")
+        ports["measured_lengths"] = builder.GetMutableSubsystemByName(
+            "winch_encoders").GetOutputPort("measured_lengths")
+    ports.update(add_sensors(builder, scenario, plant, faults))
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, publish_period=scenario.log_period)
@@ -154,7 +236,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
                                     desired_position=source.GetOutputPort("desired_position"))
     diagram = builder.Build()
     diagram.set_name("c4_closed_loop")
-    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer, faults)
+    estimator = (diagram.GetSubsystemByName("state_estimator")
+                 if scenario.estimator.source == "estimate" else None)
+    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer, faults,
+                      estimator)
 
 
 def set_rest_state(plant, allocator, plant_context, p, wrench) -> None:
@@ -169,7 +254,12 @@ def set_rest_state(plant, allocator, plant_context, p, wrench) -> None:
 
 
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
-    """At rest at the start position, the cables holding the static wrench (eq. 3)."""
+    """At rest at the start position, the cables holding the static wrench (eq. 3); the
+    estimator, if any, starts from that state (the robot homed there)."""
     config = scenario.plant
-    set_rest_state(loop.plant, loop.allocator, loop.plant.GetMyMutableContextFromRoot(context),
-                   scenario.start_position(), required_wrench(config.mass, config.cg_offset))
+    plant_context = loop.plant.GetMyMutableContextFromRoot(context)
+    set_rest_state(loop.plant, loop.allocator, plant_context, scenario.start_position(),
+                   required_wrench(config.mass, config.cg_offset))
+    if loop.estimator is not None:
+        loop.estimator.SetEstimate(loop.estimator.GetMyMutableContextFromRoot(context),
+                                   loop.plant.GetOutputPort("ee_state").Eval(plant_context))

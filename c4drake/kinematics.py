@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.math import RollPitchYaw_, RotationMatrix_
+from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMatrix_
 
 from c4drake.errors import InputError
 from c4drake.geometry import cyclic_rows
@@ -67,8 +67,9 @@ class ForwardKinematics:
     @property
     def rpy(self) -> np.ndarray:
         """(roll, pitch, yaw) of `rotation` (R = R_z R_y R_x, the state's convention)."""
-        scalar = AutoDiffXd if self.rotation.dtype == object else float
-        return RollPitchYaw_[scalar](RotationMatrix_[scalar](self.rotation)).vector()
+        if self.rotation.dtype == object:
+            return RollPitchYaw_[AutoDiffXd](RotationMatrix_[AutoDiffXd](self.rotation)).vector()
+        return RollPitchYaw(RotationMatrix(self.rotation)).vector()
 
 
 def _values(x):
@@ -99,7 +100,7 @@ def _guess_pose(guess, anchors, body_points, lengths):
         p, R = guess
         R = np.asarray(R, dtype=float)
         if R.shape == (3,):
-            R = RollPitchYaw_[float](R).ToRotationMatrix().matrix()
+            R = RollPitchYaw(R).ToRotationMatrix().matrix()
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
             raise InputError(f"guess rotation = {R.tolist()}: must be 3 × 3 or roll-pitch-yaw (3)")
         return np.asarray(p, dtype=float).reshape(3), R

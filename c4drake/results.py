@@ -45,6 +45,13 @@ class Event:
     detail: str = ""
 
 
+#: Signals of the sensors and the estimator (`SimulationResult.signals`, not written to the
+#: result files): the estimator's state x̂ (12) and the encoders' lengths (m) with
+#: `estimator.source` "estimate"; the load cells' readings (m) and the external pose (6) when
+#: enabled.
+SENSING_SIGNALS = ("estimated_state", "measured_lengths", "load_cell_tensions", "external_pose")
+
+
 @dataclasses.dataclass
 class SimulationResult:
     """Logged signals, one row per log sample; positions in m, tensions in N.
@@ -76,6 +83,8 @@ class SimulationResult:
     events: list[Event] = dataclasses.field(default_factory=list)
     partial: bool = False
     message: str = ""
+    #: The sensing signals logged (`SENSING_SIGNALS`, those the scenario has), by name.
+    signals: dict = dataclasses.field(default_factory=dict)
 
     status_names = STATUS_NAMES
 

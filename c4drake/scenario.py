@@ -26,6 +26,7 @@ from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.rigid_body import inertia_matrix
+from c4drake.sensing import encoder_resolution
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
@@ -281,6 +282,108 @@ class AllocatorConfig:
 
 
 
+#: Where the controller's state comes from (`estimator.source`).
+ESTIMATOR_SOURCES = ("true_state", "estimate")
+
+
+@dataclasses.dataclass
+class EncoderConfig:
+    """Winch encoders (`WinchEncoders`): `counts_per_turn` N (the reel's radius is
+    `plant.reel_radius`, so one count is Δ = 2π r / N of cable), read every `period` s (0:
+    continuously), with a length noise of standard deviation `noise` (m; needs `period` > 0),
+    seeded `seed`. The default, 4096 counts (12 bits) on a 0.1 m reel, resolves 0.15 mm."""
+
+    counts_per_turn: float = 4096.0
+    period: float = 0.001
+    noise: float = 0.0
+    seed: int = 0
+
+    def validate(self) -> None:
+        positive_number(self.counts_per_turn, "sensors.encoders.counts_per_turn", "counts")
+        finite_number(self.period, "sensors.encoders.period", "s; 0 reads continuously", 0.0)
+        finite_number(self.noise, "sensors.encoders.noise", "m", 0.0)
+        if self.noise > 0.0 and self.period == 0.0:
+            raise InputError(f"sensors.encoders.noise = {self.noise!r}: needs sampled encoders "
+                             "(sensors.encoders.period > 0)")
+
+
+@dataclasses.dataclass
+class LoadCellConfig:
+    """Load cells at the pulleys (`LoadCells`), `enabled` or not: read every `period` s with a
+    `bias` (N, 1 or 12 values) and a Gaussian `noise` (N, standard deviation), seeded `seed`;
+    a `sensor_drift` fault's drift adds to what they read."""
+
+    enabled: bool = False
+    period: float = 0.001
+    noise: float = 0.0
+    bias: List[float] = dataclasses.field(default_factory=lambda: [0.0])
+    seed: int = 1
+
+    def validate(self, num_cables: int) -> None:
+        finite_number(self.period, "sensors.load_cells.period", "s", 0.0, strict=True)
+        finite_number(self.noise, "sensors.load_cells.noise", "N", 0.0)
+        vector(self.bias, "sensors.load_cells.bias", num_cables, "N")
+
+
+@dataclasses.dataclass
+class PoseSensorConfig:
+    """An external pose sensor (`PoseSensor`, a laser tracker say), `enabled` or not: the pose
+    every `period` s with Gaussian noise `position_noise` (m) and `orientation_noise` (rad),
+    seeded `seed`. The defaults: 10 Hz, 0.1 mm and 0.1 mrad."""
+
+    enabled: bool = False
+    period: float = 0.1
+    position_noise: float = 1.0e-4
+    orientation_noise: float = 1.0e-4
+    seed: int = 2
+
+    def validate(self) -> None:
+        finite_number(self.period, "sensors.pose_sensor.period", "s", 0.0, strict=True)
+        finite_number(self.position_noise, "sensors.pose_sensor.position_noise", "m", 0.0)
+        finite_number(self.orientation_noise, "sensors.pose_sensor.orientation_noise", "rad",
+                      0.0)
+
+
+@dataclasses.dataclass
+class SensorsConfig:
+    """What the robot measures: `encoders`, `load_cells`, `pose_sensor`."""
+
+    encoders: EncoderConfig = dataclasses.field(default_factory=EncoderConfig)
+    load_cells: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
+    pose_sensor: PoseSensorConfig = dataclasses.field(default_factory=PoseSensorConfig)
+
+    def validate(self, num_cables: int) -> None:
+        for name, kind in (("encoders", EncoderConfig), ("load_cells", LoadCellConfig),
+                           ("pose_sensor", PoseSensorConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(f"sensors.{name} = {getattr(self, name)!r}: must be a "
+                                 f"{kind.__name__}")
+        self.encoders.validate()
+        self.load_cells.validate(num_cables)
+        self.pose_sensor.validate()
+
+
+@dataclasses.dataclass
+class EstimatorConfig:
+    """What the controller and the allocator see: `source` "true_state" (the plant's state, the
+    paper's assumption) or "estimate" (`StateEstimator`: forward kinematics of the encoders and
+    an observer of bandwidth `bandwidth` ω_f, rad/s, and damping `damping` ζ_f, using the
+    controller's model; rigid plant only). `tolerance` (m; None: one encoder count plus four
+    noise deviations): the largest cable-length residual forward kinematics accepts."""
+
+    source: str = "true_state"
+    bandwidth: float = 200.0
+    damping: float = 1.0
+    tolerance: Optional[float] = None
+
+    def validate(self) -> None:
+        one_of(self.source, "estimator.source", ESTIMATOR_SOURCES)
+        finite_number(self.bandwidth, "estimator.bandwidth", "rad/s", 0.0, strict=True)
+        finite_number(self.damping, "estimator.damping", "1", 0.0, strict=True)
+        if self.tolerance is not None:
+            positive_number(self.tolerance, "estimator.tolerance", "m")
+
+
 @dataclasses.dataclass
 class FaultConfig:
     """One injected fault (`c4drake.systems.cable_faults.CableFaults`), on cable `cable` (a name
@@ -321,7 +424,9 @@ class Scenario:
     `duration` (s; None: the trajectory's own duration, one period for the circle).
     `log_period` (s): the loggers sample every `log_period` seconds (0: every integrator
     step — memory then grows with the number of steps). `faults`: injected cable faults
-    (`FaultConfig`), rigid plant only.
+    (`FaultConfig`), rigid plant only. `sensors`: what the robot measures (`SensorsConfig`);
+    `estimator`: whether the controller sees the true state or the estimate
+    (`EstimatorConfig`; default the true state).
     """
 
     geometry: C4Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -334,6 +439,8 @@ class Scenario:
     initial_position: Optional[list[float]] = None
     log_period: float = 0.01
     faults: List[FaultConfig] = dataclasses.field(default_factory=list)
+    sensors: SensorsConfig = dataclasses.field(default_factory=SensorsConfig)
+    estimator: EstimatorConfig = dataclasses.field(default_factory=EstimatorConfig)
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -358,6 +465,28 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        self._validate_sensing()
+
+    def _validate_sensing(self) -> None:
+        for name, kind in (("sensors", SensorsConfig), ("estimator", EstimatorConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(f"{name} = {getattr(self, name)!r}: must be a {kind.__name__}")
+        self.sensors.validate(self.geometry.num_cables)
+        self.estimator.validate()
+        if self.estimator.source == "estimate" and self.plant.model != "rigid":
+            raise InputError(f"estimator.source = 'estimate': needs plant.model 'rigid' (got "
+                             f"{self.plant.model!r}; the encoders of elastic cables read "
+                             "unstretched lengths)")
+
+    def encoder_resolution(self) -> float:
+        """Δ = 2π r / N, the cable length of one encoder count (m)."""
+        return encoder_resolution(self.plant.reel_radius, self.sensors.encoders.counts_per_turn)
+
+    def estimator_tolerance(self) -> float:
+        """`estimator.tolerance`, or one encoder count plus four noise deviations (m)."""
+        if self.estimator.tolerance is not None:
+            return float(self.estimator.tolerance)
+        return self.encoder_resolution() + 4.0 * self.sensors.encoders.noise
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):

@@ -14,7 +14,7 @@ from pydrake.systems.framework import EventStatus
 from c4drake.builders import ClosedLoop, build_closed_loop, set_start_state
 from c4drake.errors import InputError
 from c4drake.io import Interrupted, held_interrupts, pending_interrupt, take_interrupt
-from c4drake.results import Event, SimulationResult, log_events, slack_events
+from c4drake.results import SENSING_SIGNALS, Event, SimulationResult, log_events, slack_events
 from c4drake.rigid_body import ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY
 from c4drake.scenario import Scenario
 from c4drake.tensions import STATUS_NAMES
@@ -191,6 +191,7 @@ def _collect(loop: ClosedLoop, scenario: Scenario, context, wall_time, num_steps
         num_steps=num_steps,
         applied_tensions=applied,
         measured_tensions=data.get("measured_tensions", applied),
+        signals={name: data[name] for name in SENSING_SIGNALS if name in data},
         events=log_events(t, commanded, applied, status, shortfall, scenario.allocator.t_max,
                           scenario.geometry.cable_names, scenario.faults),
     )

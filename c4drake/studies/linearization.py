@@ -71,6 +71,9 @@ class Regulator:
     #: the faults scheduled by then are active (`CableFaults.StartFaults`).
     faults: object = None
     time: float = 0.0
+    #: The `StateEstimator` between the plant and the controller (`estimator.source`
+    #: "estimate"), else None.
+    estimator: object = None
     _autodiff: tuple = None
 
     def autodiff(self):
@@ -114,8 +117,10 @@ def build_regulator(scenario: Scenario, position, gains=None, time=0.0) -> Regul
     diagram = builder.Build()
     diagram.set_name("c4_regulator")
     faults = diagram.GetSubsystemByName("cable_faults") if scenario.faults else None
+    estimator = (diagram.GetSubsystemByName("state_estimator")
+                 if scenario.estimator.source == "estimate" else None)
     return Regulator(diagram, plant, controller, allocator, setpoint, p, faults,
-                     finite_number(time, "time", "s", 0.0))
+                     finite_number(time, "time", "s", 0.0), estimator)
 
 
 def _rest_state(regulator: Regulator, context) -> None:
@@ -124,6 +129,10 @@ def _rest_state(regulator: Regulator, context) -> None:
     plant, p = regulator.plant, regulator.position
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetState(plant_context, p)
+    estimator = regulator.estimator
+    if estimator is not None:
+        estimator.SetEstimate(estimator.GetMyMutableContextFromRoot(context),
+                              plant.GetOutputPort("ee_state").Eval(plant_context))
     wrench = regulator.controller.GetOutputPort("desired_wrench").Eval(
         regulator.controller.GetMyContextFromRoot(context))
     set_rest_state(plant, regulator.allocator, plant_context, p, wrench)
@@ -414,6 +423,9 @@ def linearize_closed_loop(scenario: Scenario, position, gains=None, period=None,
     """
     period = scenario.controller.period if period is None else float(period)
     if period != 0.0:
+        if scenario.estimator.source == "estimate":
+            raise InputError("estimator.source = 'estimate': a sampled loop with the estimator "
+                             "cannot be linearised here (set controller.period to 0)")
         if scenario.faults:
             raise InputError("faults: a sampled loop with faults cannot be linearised here "
                              "(set controller.period to 0, or remove the faults)")
@@ -449,8 +461,9 @@ class ClosedLoopLinearizer:
 
     That needs a plant whose physics do not depend on where it was built: the rigid plant.
     The elastic plant's dashpots c_k are fixed by the cable lengths at its reference position,
-    and a sampled loop (`period` > 0) is assembled from pieces (`OperatingPoint`); both go
-    through `linearize_closed_loop` at every point.
+    the encoders of a loop with the estimator are zeroed there, and a sampled loop
+    (`period` > 0) is assembled from pieces (`OperatingPoint`); these go through
+    `linearize_closed_loop` at every point.
     """
 
     def __init__(self, scenario: Scenario, gains=None, period=None):
@@ -459,7 +472,8 @@ class ClosedLoopLinearizer:
         self.period = scenario.controller.period if period is None else float(period)
         self.regulator = build_regulator(scenario, scenario.start_position(), gains)
         self.reuses_diagram = (self.period == 0.0
-                               and not self.regulator.plant.cable.built_for_reference)
+                               and not self.regulator.plant.cable.built_for_reference
+                               and self.regulator.estimator is None)
         if not self.reuses_diagram:
             return
         diagram = self.regulator.diagram

@@ -1,0 +1,99 @@
+"""WinchEncoders: the twelve winch encoders, read as cable lengths (`c4drake.sensing`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from c4drake.errors import InputError
+from c4drake.sensing import encoder_counts, encoder_resolution, quantized_lengths, sample_noise
+from c4drake.validation import finite_number
+
+
+@TemplateSystem.define("WinchEncoders_", T_list=(float, AutoDiffXd))
+def WinchEncoders_(T):
+
+    class Impl(LeafSystem_[T]):
+        """Encoders of `counts_per_turn` counts on reels of radius `reel_radius`, zeroed at the
+        home lengths `home_lengths` (m): what the winches tell of their cable lengths.
+
+        @system
+        name: WinchEncoders
+        input_ports:
+        - cable_lengths
+        output_ports:
+        - measured_lengths
+        - winch_angles
+        @endsystem
+
+        `measured_lengths` = ℓ_h + Δ round((ℓ + n − ℓ_h) / Δ), Δ = 2π r / N (`quantized_lengths`),
+        with n a length noise of standard deviation `noise` (m: reel and cable errors beyond the
+        counts); `winch_angles` = 2π count / N = (ℓ̃ − ℓ_h) / r (rad). `period` > 0: read
+        every `period` s and held (discrete state), the noise drawn per reading (`sample_noise`, seeded `seed`);
+        `period` = 0: read continuously (no noise), as the linearisation takes it.
+        """
+
+        def _construct(self, home_lengths, reel_radius, counts_per_turn, period=0.0, noise=0.0,
+                       seed=0, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._home = np.array(home_lengths, dtype=float).reshape(-1)
+            m = self._home.size
+            self._reel_radius, self._counts_per_turn = float(reel_radius), float(counts_per_turn)
+            self._resolution = encoder_resolution(reel_radius, counts_per_turn)
+            self._period = finite_number(period, "sensors.encoders.period", "s", 0.0)
+            self._noise = finite_number(noise, "sensors.encoders.noise", "m", 0.0)
+            self._seed = int(seed)
+            if self._noise > 0.0 and self._period == 0.0:
+                raise InputError(f"sensors.encoders.noise = {noise!r}: needs sampled encoders "
+                                 "(sensors.encoders.period > 0)")
+            self._input = self.DeclareVectorInputPort("cable_lengths", m)
+            if self._period > 0.0:
+                self._state = self.DeclareDiscreteState(np.zeros(m))
+                self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+                self.DeclareInitializationDiscreteUpdateEvent(self._update)
+                tickets = {self.xd_ticket()}
+            else:
+                tickets = {self._input.ticket()}
+            self.DeclareVectorOutputPort("measured_lengths", m, self._calc_lengths,
+                                         prerequisites_of_calc=tickets)
+            self.DeclareVectorOutputPort("winch_angles", m, self._calc_angles,
+                                         prerequisites_of_calc=tickets)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._home, other._reel_radius, other._counts_per_turn,
+                            other._period, other._noise, other._seed, converter=converter)
+
+        @property
+        def resolution(self) -> float:
+            """Δ, the cable length of one count (m)."""
+            return self._resolution
+
+        def _counts(self, lengths):
+            return encoder_counts(lengths, self._home, self._resolution)
+
+        def _update(self, context, discrete_state):
+            lengths = self._input.Eval(context)
+            k = round(context.get_time() / self._period)
+            noisy = lengths + sample_noise(self._seed, k, self._noise, self._home.size)
+            counts = self._counts(noisy)
+            discrete_state.set_value(self._state, counts if T is float else
+                                     np.array([T(c) for c in counts]))
+
+        def _measured(self, context):
+            if self._period > 0.0:
+                counts = context.get_discrete_state(self._state).CopyToVector()
+                return self._home + self._resolution * counts
+            return quantized_lengths(self._input.Eval(context), self._home, self._resolution)
+
+        def _calc_lengths(self, context, output):
+            output.SetFromVector(self._measured(context))
+
+        def _calc_angles(self, context, output):
+            output.SetFromVector((self._measured(context) - self._home) / self._reel_radius)
+
+    return Impl
+
+
+WinchEncoders = WinchEncoders_[None]
