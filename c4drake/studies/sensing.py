@@ -1,0 +1,104 @@
+"""The closed loop driven by what a real C4 measures: forward kinematics' sensitivity to cable-
+length errors over the workspace, the tracking error with the estimator in the loop against the
+true-state loop, and the poles of the linearised loop with the estimator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from c4drake.kinematics import worst_case_position_error
+from c4drake.scenario import Scenario
+from c4drake.simulation import simulate
+from c4drake.studies.linearization import linearize_closed_loop
+
+
+def worst_case_gains(geometry, positions) -> np.ndarray:
+    """max ‖δP‖ per unit bound on every cable's length error (m/m, i.e. mm per mm) at each of
+    the (N, 3) `positions` (orientation zero; `worst_case_position_error`)."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    return np.array([worst_case_position_error(geometry, p, 1.0) for p in positions])
+
+
+@dataclasses.dataclass
+class SensitivityMap:
+    """`gains` (N,) of `worst_case_gains` at `positions` (N, 3); `worst` the index of the
+    largest."""
+
+    positions: np.ndarray
+    gains: np.ndarray
+
+    @property
+    def worst(self) -> int:
+        return int(np.argmax(self.gains))
+
+    def summary(self) -> str:
+        p = self.positions[self.worst]
+        return (f"worst-case position error per mm of cable-length error: "
+                f"{self.gains.min():.3g} … {self.gains.max():.3g} mm/mm, worst at "
+                f"({p[0]:.3g}, {p[1]:.3g}, {p[2]:.3g}) m")
+
+
+def sensitivity_map(geometry, x, y, z) -> SensitivityMap:
+    """`worst_case_gains` on the grid x × y × z (1-D arrays, m)."""
+    grid = np.stack(np.meshgrid(x, y, z, indexing="ij"), axis=-1).reshape(-1, 3)
+    return SensitivityMap(grid, worst_case_gains(geometry, grid))
+
+
+def with_estimator(scenario: Scenario, counts_per_turn=None, noise=None, bandwidth=None,
+                   period=None) -> Scenario:
+    """`scenario` with `estimator.source` "estimate" and the encoder resolution, noise (m),
+    sampling period (s) and observer bandwidth (rad/s) given (others unchanged)."""
+    encoders = scenario.sensors.encoders
+    changes = {k: v for k, v in (("counts_per_turn", counts_per_turn), ("noise", noise),
+                                 ("period", period)) if v is not None}
+    sensors = dataclasses.replace(scenario.sensors,
+                                  encoders=dataclasses.replace(encoders, **changes))
+    estimator = dataclasses.replace(scenario.estimator, source="estimate",
+                                    **({} if bandwidth is None else {"bandwidth": bandwidth}))
+    result = dataclasses.replace(scenario, sensors=sensors, estimator=estimator)
+    result.validate()
+    return result
+
+
+@dataclasses.dataclass
+class TrackingRow:
+    """One run: its label, peak and RMS position error (m) over the run, and the estimate's peak
+    position error (m; NaN for the true-state loop)."""
+
+    label: str
+    peak_error: float
+    rms_error: float
+    estimate_error: float
+
+
+def tracking_errors(result) -> TrackingRow:
+    e = np.linalg.norm(result.position_error(), axis=1)
+    estimate = result.signals.get("estimated_state")
+    estimate_error = (np.nan if estimate is None else
+                      float(np.max(np.linalg.norm(estimate[:, :3] - result.position, axis=1))))
+    return TrackingRow("", float(e.max()), float(np.sqrt(np.mean(e**2))), estimate_error)
+
+
+def tracking_study(scenario: Scenario, settings) -> list[TrackingRow]:
+    """The true-state loop of `scenario`, then the estimator's loop for each of `settings`
+    (dicts of `with_estimator`'s keywords), each simulated over the scenario's duration."""
+    rows = []
+    for label, config in [("true state", None)] + [
+            (", ".join(f"{k} {v:g}" for k, v in s.items()), s) for s in settings]:
+        run = scenario if config is None else with_estimator(scenario, **config)
+        row = tracking_errors(simulate(run))
+        row.label = label
+        rows.append(row)
+    return rows
+
+
+def estimator_poles(scenario: Scenario, position) -> np.ndarray:
+    """The poles of the regulating loop at `position` with the estimator in the loop
+    (`estimator.source` "estimate", continuous encoders and control), sorted by real part."""
+    estimating = scenario if scenario.estimator.source == "estimate" else with_estimator(
+        scenario)
+    poles = np.linalg.eigvals(linearize_closed_loop(estimating, position, period=0.0).A())
+    return poles[np.argsort(poles.real)]
