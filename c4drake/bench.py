@@ -33,7 +33,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6")
 _SEED = 20260808
 
 
@@ -818,11 +818,97 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
+# W6 forward kinematics
+# ---------------------------------------------------------------------------------------------
+
+def tracking_poses(quick=False, rate=1000.0):
+    """The paper's circle (radius 15 m at z = 3 m, 60 s a lap, full speed 1.57 m/s) sampled at
+    `rate` Hz, with a small wobble of the orientation (≤ 0.01 rad): [(p, R)]."""
+    from pydrake.math import RollPitchYaw
+
+    n = 200 if quick else 5_000
+    t = np.arange(n) / rate
+    angle = 2.0 * np.pi * t / 60.0
+    positions = np.column_stack([15.0 * np.cos(angle), 15.0 * np.sin(angle), np.full(n, 3.0)])
+    rpy = 0.01 * np.column_stack([np.sin(2.0 * t), np.cos(3.0 * t), np.sin(5.0 * t)])
+    return [(p, RollPitchYaw(a).ToRotationMatrix().matrix()) for p, a in zip(positions, rpy)]
+
+
+def _scipy_forward_kinematics(geometry):
+    """scipy's `least_squares` (Levenberg–Marquardt, finite-difference Jacobian, tolerances
+    1e-15) on L(P, R) − ℓ over (P, roll-pitch-yaw), warm-started from the previous answer."""
+    from pydrake.math import RollPitchYaw
+    from scipy.optimize import least_squares
+
+    def solve(lengths, x0):
+        def residual(x):
+            return geometry.cable_lengths(x[:3], RollPitchYaw(x[3:]).ToRotationMatrix().matrix()) \
+                - lengths
+        return least_squares(residual, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    return solve
+
+
+def w6_forward_kinematics(quick=False) -> Workload:
+    """W6: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
+    paper's circle at 1 kHz from the previous sample's pose, against scipy's `least_squares`."""
+    from c4drake.geometry import C4Geometry
+    from c4drake.kinematics import forward_kinematics
+
+    geometry = C4Geometry()
+    poses = tracking_poses(quick)
+    lengths = [geometry.cable_lengths(p, R) for p, R in poses]
+    workload = Workload("W6", f"forward kinematics ({len(poses)} poses at 1 kHz on the circle, "
+                              "item = one solve)")
+    ours = "c4drake forward_kinematics, warm"
+    previous = [forward_kinematics(geometry, lengths[0], guess=poses[0][0])]
+
+    def solve(k):
+        previous[0] = forward_kinematics(geometry, lengths[k], guess=previous[0])
+        return previous[0]
+
+    results = _measure(workload, ours, "solve", solve, range(1, len(poses)), warmup=0)
+    error = max(float(np.linalg.norm(r.position - poses[k + 1][0]))
+                for k, r in enumerate(results))
+    workload.row(ours).notes = (f"max position error {error:.2g} m, "
+                                f"{max(r.iterations for r in results)} iterations at most")
+    workload.checks["max_position_error"] = error
+    workload.checks["all_ok"] = all(r.status == "ok" for r in results)
+    peer = "scipy least_squares (LM), warm"
+    if _have("scipy"):
+        from pydrake.math import RollPitchYaw, RotationMatrix
+
+        scipy_solve = _scipy_forward_kinematics(geometry)
+        x = [np.r_[poses[0][0], RollPitchYaw(RotationMatrix(poses[0][1])).vector()]]
+
+        def theirs(k):
+            x[0] = scipy_solve(lengths[k], x[0])
+            return x[0]
+
+        answers = _measure(workload, peer, "solve", theirs, range(1, len(poses)),
+                           baseline=True, warmup=0)
+        difference = max(float(np.linalg.norm(a[:3] - r.position))
+                         for a, r in zip(answers, results))
+        workload.row(peer).notes = f"max |P − P_c4drake| {difference:.2g} m"
+        workload.checks[peer] = {"max_position_difference": difference}
+        workload.compare(ours, [peer])
+    else:
+        _missing(workload, peer, "scipy")
+    median = workload.row(ours).median
+    workload.targets.append(Target("≤ 50 µs warm", median <= 50e-6,
+                                   f"median {median * 1e6:.1f} µs"))
+    ratio = workload.row(ours).ratios.get(peer)
+    if ratio is not None:
+        workload.targets.append(Target("≥ 10× faster than scipy least_squares", ratio <= 0.1,
+                                       f"ratio {ratio:.3f}"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
 # Running and reporting
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_forward_kinematics}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

@@ -148,3 +148,11 @@ def test_unknown_workload_is_an_input_error():
 def test_command_rejects_a_bad_only():
     with pytest.raises(InputError, match="--only"):
         command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
+
+
+def test_w6_forward_kinematics_agrees_with_scipy(quick_run):
+    w6 = _workload(quick_run[1], "W6")
+    assert w6["checks"]["all_ok"] and w6["checks"]["max_position_error"] < 1e-9
+    peer = w6["checks"].get("scipy least_squares (LM), warm")
+    if peer is not None:
+        assert peer["max_position_difference"] < 1e-9
