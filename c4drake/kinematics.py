@@ -23,11 +23,16 @@ from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMa
 
 from c4drake.errors import InputError
 from c4drake.geometry import cyclic_rows
+from c4drake.statics import PAPER_MASS, required_wrench
 
 #: Statuses of `forward_kinematics`.
 OK, SLACK, INCONSISTENT, NOT_CONVERGED = "ok", "slack", "inconsistent", "not_converged"
 #: Default largest |L_k(pose) − ℓ_k| (m) for the lengths to count as consistent.
 DEFAULT_TOLERANCE = 1e-6
+#: Default largest |T_k(pose) − T̃_k| (N) for measured tensions to count as consistent.
+DEFAULT_TENSION_TOLERANCE = 1e-3
+#: The sagging-cable fit's wrench balance counts as met below this fraction of |w| (N, N·m).
+WRENCH_RTOL = 1e-9
 #: Gauss–Newton stops after a step below this (m, and rad × 1 m); converging quadratically, the
 #: error left is then of the order of STEP_TOLERANCE² / (the shortest cable), ≈ 1e-13 m.
 STEP_TOLERANCE = 1e-6
@@ -62,7 +67,10 @@ class ForwardKinematics:
 
     @property
     def max_residual(self) -> float:
-        return float(np.max(np.abs(_values(self.residual)[~self.slack]), initial=0.0))
+        residual = _values(self.residual)
+        if residual.shape == self.slack.shape:
+            residual = residual[~self.slack]
+        return float(np.max(np.abs(residual), initial=0.0))
 
     @property
     def rpy(self) -> np.ndarray:
@@ -221,7 +229,9 @@ def _arrays(geometry):
 
 
 def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
-                       tolerance=DEFAULT_TOLERANCE, max_iterations=50) -> ForwardKinematics:
+                       tolerance=DEFAULT_TOLERANCE, max_iterations=50, wrench=None,
+                       tensions=None, tension_tolerance=DEFAULT_TENSION_TOLERANCE
+                       ) -> ForwardKinematics:
     """The end-effector pose whose cable lengths L_k(P, R) = ‖a_k − P − R b_k‖ are
     `cable_lengths` ℓ (m, one per cable in cable order; float, or AutoDiffXd for the pose's
     derivatives), by Levenberg–Marquardt (`gauss_newton`) from `guess`: a `ForwardKinematics`
@@ -231,10 +241,16 @@ def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
     If the least-squares pose leaves a residual beyond `tolerance` (m), the cables longest over
     their chords are taken as slack one by one while at least `MIN_TAUT` remain: status `SLACK`
     if the taut ones then fit, else `INCONSISTENT` (the least-squares pose of all cables, not to be
-    used as the pose). `cable`: None for straight (rigid) cables.
+    used as the pose).
+
+    `cable`: None for straight cables (rigid, or stretched lengths); an `ElasticCatenary` for
+    cables with weight and elasticity: `cable_lengths` are then the unstretched lengths L0 the
+    winches pay out (`sagging_forward_kinematics`, with `wrench`, `tensions` and
+    `tension_tolerance`).
     """
     if cable is not None:
-        raise InputError(f"cable = {cable!r}: only None (straight cables) is supported")
+        return sagging_forward_kinematics(geometry, cable_lengths, cable, guess, wrench,
+                                          tensions, tension_tolerance, max_iterations)
     anchors, body, anchors5, body_t = _arrays(geometry)
     m = len(anchors)
     lengths_in = np.asarray(cable_lengths)
@@ -298,3 +314,105 @@ def worst_case_position_error(geometry, position, length_error, rotation=None) -
     √Σ_i (Σ_k |G_ik|)² (the norm of the per-axis worst cases, an upper bound, exact per axis)."""
     G = length_sensitivity(geometry, position, rotation)[:3]
     return float(length_error * np.sqrt(((np.abs(G).sum(axis=1)) ** 2).sum()))
+
+
+def skew(v) -> np.ndarray:
+    """[v]×, the cross-product matrix of each (..., 3) vector: [v]× u = v × u."""
+    v = np.asarray(v, dtype=float)
+    S = np.zeros(v.shape + (3,))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return S
+
+
+def catenary_wrench(geometry, rope, unstretched_lengths, p, R, guess=None):
+    """The cables' wrench on the end-effector about P, [Σ f_k ; Σ r_k × f_k], with each cable an
+    elastic catenary of unstretched length L0_k from its attachment P + R b_k to its pulley;
+    its derivative with respect to (P, φ) (6 × 6, δφ a small rotation in {B}), the pulley
+    tensions and their derivative (m × 6), and the catenary solution (float).
+
+    With d a_k = dP − [r_k]× δφ and K_k = −∂f_k/∂a_k (the rope's stiffness):
+    df_k = −K_k d a_k, d(r_k × f_k) = [f_k]× [r_k]× δφ + [r_k]× df_k."""
+    arms = geometry.body_points() @ R.T
+    solution = rope.solve(p + arms, geometry.anchor_points(), unstretched_lengths, guess)
+    f = solution.force_on_start
+    K = solution.stiffness
+    arm_skew = skew(arms)
+    d_start = np.concatenate([np.broadcast_to(np.eye(3), K.shape), -arm_skew], axis=2)
+    df = -K @ d_start                                                     # (m, 3, 6)
+    dM = arm_skew @ df
+    dM[:, :, 3:] += skew(f) @ arm_skew
+    wrench = np.concatenate([f.sum(axis=0), np.cross(arms, f).sum(axis=0)])
+    jacobian = np.concatenate([df.sum(axis=0), dM.sum(axis=0)])
+    g = solution.d_tension_at_end_d_start                                 # (m, 3)
+    d_tension = np.concatenate([g, np.cross(arms, g)], axis=1)
+    return wrench, jacobian, solution.tension_at_end, d_tension, solution
+
+
+def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, wrench=None,
+                               tensions=None, tension_tolerance=DEFAULT_TENSION_TOLERANCE,
+                               max_iterations=50) -> ForwardKinematics:
+    """Elasto-geometric forward kinematics: the pose at which cables of unstretched lengths
+    `unstretched_lengths` L0 (m, what the winch encoders give), hanging as the elastic catenaries
+    of `rope` (`ElasticCatenary`), hold the end-effector in static equilibrium (eq. 3 with the
+    catenaries' forces): Σ f_k = w_f, Σ r_k × f_k = w_M for the wrench `wrench` w the cables
+    must supply (default `required_wrench` of the paper's 1000 N end-effector). Six equations
+    for the six coordinates, solved by Levenberg–Marquardt from `guess` (as
+    `forward_kinematics`; default the straight-cable pose of the lengths L0).
+
+    `tensions` (N, optional: the load cells at the pulleys) adds the residuals T_k − T̃_k,
+    weighted by 1 / `tension_tolerance` against the balance's 1 / (`WRENCH_RTOL` |w|): status
+    `INCONSISTENT` where they cannot all be met within `tension_tolerance`. The `residual` is
+    the balance's (6: N, N·m), then the tensions' (m, N)."""
+    m = geometry.num_cables
+    L0 = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
+    if L0.shape != (m,) or not np.all(np.isfinite(L0)) or L0.min() <= 0.0:
+        raise InputError(f"cable_lengths = {np.round(L0, 6).tolist()}: must be {m} positive, "
+                         "finite unstretched lengths (m), in cable order")
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    measured = None if tensions is None else np.asarray(tensions, dtype=float).reshape(-1)
+    if measured is not None and (measured.shape != (m,) or not np.all(np.isfinite(measured))):
+        raise InputError(f"tensions = {tensions!r}: must be {m} finite tensions (N)")
+    scale = WRENCH_RTOL * max(float(np.linalg.norm(w)), 1.0)
+    if guess is None:
+        straight = forward_kinematics(geometry, L0)
+        p, R = straight.position, straight.rotation
+    else:
+        p, R = _guess_pose(guess, geometry.anchor_points(), geometry.body_points(), L0)
+
+    def fit(p, R, rope_guess):
+        balance, J, T, dT, solution = catenary_wrench(geometry, rope, L0, p, R, rope_guess)
+        r, A = (balance - w) / scale, J / scale
+        if measured is not None:
+            r = np.concatenate([r, (T - measured) / tension_tolerance])
+            A = np.vstack([A, dT / tension_tolerance])
+        return r, A, np.concatenate([balance - w, [] if measured is None else T - measured]), \
+            solution.guess
+
+    lam, converged = 0.0, False
+    r, A, residual, rope_guess = fit(p, R, None)
+    cost = float(r @ r)
+    for iterations in range(1, max_iterations + 1):
+        AA = A.T @ A
+        if lam > 0.0:
+            AA[_DIAGONAL] *= 1.0 + lam
+        step = -np.linalg.solve(AA, A.T @ r)
+        p_new, R_new = p + step[:3], rotate(step[3:].tolist(), R)
+        trial = fit(p_new, R_new, rope_guess)
+        if float(trial[0] @ trial[0]) <= cost or float(step @ step) < 1e-24:
+            p, R, (r, A, residual, rope_guess) = p_new, R_new, trial
+            cost = float(r @ r)
+            if float(step @ step) < (1e-3 * STEP_TOLERANCE) ** 2:
+                converged = True
+                break
+            lam = 0.0 if lam < 1e-6 else lam / 10.0
+        else:
+            lam = 1e-3 if lam == 0.0 else 10.0 * lam
+            if lam > 1e12:
+                break
+    fits = (np.abs(residual[:6]).max() <= 1e3 * scale
+            and (measured is None or np.abs(residual[6:]).max() <= tension_tolerance))
+    status = NOT_CONVERGED if not converged else (OK if fits else INCONSISTENT)
+    return ForwardKinematics(p, R, residual, status, iterations, np.zeros(m, dtype=bool),
+                             tension_tolerance)
+

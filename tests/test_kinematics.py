@@ -6,10 +6,12 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import RollPitchYaw
 
+from c4drake.cables import ElasticCatenary
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
-from c4drake.kinematics import (INCONSISTENT, OK, SLACK, forward_kinematics, length_sensitivity,
-                                rotate, worst_case_position_error)
+from c4drake.kinematics import (INCONSISTENT, OK, SLACK, catenary_wrench, forward_kinematics,
+                                length_sensitivity, rotate, worst_case_position_error)
+from c4drake.studies.sensing import sagging_lengths
 
 GEOMETRY = C4Geometry()
 
@@ -145,3 +147,52 @@ def test_worst_case_position_error_bounds_random_length_errors():
     errors = [np.linalg.norm(G @ rng.choice([-1e-3, 1e-3], 12)) for _ in range(500)]
     assert max(errors) <= bound
     assert max(errors) > 0.3 * bound
+
+
+# --- Sagging, stretching cables: the elasto-geometric forward kinematics ----------------------
+
+#: An 8 mm steel wire rope: 0.25 kg/m, EA ≈ 2.9 MN.
+ROPE = ElasticCatenary(weight_per_length=2.45, axial_stiffness=2.92e6)
+
+
+def test_sagging_forward_kinematics_recovers_the_pose_from_unstretched_lengths():
+    """Lengths built for equilibrium at a pose (the catenaries' L0 by Gauss–Newton on the wrench
+    balance with ∂f/∂L0) give back that pose from a guess 1 m and 5° off, to 1e-6 m."""
+    rng = np.random.default_rng(4)
+    for p, R in random_poses(6, seed=8, max_angle=0.05):
+        p = p * np.array([0.75, 0.75, 0.85]) + np.array([0.0, 0.0, 2.0])
+        L0, solution = sagging_lengths(GEOMETRY, ROPE, p, R)
+        assert solution.sag.max() > 0.5                        # the cables do sag
+        guess = (p + unit(rng), rotate(np.deg2rad(5.0) * unit(rng), R))
+        fk = forward_kinematics(GEOMETRY, L0, guess=guess, cable=ROPE)
+        assert fk.status == OK
+        assert np.linalg.norm(fk.position - p) < 1e-6
+        assert rotation_angle(fk.rotation, R) < 1e-6
+        rigid = forward_kinematics(GEOMETRY, L0, guess=p)
+        assert not rigid.ok                                    # the rigid model says it fails
+        assert np.linalg.norm(rigid.position - p) > 0.05       # and would be far off
+
+
+def test_sagging_forward_kinematics_checks_measured_tensions():
+    p = np.array([4.0, -6.0, 15.0])
+    L0, solution = sagging_lengths(GEOMETRY, ROPE, p)
+    measured = solution.tension_at_end.copy()
+    fk = forward_kinematics(GEOMETRY, L0, guess=p + 0.5, cable=ROPE, tensions=measured)
+    assert fk.status == OK and np.linalg.norm(fk.position - p) < 1e-6
+    measured[3] += 50.0
+    assert forward_kinematics(GEOMETRY, L0, guess=p, cable=ROPE,
+                              tensions=measured).status == INCONSISTENT
+
+
+def test_catenary_wrench_derivative_against_central_differences():
+    p, R = np.array([-3.0, 5.0, 20.0]), RollPitchYaw([0.02, 0.01, -0.03]).ToRotationMatrix().matrix()
+    L0, _ = sagging_lengths(GEOMETRY, ROPE, p, R)
+    _, J, _, dT, _ = catenary_wrench(GEOMETRY, ROPE, L0, p, R)
+    h = 1e-6
+    for i in range(6):
+        step = np.zeros(6)
+        step[i] = h
+        plus = catenary_wrench(GEOMETRY, ROPE, L0, p + step[:3], rotate(step[3:], R))
+        minus = catenary_wrench(GEOMETRY, ROPE, L0, p - step[:3], rotate(-step[3:], R))
+        np.testing.assert_allclose(J[:, i], (plus[0] - minus[0]) / (2 * h), rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(dT[:, i], (plus[2] - minus[2]) / (2 * h), rtol=1e-5, atol=1e-3)

@@ -1,6 +1,7 @@
 """The closed loop driven by what a real C4 measures: forward kinematics' sensitivity to cable-
 length errors over the workspace, the tracking error with the estimator in the loop against the
-true-state loop, and the poles of the linearised loop with the estimator.
+true-state loop, the poles of the linearised loop with the estimator, and how far the rigid
+forward kinematics is off when the cables sag and stretch.
 """
 
 from __future__ import annotations
@@ -9,10 +10,13 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.kinematics import worst_case_position_error
+from c4drake.kinematics import (forward_kinematics, sagging_forward_kinematics,
+                                worst_case_position_error)
 from c4drake.scenario import Scenario
 from c4drake.simulation import simulate
+from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.studies.linearization import linearize_closed_loop
+from c4drake.tensions import TensionQP
 
 
 def worst_case_gains(geometry, positions) -> np.ndarray:
@@ -102,3 +106,61 @@ def estimator_poles(scenario: Scenario, position) -> np.ndarray:
         scenario)
     poles = np.linalg.eigvals(linearize_closed_loop(estimating, position, period=0.0).A())
     return poles[np.argsort(poles.real)]
+
+
+def sagging_lengths(geometry, rope, position, rotation=None, wrench=None, t_min=200.0,
+                    t_max=10_000.0, tolerance=1e-9, max_iterations=50):
+    """Unstretched lengths L0 (m) for which catenary cables of `rope` hold the end-effector in
+    equilibrium at the pose (`position`, `rotation`): from the straight-cable QP tensions
+    (`TensionQP` within [t_min, t_max], the wrench `wrench`, default the paper's 1000 N) made
+    the catenaries' start tensions (`ElasticCatenary.unstretched_length`), then Gauss–Newton
+    (minimum-norm steps, 12 lengths for 6 equations) on the balance to `tolerance` N.
+    Returns (L0, the catenary solution)."""
+    R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    p = np.asarray(position, dtype=float)
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    arms = geometry.body_points() @ R.T
+    starts, anchors = p + arms, geometry.anchor_points()
+    tensions = TensionQP(t_min, t_max).solve(geometry.jacobian(p, R), w).tensions
+    L0 = rope.unstretched_length(starts, anchors, tensions, at="start")
+    for _ in range(max_iterations):
+        solution = rope.solve(starts, anchors, L0)
+        f = solution.force_on_start
+        r = np.concatenate([f.sum(axis=0), np.cross(arms, f).sum(axis=0)]) - w
+        if np.abs(r).max() <= tolerance:
+            return L0, solution
+        dF = solution.d_force_d_length
+        L0 = L0 - np.linalg.pinv(np.vstack([dF.T, np.cross(arms, dF).T])) @ r
+    raise RuntimeError(f"no sagging equilibrium found at {p.tolist()} (|residual| "
+                       f"{np.abs(r).max():.3g} N)")
+
+
+@dataclasses.dataclass
+class SagRow:
+    """At one position: the largest sag (m), the pulley tensions' range (N), the rigid forward
+    kinematics' position error on the unstretched lengths (m) and its status, and the sagging
+    forward kinematics' error (m)."""
+
+    position: np.ndarray
+    sag: float
+    tension_range: tuple
+    rigid_error: float
+    rigid_status: str
+    sagging_error: float
+
+
+def sag_study(geometry, rope, positions, t_min=200.0) -> list[SagRow]:
+    """`SagRow`s at `positions`: what the rigid forward kinematics makes of the lengths of
+    sagging, stretching cables, and what the elasto-geometric one does."""
+    rows = []
+    for p in np.atleast_2d(positions):
+        L0, solution = sagging_lengths(geometry, rope, p, t_min=t_min)
+        rigid = forward_kinematics(geometry, L0, guess=p)
+        sagging = sagging_forward_kinematics(geometry, L0, rope, guess=p + 1.0)
+        T = solution.tension_at_end
+        rows.append(SagRow(np.asarray(p, float), float(solution.sag.max()),
+                           (float(T.min()), float(T.max())),
+                           float(np.linalg.norm(rigid.position - p)), rigid.status,
+                           float(np.linalg.norm(sagging.position - p))))
+    return rows
+
