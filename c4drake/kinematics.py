@@ -25,14 +25,16 @@ from c4drake.errors import InputError
 from c4drake.geometry import cyclic_rows
 from c4drake.statics import PAPER_MASS, required_wrench
 
-#: Statuses of `forward_kinematics`.
-OK, SLACK, INCONSISTENT, NOT_CONVERGED = "ok", "slack", "inconsistent", "not_converged"
+#: Statuses of `forward_kinematics` (`UNSTABLE`: sagging cables only).
+OK, SLACK, INCONSISTENT, NOT_CONVERGED, UNSTABLE = ("ok", "slack", "inconsistent", "not_converged",
+                                                    "unstable")
 #: Default largest |L_k(pose) − ℓ_k| (m) for the lengths to count as consistent.
 DEFAULT_TOLERANCE = 1e-6
 #: Default largest |T_k(pose) − T̃_k| (N) for measured tensions to count as consistent.
 DEFAULT_TENSION_TOLERANCE = 1e-3
 #: The sagging-cable fit's wrench balance counts as met below this fraction of |w| (N, N·m).
 WRENCH_RTOL = 1e-9
+
 #: Gauss–Newton stops after a step below this (m, and rad × 1 m); converging quadratically, the
 #: error left is then of the order of STEP_TOLERANCE² / (the shortest cable), ≈ 1e-13 m.
 STEP_TOLERANCE = 1e-6
@@ -250,7 +252,7 @@ def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
     """
     if cable is not None:
         return sagging_forward_kinematics(geometry, cable_lengths, cable, guess, wrench,
-                                          tensions, tension_tolerance, max_iterations)
+                                          tensions, tension_tolerance, 2 * max_iterations)
     anchors, body, anchors5, body_t = _arrays(geometry)
     m = len(anchors)
     lengths_in = np.asarray(cable_lengths)
@@ -349,9 +351,28 @@ def catenary_wrench(geometry, rope, unstretched_lengths, p, R, guess=None):
     return wrench, jacobian, solution.tension_at_end, d_tension, solution
 
 
+def _balance_forces(geometry, rope, L0, w, p, R, max_iterations):
+    """Newton's method on the force balance Σ f_k(P) = w_f over P alone, R held: the first stage
+    of `sagging_forward_kinematics`, which keeps the full fit from turning the end-effector into
+    another (unstable) balance from a guess far off. Returns (P, the rope's guess)."""
+    rope_guess = None
+    for _ in range(max_iterations):
+        balance, J, _, _, solution = catenary_wrench(geometry, rope, L0, p, R, rope_guess)
+        rope_guess = solution.guess
+        error = balance[:3] - w[:3]
+        step = -np.linalg.solve(J[:3, :3], error)
+        length = float(np.linalg.norm(step))
+        if length > 0.5:
+            step *= 0.5 / length
+        p = p + step
+        if length < 1e-6:
+            break
+    return p, rope_guess
+
+
 def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, wrench=None,
                                tensions=None, tension_tolerance=DEFAULT_TENSION_TOLERANCE,
-                               max_iterations=50) -> ForwardKinematics:
+                               max_iterations=100) -> ForwardKinematics:
     """Elasto-geometric forward kinematics: the pose at which cables of unstretched lengths
     `unstretched_lengths` L0 (m, what the winch encoders give), hanging as the elastic catenaries
     of `rope` (`ElasticCatenary`), hold the end-effector in static equilibrium (eq. 3 with the
@@ -363,7 +384,13 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
     `tensions` (N, optional: the load cells at the pulleys) adds the residuals T_k − T̃_k,
     weighted by 1 / `tension_tolerance` against the balance's 1 / (`WRENCH_RTOL` |w|): status
     `INCONSISTENT` where they cannot all be met within `tension_tolerance`. The `residual` is
-    the balance's (6: N, N·m), then the tensions' (m, N)."""
+    the balance's (6: N, N·m), then the tensions' (m, N).
+
+    The same lengths can balance the load at more than one pose; status `UNSTABLE` where the
+    balance found is unstable (the stiffness −sym ∂w/∂(P, φ) not positive definite: the load
+    would not stay there), so not the robot's pose. A first stage balances the forces over P
+    alone, the orientation held (`_balance_forces`). The default guess keeps the end-effector
+    level (R = I), as the C4's is by design."""
     m = geometry.num_cables
     L0 = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
     if L0.shape != (m,) or not np.all(np.isfinite(L0)) or L0.min() <= 0.0:
@@ -375,8 +402,7 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
         raise InputError(f"tensions = {tensions!r}: must be {m} finite tensions (N)")
     scale = WRENCH_RTOL * max(float(np.linalg.norm(w)), 1.0)
     if guess is None:
-        straight = forward_kinematics(geometry, L0)
-        p, R = straight.position, straight.rotation
+        p, R = forward_kinematics(geometry, L0).position, np.eye(3)
     else:
         p, R = _guess_pose(guess, geometry.anchor_points(), geometry.body_points(), L0)
 
@@ -389,8 +415,9 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
         return r, A, np.concatenate([balance - w, [] if measured is None else T - measured]), \
             solution.guess
 
+    p, rope_guess = _balance_forces(geometry, rope, L0, w, p, R, max_iterations)
     lam, converged = 0.0, False
-    r, A, residual, rope_guess = fit(p, R, None)
+    r, A, residual, rope_guess = fit(p, R, rope_guess)
     cost = float(r @ r)
     for iterations in range(1, max_iterations + 1):
         AA = A.T @ A
@@ -413,6 +440,8 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
     fits = (np.abs(residual[:6]).max() <= 1e3 * scale
             and (measured is None or np.abs(residual[6:]).max() <= tension_tolerance))
     status = NOT_CONVERGED if not converged else (OK if fits else INCONSISTENT)
+    if status == OK and np.linalg.eigvalsh(-(A[:6] + A[:6].T) / 2.0).min() <= 0.0:
+        status = UNSTABLE
     return ForwardKinematics(p, R, residual, status, iterations, np.zeros(m, dtype=bool),
                              tension_tolerance)
 

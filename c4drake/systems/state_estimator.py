@@ -12,7 +12,8 @@ from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.kinematics import INCONSISTENT, NOT_CONVERGED, OK, SLACK, forward_kinematics
+from c4drake.kinematics import (INCONSISTENT, NOT_CONVERGED, OK, SLACK, UNSTABLE,
+                                forward_kinematics)
 from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                 VELOCITY, RigidBodyModel, inertia_matrix,
                                 rigid_body_acceleration, rotation_rows, rpy_rates)
@@ -20,7 +21,7 @@ from c4drake.sensing import observer_gains
 from c4drake.validation import finite_number, positive_number, vector3
 
 #: The `kinematics_status` output's codes.
-STATUS_CODES = {OK: 0.0, SLACK: 1.0, INCONSISTENT: 2.0, NOT_CONVERGED: 3.0}
+STATUS_CODES = {OK: 0.0, SLACK: 1.0, INCONSISTENT: 2.0, NOT_CONVERGED: 3.0, UNSTABLE: 4.0}
 
 
 @TemplateSystem.define("StateEstimator_", T_list=(float, AutoDiffXd))
