@@ -1,6 +1,7 @@
 """Forward kinematics: the end-effector's 6-DoF pose from its (over-determined) cable lengths.
 
-The inverse map is the geometry's (`CableRobotGeometry.cable_lengths`): L_k(p, R) = ‖a_k − p − R b_k‖.
+The inverse map is the geometry's (`CableRobotGeometry.cable_lengths`):
+L_k(p, R) = ‖a_k − p − R b_k‖.
 Its derivative is the structure matrix of eq. 4 (`lengths_and_jacobian`):
 dL_k = −L̂_k · dp − (r_k × L̂_k) · δφ, i.e. ∂L/∂(p, φ) = −Jᵀ, with δφ the rotation vector of a
 small rotation R ← exp([δφ]×) R in {B}. The pose that fits the m measured lengths ℓ in the least-

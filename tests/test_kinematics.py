@@ -87,7 +87,8 @@ def test_a_cable_too_short_for_any_pose_is_inconsistent(cable):
 
 @pytest.mark.parametrize("cables", [[3], [8], [2, 11]])
 def test_slack_cables_are_named_and_the_pose_comes_from_the_taut_ones(cables):
-    p, R = np.array([-4.0, 6.0, 20.0]), RollPitchYaw([0.02, -0.01, 0.03]).ToRotationMatrix().matrix()
+    p = np.array([-4.0, 6.0, 20.0])
+    R = RollPitchYaw([0.02, -0.01, 0.03]).ToRotationMatrix().matrix()
     lengths = GEOMETRY.cable_lengths(p, R)
     lengths[cables] += 0.5
     fk = forward_kinematics(GEOMETRY, lengths, guess=p + 0.5)
@@ -185,7 +186,8 @@ def test_sagging_forward_kinematics_checks_measured_tensions():
 
 
 def test_catenary_wrench_derivative_against_central_differences():
-    p, R = np.array([-3.0, 5.0, 20.0]), RollPitchYaw([0.02, 0.01, -0.03]).ToRotationMatrix().matrix()
+    p = np.array([-3.0, 5.0, 20.0])
+    R = RollPitchYaw([0.02, 0.01, -0.03]).ToRotationMatrix().matrix()
     L0, _ = sagging_lengths(GEOMETRY, ROPE, p, R)
     _, J, _, dT, _ = catenary_wrench(GEOMETRY, ROPE, L0, p, R)
     h = 1e-6

@@ -44,10 +44,10 @@ def StateEstimator_(T):
         y = forward kinematics of `measured_lengths` (warm-started from x̂; `tolerance` m on the
         lengths' residual), compared with the estimate at the reading's time, q̂ − τ q̂_v, for
         encoders read every `sample_period` s (τ = t − t_k, the reading's age; the observer's
-        innovation is then free of the hold's lag); the observer of `c4drake.sensing` with bandwidth ω_f (rad/s) and
-        damping ζ_f, whose model acceleration comes from `desired_wrench` and the controller's
-        model (`mass`, `inertia` about the CG, `cg_offset`; `rigid_body_acceleration`, eq. 9).
-        Where the lengths fit no pose (`kinematics_status` ≠ ok or slack) the observer only
+        innovation is then free of the hold's lag); the observer of `c4drake.sensing` with
+        bandwidth ω_f (rad/s) and damping ζ_f, whose model acceleration comes from
+        `desired_wrench` and the controller's model (`mass`, `inertia` about the CG,
+        `cg_offset`; `rigid_body_acceleration`, eq. 9). Where the lengths fit no pose (`kinematics_status` ≠ ok or slack) the observer only
         predicts. `measured_pose` = [P ; θ] of y; `ee_state` depends on the state only.
         """
 

@@ -31,8 +31,9 @@ def WinchEncoders_(T):
         `measured_lengths` = ℓ_h + Δ round((ℓ + n − ℓ_h) / Δ), Δ = 2π r / N (`quantized_lengths`),
         with n a length noise of standard deviation `noise` (m: reel and cable errors beyond the
         counts); `winch_angles` = 2π count / N = (ℓ̃ − ℓ_h) / r (rad). `period` > 0: read
-        every `period` s and held (discrete state), the noise drawn per reading (`sample_noise`, seeded `seed`);
-        `period` = 0: read continuously (no noise), as the linearisation takes it.
+        every `period` s and held (discrete state), the noise drawn per reading (`sample_noise`,
+        seeded `seed`); `period` = 0: read continuously (no noise), as the linearisation takes
+        it.
         """
 
         def _construct(self, home_lengths, reel_radius, counts_per_turn, period=0.0, noise=0.0,
