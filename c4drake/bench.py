@@ -8,6 +8,10 @@ to every baseline of its workload. Peak memory is the peak resident set size (Li
 reset through /proc/self/clear_refs before each variant, so each variant's own peak), or of
 the child process for W5.
 
+W6 times every registered tension method (`c4drake.tensions.METHODS`) along the circle against
+quadprog solving the bounded QP on the same poses. W7 times the twelve cables' elastic catenary
+against scipy's fsolve per cable, and the sagging equilibrium against the massless QP it replaces.
+
 Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
 `bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
 """
@@ -24,6 +28,7 @@ import platform
 import subprocess
 import sys
 import time
+import warnings
 from importlib import metadata
 from pathlib import Path
 from typing import Callable, Optional
@@ -33,7 +38,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8")
 _SEED = 20260808
 
 
@@ -818,7 +823,170 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
-# W6 forward kinematics
+# W6 tension methods
+# ---------------------------------------------------------------------------------------------
+
+def w6_tension_methods(quick=False) -> Workload:
+    """W6: every registered tension method (`c4drake.paper.statics_report.method_variants`:
+    p_norm as p = 1, 2, 4) along the paper's circle (centre (0, 0, 5), R = 15 m, lower pulleys
+    at 3 m, the 1000 N end-effector; 1° steps, --quick 10°) with t_min = 10 N, t_max = 10 kN,
+    solved in order with the previous answer's warm start (as the allocator does), against
+    quadprog solving the bounded QP min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max (the
+    "qp" method's) on the same poses in the same run."""
+    from c4drake.geometry import C4Geometry
+    from c4drake.paper.statics_report import circle_poses, method_variants
+    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.tensions import min_uniform_null_vector
+
+    t_min, t_max = 10.0, 10_000.0
+    geometry = C4Geometry()
+    _, P = circle_poses(step_deg=10.0 if quick else 1.0)
+    Js = list(geometry.jacobians(P))
+    w = required_wrench(PAPER_MASS)
+    workload = Workload("W6", f"tension methods along the circle ({len(Js)} poses, "
+                              f"[{t_min:g}, {t_max:g}] N, item = one solve)")
+    uniform = min_uniform_null_vector(geometry, P, w, t_min=t_min, t_max=t_max)
+    peer = "quadprog, bounded QP"
+    T_peer = None
+    if _have("quadprog"):
+        solve = QuadprogAllocation(t_min, t_max)
+        T_peer = np.array(_measure(workload, peer, "solve", lambda k: solve(Js[k], w),
+                                   range(len(Js)), baseline=True))
+    else:
+        _missing(workload, peer, "quadprog")
+    tol = 1e-9 * t_max
+    for label, method in method_variants(t_min, t_max, geometry.num_cables,
+                                         uniform.c_min if uniform.exists else None):
+        previous = [None]
+
+        def allocate(k, method=method, previous=previous):
+            result = method.solve(Js[k], w, previous[0])
+            previous[0] = result.active_set
+            return result
+
+        results = _measure(workload, label, "solve", allocate, range(len(Js)), warmup=0)
+        T = np.array([r.tensions for r in results])
+        residual = max(r.residual for r in results)
+        inside = int(np.sum(np.all((T >= t_min - tol) & (T <= t_max + tol), axis=1)))
+        workload.row(label).notes = (f"within the bounds at {inside}/{len(Js)}; max ‖J T − w‖ "
+                                     f"{residual:.2g} N")
+        workload.checks[label] = {"within_bounds": inside, "max_residual": residual}
+        if T_peer is not None:
+            workload.compare(label, [peer])
+            if label == "qp":
+                diff = float(np.max(np.abs(T - T_peer)))
+                workload.checks["qp vs quadprog"] = {"max_tension_difference": diff,
+                                                     "tolerance": 1e-6 * t_max}
+                workload.targets.append(Target("qp tensions = quadprog's within 1e-6 · t_max",
+                                               diff <= 1e-6 * t_max,
+                                               f"max difference {diff:.2g} N"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W7 sagging cables
+# ---------------------------------------------------------------------------------------------
+
+def _irvine_residual(x, l, h, L0, w, EA):
+    """Irvine's two span equations for (H, V), written out plainly for the fsolve baseline."""
+    H, V = x
+    VB = V + w * L0
+    return [H * L0 / EA + H / w * (np.arcsinh(VB / H) - np.arcsinh(V / H)) - l,
+            (V * L0 + 0.5 * w * L0**2) / EA + (np.hypot(H, VB) - np.hypot(H, V)) / w - h]
+
+
+def w7_sag(quick=False) -> Workload:
+    """W7: the elastic catenary of the twelve cables and the sagging equilibrium, along the
+    paper's circle (8 mm steel rope), each warm-started from the previous point."""
+    from c4drake.catenary import _initial_guess
+    from c4drake.geometry import C4Geometry
+    from c4drake.ropes import ROPES
+    from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
+    from c4drake.tensions import TensionQP
+
+    geometry = C4Geometry()
+    rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
+    n = 24 if quick else 360
+    theta = np.radians(np.arange(n))  # 1° steps: each point warm-starts the next
+    poses = np.stack([15 * np.cos(theta), 15 * np.sin(theta), np.full(n, 5.0)], axis=1)
+    w = required_wrench(PAPER_MASS)
+    workload = Workload("W7", f"sagging cables ({n} poses 1° apart on the paper's circle, "
+                              "8 mm steel)")
+    pulleys = geometry.anchor_points()
+    starts = [geometry.attachment_points(p) for p in poses]
+    lengths = [1.002 * geometry.cable_lengths(p) for p in poses]
+    last = [None]
+
+    def catenary(k):
+        s = rope.solve(starts[k], pulleys, lengths[k], last[0])
+        last[0] = s
+        return s.force_on_start
+
+    ours = "c4drake ElasticCatenary.solve, 12 cables (warm: previous solution)"
+    F = np.array(_measure(workload, ours, "12 cables", catenary, range(n)))
+    if _have("scipy"):
+        from scipy.optimize import fsolve
+        previous = [None]
+
+        def per_cable(k):
+            d = pulleys - starts[k]
+            l, h = np.hypot(d[:, 0], d[:, 1]), d[:, 2]
+            out = np.empty((12, 3))
+            guesses = previous[0] if previous[0] is not None else list(zip(*_initial_guess(
+                l, h, lengths[k], rope.weight_per_length, rope.compliance)))
+            found = []
+            for j in range(12):
+                with warnings.catch_warnings():  # "not making good progress" once converged
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    H, V = fsolve(_irvine_residual, guesses[j], args=(
+                        l[j], h[j], lengths[k][j], rope.weight_per_length,
+                        rope.axial_stiffness), xtol=1e-12)
+                found.append((H, V))
+                out[j] = np.array([H * d[j, 0] / l[j], H * d[j, 1] / l[j], V])
+            previous[0] = found
+            return out
+
+        peer = "scipy fsolve per cable, 12 cables (warm)"
+        theirs = np.array(_measure(workload, peer, "12 cables", per_cable, range(n),
+                                   baseline=True))
+        diff = float(np.max(np.abs(F - theirs)))
+        workload.row(peer).notes = f"max |F − F_c4drake| {diff:.2g} N"
+        workload.checks[peer] = {"max_force_difference": diff, "tolerance": 1e-6}
+        workload.compare(ours, [peer])
+    else:
+        _missing(workload, "scipy fsolve per cable", "scipy")
+    median = workload.row(ours).median
+    workload.targets.append(Target("12-cable catenary < 50 µs warm", median < 50e-6,
+                                   f"{median * 1e6:.0f} µs"))
+    previous = [None]
+
+    def equilibrium(k):
+        e = sagging_equilibrium(geometry, poses[k], rope, w, warm_start=previous[0])
+        previous[0] = e
+        return e.ok, float(np.abs(e.residual).max())
+
+    mine = "c4drake sagging_equilibrium (warm)"
+    results = _measure(workload, mine, "pose", equilibrium, range(n))
+    workload.row(mine).notes = (f"{sum(ok for ok, _ in results)}/{n} ok, max residual "
+                                f"{max(r for _, r in results):.2g} N")
+    _measure(workload, "c4drake sagging_equilibrium (cold)", "pose",
+             lambda k: sagging_equilibrium(geometry, poses[k], rope, w).ok,
+             range(0, n, max(1, n // 24)))
+    qp = TensionQP()
+    Js = geometry.jacobians(poses)
+    massless = "massless TensionQP, same poses (the model it replaces)"
+    _measure(workload, massless, "pose", lambda k: qp.solve(Js[k], w).tensions, range(n),
+             baseline=True)
+    workload.compare(mine, [massless])
+    workload.compare("c4drake sagging_equilibrium (cold)", [massless])
+    median = workload.row(mine).median
+    workload.targets.append(Target("sagging_equilibrium < 2 ms (warm)", median < 2e-3,
+                                   f"{median * 1e3:.2f} ms"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W8 forward kinematics
 # ---------------------------------------------------------------------------------------------
 
 def tracking_poses(quick=False, rate=1000.0):
@@ -848,8 +1016,8 @@ def _scipy_forward_kinematics(geometry):
     return solve
 
 
-def w6_forward_kinematics(quick=False) -> Workload:
-    """W6: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
+def w8_forward_kinematics(quick=False) -> Workload:
+    """W8: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
     paper's circle at 1 kHz from the previous sample's pose, against scipy's `least_squares`."""
     from c4drake.geometry import C4Geometry
     from c4drake.kinematics import forward_kinematics
@@ -857,7 +1025,7 @@ def w6_forward_kinematics(quick=False) -> Workload:
     geometry = C4Geometry()
     poses = tracking_poses(quick)
     lengths = [geometry.cable_lengths(p, R) for p, R in poses]
-    workload = Workload("W6", f"forward kinematics ({len(poses)} poses at 1 kHz on the circle, "
+    workload = Workload("W8", f"forward kinematics ({len(poses)} poses at 1 kHz on the circle, "
                               "item = one solve)")
     ours = "c4drake forward_kinematics, warm"
     previous = [forward_kinematics(geometry, lengths[0], guess=poses[0][0])]
@@ -908,7 +1076,8 @@ def w6_forward_kinematics(quick=False) -> Workload:
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory, "W6": w6_forward_kinematics}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_tension_methods, "W7": w7_sag,
+             "W8": w8_forward_kinematics}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

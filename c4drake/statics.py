@@ -7,8 +7,11 @@ w = −[F_R + m g ; M_R + r_CG × m g].
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from c4drake.catenary import family_derivatives
 from c4drake.validation import positive_number, vector, vector3
 
 GRAVITY = 9.81
@@ -39,3 +42,315 @@ def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None
                        broadcast=False)
     return w
 
+
+
+@dataclasses.dataclass
+class SaggingEquilibrium:
+    """The static equilibrium of the end-effector on m elastic catenaries
+    (`sagging_equilibrium`): per cable the unstretched length L0 (m) a winch pays out, the force
+    on the end-effector (N, in {B}), the tensions at the pulley (what the winch and t_max see)
+    and at the attachment (N), the sag (m); `residual` the 6 components of Σ [F_k ; r_k × F_k] − w
+    (N, N·m); `status` "ok", "infeasible" (no pulley tensions in [t_min, t_max] balance w) or
+    "not converged"; `catenary` the cables' `CatenarySolution` (derivatives)."""
+
+    unstretched_lengths: np.ndarray
+    forces: np.ndarray
+    pulley_tensions: np.ndarray
+    attachment_tensions: np.ndarray
+    sag: np.ndarray
+    residual: np.ndarray
+    status: str
+    iterations: int
+    catenary: object = dataclasses.field(repr=False)
+    #: H_k (N), the taut limits H_f,k (N, `taut_limit`) and each cable's lower tension bound
+    #: max(t_min, T_f,k) (N); the active set (+1 at that bound, −1 at t_max) and the six
+    #: multipliers of eq. 3 (what `warm_start` reuses).
+    horizontal_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
+    taut_limits: np.ndarray = dataclasses.field(repr=False, default=None)
+    least_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
+    active_set: np.ndarray = dataclasses.field(repr=False, default=None)
+    multipliers: np.ndarray = dataclasses.field(repr=False, default=None)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+class _BoxLeastSquares:
+    """min Σ q_k (x_k − r_k)² s.t. A x = b, lo ≤ x ≤ hi (A 6 × m), with q, r, lo, hi new at each
+    call: primal-dual active-set iterations from the previous call's active set (as
+    `c4drake.tensions.TensionQP` does with fixed bounds), else a Drake MathematicalProgram solved
+    by Clarabel and refined on its active set. Returns (x, side) or None if infeasible."""
+
+    def __init__(self, m):
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram
+        self._prog = MathematicalProgram()
+        self._x = self._prog.NewContinuousVariables(m, "x")
+        self._cost = self._prog.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, self._x,
+                                                 is_convex=True)
+        self._eq = self._prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), self._x)
+        self._box = self._prog.AddBoundingBoxConstraint(np.zeros(m), np.zeros(m), self._x)
+        self._solver = ClarabelSolver()
+        self.side = np.zeros(m, dtype=np.int8)
+        # where the linearised request has no answer within the bounds: the closest wrench
+        self._closest = MathematicalProgram()
+        self._xc = self._closest.NewContinuousVariables(m, "x")
+        self._closest_cost = self._closest.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0,
+                                                            self._xc, is_convex=True)
+        self._closest_box = self._closest.AddBoundingBoxConstraint(np.zeros(m), np.zeros(m),
+                                                                   self._xc)
+
+    def closest(self, A, b, q, r, lo, hi):
+        """min ‖A x − b‖² + 1e-8 Σ q (x − r)² within lo ≤ x ≤ hi: the tensions whose linearised
+        wrench comes closest to b, or None."""
+        scale = max(1.0, float(np.abs(r).max()), float(np.abs(b).max()))
+        Q = 2.0 * (A.T @ A + 1e-8 * np.diag(q)) * scale * scale
+        c = -2.0 * (A.T @ b + 1e-8 * q * r) * scale
+        self._closest_cost.evaluator().UpdateCoefficients(Q, c, 0.0, is_convex=True)
+        self._closest_box.evaluator().set_bounds(lo / scale, np.minimum(hi, 1e12) / scale)
+        result = self._solver.Solve(self._closest)
+        return scale * result.GetSolution(self._xc) if result.is_success() else None
+
+    def _pdas(self, A, b, q, r, lo, hi, side, max_iterations=12):
+        Jq = A / q
+        for _ in range(max_iterations):
+            free = side == 0
+            x0 = np.where(side > 0, lo, np.where(side < 0, hi, r))
+            if np.count_nonzero(free) < 6 or not np.all(np.isfinite(x0)):
+                return None
+            try:
+                nu = np.linalg.solve((Jq * free) @ A.T, b - A @ x0)
+            except np.linalg.LinAlgError:
+                return None
+            u = Jq.T @ nu
+            new = (r + u < lo).astype(np.int8) - (r + u > hi)
+            if np.array_equal(new, side):
+                x = np.where(free, r + u, x0)
+                if np.linalg.norm(A @ x - b) <= 1e-9 * max(1.0, np.linalg.norm(b)):
+                    return x, side
+                return None
+            side = new
+        return None
+
+    def solve(self, A, b, q, r, lo, hi):
+        answer = self._pdas(A, b, q, r, lo, hi, self.side)
+        if answer is None:
+            scale = max(1.0, float(np.abs(r).max()))
+            self._cost.evaluator().UpdateCoefficients(np.diag(2 * q * scale * scale),
+                                                      -2 * q * r * scale, 0.0, is_convex=True)
+            self._eq.evaluator().UpdateCoefficients(A * scale, b)
+            self._box.evaluator().set_bounds(lo / scale, hi / scale)
+            result = self._solver.Solve(self._prog)
+            if not result.is_success():
+                return None
+            x = scale * result.GetSolution(self._x)
+            tol = 1e-7 * np.maximum(np.abs(hi - lo), 1.0)
+            side = (x <= lo + tol).astype(np.int8) - (x >= hi - tol)
+            answer = self._pdas(A, b, q, r, lo, hi, side, 3) or (x, side)
+        self.side = answer[1]
+        return answer
+
+
+#: A cable counts as taut while its pulley tension rises at least this fraction as fast with its
+#: horizontal tension as a straight cable's does (dT/dH ≥ γ L / l); below that it hangs.
+TAUT_FRACTION = 0.5
+
+
+def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-3,
+               iterations=8, floor=None):
+    """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
+    hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
+    T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started
+    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`. With a
+    `floor` height (m), H_f is raised where needed so that no cable hangs below it."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    m = start.shape[0]
+    d = end - start
+    chord = np.linalg.norm(d, axis=1)
+    target = fraction * chord / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9 * chord)
+
+    def excess(x):
+        """dT/dH − target and T at H = exp(x), x (k, m): one solve for the k × m catenaries."""
+        k = x.shape[0]
+        s = rope.solve_for_horizontal_tension(np.tile(start, (k, 1)), np.tile(end, (k, 1)),
+                                              np.exp(x).reshape(-1))
+        slope = family_derivatives(s)[1].reshape(k, m)
+        return slope - target, s.tension_at_end.reshape(k, m)
+
+    if guess is None:
+        grid = np.log(rope.weight_per_length * chord) + np.linspace(np.log(0.02), np.log(20.0),
+                                                                    12)[:, None]
+        f, T = excess(grid)
+        above = f >= 0.0
+        j = np.clip(np.argmax(above, axis=0), 1, grid.shape[0] - 1)
+        j = np.where(above.any(axis=0), j, grid.shape[0] - 1)
+        cols = np.arange(m)
+        x0, x1, f0, f1 = grid[j - 1, cols], grid[j, cols], f[j - 1, cols], f[j, cols]
+        T1 = T[j, cols]
+    else:
+        x1 = np.log(np.asarray(guess, dtype=float))
+        x0 = x1 + 0.02
+        f, T = excess(np.stack([x1, x0]))
+        f1, f0, T1 = f[0], f[1], T[0]
+    for _ in range(iterations):
+        if np.all(np.abs(f1) <= rtol * target):
+            break
+        step = f1 * (x1 - x0) / np.where(f1 != f0, f1 - f0, 1.0)
+        x0, f0 = x1, f1
+        x1 = x1 - np.clip(step, -1.0, 1.0)
+        f, T = excess(x1[None, :])
+        f1, T1 = f[0], T[0]
+    if floor is None:
+        return np.exp(x1), T1
+    return _above_floor(rope, start, end, x1, T1, floor)
+
+
+def _above_floor(rope, start, end, x, T, floor, tol=1e-3, iterations=30):
+    """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
+    iterations on log H for the cables that hang below it (the lowest point rises with H)."""
+    s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
+    gap = s.lowest_height - floor
+    low = gap < -tol
+    if not low.any():
+        return np.exp(x), T
+    T = T.copy()
+    x0, g0 = x[low], gap[low]
+    a, b = start[low], end[low]
+    x1 = x0 + 0.5
+    g1 = rope.solve_for_horizontal_tension(a, b, np.exp(x1)).lowest_height - floor
+    for _ in range(iterations):
+        step = g1 * (x1 - x0) / np.where(g1 != g0, g1 - g0, 1.0)
+        x0, g0 = x1, g1
+        x1 = x1 - np.clip(step, -1.0, 1.0)
+        sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1))
+        g1 = sol.lowest_height - floor
+        if np.all(np.abs(g1) <= tol):
+            break
+    x = x.copy()
+    x[low] = x1 + np.where(g1 < 0.0, 1e-6, 0.0)
+    T[low] = sol.tension_at_end
+    return np.exp(x), T
+
+
+_PROGRAMS: dict = {}
+
+
+def _programs(m, t_min, t_max):
+    """The massless QP and the Newton step's QP for m cables and these bounds, built once."""
+    from c4drake.tensions import TensionQP
+
+    key = (m, t_min.tobytes(), t_max.tobytes())
+    if key not in _PROGRAMS:
+        if len(_PROGRAMS) >= 16:
+            _PROGRAMS.clear()
+        _PROGRAMS[key] = (TensionQP(t_min, t_max, num_cables=m), _BoxLeastSquares(m))
+    return _PROGRAMS[key]
+
+
+def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
+                        rotation=None, warm_start=None, floor=0.0, tolerance=1e-10,
+                        max_iterations=50):
+    """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
+    (`rope`, a `c4drake.catenary.ElasticCatenary`) hold the end-effector at `position` (and
+    `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
+    `required_wrench(PAPER_MASS)`), Σ_k [F_k ; r_k × F_k] = w about P, with every pulley tension
+    T_k in [t_min, t_max].
+
+    Objective: as the QP for straight cables (`c4drake.tensions.TensionQP`), the least
+    Σ_k (T_k − t_min)² of the pulley tensions, over taut cables: a cable may not hang so slack that
+    its pulley tension rises with its pull less than half as fast as a straight cable's
+    (`taut_limit`, `TAUT_FRACTION`), nor hang below `floor` (m, the frame's floor; None: no
+    floor); that limit acts as a per-cable t_min. (Below it a cable's
+    force swings with tiny tension changes: the massless optimum's 0 N cables sit there.)
+
+    Method: each cable is parameterised by its horizontal tension H_k, one catenary per H_k
+    (`ElasticCatenary.solve_for_horizontal_tension`); Newton–SQP steps in the pulley tensions:
+    the wrench linearised in T_k, the QP with the Lagrangian's Hessian (the curvature of each
+    cable's force along its family, by a forward difference in H) and the bounds, solved by active-set
+    iterations; steps kept within H_k / 2 … 2 H_k. It starts from the massless QP's tensions,
+    or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path)."""
+    position = vector3(position, "position")
+    R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    w = required_wrench(PAPER_MASS) if wrench is None else vector(
+        wrench, "wrench", 6, "N and N·m", broadcast=False)
+    m = geometry.num_cables
+    from c4drake.rigid_body import cross_rows
+    from c4drake.tensions import check_bounds
+    t_min, t_max = check_bounds(t_min, t_max, m)
+    straight_qp, subproblem = _programs(m, t_min, t_max)
+    attach = geometry.attachment_points(position, R)
+    arms = attach - position
+    pulleys = geometry.anchor_points()
+    warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
+        warm_start.horizontal_tensions.shape == (m,) else None
+    H_floor, T_floor = taut_limit(rope, attach, pulleys, floor=floor,
+                                  guess=None if warm is None else warm.taut_limits)
+    lower = np.maximum(t_min, T_floor)
+    if warm is None:
+        d = pulleys - attach
+        horizontal = np.maximum(np.hypot(d[:, 0], d[:, 1]) / np.linalg.norm(d, axis=1), 1e-6)
+        straight = straight_qp.solve(geometry.jacobian(position, R), w)
+        H = np.maximum(straight.tensions * horizontal, H_floor)
+        subproblem.side = np.zeros(m, dtype=np.int8)
+        guess, nu = None, np.zeros(6)
+    else:
+        H, nu = np.maximum(warm.horizontal_tensions, H_floor), warm.multipliers
+        guess = np.stack([warm.catenary.vertical_force, warm.catenary.unstretched_length])
+        subproblem.side = warm.active_set.copy()
+    scale = max(1.0, float(np.linalg.norm(w)))
+    status, side, relaxed = "not converged", subproblem.side, []
+    both_attach, both_pulleys = np.vstack([attach, attach]), np.vstack([pulleys, pulleys])
+    tangent = np.zeros((2, m))
+    for iteration in range(1, max_iterations + 1):
+        # the catenaries at H and at H + h (for the curvature), in one solve
+        h = 1e-5 * H
+        pair = None if guess is None else np.hstack([guess, guess + tangent * h])
+        both = rope.solve_for_horizontal_tension(both_attach, both_pulleys,
+                                                 np.concatenate([H, H + h]), pair)
+        dF2, g2, dL2 = family_derivatives(both)
+        F, T = both.force_on_start[:m], both.tension_at_end[:m]
+        dF, g, dL = dF2[:m], g2[:m], dL2[:m]
+        guess = np.stack([both.vertical_force[:m], both.unstretched_length[:m]])
+        tangent = np.stack([dF[:, 2], dL])
+        W = np.concatenate([F.sum(axis=0), cross_rows(arms, F).sum(axis=0)])
+        A = np.vstack([dF.T, cross_rows(arms, dF).T]) / g
+        d2F = (dF2[m:] - dF) / h[:, None]
+        d2T = (g2[m:] - g) / h
+        second = (d2F * g[:, None] - dF * d2T[:, None]) / (g ** 3)[:, None]
+        curvature = np.vstack([second.T, cross_rows(arms, second).T])
+        q = np.maximum(1.0 - curvature.T @ nu, 0.1)
+        target = T - (T - t_min) / q
+        b = w - W + A @ T
+        answer = subproblem.solve(A, b, q, target, lower, t_max)
+        if answer is None:
+            # no tensions within the bounds meet the linearised request: step towards the
+            # closest; infeasible once those steps stall short of w
+            u = subproblem.closest(A, b, q, target, lower, t_max)
+            shortfall = float(np.linalg.norm(W - w))
+            relaxed.append(shortfall)
+            stalled = len(relaxed) > 5 and shortfall > 0.99 * min(relaxed[:-5])
+            if u is None or stalled or np.all(np.abs(u - T) <= 1e-6 * np.maximum(T, 1.0)):
+                status = "infeasible"
+                break
+            nu = np.zeros(6)
+        else:
+            u, side = answer
+            free = side == 0
+            nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]),
+                                 rcond=None)[0]
+        step = u - T
+        if answer is not None and np.linalg.norm(W - w) <= tolerance * scale and np.all(
+                np.abs(step) <= tolerance * np.maximum(T, 1.0)):
+            status = "ok"
+            break
+        H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
+        guess = guess + tangent * (H_next - H)
+        H = H_next
+    s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
+    if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or np.any(T > t_max + 1e-9 * scale)):
+        status = "infeasible"
+    return SaggingEquilibrium(
+        unstretched_lengths=s.unstretched_length, forces=F, pulley_tensions=T,
+        attachment_tensions=s.tension_at_start, sag=s.sag, residual=W - w, status=status,
+        iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
+        least_tensions=lower, active_set=side, multipliers=nu)
