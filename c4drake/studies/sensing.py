@@ -10,9 +10,10 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.kinematics import (forward_kinematics, sagging_forward_kinematics,
-                                worst_case_position_error)
+from c4drake.kinematics import (forward_kinematics, length_sensitivity,
+                                sagging_forward_kinematics, worst_case_position_error)
 from c4drake.scenario import Scenario
+from c4drake.sensing import observer_covariance
 from c4drake.simulation import simulate
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.studies.linearization import linearize_closed_loop
@@ -70,20 +71,23 @@ def with_estimator(scenario: Scenario, counts_per_turn=None, noise=None, bandwid
 @dataclasses.dataclass
 class TrackingRow:
     """One run: its label, peak and RMS position error (m) over the run, and the estimate's peak
-    position error (m; NaN for the true-state loop)."""
+    and RMS position error ‖P̂ − P‖ (m; NaN for the true-state loop)."""
 
     label: str
     peak_error: float
     rms_error: float
     estimate_error: float
+    estimate_rms: float = np.nan
 
 
 def tracking_errors(result) -> TrackingRow:
     e = np.linalg.norm(result.position_error(), axis=1)
     estimate = result.signals.get("estimated_state")
-    estimate_error = (np.nan if estimate is None else
-                      float(np.max(np.linalg.norm(estimate[:, :3] - result.position, axis=1))))
-    return TrackingRow("", float(e.max()), float(np.sqrt(np.mean(e**2))), estimate_error)
+    if estimate is None:
+        return TrackingRow("", float(e.max()), float(np.sqrt(np.mean(e**2))), np.nan)
+    d = np.linalg.norm(estimate[:, :3] - result.position, axis=1)
+    return TrackingRow("", float(e.max()), float(np.sqrt(np.mean(e**2))), float(d.max()),
+                       float(np.sqrt(np.mean(d**2))))
 
 
 def tracking_study(scenario: Scenario, settings) -> list[TrackingRow]:
@@ -97,6 +101,21 @@ def tracking_study(scenario: Scenario, settings) -> list[TrackingRow]:
         row.label = label
         rows.append(row)
     return rows
+
+
+def quantisation_deviation(scenario: Scenario, position) -> np.ndarray:
+    """The estimate's steady-state standard deviation (m, per axis x, y, z) at `position` if the
+    encoders' quantisation were white noise: each reading off by a uniform error of variance
+    Δ²/12 (plus `sensors.encoders.noise`²), through forward kinematics (G = ∂P/∂ℓ) to the
+    position's variance per axis, as a spectral density r = σ² Δt for readings every Δt, into
+    the observer's covariance (`observer_covariance`, P₁₁). A model, not a bound: at low speeds
+    the quantisation error is slow and far from white."""
+    encoders = scenario.sensors.encoders
+    variance = scenario.encoder_resolution() ** 2 / 12.0 + encoders.noise ** 2
+    G = length_sensitivity(scenario.geometry, position)[:3]
+    density = (G * G).sum(axis=1) * variance * encoders.period
+    return np.sqrt([observer_covariance(scenario.estimator.bandwidth, scenario.estimator.damping,
+                                        r)[0, 0] for r in density])
 
 
 def estimator_poles(scenario: Scenario, position) -> np.ndarray:
