@@ -201,3 +201,26 @@ def test_load_cells_see_the_drifting_cell_fault():
     difference = (cells - result.applied_tensions)[late]   # held 10 ms: the tensions move by < 1 N
     np.testing.assert_allclose(difference[:, 8], 50.0, atol=1.0)
     np.testing.assert_allclose(np.delete(difference, 8, axis=1), 0.0, atol=1.0)
+
+
+def test_quantisation_deviation_is_the_observer_covariance_of_white_quantisation_noise():
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from c4drake.kinematics import length_sensitivity
+    from c4drake.studies.sensing import quantisation_deviation
+
+    scenario = with_estimator(load_scenario(DIAGRAMS / "paper_circle_ramp_in.yaml"),
+                              counts_per_turn=2048)
+    p = np.array([15.0, 0.0, 3.0])
+    sigma = quantisation_deviation(scenario, p)
+    G = length_sensitivity(scenario.geometry, p)[:3]
+    r = ((G**2).sum(axis=1) * scenario.encoder_resolution() ** 2 / 12
+         * scenario.sensors.encoders.period)
+    omega, zeta = scenario.estimator.bandwidth, scenario.estimator.damping
+    l1, l2 = 2 * zeta * omega, omega**2
+    A = np.array([[-l1, 1.0], [-l2, 0.0]])
+    expected = [np.sqrt(solve_continuous_lyapunov(A, -ri * np.outer([l1, l2], [l1, l2]))[0, 0])
+                for ri in r]
+    np.testing.assert_allclose(sigma, expected, rtol=1e-10)
+    finer = with_estimator(scenario, counts_per_turn=8192)
+    np.testing.assert_allclose(quantisation_deviation(finer, p), sigma / 4, rtol=1e-12)
