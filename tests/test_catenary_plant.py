@@ -1,0 +1,222 @@
+"""The quasi-static catenary plant (`plant.model: catenary`, `CatenaryWinchCable` in
+`CablePlant`): its limits, its reels, its linearisation through the catenary solve, and its
+agreement with the lumped-mass plant."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.primitives import Linearize
+
+from c4drake.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
+                            LumpedMassCable, cable_damping)
+from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.geometry import C4Geometry
+from c4drake.scenario import load_scenario
+from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
+from c4drake.studies.cable_dynamics import closed_loop_eigenvalues, compare_plants
+from c4drake.systems.cable_plant import CablePlant
+from c4drake.systems.lumped_mass_plant import LumpedMassPlant
+from c4drake.systems.sagging_allocator import SaggingAllocator
+
+W, EA = 2.45, 2.92e6
+GEOMETRY = C4Geometry(lower_pulley_heights=[3.0] * 4)
+PAPER_POSE = np.array([15.0, 0.0, 5.0])
+INERTIA = np.full(3, PAPER_MASS / 6.0)
+MOVING = np.r_[0.1, -0.2, 0.05, 0.01, 0.02, -0.01]        # v, ω of a state off rest
+
+
+def catenary_plant(weight=W, p=PAPER_POSE, tensions=300.0):
+    lengths = GEOMETRY.cable_lengths(p)
+    cable = CatenaryWinchCable(lengths, weight, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02))
+    plant = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, cable)
+    context = plant.CreateDefaultContext()
+    plant.SetStaticEquilibrium(context, p, np.full(12, tensions))
+    plant.get_command_input_port().FixValue(
+        context, 0.1 * plant.GetOutputPort("applied_tensions").Eval(context))
+    return plant, context
+
+
+def moving_state(context):
+    x = context.get_continuous_state_vector().CopyToVector()
+    x[6:12] = MOVING
+    x[24:] = 0.01
+    return x
+
+
+def derivatives(plant, context, x):
+    context.SetContinuousState(x)
+    return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+def test_reels_at_rest_see_the_tension_at_the_pulley():
+    plant, context = catenary_plant()
+    np.testing.assert_allclose(plant.GetOutputPort("applied_tensions").Eval(context), 300.0,
+                               rtol=1e-9)
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    assert np.abs(xdot[24:]).max() < 1e-9
+    # the cables' force on the end-effector is the catenaries' force_on_start, not T L̂
+    x = context.get_continuous_state_vector().CopyToVector()
+    free = plant.cable.unstretched_lengths - 0.1 * x[12:24]
+    s = plant.cable.rope.solve(GEOMETRY.attachment_points(PAPER_POSE), GEOMETRY.anchor_points(),
+                               free)
+    expected = s.force_on_start.sum(axis=0) / PAPER_MASS + [0, 0, -9.81]
+    np.testing.assert_allclose(xdot[6:9], expected, rtol=1e-9, atol=1e-9)
+    along_chords = GEOMETRY.unit_vectors(PAPER_POSE).T @ np.full(12, 300.0) / PAPER_MASS
+    assert np.abs(xdot[6:9] - along_chords - [0, 0, -9.81]).max() > 0.5       # m/s²
+
+
+def test_weightless_catenary_plant_is_the_elastic_plant():
+    plant, context = catenary_plant(weight=1e-9)
+    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
+    elastic = CablePlant(GEOMETRY, PAPER_MASS, INERTIA, ElasticWinchCable(
+        lengths, EA, cable_damping(EA, lengths, PAPER_MASS, 0.02)))
+    elastic_context = elastic.CreateDefaultContext()
+    elastic.get_command_input_port().FixValue(
+        elastic_context, plant.get_command_input_port().Eval(context))
+    x = moving_state(context)
+    a, b = derivatives(plant, context, x), derivatives(elastic, elastic_context, x)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max())
+
+
+def test_linearisation_matches_central_differences():
+    """Drake's Linearize (AutoDiffXd through the catenary solve, by the implicit-function
+    theorem) against central differences of the float plant, 1e-5 relative."""
+    plant, context = catenary_plant()
+    x0 = moving_state(context)
+    context.SetContinuousState(x0)
+    A = Linearize(plant, context, equilibrium_check_tolerance=np.inf).A()
+    h = 1e-6
+    A_fd = np.column_stack([(derivatives(plant, context, x0 + h * e)
+                             - derivatives(plant, context, x0 - h * e)) / (2 * h)
+                            for e in np.eye(x0.size)])
+    assert np.abs(A - A_fd).max() <= 1e-5 * np.abs(A).max()
+    column = np.abs(A - A_fd).max(axis=0) / np.maximum(np.abs(A).max(axis=0), 1e-300)
+    assert np.median(column) < 1e-6
+
+
+def test_lumped_mass_plant_at_rest_converges_to_the_catenary_plant():
+    """Chains of N segments in static equilibrium with the catenaries' unstretched lengths: the
+    pulley tensions and the end-effector's accelerations approach the catenary plant's as 1/N²
+    (measured: 4.8e-3 relative and 0.078 m/s² at N = 10, a quarter of that at N = 20)."""
+    plant, context = catenary_plant()
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    x = context.get_continuous_state_vector().CopyToVector()
+    lengths = GEOMETRY.cable_lengths(PAPER_POSE)
+    free = plant.cable.unstretched_lengths - 0.1 * x[12:24]
+    errors = []
+    for N in (10, 20):
+        lumped = LumpedMassPlant(GEOMETRY, PAPER_MASS, INERTIA,
+                                 LumpedMassCable.like(lengths, N, W, EA, PAPER_MASS))
+        lumped_context = lumped.CreateDefaultContext()
+        lumped.SetStaticEquilibrium(lumped_context, PAPER_POSE, unstretched_lengths=free)
+        tensions = lumped.GetOutputPort("applied_tensions").Eval(lumped_context)
+        lumped.get_command_input_port().FixValue(lumped_context,
+                                                 plant.get_command_input_port().Eval(context))
+        ydot = lumped.EvalTimeDerivatives(lumped_context).CopyToVector()
+        errors.append((np.abs(tensions / 300.0 - 1.0).max(), np.abs(ydot[6:12] - xdot[6:12]).max()))
+    (t10, a10), (t20, a20) = errors
+    assert t10 / t20 == pytest.approx(4.0, rel=0.1) and a10 / a20 == pytest.approx(4.0, rel=0.1)
+    assert t20 < 1.5e-3 and a20 < 0.025
+
+
+HOLD = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: catenary}
+trajectory: !WaypointTrajectory {times: [0.0, 10.0], positions: [[15.0, 0.0, 5.0], [15.0, 0.0, 5.0]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.05}
+allocator: {t_min: 200.0, t_max: 10000.0, cables: catenary}
+simulator: {integration_scheme: runge_kutta3, accuracy: 1.0e-6, max_step_size: 0.5,
+            use_error_control: true}
+duration: 10.0
+log_period: 0.5
+"""
+
+
+def test_catenary_plant_holds_the_sagging_equilibrium(tmp_path):
+    """The catenary plant (`plant.model: catenary`) at rest in `sagging_equilibrium`'s state at
+    the paper's pose (15, 0, 5) m, in the closed loop with the sagging allocator
+    (`allocator.cables: catenary`, sampled at 20 Hz, asking for that equilibrium's pulley
+    tensions), ω_n = 5 rad/s, t_min = 200 N: the end-effector drifts less than 1e-9 m and
+    1e-9 rad in 10 s (measured 2e-12 m). (Open loop, reels on constant torques, the
+    equilibrium is unstable, eigenvalues up to +2.3 /s. With t_min = 100 N four cables sit on
+    their taut limits, which sagging_equilibrium computes to ≈ 3e-4 N between warm and cold
+    starts: the allocation's steps then move the end-effector ≈ 1e-7 m.)"""
+    path = tmp_path / "hold.yaml"
+    path.write_text(HOLD)
+    scenario = load_scenario(path)
+    loop = build_closed_loop(scenario)
+    assert isinstance(loop.allocator, SaggingAllocator)
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    context = simulator.get_mutable_context()
+    set_start_state(loop, scenario, context)
+    plant = loop.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    equilibrium = sagging_equilibrium(GEOMETRY, PAPER_POSE, scenario.plant.cable.catenary(),
+                                      required_wrench(scenario.plant.mass), 200.0, 10_000.0)
+    assert equilibrium.ok and np.abs(equilibrium.residual).max() < 1e-6
+    np.testing.assert_allclose(plant.GetOutputPort("applied_tensions").Eval(plant_context),
+                               equilibrium.pulley_tensions, rtol=1e-9)
+    simulator.AdvanceTo(10.0)
+    x = plant.GetOutputPort("ee_state").Eval(plant_context)
+    assert np.abs(x[:3] - PAPER_POSE).max() < 1e-9 and np.abs(x[3:6]).max() < 1e-9
+
+
+SLOW_MOVE = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: catenary, num_segments: 4}
+trajectory: !WaypointTrajectory {times: [0.0, 3.0], positions: [[15.0, 0.0, 5.0], [14.9, 0.0, 5.1]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.05}
+allocator: {t_min: 200.0, t_max: 10000.0, cables: catenary}
+simulator: {integration_scheme: runge_kutta3, accuracy: 1.0e-5, max_step_size: 0.05,
+            use_error_control: true}
+duration: 3.0
+log_period: 0.05
+"""
+
+
+def test_quasi_static_and_lumped_mass_plants_agree_on_a_slow_move(tmp_path):
+    """The same closed loop (computed torque at ω_n = 5 rad/s, the sagging allocator sampled at
+    20 Hz) moves the end-effector 0.14 m in 3 s from (15, 0, 5) m, on the catenary plant and on
+    the lumped-mass plant (N = 4, fixed steps of 1.5 ms), each from its own rest state: the two
+    paths stay within 1 cm (measured 8.0 mm at N = 4, 4.0 mm at N = 8, largest at the end of the
+    move: the chains' pulley tensions are O(1/N²) off the catenaries', which the allocator asks
+    for, the cables' inertia, and the lumped plant's growing cable modes)."""
+    path = tmp_path / "slow_move.yaml"
+    path.write_text(SLOW_MOVE)
+    scenario = load_scenario(path)
+    fixed = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.0015,
+                            use_error_control=False)
+    comparison = compare_plants(scenario, lumped_simulator=fixed)
+    assert not any(r.partial for r in comparison.results)
+    assert comparison.t[-1] == pytest.approx(3.0)
+    assert 1e-4 < comparison.gap() < 0.01
+    moved = np.linalg.norm(comparison.catenary[-1] - PAPER_POSE)
+    assert moved == pytest.approx(np.hypot(0.1, 0.1), abs=0.005)
+
+
+LOOP = """
+geometry: {lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]}
+plant: {model: catenary, num_segments: 5}
+trajectory: !WaypointTrajectory {times: [0.0, 1.0], positions: [[15.0, 0.0, 5.0], [15.0, 0.0, 5.0]]}
+controller: {omega_n: 5.0, zeta: 1.0, period: 0.0}
+allocator: {t_min: 200.0, t_max: 10000.0, cables: catenary}
+"""
+
+
+def test_closed_loop_stability_with_sag(tmp_path):
+    """At rest at (15, 0, 5) m with the sagging allocator and a 200 N pre-tension: the catenary
+    plant's loop is stable at ω_n = 5 rad/s (slowest −0.21 /s, the reels') and its reel modes
+    (≈ 33 rad/s) unstable at 8 (+0.60 /s; the limit is ≈ 7.1); the lumped-mass plant's loop
+    (N = 5) has growing reel–cable oscillations (1.4–5.5 rad/s, up to +0.15 /s) already at
+    ω_n = 5, which the quasi-static plant cannot show."""
+    path = tmp_path / "loop.yaml"
+    path.write_text(LOOP)
+    stable = closed_loop_eigenvalues(load_scenario(path))
+    assert -0.25 < stable[0].real < -0.15
+    unstable = closed_loop_eigenvalues(load_scenario(path, "{controller: {omega_n: 8.0}}"))
+    assert unstable[0].real > 0.3 and 25.0 < abs(unstable[0].imag) < 40.0
+    lumped = closed_loop_eigenvalues(load_scenario(path, "{plant: {model: lumped_mass}}"))
+    growing = lumped[(lumped.real > 0.01) & (np.abs(lumped.imag) > 0.5)]
+    assert len(growing) >= 6 and np.all(np.abs(growing.imag) < 6.0)
+    assert growing.real.max() < 0.3
