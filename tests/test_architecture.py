@@ -13,7 +13,8 @@ MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary"
          "cables",
          "control_law",
          "tensions", "allocation", "feasibility", "trajectories", "lumped_mass",
-         "robots"}
+         "robots",
+         "kinematics", "sensing"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,

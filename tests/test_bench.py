@@ -177,3 +177,11 @@ def test_w7_catenary_agrees_with_fsolve_and_every_equilibrium_holds(quick_run):
     assert check["max_force_difference"] <= check["tolerance"]
     row = next(r for r in w7["rows"] if r["variant"] == "c4drake sagging_equilibrium (warm)")
     assert row["notes"].startswith("24/24 ok")
+
+
+def test_w8_forward_kinematics_agrees_with_scipy(quick_run):
+    w8 = _workload(quick_run[1], "W8")
+    assert w8["checks"]["all_ok"] and w8["checks"]["max_position_error"] < 1e-9
+    peer = w8["checks"].get("scipy least_squares (LM), warm")
+    if peer is not None:
+        assert peer["max_position_difference"] < 1e-9
