@@ -446,3 +446,16 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
     return ForwardKinematics(p, R, residual, status, iterations, np.zeros(m, dtype=bool),
                              tension_tolerance)
 
+
+
+def sagging_inverse_kinematics(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
+                               rotation=None, warm_start=None):
+    """The inverse of `sagging_forward_kinematics`: the unstretched lengths (m,) each winch must
+    pay out so that elastic catenaries of `rope` hold the end-effector at `position` (and
+    `rotation`) against `wrench`, with the pulley tensions `c4drake.statics.sagging_equilibrium`
+    chooses within [t_min, t_max]; returns that `SaggingEquilibrium` (`unstretched_lengths`,
+    `status`, …). Straight cables need no such choice: their lengths are the chords."""
+    from c4drake.statics import sagging_equilibrium
+
+    return sagging_equilibrium(geometry, position, rope, wrench, t_min, t_max, rotation=rotation,
+                               warm_start=warm_start)

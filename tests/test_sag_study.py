@@ -70,3 +70,14 @@ def test_the_sagging_workspace_lies_inside_the_massless_one_and_balances_where_f
     for p in grid.positions[m.feasible][:4]:
         e = sagging_equilibrium(g40, p, STEEL, t_max=3_000.0)
         assert np.abs(e.residual).max() < 1e-6 and e.pulley_tensions.max() <= 3_000.0 + 1e-9
+
+
+@pytest.mark.parametrize("position", [(15.0, 0.0, 5.0), (-10.0, 8.0, 25.0)])
+def test_sagging_inverse_and_forward_kinematics_are_each_others_inverse(position):
+    from c4drake.kinematics import sagging_forward_kinematics, sagging_inverse_kinematics
+
+    ik = sagging_inverse_kinematics(GEOMETRY, position, STEEL)
+    assert ik.ok
+    fk = sagging_forward_kinematics(GEOMETRY, ik.unstretched_lengths, STEEL,
+                                    guess=np.asarray(position) + np.array([0.5, -0.3, 0.4]))
+    np.testing.assert_allclose(fk.position, position, atol=1e-6)
