@@ -67,6 +67,7 @@ class SaggingEquilibrium:
     #: multipliers of eq. 3 (what `warm_start` reuses).
     horizontal_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
     taut_limits: np.ndarray = dataclasses.field(repr=False, default=None)
+    slope_limits: np.ndarray = dataclasses.field(repr=False, default=None)
     least_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
     active_set: np.ndarray = dataclasses.field(repr=False, default=None)
     multipliers: np.ndarray = dataclasses.field(repr=False, default=None)
@@ -157,12 +158,21 @@ TAUT_FRACTION = 0.5
 
 
 def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-9,
-               iterations=30, floor=None):
+               iterations=30, floor=None, floor_guess=None):
     """Per cable, the horizontal tension H_f (m,) below which the cable between `start` and `end`
     hangs rather than pulls (dT/dH = `fraction` × chord / horizontal span), and its pulley tension
     T_f (m,). dT/dH rises with H; H_f is bracketed on a grid of H (one stacked solve) or started
-    from `guess` (a previous H_f), then refined by secant iterations on log H to `rtol`. With a
-    `floor` height (m), H_f is raised where needed so that no cable hangs below it."""
+    from `guess` (a previous one), then refined by secant iterations on log H to `rtol`. With a
+    `floor` height (m), H_f is raised where needed so that no cable hangs below it (from
+    `floor_guess`, a previous raised H_f, if given)."""
+    H, T, _ = _taut_limits(rope, start, end, fraction, guess, rtol, iterations, floor,
+                           floor_guess)
+    return H, T
+
+
+def _taut_limits(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-9,
+                 iterations=30, floor=None, floor_guess=None):
+    """`taut_limit`'s (H_f, T_f) and the slope limit before any floor raised it."""
     start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
     m = start.shape[0]
     d = end - start
@@ -200,34 +210,44 @@ def taut_limit(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-9,
         x1 = x1 - np.clip(step, -1.0, 1.0)
         f, T = excess(x1[None, :])
         f1, T1 = f[0], T[0]
+    slope_limit = np.exp(x1)
     if floor is None:
-        return np.exp(x1), T1
-    return _above_floor(rope, start, end, x1, T1, floor)
+        return slope_limit, T1, slope_limit
+    H, T = _above_floor(rope, start, end, x1, T1, floor, floor_guess)
+    return H, T, slope_limit
 
 
-def _above_floor(rope, start, end, x, T, floor, tol=1e-3, iterations=30):
+def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations=40):
     """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
-    iterations on log H for the cables that hang below it (the lowest point rises with H)."""
+    iterations on log H for the cables that hang below it (the lowest point rises with H),
+    from `guess` (a previous raised H) where it is above exp(x)."""
     s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
     gap = s.lowest_height - floor
-    low = gap < -tol
+    low = gap < 0.0
     if not low.any():
         return np.exp(x), T
     T = T.copy()
-    x0, g0 = x[low], gap[low]
     a, b = start[low], end[low]
-    x1 = x0 + 0.5
-    g1 = rope.solve_for_horizontal_tension(a, b, np.exp(x1)).lowest_height - floor
+    x0 = x[low]
+    if guess is not None:
+        x0 = np.maximum(x0, np.log(np.asarray(guess, dtype=float)[low]))
+    x1 = x0 + 0.02
+    k = x0.size
+    both = rope.solve_for_horizontal_tension(np.vstack([a, a]), np.vstack([b, b]),
+                                             np.exp(np.concatenate([x0, x1])))
+    g = both.lowest_height - floor
+    g0, g1 = g[:k], g[k:]
+    sol = None
     for _ in range(iterations):
+        if sol is not None and np.all(np.abs(g1) <= tol):
+            break
         step = g1 * (x1 - x0) / np.where(g1 != g0, g1 - g0, 1.0)
         x0, g0 = x1, g1
         x1 = x1 - np.clip(step, -1.0, 1.0)
         sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1))
         g1 = sol.lowest_height - floor
-        if np.all(np.abs(g1) <= tol):
-            break
     x = x.copy()
-    x[low] = x1 + np.where(g1 < 0.0, 1e-6, 0.0)
+    x[low] = x1
     T[low] = sol.tension_at_end
     return np.exp(x), T
 
@@ -283,8 +303,10 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     pulleys = geometry.anchor_points()
     warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
         warm_start.horizontal_tensions.shape == (m,) else None
-    H_floor, T_floor = taut_limit(rope, attach, pulleys, floor=floor,
-                                  guess=None if warm is None else warm.taut_limits)
+    H_floor, T_floor, H_slope = _taut_limits(
+        rope, attach, pulleys, floor=floor,
+        guess=None if warm is None else warm.slope_limits,
+        floor_guess=None if warm is None else warm.taut_limits)
     lower = np.maximum(t_min, T_floor)
     if warm is None:
         d = pulleys - attach
@@ -353,4 +375,5 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         unstretched_lengths=s.unstretched_length, forces=F, pulley_tensions=T,
         attachment_tensions=s.tension_at_start, sag=s.sag, residual=W - w, status=status,
         iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
+        slope_limits=H_slope,
         least_tensions=lower, active_set=side, multipliers=nu)
