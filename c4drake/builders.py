@@ -23,6 +23,7 @@ from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.external_wrench import ExternalWrenchSource
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
@@ -120,7 +121,9 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    The scenario must pass `validate` and `validate_motion` (InputError otherwise).
+    A trajectory with `external_wrench(t)` (a planned print) also drives the plant's
+    `external_wrench` input (the nozzle's reaction, the hose's weight), unknown to the
+    controller. The scenario must pass `validate` and `validate_motion` (InputError otherwise).
     """
     scenario.validate()
     scenario.validate_motion()
@@ -130,6 +133,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    if hasattr(scenario.trajectory, "external_wrench"):
+        loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(
+            scenario.trajectory))
+        builder.Connect(loads.get_output_port(), plant.GetInputPort("external_wrench"))
     ee_state = plant.GetOutputPort("ee_state")
 
     ports = {"ee_state": ee_state,

@@ -25,9 +25,11 @@ from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_K
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
+from c4drake.printing import PrintConfig
 from c4drake.rigid_body import inertia_matrix
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
+from c4drake.time_scaling import PrintTrajectory
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
@@ -47,7 +49,7 @@ def _check_duration(value, field: str) -> float:
                          "of simulated time, days of computing)")
     return duration
 
-Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory]
+Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory, PrintTrajectory]
 
 
 @dataclasses.dataclass
@@ -321,7 +323,8 @@ class Scenario:
     `duration` (s; None: the trajectory's own duration, one period for the circle).
     `log_period` (s): the loggers sample every `log_period` seconds (0: every integrator
     step — memory then grows with the number of steps). `faults`: injected cable faults
-    (`FaultConfig`), rigid plant only.
+    (`FaultConfig`), rigid plant only. `printing`: how `c4drake print` prints a G-code toolpath
+    (`c4drake.printing.PrintConfig`; its trajectory replaces `trajectory`).
     """
 
     geometry: C4Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -334,6 +337,7 @@ class Scenario:
     initial_position: Optional[list[float]] = None
     log_period: float = 0.01
     faults: List[FaultConfig] = dataclasses.field(default_factory=list)
+    printing: PrintConfig = dataclasses.field(default_factory=PrintConfig)
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -358,6 +362,9 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        if not isinstance(self.printing, PrintConfig):
+            raise InputError(f"printing = {self.printing!r}: must be a PrintConfig")
+        self.printing.validate()
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):
@@ -419,7 +426,8 @@ class Scenario:
             i = bad[0]
             field = {"CircleTrajectory": "trajectory.center/radius",
                      "ContourWallTrajectory": "trajectory (outline, base_height, layers)",
-                     "WaypointTrajectory": "trajectory.positions"}[type(self.trajectory).__name__]
+                     "WaypointTrajectory": "trajectory.positions",
+                     "PrintTrajectory": "trajectory (the planned print)"}[type(self.trajectory).__name__]
             raise InputError(f"{field}: the path at t = {t[i]:.3g} s, point "
                              f"{np.round(p[i], 3).tolist()}, {allowed}")
 

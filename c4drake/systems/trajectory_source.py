@@ -16,6 +16,7 @@ from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
+from c4drake.time_scaling import PrintTrajectory
 from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 
 OUTPUT_PORTS = ("desired_position", "desired_velocity", "desired_acceleration")
@@ -91,9 +92,9 @@ def make_trajectory_source(config) -> System:
     """The System that outputs the desired trajectory described by `config`."""
     if isinstance(config, WaypointTrajectory):
         return make_waypoint_source(config)
-    if isinstance(config, (CircleTrajectory, ContourWallTrajectory)):
+    if isinstance(config, (CircleTrajectory, ContourWallTrajectory, PrintTrajectory)):
         source = AnalyticTrajectorySource(config)
         source.set_name("trajectory_source")
         return source
     raise InputError(f"trajectory = {config!r}: must be a CircleTrajectory, "
-                     "ContourWallTrajectory or WaypointTrajectory")
+                     "ContourWallTrajectory, WaypointTrajectory or PrintTrajectory")
