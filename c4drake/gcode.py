@@ -30,6 +30,7 @@ UNITS = {"G20": 0.0254, "G21": 1e-3}
 SUPPORTED = "G0 G1 G2 G3 G17 G20 G21 G90 G91 G92 M82 M83, words N X Y Z I J R E F"
 _WORD = re.compile(r"\s*([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)")
 _MOTIONS = {0: "G0", 1: "G1", 2: "G2", 3: "G3"}
+_SETTINGS = ("G17", "G20", "G21", "G90", "G91", "G92", "M82", "M83")
 #: Arcs: the end's distance from the centre may differ from the start's by this much (m) plus
 #: 1e-6 of the radius (LinuxCNC allows 0.002 mm).
 ARC_TOLERANCE = 2e-6
@@ -194,6 +195,10 @@ def parse_gcode(text: str, source: str = "<gcode>") -> Toolpath:
         if not words:
             continue
         commands = [(k, v) for k, v in words if k in "GM"]
+        for k, v in commands:
+            name = f"{k}{v:g}"
+            if not (k == "G" and v in _MOTIONS) and name not in _SETTINGS:
+                _fail(source, number, line, f"{name}: not supported ({SUPPORTED})")
         values = {}
         for k, v in words:
             if k in "GM":
@@ -218,12 +223,8 @@ def parse_gcode(text: str, source: str = "<gcode>") -> Toolpath:
                 state.relative = state.relative_e = name == "G91"
             elif name in ("M82", "M83"):
                 state.relative_e = name == "M83"
-            elif name == "G17":
-                pass
             elif name == "G92":
                 setting = True
-            else:
-                _fail(source, number, line, f"{name}: not supported ({SUPPORTED})")
         if "F" in values:
             if not values["F"] > 0.0:
                 _fail(source, number, line, f"feed F = {values['F']:g}: must be positive")

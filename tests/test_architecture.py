@@ -10,7 +10,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 
 #: The model layer: pure maths, importing no system, study, scenario or command.
 MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "cables", "control_law",
-         "tensions", "allocation", "feasibility", "trajectories"}
+         "tensions", "allocation", "feasibility", "trajectories", "gcode", "printing",
+         "time_scaling"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,

@@ -1,0 +1,181 @@
+"""`c4drake print TOOLPATH.gcode --scenario SCENARIO.yaml --out DIR`: plan and simulate a print."""
+
+import json
+import sys
+from pathlib import Path
+
+HELP = ("Print a G-code toolpath: plan the lower-pulley height of each layer (every cable clear "
+        "of the part printed so far), time-scale it (feed rate with blended corners, travel "
+        "time-optimal under the tension limits), simulate it in the closed loop with the "
+        "nozzle's reaction and the hose's weight (the scenario's `printing` section), and write "
+        "trajectory.csv, cable_lengths.csv, joint.gcode (12-axis joint space), the simulation's "
+        "result files, report.json (per layer: pulley height, print time, clearance, peak "
+        "tensions, nozzle error) and last summary.json. A layer that cannot be printed "
+        "interference-free is reported in report.json, nothing is simulated, exit status 1.")
+
+#: The files a print writes (summary.json last).
+FILES = ("trajectory.csv", "cable_lengths.csv", "joint.gcode", "result.npz", "result.csv",
+         "result_events.csv", "result_slack_events.csv", "report.json", "timing.json",
+         "summary.json")
+
+
+def add_arguments(parser):
+    parser.add_argument("toolpath", type=Path, help="G-code file, e.g. diagrams/house.gcode")
+    parser.add_argument("--scenario", type=Path, required=True,
+                        help="scenario YAML (robot, controller, allocator, `printing`), e.g. "
+                             "diagrams/house_print.yaml")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: results/<toolpath name>)")
+    parser.add_argument("--rate", type=float, default=10.0,
+                        help="samples per second of trajectory.csv, cable_lengths.csv and "
+                             "joint.gcode (default 10)")
+    parser.add_argument("--layers", type=int, default=None,
+                        help="simulate only the first N layers (default: all)")
+    parser.add_argument("--no-simulate", action="store_true",
+                        help="plan and write the joint-space files only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress report on stderr")
+
+
+def _csv(header, table) -> str:
+    import io
+
+    import numpy as np
+
+    out = io.StringIO()
+    np.savetxt(out, table, delimiter=",", fmt="%.10g", header=",".join(header), comments="")
+    return out.getvalue()
+
+
+def report(plan, toolpath, errors=None, result=None) -> dict:
+    """The report: per layer as planned (and simulated, with `errors`), with totals."""
+    import dataclasses
+
+    layers = []
+    for k, layer in enumerate(plan.layers):
+        row = dataclasses.asdict(layer)
+        for name in ("first_piece", "last_piece"):
+            row.pop(name)
+        row["layer"] = layer.layer + 1
+        row["travel_speedup"] = (layer.constant_speed_travel_time / layer.travel_time
+                                 if layer.travel_time > 0 else None)
+        if errors is not None and k < len(errors):
+            row.update(errors[k])
+        layers.append(row)
+    travel = sum(lp.travel_time for lp in plan.layers)
+    constant = sum(lp.constant_speed_travel_time for lp in plan.layers)
+    out = {"toolpath": toolpath.source, "failure": plan.failure,
+           "path_length": toolpath.path_length(), "print_length": toolpath.print_length(),
+           "extrusion_length": toolpath.extrusion_length(),
+           "print_time": plan.trajectory.duration() if plan.trajectory else 0.0,
+           "travel_time": travel, "constant_speed_travel_time": constant,
+           "travel_speedup": constant / travel if travel > 0 else None,
+           "min_clearance": min((lp.clearance for lp in plan.layers), default=None),
+           "simulated": result is not None, "layers": layers}
+    if plan.trajectory is not None:
+        out["planned_extrusion"] = float(plan.trajectory.extrusion(
+            plan.trajectory.duration())[0])
+    if result is not None:
+        out["partial"] = result.partial
+        out["message"] = result.message
+        out["simulated_time"] = float(result.t[-1]) if len(result.t) else 0.0
+        out["event_counts"] = result.event_counts()
+    return out
+
+
+def _write_plan(plan, scenario, folder, rate):
+    import numpy as np
+
+    from c4drake.io import write_text
+    from c4drake.printing import cable_lengths, joint_gcode
+
+    trajectory = plan.trajectory
+    t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
+    t = np.append(t, trajectory.duration()) if t[-1] < trajectory.duration() else t
+    p, v, _ = trajectory.evaluate(t)
+    e, e_rate = trajectory.extrusion(t)
+    tip = p + np.asarray(scenario.printing.nozzle_offset, float)
+    h = plan.pulley_heights(t)
+    layer = np.searchsorted([lp.start_time for lp in plan.layers], t, side="right")
+    write_text(folder.staging / "trajectory.csv", _csv(
+        ["t", "x", "y", "z", "vx", "vy", "vz", "tip_x", "tip_y", "tip_z", "E", "E_rate",
+         "layer", "gcode_line", "pulley_height"],
+        np.column_stack([t, p, v, tip, e, e_rate, layer, trajectory.gcode_line(t), h])))
+    names = scenario.geometry.cable_names
+    lengths = cable_lengths(plan, scenario.geometry, t)
+    write_text(folder.staging / "cable_lengths.csv", _csv(
+        ["t"] + [f"L_{n}" for n in names] + ["pulley_height"], np.column_stack([t, lengths, h])))
+    write_text(folder.staging / "joint.gcode", joint_gcode(
+        t, lengths, names, f"c4drake print {trajectory.toolpath}: cable lengths (rigid cables, "
+        f"mm) at {rate:g} samples/s; lower pulleys per layer in cable_lengths.csv"))
+
+
+def run(args) -> int:
+    from c4drake.errors import InputError
+    from c4drake.gcode import read_gcode
+    from c4drake.io import OutputFolder, held_interrupts, pending_interrupt, write_text
+    from c4drake.print_simulation import layer_errors, simulate_print
+    from c4drake.printing import plan_print
+    from c4drake.results import write_result
+    from c4drake.scenario import load_scenario
+
+    if not (args.rate > 0 and args.rate < 1e4):
+        raise InputError(f"--rate = {args.rate!r}: must be a number in (0, 10000) samples/s")
+    if args.layers is not None and args.layers < 1:
+        raise InputError(f"--layers = {args.layers!r}: must be at least 1")
+    scenario = load_scenario(args.scenario, check_motion=False)
+    if scenario.plant.model != "rigid":
+        raise InputError(f"plant.model = {scenario.plant.model!r}: printing uses the rigid "
+                         "plant ('rigid'), whose lower pulleys move between layers")
+    toolpath = read_gcode(args.toolpath)
+    out = args.out if args.out is not None else Path("results") / args.toolpath.stem
+    with held_interrupts(), OutputFolder(out, "--out", FILES) as folder:
+        plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass,
+                          scenario.plant.cg_offset, scenario.allocator.t_min,
+                          scenario.allocator.t_max, scenario.printing, str(args.toolpath))
+        result = errors = None
+        if plan.failure is None:
+            _write_plan(plan, scenario, folder, args.rate)
+            if not args.no_simulate:
+                result = simulate_print(scenario, plan, progress=not args.no_progress,
+                                        layers=args.layers)
+                write_result(result, folder.staging)
+                write_text(folder.staging / "timing.json",
+                           json.dumps(result.timing(), indent=2) + "\n")
+                errors = layer_errors(result, plan, scenario.printing.nozzle_offset)
+        summary = report(plan, toolpath, errors, result)
+        write_text(folder.staging / "report.json", json.dumps(summary, indent=2) + "\n")
+        files = folder.written() + ["summary.json"]
+        write_text(folder.staging / "summary.json", json.dumps(
+            {"files": files, "failure": plan.failure,
+             "partial": bool(result is not None and result.partial)}, indent=2) + "\n")
+        folder.commit()
+        late = pending_interrupt()
+    if plan.failure is not None:
+        print(f"c4drake print: {plan.failure}; nothing printed (report in {out / 'report.json'})",
+              file=sys.stderr)
+        return 1
+    speedup = summary["travel_speedup"]
+    travel = (f"travel {summary['travel_time']:.1f} s, {speedup:.3g}× faster than the "
+              "constant-speed plan" if speedup is not None else "no travel")
+    print(f"{args.toolpath}: {len(plan.layers)} layers, print time {summary['print_time']:.1f} s"
+          f" ({travel}), smallest cable clearance {summary['min_clearance']:.3f} m")
+    for row in summary["layers"]:
+        line = (f"  layer {row['layer']}: Z = {row['z']:.3f} m, pulleys at "
+                f"{row['pulley_height']:.2f} m, {row['print_time']:.1f} s, clearance "
+                f"{row['clearance']:.3f} m ({row['clearance_cable']})")
+        if row.get("peak_nozzle_error") is not None:
+            line += (f", nozzle error peak {1e3 * row['peak_nozzle_error']:.2f} mm, RMS "
+                     f"{1e3 * row['rms_nozzle_error']:.2f} mm, peak tension "
+                     f"{row['peak_tension']:.0f} N")
+        print(line)
+    if result is not None:
+        print(f"  simulated {summary['simulated_time']:.1f} s in {result.wall_time:.1f} s "
+              f"(real-time factor {result.realtime_factor():.2f})")
+    for name in files:
+        print(f"  wrote {out / name}")
+    if result is not None and result.partial:
+        print(f"c4drake print: {result.message}; written (partial) in {out}", file=sys.stderr)
+        return 130 if result.events and result.events[-1].kind == "interrupted" else 1
+    if late is not None:
+        return 130
+    return 0
