@@ -354,7 +354,9 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
             else:
                 chains.extend(("travel", m) for m in ms)
         printing = [c for c in chains if not isinstance(c, tuple)]
-        part = boxes.select(boxes.segment <= k)
+        # The travel that leads to the layer passes the part without it, the layer with it.
+        lead = next(i for i, c in enumerate(chains) if not isinstance(c, tuple))
+        parts = (boxes.select(boxes.segment < k), boxes.select(boxes.segment <= k))
         # Samples: the chains (times, with their accelerations) and the travel lines (points).
         chain_traj = PrintTrajectory.from_pieces(printing, toolpath.source, loads)
         t_chain = np.concatenate([t + chain_traj.piece_start(j) for j, t in
@@ -363,11 +365,20 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
         w_chain = _wrenches(chain_traj, t_chain, a_chain, mass, cg)
         travel_points = [np.asarray(m.start) + offset + np.linspace(0, 1, max(
             2, int(math.ceil(m.length / config.sample_spacing)) + 1))[:, None]
-            * (np.asarray(m.end) - np.asarray(m.start)) for c, m in
-            (c for c in chains if isinstance(c, tuple))]
+            * (np.asarray(m.end) - np.asarray(m.start)) for m in
+            (c[1] for c in chains if isinstance(c, tuple))]
         p_travel = np.vstack(travel_points) if travel_points else np.zeros((0, 3))
         positions = np.vstack([p_chain, p_travel])
+        leading = np.zeros(len(positions), dtype=bool)
+        leading[len(p_chain):len(p_chain) + sum(len(p) for p in travel_points[:lead])] = True
         wrench = np.vstack([w_chain, np.tile(rest, (len(p_travel), 1))])
+
+        def clearance_of(g, cables):
+            out = np.empty((len(positions), len(cables)))
+            for mask, part in zip((leading, ~leading), parts):
+                if mask.any():
+                    out[mask] = cable_clearance(g, positions[mask], part, cables)[0]
+            return out
         if np.any(positions[:, 2] < 0.5 * geometry.ee_side) or np.any(
                 np.abs(positions[:, :2]) >= 0.5 * (geometry.frame_side - geometry.ee_side)):
             bad = positions[np.argmax((positions[:, 2] < 0.5 * geometry.ee_side)
@@ -376,7 +387,7 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
             raise InputError(f"{toolpath.source}: layer {k + 1} (Z = {z * 1e3:g} mm) puts the "
                              f"end-effector centre at {np.round(bad, 3).tolist()}, outside the "
                              "frame (check printing.origin_offset and nozzle_offset)")
-        c_upper, _ = cable_clearance(geometry, positions, part, upper)
+        c_upper = clearance_of(geometry, upper)
         z_min = positions[:, 2].min()
         top = min(h_hi, z_min - 1e-3)
         candidates = np.arange(h_prev, top + 1e-12, config.pulley_height_step)
@@ -393,7 +404,7 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                            f"the margin falls to {margins.min():.4g} N at "
                            f"{np.round(positions[margins.argmin()], 3).tolist()})")
                 continue
-            c_lower, nearest = cable_clearance(g, positions, part, lower)
+            c_lower = clearance_of(g, lower)
             clearance = np.hstack([c_upper, c_lower])
             worst = np.unravel_index(np.argmin(clearance), clearance.shape)
             if best is None or clearance.min() > best[0]:
@@ -406,6 +417,7 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                 c, h, (i, j), _ = best
                 p = positions[i]
                 cable = names[j]
+                part = parts[0 if leading[i] else 1]
                 box = part.select(np.arange(len(part)) == _nearest_box(
                     geometry.with_lower_pulley_heights(h), p, part, j))
                 why = (f"no lower-pulley height gives the clearance {config.clearance:g} m: "

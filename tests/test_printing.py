@@ -1,0 +1,163 @@
+"""Print planning: the segment–box distance, the house's cable clearance checked by an
+independent distance computation, and a toolpath made to collide reported, not printed."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from c4drake import cli
+from c4drake.errors import InputError
+from c4drake.gcode import parse_gcode, read_gcode
+from c4drake.geometry import C4Geometry
+from c4drake.printing import Boxes, PrintConfig, plan_print, segment_box_distance
+from c4drake.scenario import load_scenario
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+SCENARIO = DIAGRAMS / "house_print.yaml"
+
+
+def _plan(toolpath):
+    s = load_scenario(SCENARIO, check_motion=False)
+    return s, plan_print(toolpath, s.geometry, s.plant.mass, s.plant.cg_offset,
+                         s.allocator.t_min, s.allocator.t_max, s.printing)
+
+
+def test_segment_box_distance_equals_a_dense_scan():
+    rng = np.random.default_rng(3)
+    n = 80
+    angle = rng.uniform(0, 2 * np.pi, n)
+    boxes = Boxes(rng.uniform(-1, 1, (n, 3)), np.column_stack([np.cos(angle), np.sin(angle)]),
+                  rng.uniform(0.05, 0.5, (n, 3)), np.zeros(n, int), np.zeros(n, int))
+    p0, p1 = rng.uniform(-3, 3, (n, 3)), rng.uniform(-3, 3, (n, 3))
+    d = segment_box_distance(p0, p1, boxes, np.arange(n))
+    t = np.linspace(0.0, 1.0, 4001)
+    points = p0[:, None] + t[None, :, None] * (p1 - p0)[:, None]
+    rel = points - boxes.centres[:, None]
+    e = boxes.axes[:, None]
+    local = np.stack([rel[..., 0] * e[..., 0] + rel[..., 1] * e[..., 1],
+                      rel[..., 1] * e[..., 0] - rel[..., 0] * e[..., 1], rel[..., 2]], -1)
+    scan = np.linalg.norm(np.maximum(np.abs(local) - boxes.half[:, None], 0), axis=-1).min(1)
+    step = np.linalg.norm(p1 - p0, axis=1) / 4000
+    assert np.all(d <= scan + 1e-12)
+    assert np.all(d >= scan - 0.5 * step - 1e-12)
+    assert np.sum(d == 0) > 0 and np.sum(d > 0) > 0      # both cases occur
+
+
+def _house_boxes(text, width=0.06, layer=0.05):
+    """The beads of house.gcode as (centre, axis, half extents, top), read here from the file."""
+    position, rows = np.zeros(3), []
+    for line in text.splitlines():
+        code = line.split(";")[0].split()
+        if not code or code[0] not in ("G0", "G1"):
+            continue
+        words = {w[0]: float(w[1:]) / 1e3 for w in code[1:]}
+        target = np.array([words.get(a, position[i]) for i, a in enumerate("XYZ")])
+        if code[0] == "G1" and "E" in words:
+            d = target[:2] - position[:2]
+            length = np.linalg.norm(d)
+            rows.append((np.append((target[:2] + position[:2]) / 2, target[2] - layer / 2),
+                         d / length, [length / 2 + width / 2, width / 2, layer / 2], target[2]))
+        position = target
+    return rows
+
+
+def test_house_cables_clear_the_part_checked_independently():
+    text = (DIAGRAMS / "house.gcode").read_text()
+    scenario, plan = _plan(read_gcode(DIAGRAMS / "house.gcode"))
+    assert plan.failure is None and len(plan.layers) == 4
+    assert all(layer.clearance > scenario.printing.clearance for layer in plan.layers)
+    beads = _house_boxes(text)
+    tops = np.array([b[3] for b in beads])
+    centres = np.array([b[0] for b in beads])
+    axes = np.array([b[1] for b in beads])
+    half = np.array([b[2] for b in beads])
+    corners_lo = (centres - np.abs(half[:, :1]) - half[:, 1:2])[:, :2].min(0)
+    corners_hi = (centres + np.abs(half[:, :1]) + half[:, 1:2])[:, :2].max(0)
+    trajectory = plan.trajectory
+    ends = np.cumsum([p.duration for p in trajectory.pieces])
+    t = np.unique(np.concatenate([np.arange(0.0, trajectory.duration(), 1.0), ends - 1e-9]))
+    positions = trajectory.evaluate(t)[0]
+    starts = [layer.start_time for layer in plan.layers]
+    segment = np.searchsorted(starts, t, side="right") - 1
+    reach, spacing = 1.0, 0.01
+    worst = np.inf
+    for i in range(len(t)):
+        k = segment[i]
+        layer_top = plan.layers[k].z
+        first = plan.layers[k].first_piece
+        leading = trajectory.pieces[first].kind == "travel" and t[i] < ends[first]
+        # The layers printed up to this one; on the travel that leads to it, those below it.
+        inside = tops < layer_top - 1e-9 if leading else tops <= layer_top + 1e-9
+        geometry = C4Geometry(lower_pulley_heights=[plan.layers[k].pulley_height] * 4)
+        a = positions[i] + geometry.body_points()
+        b = geometry.anchor_points()
+        # Only the part of each cable within `reach` of the part's bounding box can come closer
+        # than `reach`: clip the cable to that box (slabs), sample the rest densely.
+        lo = np.append(corners_lo - reach, -np.inf)
+        hi = np.append(corners_hi + reach, tops[inside].max(initial=0.0) + reach)
+        d = b - a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = np.where(d != 0, (lo - a) / d, np.where((a >= lo) & (a <= hi), -np.inf, np.inf))
+            t1 = np.where(d != 0, (hi - a) / d, np.where((a >= lo) & (a <= hi), np.inf, -np.inf))
+        enter = np.clip(np.minimum(t0, t1).max(1), 0, 1)
+        leave = np.clip(np.maximum(t0, t1).min(1), 0, 1)
+        for c in np.flatnonzero(leave > enter):
+            length = (leave[c] - enter[c]) * np.linalg.norm(d[c])
+            u = np.linspace(enter[c], leave[c], max(2, int(length / spacing) + 2))
+            points = a[c] + u[:, None] * d[c]
+            rel = points[:, None] - centres[inside][None]
+            e = axes[inside][None]
+            local = np.stack([rel[..., 0] * e[..., 0] + rel[..., 1] * e[..., 1],
+                              rel[..., 1] * e[..., 0] - rel[..., 0] * e[..., 1], rel[..., 2]],
+                             -1)
+            dist = np.linalg.norm(np.maximum(np.abs(local) - half[inside][None], 0), axis=-1)
+            step = length / (len(u) - 1)
+            worst = min(worst, dist.min() - 0.5 * step)
+    assert worst > 0.0
+    assert worst == pytest.approx(min(layer.clearance for layer in plan.layers), abs=0.01)
+
+
+def _square(cx, cy, z, half=500):
+    return (f"G0 X{cx - half} Y{cy - half} Z{z}\nG1 X{cx + half} E1000 F15000\n"
+            f"G1 Y{cy + half} E1000\nG1 X{cx - half} E1000\nG1 Y{cy - half} E1000\n")
+
+
+#: A 1.2 m tower printed first by the post of corner 3, then a layer at the floor elsewhere
+#: (a slicer's "one object after the other"): cable 7 must cross the tower.
+TOWERS = ("G21\nG90\nM83\n" + "".join(_square(-15000, -15000, z) for z in (400, 800, 1200))
+          + _square(5000, 5000, 50))
+
+
+def test_a_colliding_toolpath_is_reported(tmp_path):
+    _, plan = _plan(parse_gcode(TOWERS, "towers.gcode"))
+    assert len(plan.layers) == 3
+    assert plan.failure.startswith("towers.gcode: layer 4 (Z = 50 mm, from line 19) cannot be "
+                                   "printed interference-free")
+    assert "leaves 0 m between cable 7 and the bead of line" in plan.failure
+
+
+def test_the_command_reports_a_collision_and_prints_nothing(tmp_path, capsys):
+    path = tmp_path / "towers.gcode"
+    path.write_text(TOWERS)
+    out = tmp_path / "out"
+    status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
+                       "--no-progress"])
+    assert status == 1
+    assert "cannot be printed interference-free" in capsys.readouterr().err
+    report = json.loads((out / "report.json").read_text())
+    assert "cable 7" in report["failure"] and not report["simulated"]
+    assert sorted(p.name for p in out.iterdir()) == ["report.json", "summary.json"]
+
+
+def test_printing_moves_must_be_horizontal():
+    with pytest.raises(InputError, match=r"^slope\.gcode:3: a printing move must be horizontal"):
+        _plan(parse_gcode("G21\nG1 X0 Y0 Z100 F1000\nG1 X500 Z150 E10\n", "slope.gcode"))
+
+
+def test_a_bad_printing_field_is_named():
+    with pytest.raises(InputError, match=r"printing\.bead_width = -1.0: must be a positive"):
+        load_scenario(SCENARIO, "{printing: {bead_width: -1.0}}", check_motion=False)
+    with pytest.raises(InputError, match=r"printing\.pulley_height_range"):
+        PrintConfig(pulley_height_range=[3.0, 1.0]).validate()
