@@ -1,0 +1,140 @@
+"""Time scaling of a print: the feed rate on straight print moves, the acceleration and jerk
+limits on print moves, tensions within [t_min, t_max] along the whole path (allocated), and
+travel no slower than the fastest feasible constant-speed plan."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from c4drake.gcode import parse_gcode
+from c4drake.printing import plan_print
+from c4drake.scenario import load_scenario
+from c4drake.statics import required_wrench
+from c4drake.tensions import get_method
+from c4drake.time_scaling import ChainPiece, TravelPiece, reachability_profile
+
+SCENARIO = Path(__file__).resolve().parent.parent / "diagrams" / "house_print.yaml"
+FEED = 0.25
+#: Two layers of a 2 m square with a travel between them, then an arc of radius 0.5 m and a
+#: straight move without a corner between them (one chain, E continuous).
+TOOLPATH = ("G21\nG90\nM83\n" + "".join(
+    f"G0 X-1000 Y-1000 Z{z}\nG1 X1000 E3000 F15000\nG1 Y1000 E3000\nG1 X-1000 E3000\n"
+    f"G1 Y-1000 E3000\n" for z in (50, 100))
+    + "G0 X0 Y-500 Z150\nG1 X500 E750\nG3 X500 Y500 I0 J500 E2356.194490\n")
+
+
+@pytest.fixture(scope="module")
+def planned():
+    scenario = load_scenario(SCENARIO, check_motion=False)
+    toolpath = parse_gcode(TOOLPATH, "square.gcode")
+    plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass, scenario.plant.cg_offset,
+                      scenario.allocator.t_min, scenario.allocator.t_max, scenario.printing)
+    assert plan.failure is None
+    return scenario, toolpath, plan
+
+
+def _pieces(plan, kind):
+    trajectory = plan.trajectory
+    return [(trajectory.piece_start(k), p) for k, p in enumerate(trajectory.pieces)
+            if isinstance(p, kind)]
+
+
+def test_straight_print_moves_run_at_the_feed_rate(planned):
+    _, _, plan = planned
+    checked = 0
+    for start, piece in _pieces(plan, ChainPiece):
+        assert piece.rate == FEED
+        tau = np.linspace(piece.ramp, piece.length / piece.rate, 2001)
+        s = piece.progress(tau)[0]
+        k = np.searchsorted(piece.path.breaks, s, side="right") - 1
+        straight = piece.path.curvatures[np.clip(k, 0, len(k) - 1)] == 0.0
+        speed = np.linalg.norm(plan.trajectory.evaluate(start + tau[straight])[1], axis=1)
+        np.testing.assert_allclose(speed, FEED, rtol=1e-6)
+        checked += straight.sum()
+    assert checked > 3000
+
+
+def test_print_moves_keep_the_acceleration_and_jerk_limits(planned):
+    scenario, _, plan = planned
+    a_max, j_max = scenario.printing.max_acceleration, scenario.printing.max_jerk
+    for start, piece in _pieces(plan, ChainPiece):
+        tau = np.linspace(0.0, piece.duration, 20001)
+        _, v, a = piece.evaluate(tau)
+        speed = np.linalg.norm(v, axis=1)
+        moving = speed > 1e-9
+        tangent = v[moving] / speed[moving, None]
+        along = (a[moving] * tangent).sum(axis=1)
+        normal = np.linalg.norm(a[moving] - along[:, None] * tangent, axis=1)
+        assert np.abs(along).max() <= a_max * (1 + 1e-9)
+        assert normal.max() <= a_max * (1 + 1e-9)
+        h = 1e-4
+        jerk = (piece.progress(tau + h)[2] - piece.progress(tau - h)[2]) / (2 * h)
+        assert np.abs(jerk).max() <= j_max * (1 + 1e-3)
+    # The 0.5 m arc allows √(a_max r) = 0.707 m/s > the feed: the arc chain keeps the feed too.
+    assert {round(p.rate, 12) for _, p in _pieces(plan, ChainPiece)} == {FEED}
+
+
+def test_tensions_stay_within_the_limits_along_the_whole_path(planned):
+    scenario, _, plan = planned
+    trajectory = plan.trajectory
+    t_min, t_max = scenario.allocator.t_min, scenario.allocator.t_max
+    method = get_method("qp", t_min=t_min, t_max=t_max)
+    mass, cg = scenario.plant.mass, np.asarray(scenario.plant.cg_offset)
+    t = np.linspace(0.0, trajectory.duration(), 6001)
+    p, _, a = trajectory.evaluate(t)
+    heights = plan.pulley_heights(t)
+    worst_low, worst_high = np.inf, -np.inf
+    for i in range(len(t)):
+        g = scenario.geometry.with_lower_pulley_heights(heights[i])
+        force = mass * a[i]
+        w = required_wrench(mass, cg, trajectory.external_wrench(t[i])) + np.concatenate(
+            [force, np.cross(cg, force)])
+        result = method.solve(g.jacobian(p[i]), w)
+        assert result.status == "ok", (t[i], result.status)
+        assert result.residual < 1e-6
+        worst_low = min(worst_low, result.tensions.min())
+        worst_high = max(worst_high, result.tensions.max())
+    assert worst_low >= t_min - 1e-6 and worst_high <= t_max + 1e-6
+    # The travel moves use the tension range: far above the static tensions (≈ 1 kN).
+    assert worst_high > 3000.0
+
+
+def test_travel_is_no_slower_than_the_constant_speed_plan(planned):
+    scenario, _, plan = planned
+    travels = [p for _, p in _pieces(plan, TravelPiece)]
+    assert len(travels) == 2
+    for piece in travels:
+        assert piece.length / scenario.printing.travel_speed < piece.duration
+        assert piece.duration < piece.constant_speed_duration
+    factor = sum(p.constant_speed_duration for p in travels) / sum(p.duration for p in travels)
+    assert factor > 1.0
+
+
+def test_reachability_profile_is_the_analytic_bang_bang():
+    """Constant bounds a ∈ [−2, 3] m/s² over 4 m with a 10 m/s cap: the time-optimal profile
+    accelerates at 3 and brakes at 2, meeting at v² = 2·4·3·2/(3 + 2) = 9.6."""
+    n = 4000
+    times, s, v, u = reachability_profile(4.0, np.full(n + 1, -2.0), np.full(n + 1, 3.0), 10.0)
+    peak = math.sqrt(9.6)
+    assert v.max() == pytest.approx(peak, rel=1e-3)
+    assert times[-1] == pytest.approx(peak / 3.0 + peak / 2.0, rel=1e-3)
+    on_bound = np.isclose(u, 3.0, rtol=1e-9) | np.isclose(u, -2.0, rtol=1e-9)
+    assert on_bound.sum() >= n - 1                  # all but the switching interval
+
+
+def test_extrusion_follows_the_arc_length(planned):
+    _, toolpath, plan = planned
+    trajectory = plan.trajectory
+    t = np.linspace(0.0, trajectory.duration(), 4001)
+    _, v, _ = trajectory.evaluate(t)
+    e, rate = trajectory.extrusion(t)
+    speed = np.linalg.norm(v, axis=1)
+    on = trajectory.printing(t)
+    np.testing.assert_allclose(rate[on] / speed[on], 1.5, rtol=1e-9)    # E per m of path
+    assert np.all(rate[~on] == 0.0)
+    # The last chain (line + tangent arc, no corner) lays exactly the G-code's E.
+    start, last = _pieces(plan, ChainPiece)[-1]
+    laid = trajectory.extrusion(start + last.duration)[0] - trajectory.extrusion(start)[0]
+    assert laid == pytest.approx(sum(m.extrusion for m in toolpath.moves[-2:]), abs=1e-9)
