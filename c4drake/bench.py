@@ -33,7 +33,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6")
 _SEED = 20260808
 
 
@@ -818,11 +818,58 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
+# W6 printing a house
+# ---------------------------------------------------------------------------------------------
+
+def w6_print(quick=False) -> Workload:
+    """W6: `c4drake print diagrams/house.gcode` in the closed loop, rigid plant, computed
+    torque and allocation sampled at 1 kHz (diagrams/house_print.yaml); item = one simulated
+    second. --quick: 10 s of the first layer."""
+    from c4drake.gcode import read_gcode
+    from c4drake.print_simulation import segment_scenario, simulate_print
+    from c4drake.printing import plan_print
+    from c4drake.scenario import load_scenario
+    from c4drake.simulation import simulate
+
+    workload = Workload("W6", "print (diagrams/house.gcode, rigid plant, 1 kHz control, item = "
+                              "one simulated second)")
+    scenario = load_scenario(DIAGRAMS / "house_print.yaml", check_motion=False)
+    start = time.perf_counter()
+    plan = plan_print(read_gcode(DIAGRAMS / "house.gcode"), scenario.geometry,
+                      scenario.plant.mass, scenario.plant.cg_offset, scenario.allocator.t_min,
+                      scenario.allocator.t_max, scenario.printing)
+    planning = time.perf_counter() - start
+    _reset_peak_memory()
+    if quick:
+        result = simulate(dataclasses.replace(segment_scenario(scenario, plan, 0),
+                                              duration=10.0))
+    else:
+        result = simulate_print(scenario, plan)
+    simulated = float(result.t[-1])
+    per_second = result.wall_time / simulated
+    rtf = simulated / result.wall_time
+    workload.rows.append(Row("rigid plant, 1 kHz: Diagram + Simulator per layer", "sim s",
+                             int(round(simulated)), per_second, per_second, result.wall_time,
+                             peak_memory_mb(),
+                             notes=f"RTF {rtf:.3g}, {simulated:.0f} s simulated, "
+                                   f"{result.num_steps} steps, planning {planning:.2f} s"))
+    workload.checks["rigid"] = {"realtime_factor": rtf, "simulated_s": simulated,
+                                "planning_s": planning}
+    workload.targets.append(Target("rigid plant at 1 kHz: ≥ 10× real time", rtf >= 10.0,
+                                   f"{rtf:.3g}×"))
+    workload.notes.append("the realistic plant (sagging cables) has not landed: its row "
+                          "(target ≥ 2×) is still to come")
+    if quick:
+        workload.notes.append("--quick: 10 s of the first layer, not the house")
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
 # Running and reporting
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_print}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

@@ -134,6 +134,14 @@ def test_w5_child_reports_its_peak_memory(quick_run):
     assert w5["checks"]["num_layers"] >= 20  # a build of about an hour
 
 
+def test_w6_simulates_the_house_print(quick_run):
+    w6 = _workload(quick_run[1], "W6")
+    assert w6["checks"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
+    (row,) = w6["rows"]
+    assert row["count"] == 10 and row["median"] > 0.0
+    assert w6["targets"][0]["text"].startswith("rigid plant at 1 kHz")
+
+
 def test_wall_build_lasts_about_an_hour():
     scenario = bench.wall_build(3600.0)
     per_layer = scenario.simulation_duration() / scenario.trajectory.num_layers

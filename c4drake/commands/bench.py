@@ -7,7 +7,8 @@ from c4drake.errors import InputError
 
 HELP = ("Benchmark allocation (W1, against quadprog, a MathematicalProgram per call and OSQP), "
         "simulation (W2, against scipy solve_ivp), linearisation (W3), workspace feasibility "
-        "(W4, against HiGHS) and memory (W5); print the table and the machine.")
+        "(W4, against HiGHS), memory (W5) and printing a house (W6); print the table and the "
+        "machine.")
 
 
 def add_arguments(parser):
