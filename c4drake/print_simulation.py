@@ -99,3 +99,45 @@ def layer_errors(result: SimulationResult, plan: PrintPlan, nozzle_offset) -> li
                     else None})
     return out
 
+def deposit_windows(plan: PrintPlan) -> list[tuple]:
+    """(start, end, layer height) of every printing piece: when the bead is laid."""
+    out = []
+    for k, layer in enumerate(plan.layers):
+        height = 2.0 * float(plan.boxes.half[plan.boxes.segment == k, 2].max())
+        for j in range(layer.first_piece, layer.last_piece):
+            piece = plan.trajectory.pieces[j]
+            if piece.prints:
+                start = plan.trajectory.piece_start(j)
+                out.append((start, start + piece.duration, height))
+    return out
+
+
+def replay_print(result: SimulationResult, plan: PrintPlan, nozzle_offset, bead_width,
+                 meshcat=None):
+    """Record a simulated print into Meshcat from its logs (as `replay_result`): the part grows
+    where and when the bead is laid, the lower pulleys move between layers, the cables are
+    coloured by tension. Returns the visualiser (`write_html`)."""
+    from pydrake.geometry import StartMeshcat
+
+    from c4drake.systems.visualizer import C4Visualizer, VisualizerConfig
+
+    t = result.t
+    config = VisualizerConfig(publish_period=max(float(np.median(np.diff(t))), 1.0 / 60.0),
+                              nozzle_offset=[float(x) for x in nozzle_offset],
+                              bead_width=float(bead_width), trail_spacing=0.1,
+                              max_trail_segments=20_000)
+    visualizer = C4Visualizer(StartMeshcat() if meshcat is None else meshcat,
+                              result.scenario.geometry, config,
+                              np.asarray(result.desired_position, dtype=float),
+                              deposit_windows(plan))
+    visualizer.Reset()
+    states = np.hstack([result.position, result.orientation, np.zeros((len(t), 6))])
+    heights = plan.pulley_heights(t)
+    next_time = -np.inf
+    for k in range(len(t)):
+        if t[k] >= next_time or k == len(t) - 1:
+            visualizer.Draw(states[k], result.tensions[k], lower_pulley_heights=[heights[k]] * 4,
+                            desired_position=result.desired_position[k], time=t[k])
+            next_time = t[k] + 0.999 * config.publish_period
+    visualizer.PublishRecording()
+    return visualizer

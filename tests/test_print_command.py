@@ -9,6 +9,7 @@ import pytest
 
 from c4drake import cli
 from c4drake.printing import JOINT_AXES
+from test_visualizer import page_tracks
 
 SCENARIO = Path(__file__).resolve().parent.parent / "diagrams" / "house_print.yaml"
 #: One layer: an open 1 m × 0.5 m outline, a travel, a 0.5 m inner wall.
@@ -23,7 +24,7 @@ def printed(tmp_path_factory):
     path.write_text(SMALL)
     out = folder / "out"
     status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
-                       "--rate", "20", "--no-progress"])
+                       "--rate", "20", "--html", str(folder / "print.html"), "--no-progress"])
     return status, out
 
 
@@ -61,3 +62,15 @@ def test_the_joint_space_files_agree(printed):
     assert first["F"] == pytest.approx(60.0 / (t[1] - t[0]), rel=1e-5)
     trajectory = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     np.testing.assert_allclose(trajectory["tip_z"][trajectory["E_rate"] > 0], 0.05, atol=1e-12)
+
+
+def test_the_page_shows_the_part_growing(printed):
+    _, out = printed
+    tracks, _ = page_tracks((out.parent / "print.html").read_text())
+    beads = [t for p, t in tracks.items() if p.startswith("/c4/deposited_path/")]
+    laid = sum(next(iter(bead["scale"].values()))[2] for bead in beads)
+    # The outline (2.9 m, its three corners cut by the fillets: 0.08 m less) and the inner wall
+    # (0.44 m), to the log period; the travel between them (0.5 m) lays nothing.
+    assert 0.95 * (2.9 + 0.44) < laid < 2.9 + 0.44
+    shown = sorted(min(k for k, v in bead["visible"].items() if v) for bead in beads)
+    assert shown[0] < shown[-1]                      # laid one after the other: the part grows

@@ -33,6 +33,10 @@ def add_arguments(parser):
                         help="simulate only the first N layers (default: all)")
     parser.add_argument("--no-simulate", action="store_true",
                         help="plan and write the joint-space files only")
+    parser.add_argument("--html", type=Path, default=None, metavar="FILE.html",
+                        help="write the simulated print as a self-contained Meshcat page: the "
+                             "part growing as it is laid, the cables coloured by tension, the "
+                             "lower pulleys moving between layers")
     parser.add_argument("--no-progress", action="store_true", help="no progress report on stderr")
 
 
@@ -112,8 +116,9 @@ def _write_plan(plan, scenario, folder, rate):
 def run(args) -> int:
     from c4drake.errors import InputError
     from c4drake.gcode import read_gcode
-    from c4drake.io import OutputFolder, held_interrupts, pending_interrupt, write_text
-    from c4drake.print_simulation import layer_errors, simulate_print
+    from c4drake.io import (OutputFolder, check_destination, held_interrupts,
+                            pending_interrupt, write_text)
+    from c4drake.print_simulation import layer_errors, replay_print, simulate_print
     from c4drake.printing import plan_print
     from c4drake.results import write_result
     from c4drake.scenario import load_scenario
@@ -128,6 +133,8 @@ def run(args) -> int:
                          "plant ('rigid'), whose lower pulleys move between layers")
     toolpath = read_gcode(args.toolpath)
     out = args.out if args.out is not None else Path("results") / args.toolpath.stem
+    if args.html is not None:
+        check_destination(args.html, "--html", folder=False)
     with held_interrupts(), OutputFolder(out, "--out", FILES) as folder:
         plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass,
                           scenario.plant.cg_offset, scenario.allocator.t_min,
@@ -142,6 +149,10 @@ def run(args) -> int:
                 write_text(folder.staging / "timing.json",
                            json.dumps(result.timing(), indent=2) + "\n")
                 errors = layer_errors(result, plan, scenario.printing.nozzle_offset)
+                if args.html is not None and len(result.t) >= 2:
+                    replay_print(result, plan, scenario.printing.nozzle_offset,
+                                 scenario.printing.bead_width).write_html(
+                                     folder.place(args.html))
         summary = report(plan, toolpath, errors, result)
         write_text(folder.staging / "report.json", json.dumps(summary, indent=2) + "\n")
         files = folder.written() + ["summary.json"]

@@ -204,7 +204,8 @@ class VisualizerConfig:
 
 
 class DepositWindow(NamedTuple):
-    """The bead is laid at the nozzle between `start` and `end` (s), `layer_height` high (m)."""
+    """The bead is laid at the nozzle between `start` and `end` (s), `layer_height` high (m);
+    the visualiser takes one window or a list of them (a print's extrusions)."""
     start: float
     end: float
     layer_height: float
@@ -264,17 +265,22 @@ def C4Visualizer_(T):
                         or len(desired_path) < 2 or not np.all(np.isfinite(desired_path)):
                     raise InputError(f"desired_path has shape {desired_path.shape}: must be "
                                      "(N ≥ 2, 3) finite points (m)")
+            windows = ()
             if deposit is not None:
-                deposit = DepositWindow(*map(float, deposit))
-                if not (np.isfinite(deposit.start) and np.isfinite(deposit.end)
-                        and deposit.end > deposit.start and deposit.layer_height > 0):
-                    raise InputError(f"deposit = {tuple(deposit)!r}: must be (start, end, "
-                                     "layer_height) with end > start and layer_height > 0")
+                one = len(deposit) == 3 and all(np.isscalar(x) for x in deposit)
+                windows = tuple(DepositWindow(*map(float, w))
+                                for w in ([deposit] if one else deposit))
+                for w in windows:
+                    if not (np.isfinite(w.start) and np.isfinite(w.end) and w.end > w.start
+                            and w.layer_height > 0):
+                        raise InputError(f"deposit = {tuple(w)!r}: must be (start, end, "
+                                         "layer_height) with end > start and layer_height > 0")
             self._meshcat = meshcat
             self._geometry = dataclasses.replace(geometry)
             self._config = config
             self._desired_path = desired_path
-            self._deposit = deposit
+            self._windows = windows
+            self._deposit = windows[0] if windows else None
 
             self._root = "/" + config.prefix.strip("/")
             names = geometry.cable_names
@@ -305,7 +311,8 @@ def C4Visualizer_(T):
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._meshcat, other._geometry, other._config,
-                            other._desired_path, other._deposit, converter=converter)
+                            other._desired_path, other._windows or None,
+                            converter=converter)
 
         @property
         def meshcat(self) -> Meshcat:
@@ -506,9 +513,13 @@ def C4Visualizer_(T):
                     mc.SetProperty(f"{self._root}/desired_position", "visible", True, t)
                     self._marker_shown = True
             self._extend(self._travelled, p, t)
-            if self._bead is not None and time is not None \
-                    and self._deposit.start <= time <= self._deposit.end:
-                self._extend(self._bead, p + R.multiply(self._nozzle), t)
+            if self._bead is not None and time is not None:
+                if any(w.start <= time <= w.end for w in self._windows):
+                    self._extend(self._bead, p + R.multiply(self._nozzle), t)
+                elif self._bead.last is not None:    # a window has closed: end its bead
+                    self._extend(self._bead, self._bead.current, self._bead.current_time,
+                                 force=True)
+                    self._bead.last = None
 
         def _extend(self, trail, point, t, force=False):
             """Lays a segment from the trail's last point to `point` once it is far enough."""
