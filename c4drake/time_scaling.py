@@ -369,27 +369,30 @@ def reachability_profile(length, a_low, a_high, speed_cap):
     return times, np.linspace(0.0, length, n + 1), v, u
 
 
-def constant_speed_duration(length, a_low, a_high, speed_cap, tol=1e-3):
-    """Duration L / v + τ of the fastest feasible smoothstep start-stop plan at the constant
-    speed v = speed_cap (ramp τ bisected so that s̈ stays in [a_low, a_high], linearly
-    interpolated on the grid), the baseline the time-optimal plan is compared with; inf if even
-    a ramp over the whole line is not feasible."""
+def constant_speed_duration(length, a_low, a_high, speed_cap, speeds=24, tol=1e-3):
+    """Duration of the fastest feasible constant-speed plan: the smoothstep start-stop profile
+    at a speed v ≤ speed_cap with ramps τ (v τ ≤ L), s̈ within [a_low, a_high] (linearly
+    interpolated on the grid); the least L / v + τ over `speeds` speeds up to the cap, τ bisected
+    to `tol` for each. The baseline the time-optimal plan is compared with; inf if none is
+    feasible."""
     grid = np.linspace(0.0, length, len(a_low))
-    lo_b, hi_b = 0.0, length / speed_cap
 
-    def feasible(tau):
-        rate = limited_rate(speed_cap, length, SMOOTHSTEP_PEAK_RATE * speed_cap / tau, np.inf)
+    def feasible(rate, tau):
         t = np.linspace(0.0, length / rate + tau, 2001)
         s, _, a = start_stop_progress(t, rate, tau, length)
-        return rate >= speed_cap * (1 - 1e-12) and np.all(
-            (a <= np.interp(s, grid, a_high)) & (a >= np.interp(s, grid, a_low)))
+        return bool(np.all((a <= np.interp(s, grid, a_high))
+                           & (a >= np.interp(s, grid, a_low))))
 
-    if not feasible(hi_b):
-        return math.inf
-    while hi_b - lo_b > tol * hi_b:
-        mid = 0.5 * (lo_b + hi_b)
-        lo_b, hi_b = (lo_b, mid) if feasible(mid) else (mid, hi_b)
-    return length / speed_cap + hi_b
+    best = math.inf
+    for rate in speed_cap * np.arange(1, speeds + 1) / speeds:
+        lo, hi = 0.0, length / rate
+        if not feasible(rate, hi):
+            continue
+        while hi - lo > tol * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if feasible(rate, mid) else (mid, hi)
+        best = min(best, length / rate + hi)
+    return best
 
 
 # ---------------------------------------------------------------------------------------------

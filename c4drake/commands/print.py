@@ -26,6 +26,9 @@ def add_arguments(parser):
                              "diagrams/house_print.yaml")
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default: results/<toolpath name>)")
+    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
+                        help="YAML overrides merged into the scenario, e.g. "
+                             "'{printing: {travel_speed: 5.0}}'")
     parser.add_argument("--rate", type=float, default=10.0,
                         help="samples per second of trajectory.csv, cable_lengths.csv and "
                              "joint.gcode (default 10)")
@@ -127,7 +130,7 @@ def run(args) -> int:
         raise InputError(f"--rate = {args.rate!r}: must be a number in (0, 10000) samples/s")
     if args.layers is not None and args.layers < 1:
         raise InputError(f"--layers = {args.layers!r}: must be at least 1")
-    scenario = load_scenario(args.scenario, check_motion=False)
+    scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
     if scenario.plant.model != "rigid":
         raise InputError(f"plant.model = {scenario.plant.model!r}: printing uses the rigid "
                          "plant ('rigid'), whose lower pulleys move between layers")
