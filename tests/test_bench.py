@@ -134,12 +134,12 @@ def test_w5_child_reports_its_peak_memory(quick_run):
     assert w5["checks"]["num_layers"] >= 20  # a build of about an hour
 
 
-def test_w6_simulates_the_house_print(quick_run):
-    w6 = _workload(quick_run[1], "W6")
-    assert w6["checks"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
-    (row,) = w6["rows"]
+def test_w7_simulates_the_house_print(quick_run):
+    w7 = _workload(quick_run[1], "W7")
+    assert w7["checks"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
+    (row,) = w7["rows"]
     assert row["count"] == 10 and row["median"] > 0.0
-    assert w6["targets"][0]["text"].startswith("rigid plant at 1 kHz")
+    assert w7["targets"][0]["text"].startswith("rigid plant at 1 kHz")
 
 
 def test_wall_build_lasts_about_an_hour():
@@ -156,3 +156,12 @@ def test_unknown_workload_is_an_input_error():
 def test_command_rejects_a_bad_only():
     with pytest.raises(InputError, match="--only"):
         command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
+
+
+def test_w6_catenary_agrees_with_fsolve_and_every_equilibrium_holds(quick_run):
+    w6 = _workload(quick_run[1], "W6")
+    peer = "scipy fsolve per cable, 12 cables (warm)"
+    check = w6["checks"][peer]
+    assert check["max_force_difference"] <= check["tolerance"]
+    row = next(r for r in w6["rows"] if r["variant"] == "c4drake sagging_equilibrium (warm)")
+    assert row["notes"].startswith("24/24 ok")
