@@ -11,8 +11,8 @@ trajectory with the lower-pulley height of each layer.
   an arc (widened by the chord's sagitta), so the boxes contain the bead.
 - **Clearance.** The distance from every straight cable (attachment point to pulley) to every
   box of the part printed up to and including the current layer, at every sample of the
-  segment (`cable_clearance`, exact segment–box distances). Sagging cables (catenaries) are a
-  later step: the clearance here is that of the rigid model's straight cables.
+  segment (`cable_clearance`, exact segment–box distances): straight cables, or with `sag` the
+  catenaries of each sample's sagging equilibrium (`catenary_clearance`).
 - **Pulley heights.** Per segment, the lowest height h of the four lower pulleys (not below the
   previous layer's, within `pulley_height_range`, below the end-effector) at which every sample
   is wrench-feasible with `tension_margin` (the LP of `c4drake.feasibility`, the planned
@@ -30,7 +30,7 @@ import numpy as np
 
 from c4drake.errors import InputError
 from c4drake.feasibility import FeasibilityLP
-from c4drake.statics import required_wrench
+from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.time_scaling import (PrintTrajectory, TravelPiece, chain_piece,
                                   constant_speed_duration, reachability_profile, split_chains,
                                   travel_bounds)
@@ -55,7 +55,8 @@ class PrintConfig:
     `pulley_height_step` of the lower pulleys (m); `sample_spacing` of the planning samples (m);
     `nozzle_reaction` the material's force on the nozzle tip at the nominal flow (N, frame;
     scaled by the flow), `hose_weight` (N, down) hung at `hose_attachment` (m, end-effector
-    frame)."""
+    frame). `sag`: the clearance of sagging cables (the plant's cable as elastic catenaries at
+    each sample's sagging equilibrium) instead of straight ones."""
 
     nozzle_offset: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, -0.8])
     origin_offset: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -72,6 +73,7 @@ class PrintConfig:
     nozzle_reaction: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     hose_weight: float = 0.0
     hose_attachment: List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.5])
+    sag: bool = False
 
     def validate(self) -> None:
         for name in ("nozzle_offset", "origin_offset", "nozzle_reaction", "hose_attachment"):
@@ -81,6 +83,8 @@ class PrintConfig:
                            ("travel_speed", "m/s"), ("pulley_height_step", "m"),
                            ("sample_spacing", "m")):
             positive_number(getattr(self, name), f"printing.{name}", unit)
+        if not isinstance(self.sag, bool):
+            raise InputError(f"printing.sag = {self.sag!r}: must be true or false")
         for name, unit in (("tension_margin", "N"), ("clearance", "m"), ("hose_weight", "N")):
             finite_number(getattr(self, name), f"printing.{name}", unit, 0.0)
         lo, hi = vector(self.pulley_height_range, "printing.pulley_height_range", 2, "m",
@@ -239,6 +243,48 @@ def cable_clearance(geometry, positions, boxes: Boxes, cables=None):
     return d.min(axis=-1), d.argmin(axis=-1)
 
 
+#: Points per catenary for its clearance: pieces of ≤ 0.7 m on a 70 m cable, whose chords lie
+#: above the cable by at most w Δ² / (8 H) (0.1 mm for 2.5 N/m at 1.5 kN).
+CATENARY_POINTS = 100
+
+
+def _polyline_clearance(points, boxes: Boxes, reach):
+    """(K,) clearance of K polylines (K, n, 3) to the boxes: exact segment–box distances for
+    the pieces within `reach` of the boxes' bounding box (the others are at least that far)."""
+    lo = (boxes.centres - np.abs(boxes.half).sum(axis=1, keepdims=True)).min(axis=0)
+    hi = (boxes.centres + np.abs(boxes.half).sum(axis=1, keepdims=True)).max(axis=0)
+    a, b = points[:, :-1], points[:, 1:]
+    outside = np.maximum.reduce([lo - np.maximum(a, b), np.minimum(a, b) - hi,
+                                 np.zeros_like(a)])
+    near = np.linalg.norm(outside, axis=-1) < reach
+    out = np.full(len(points), float(reach))
+    k, j = np.nonzero(near)
+    if len(k):
+        index = np.arange(len(boxes))
+        d = segment_box_distance(a[k, j][:, None], b[k, j][:, None], boxes, index[None, :])
+        np.minimum.at(out, k, d.min(axis=1))
+    return out
+
+
+def catenary_clearance(geometry, positions, wrenches, rope, boxes: Boxes, t_min, t_max,
+                       reach=5.0):
+    """(S, m) clearance of the sagging cables to the boxes at the S end-effector positions
+    (orientation zero): each sample's sagging equilibrium against its wrench
+    (`c4drake.statics.sagging_equilibrium`, warm-started along the samples) and its catenaries
+    (`CATENARY_POINTS` points each); distances of `reach` (m) or more are reported as `reach`.
+    Also (S,) whether each equilibrium was found ("ok")."""
+    out = np.full((len(positions), geometry.num_cables), float(reach))
+    ok = np.zeros(len(positions), dtype=bool)
+    warm = None
+    for i, (p, w) in enumerate(zip(positions, wrenches)):
+        eq = sagging_equilibrium(geometry, p, rope, w, t_min, t_max, warm_start=warm)
+        ok[i] = eq.ok
+        warm = eq if eq.ok else None
+        if len(boxes):
+            out[i] = _polyline_clearance(eq.catenary.points(CATENARY_POINTS), boxes, reach)
+    return out, ok
+
+
 # ---------------------------------------------------------------------------------------------
 # The plan
 # ---------------------------------------------------------------------------------------------
@@ -313,10 +359,13 @@ def _travel_piece(move, offset, geometry, mass, cg, base, config, t_min, t_max, 
 
 
 def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintConfig,
-               name: str = "") -> PrintPlan:
+               name: str = "", rope=None) -> PrintPlan:
     """The `PrintPlan` of `toolpath` on the C4 `geometry` (its lower-pulley heights are
     replaced per layer) for an end-effector of `mass` (kg) with its CG at `cg_offset`, within
-    the tension limits [t_min, t_max] (see the module docstring)."""
+    the tension limits [t_min, t_max] (see the module docstring); with `config.sag`, the
+    clearance of the cables as `rope` (an `ElasticCatenary`) sagging."""
+    if config.sag and rope is None:
+        raise InputError("printing.sag = true: needs the cable's rope (an ElasticCatenary)")
     config.validate()
     cg = np.asarray(cg_offset, dtype=float)
     offset = config.tip_to_centre()
@@ -379,6 +428,16 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                 if mask.any():
                     out[mask] = cable_clearance(g, positions[mask], part, cables)[0]
             return out
+
+        def sagging_clearance(g):
+            out = np.empty((len(positions), g.num_cables))
+            found = np.empty(len(positions), dtype=bool)
+            for mask, part in zip((leading, ~leading), parts):
+                if mask.any():
+                    out[mask], found[mask] = catenary_clearance(g, positions[mask],
+                                                                wrench[mask], rope, part,
+                                                                t_min, t_max)
+            return out, found
         if np.any(positions[:, 2] < 0.5 * geometry.ee_side) or np.any(
                 np.abs(positions[:, :2]) >= 0.5 * (geometry.frame_side - geometry.ee_side)):
             bad = positions[np.argmax((positions[:, 2] < 0.5 * geometry.ee_side)
@@ -387,7 +446,7 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
             raise InputError(f"{toolpath.source}: layer {k + 1} (Z = {z * 1e3:g} mm) puts the "
                              f"end-effector centre at {np.round(bad, 3).tolist()}, outside the "
                              "frame (check printing.origin_offset and nozzle_offset)")
-        c_upper = clearance_of(geometry, upper)
+        c_upper = None if config.sag else clearance_of(geometry, upper)
         z_min = positions[:, 2].min()
         top = min(h_hi, z_min - 1e-3)
         candidates = np.arange(h_prev, top + 1e-12, config.pulley_height_step)
@@ -404,8 +463,16 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                            f"the margin falls to {margins.min():.4g} N at "
                            f"{np.round(positions[margins.argmin()], 3).tolist()})")
                 continue
-            c_lower = clearance_of(g, lower)
-            clearance = np.hstack([c_upper, c_lower])
+            if config.sag:
+                clearance, found = sagging_clearance(g)
+                if not found.all():
+                    if best is None:
+                        why = ("no sagging equilibrium within the tension limits at "
+                               f"{np.round(positions[np.argmin(found)], 3).tolist()} "
+                               f"(h = {h:.3f} m)")
+                    continue
+            else:
+                clearance = np.hstack([c_upper, clearance_of(g, lower)])
             worst = np.unravel_index(np.argmin(clearance), clearance.shape)
             if best is None or clearance.min() > best[0]:
                 best = (clearance.min(), h, worst, margins.min())
@@ -420,10 +487,12 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                 part = parts[0 if leading[i] else 1]
                 box = part.select(np.arange(len(part)) == _nearest_box(
                     geometry.with_lower_pulley_heights(h), p, part, j))
+                what = " (straight)" if not config.sag else " (sagging; nearest bead of the chord)"
                 why = (f"no lower-pulley height gives the clearance {config.clearance:g} m: "
-                       f"the best, h = {h:.3f} m, leaves {c:.4g} m between cable {cable} and "
-                       f"the bead of line {int(box.line[0])} (layer {int(box.segment[0]) + 1}) "
-                       f"with the end-effector at {np.round(p, 3).tolist()}")
+                       f"the best, h = {h:.3f} m, leaves {c:.4g} m between cable {cable}{what} "
+                       f"and the bead of line {int(box.line[0])} (layer "
+                       f"{int(box.segment[0]) + 1}) with the end-effector at "
+                       f"{np.round(p, 3).tolist()}")
             failure = (f"{toolpath.source}: layer {k + 1} (Z = {z * 1e3:g} mm, from line "
                        f"{moves[0].line}) cannot be printed interference-free: {why}")
             break
@@ -486,6 +555,27 @@ def cable_lengths(plan: PrintPlan, geometry, t) -> np.ndarray:
         g = geometry.with_lower_pulley_heights(value)
         v = g.anchor_points()[None] - (p[mask][:, None, :] + g.body_points()[None])
         out[mask] = np.sqrt((v * v).sum(axis=-1))
+    return out
+
+
+def sagging_cable_lengths(plan: PrintPlan, geometry, t, rope, mass, cg_offset, t_min,
+                          t_max) -> np.ndarray:
+    """(N, m) unstretched cable lengths L0 the winches pay out along the plan with sagging
+    cables: the sagging equilibrium (`c4drake.statics.sagging_equilibrium`) at each time against
+    the planned wrench (eq. 3 with m a and the external wrench), warm-started along the path;
+    NaN rows where none is found within [t_min, t_max]."""
+    t = np.asarray(t, dtype=float)
+    p, _, a = plan.trajectory.evaluate(t)
+    w = _wrenches(plan.trajectory, t, a, mass, np.asarray(cg_offset, dtype=float))
+    h = plan.pulley_heights(t)
+    out = np.full((len(t), geometry.num_cables), np.nan)
+    warm = None
+    for i in range(len(t)):
+        g = geometry.with_lower_pulley_heights(h[i])
+        eq = sagging_equilibrium(g, p[i], rope, w[i], t_min, t_max, warm_start=warm)
+        warm = eq if eq.ok else None
+        if eq.ok:
+            out[i] = eq.unstretched_lengths
     return out
 
 

@@ -1,6 +1,7 @@
 """Print planning: the segment–box distance, the house's cable clearance checked by an
 independent distance computation, and a toolpath made to collide reported, not printed."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,8 +12,10 @@ from c4drake import cli
 from c4drake.errors import InputError
 from c4drake.gcode import parse_gcode, read_gcode
 from c4drake.geometry import C4Geometry
-from c4drake.printing import Boxes, PrintConfig, plan_print, segment_box_distance
+from c4drake.printing import (Boxes, PrintConfig, catenary_clearance, plan_print,
+                              segment_box_distance)
 from c4drake.scenario import load_scenario
+from c4drake.statics import required_wrench, sagging_equilibrium
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 SCENARIO = DIAGRAMS / "house_print.yaml"
@@ -135,7 +138,7 @@ def test_a_colliding_toolpath_is_reported(tmp_path):
     assert len(plan.layers) == 3
     assert plan.failure.startswith("towers.gcode: layer 4 (Z = 50 mm, from line 19) cannot be "
                                    "printed interference-free")
-    assert "leaves 0 m between cable 7 and the bead of line" in plan.failure
+    assert "leaves 0 m between cable 7 (straight) and the bead of line" in plan.failure
 
 
 def test_the_command_reports_a_collision_and_prints_nothing(tmp_path, capsys):
@@ -161,3 +164,41 @@ def test_a_bad_printing_field_is_named():
         load_scenario(SCENARIO, "{printing: {bead_width: -1.0}}", check_motion=False)
     with pytest.raises(InputError, match=r"printing\.pulley_height_range"):
         PrintConfig(pulley_height_range=[3.0, 1.0]).validate()
+
+
+def test_sagging_cables_are_checked_on_their_catenaries():
+    scenario = load_scenario(SCENARIO, check_motion=False)
+    rope = scenario.plant.cable.catenary()
+    toolpath = parse_gcode("G21\nG90\nM83\nG0 X-1000 Y-1000 Z50\nG1 X1000 E3000 F15000\n"
+                           "G1 Y1000 E3000\nG1 X-1000 E3000\nG1 Y-1000 E3000\n", "square.gcode")
+    plans = {}
+    for sag in (False, True):
+        config = dataclasses.replace(scenario.printing, sag=sag)
+        plans[sag] = plan_print(toolpath, scenario.geometry, scenario.plant.mass,
+                                scenario.plant.cg_offset, scenario.allocator.t_min,
+                                scenario.allocator.t_max, config, rope=rope)
+    straight, sagging = plans[False].layers[0], plans[True].layers[0]
+    # The upper cables hang below their chords near the end-effector: less clearance, still > 0.
+    assert 0.05 < sagging.clearance < straight.clearance - 0.01
+    # Independently: at points of the print, each sagging equilibrium's catenaries densely
+    # sampled against the boxes, point by point.
+    trajectory, boxes = plans[True].trajectory, plans[True].boxes
+    t = np.linspace(0.0, trajectory.duration(), 7)[1:-1]
+    p, _, a = trajectory.evaluate(t)
+    mass, cg = scenario.plant.mass, np.asarray(scenario.plant.cg_offset)
+    w = np.array([required_wrench(mass, cg, trajectory.external_wrench(x)) for x in t]) \
+        + np.hstack([mass * a, np.cross(cg, mass * a)])
+    limits = scenario.allocator.t_min, scenario.allocator.t_max
+    clearance, ok = catenary_clearance(scenario.geometry, p, w, rope, boxes, *limits)
+    assert ok.all()
+    for i in range(len(t)):
+        eq = sagging_equilibrium(scenario.geometry, p[i], rope, w[i], *limits)
+        points = eq.catenary.points(4001)
+        rel = points[..., None, :] - boxes.centres
+        e = boxes.axes
+        local = np.stack([rel[..., 0] * e[:, 0] + rel[..., 1] * e[:, 1],
+                          rel[..., 1] * e[:, 0] - rel[..., 0] * e[:, 1], rel[..., 2]], -1)
+        dense = np.linalg.norm(np.maximum(np.abs(local) - boxes.half, 0), axis=-1).min(
+            axis=(1, 2))
+        near = dense < 5.0
+        np.testing.assert_allclose(clearance[i][near], dense[near], atol=2e-3)

@@ -89,11 +89,11 @@ def report(plan, toolpath, errors=None, result=None) -> dict:
     return out
 
 
-def _write_plan(plan, scenario, folder, rate):
+def _write_plan(plan, scenario, folder, rate, rope=None):
     import numpy as np
 
     from c4drake.io import write_text
-    from c4drake.printing import cable_lengths, joint_gcode
+    from c4drake.printing import cable_lengths, joint_gcode, sagging_cable_lengths
 
     trajectory = plan.trajectory
     t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
@@ -108,12 +108,18 @@ def _write_plan(plan, scenario, folder, rate):
          "layer", "gcode_line", "pulley_height"],
         np.column_stack([t, p, v, tip, e, e_rate, layer, trajectory.gcode_line(t), h])))
     names = scenario.geometry.cable_names
-    lengths = cable_lengths(plan, scenario.geometry, t)
+    if rope is None:
+        lengths, kind = cable_lengths(plan, scenario.geometry, t), "rigid cables"
+    else:
+        lengths = sagging_cable_lengths(plan, scenario.geometry, t, rope, scenario.plant.mass,
+                                        scenario.plant.cg_offset, scenario.allocator.t_min,
+                                        scenario.allocator.t_max)
+        kind = "sagging cables, unstretched"
     write_text(folder.staging / "cable_lengths.csv", _csv(
         ["t"] + [f"L_{n}" for n in names] + ["pulley_height"], np.column_stack([t, lengths, h])))
     write_text(folder.staging / "joint.gcode", joint_gcode(
-        t, lengths, names, f"c4drake print {trajectory.toolpath}: cable lengths (rigid cables, "
-        f"mm) at {rate:g} samples/s; lower pulleys per layer in cable_lengths.csv"))
+        t, lengths, names, f"c4drake print {trajectory.toolpath}: cable lengths ({kind}, mm) at "
+        f"{rate:g} samples/s; lower pulleys per layer in cable_lengths.csv"))
 
 
 def run(args) -> int:
@@ -139,12 +145,13 @@ def run(args) -> int:
     if args.html is not None:
         check_destination(args.html, "--html", folder=False)
     with held_interrupts(), OutputFolder(out, "--out", FILES) as folder:
+        rope = scenario.plant.cable.catenary() if scenario.printing.sag else None
         plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass,
                           scenario.plant.cg_offset, scenario.allocator.t_min,
-                          scenario.allocator.t_max, scenario.printing, str(args.toolpath))
+                          scenario.allocator.t_max, scenario.printing, str(args.toolpath), rope)
         result = errors = None
         if plan.failure is None:
-            _write_plan(plan, scenario, folder, args.rate)
+            _write_plan(plan, scenario, folder, args.rate, rope)
             if not args.no_simulate:
                 result = simulate_print(scenario, plan, progress=not args.no_progress,
                                         layers=args.layers)
