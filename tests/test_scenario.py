@@ -29,7 +29,8 @@ PAPER = {
 
 def test_all_shipped_scenarios_are_there():
     assert {p.stem for p in SHIPPED} == set(PAPER) | {"contour_crafting_wall",
-                                                      "paper_circle_ramp_in", "cable_break"}
+                                                      "paper_circle_ramp_in", "cable_break",
+                                                      "house_print"}
 
 
 def test_ramp_in_scenario_starts_on_the_path_at_rest():
