@@ -449,7 +449,7 @@ class PrintTrajectory:
                     len(self._pieces) - 1)
         return t, k, t - np.asarray(self._starts)[k]
 
-    def _gather(self, name, t, dims):
+    def _gather(self, name, t):
         t, k, tau = self._split(t)
         flat_k, flat_tau = k.reshape(-1), tau.reshape(-1)
         outs = None
@@ -469,7 +469,7 @@ class PrintTrajectory:
         """Desired position, velocity and acceleration of P at time(s) t."""
         if isinstance(t, (float, int)):
             return tuple(np.array(row) for row in self.evaluate_rows(float(t)))
-        return self._gather("evaluate", t, 3)
+        return self._gather("evaluate", t)
 
     def evaluate_rows(self, t: float):
         """`evaluate` at one float time as three 3-tuples of floats: the source's fast path."""
@@ -481,7 +481,7 @@ class PrintTrajectory:
         t = np.asarray(t, dtype=float)
         done = np.concatenate([[0.0], np.cumsum([p.extrusion(np.array([p.duration]))[0][0]
                                                  for p in self._pieces])])
-        e, rate = self._gather("extrusion", t, 1)
+        e, rate = self._gather("extrusion", t)
         _, k, _ = self._split(t)
         return done[k] + e, rate
 
@@ -493,17 +493,6 @@ class PrintTrajectory:
         """The G-code line being executed at time(s) t."""
         t, k, tau = self._split(np.atleast_1d(t))
         return np.array([self._pieces[j].line_at(np.array([x]))[0] for j, x in zip(k, tau)])
-
-    def flow_fraction(self, t):
-        """ṡ / feed of the printing piece at t (0 on travel): the extrusion flow relative to the
-        nominal flow at the feed rate."""
-        t, k, tau = self._split(np.atleast_1d(t))
-        out = np.zeros(len(t))
-        for i, (j, x) in enumerate(zip(k, tau)):
-            piece = self._pieces[j]
-            if piece.prints:
-                out[i] = piece.progress(np.array([x]))[1][0] / piece.rate
-        return out
 
     def external_wrench(self, t) -> np.ndarray:
         """W_R = [F ; M about P] (N, N·m) at time t, end-effector level: the nozzle's reaction
