@@ -22,7 +22,6 @@ import bisect
 import copy
 import dataclasses
 import math
-from typing import Optional
 
 import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
