@@ -136,7 +136,7 @@ def test_w5_child_reports_its_peak_memory(quick_run):
 
 def test_w7_simulates_the_house_print(quick_run):
     w7 = _workload(quick_run[1], "W7")
-    assert w7["checks"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
+    assert w7["checks"]["rigid"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
     (row,) = w7["rows"]
     assert row["count"] == 10 and row["median"] > 0.0
     assert w7["targets"][0]["text"].startswith("rigid plant at 1 kHz")
