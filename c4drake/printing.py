@@ -40,6 +40,9 @@ from c4drake.validation import finite_number, positive_number, vector, vector3
 #: the segment's length.
 _GOLDEN_ITERATIONS = 60
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+#: Grid step of the travel's time-optimal profile (m): s̈ is constant per interval, so reaching
+#: the speed cap within an interval costs at most step / (2 v) against the continuous optimum.
+TRAVEL_GRID = 0.005
 
 
 @dataclasses.dataclass
@@ -346,7 +349,7 @@ def _travel_piece(move, offset, geometry, mass, cg, base, config, t_min, t_max, 
     b = np.asarray(move.end) + offset
     length = float(np.linalg.norm(b - a))
     e = (b - a) / length
-    n = max(8, int(math.ceil(length / min(config.sample_spacing, 0.05))))
+    n = max(8, int(math.ceil(length / TRAVEL_GRID)))
     points = a + np.linspace(0.0, length, n + 1)[:, None] * e
     lo, hi = travel_bounds(geometry, points, e, mass, cg, base, t_min, t_max,
                            config.tension_margin)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c4drake.gcode import parse_gcode
+from c4drake.gcode import parse_gcode, read_gcode
 from c4drake.printing import plan_print
 from c4drake.scenario import load_scenario
 from c4drake.statics import required_wrench
@@ -138,3 +138,15 @@ def test_extrusion_follows_the_arc_length(planned):
     start, last = _pieces(plan, ChainPiece)[-1]
     laid = trajectory.extrusion(start + last.duration)[0] - trajectory.extrusion(start)[0]
     assert laid == pytest.approx(sum(m.extrusion for m in toolpath.moves[-2:]), abs=1e-9)
+
+
+def test_travel_high_above_the_floor_is_no_slower_either():
+    """5 m up the cables allow large accelerations: the speed cap is reached within a few
+    centimetres, where a coarse grid lost more than the constant-speed plan's ramps cost."""
+    scenario = load_scenario(SCENARIO, "{printing: {nozzle_offset: [0.0, 0.0, -5.0]}}",
+                             check_motion=False)
+    plan = plan_print(read_gcode(SCENARIO.parent / "house.gcode"), scenario.geometry,
+                      scenario.plant.mass, scenario.plant.cg_offset, scenario.allocator.t_min,
+                      scenario.allocator.t_max, scenario.printing)
+    for _, piece in _pieces(plan, TravelPiece):
+        assert piece.duration <= piece.constant_speed_duration
