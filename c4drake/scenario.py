@@ -453,7 +453,8 @@ class Scenario:
             field = {"CircleTrajectory": "trajectory.center/radius",
                      "ContourWallTrajectory": "trajectory (outline, base_height, layers)",
                      "WaypointTrajectory": "trajectory.positions",
-                     "PrintTrajectory": "trajectory (the planned print)"}[type(self.trajectory).__name__]
+                     "PrintTrajectory": "trajectory (the planned print)"}[
+                         type(self.trajectory).__name__]
             raise InputError(f"{field}: the path at t = {t[i]:.3g} s, point "
                              f"{np.round(p[i], 3).tolist()}, {allowed}")
 
