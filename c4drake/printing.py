@@ -403,8 +403,10 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                                  chain[0].feed ** 2 / config.max_acceleration)
                     chains.append(chain_piece(chain, offset, radius, config.max_acceleration,
                                               config.max_jerk, k))
-            else:
-                chains.extend(("travel", m) for m in ms)
+            else:   # straight travel: time-optimal below; a travel arc: a chain at its feed
+                chains.extend(("travel", m) if m.kind == "line" else chain_piece(
+                    [m], offset, config.blend_radius, config.max_acceleration,
+                    config.max_jerk, k) for m in ms)
         printing = [c for c in chains if not isinstance(c, tuple)]
         # The travel that leads to the layer passes the part without it, the layer with it.
         lead = next(i for i, c in enumerate(chains) if not isinstance(c, tuple))

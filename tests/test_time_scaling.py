@@ -150,3 +150,15 @@ def test_travel_high_above_the_floor_is_no_slower_either():
                       scenario.allocator.t_max, scenario.printing)
     for _, piece in _pieces(plan, TravelPiece):
         assert piece.duration <= piece.constant_speed_duration
+
+
+def test_a_travel_arc_follows_its_arc():
+    scenario = load_scenario(SCENARIO, check_motion=False)
+    toolpath = parse_gcode("G21\nG90\nM83\nG0 X0 Y0 Z50\nG1 X1000 E1500 F15000\n"
+                           "G3 X0 Y0 I-500 J0 F15000\nG1 Y1000 E1500\n", "arc.gcode")
+    plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass, scenario.plant.cg_offset,
+                      scenario.allocator.t_min, scenario.allocator.t_max, scenario.printing)
+    start, arc = [(s, p) for s, p in _pieces(plan, ChainPiece) if not p.prints][0]
+    p = plan.trajectory.evaluate(start + 0.5 * arc.duration)[0]
+    np.testing.assert_allclose(p[:2], [0.5, 0.5], atol=1e-9)        # the arc's top, not the chord
+    assert not plan.trajectory.printing(start + 0.5 * arc.duration)
