@@ -8,6 +8,10 @@ to every baseline of its workload. Peak memory is the peak resident set size (Li
 reset through /proc/self/clear_refs before each variant, so each variant's own peak), or of
 the child process for W5.
 
+W6 times every registered tension method (`c4drake.tensions.METHODS`) along the circle against
+quadprog solving the bounded QP on the same poses. W7 times the twelve cables' elastic catenary
+against scipy's fsolve per cable, and the sagging equilibrium against the massless QP it replaces.
+
 Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
 `bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
 """
@@ -34,7 +38,7 @@ import numpy as np
 from c4drake.errors import InputError
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9")
 _SEED = 20260808
 
 
@@ -819,7 +823,68 @@ def w5_memory(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
-# W6 sagging cables
+# W6 tension methods
+# ---------------------------------------------------------------------------------------------
+
+def w6_tension_methods(quick=False) -> Workload:
+    """W6: every registered tension method (`c4drake.paper.statics_report.method_variants`:
+    p_norm as p = 1, 2, 4) along the paper's circle (centre (0, 0, 5), R = 15 m, lower pulleys
+    at 3 m, the 1000 N end-effector; 1° steps, --quick 10°) with t_min = 10 N, t_max = 10 kN,
+    solved in order with the previous answer's warm start (as the allocator does), against
+    quadprog solving the bounded QP min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max (the
+    "qp" method's) on the same poses in the same run."""
+    from c4drake.geometry import C4Geometry
+    from c4drake.paper.statics_report import circle_poses, method_variants
+    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.tensions import min_uniform_null_vector
+
+    t_min, t_max = 10.0, 10_000.0
+    geometry = C4Geometry()
+    _, P = circle_poses(step_deg=10.0 if quick else 1.0)
+    Js = list(geometry.jacobians(P))
+    w = required_wrench(PAPER_MASS)
+    workload = Workload("W6", f"tension methods along the circle ({len(Js)} poses, "
+                              f"[{t_min:g}, {t_max:g}] N, item = one solve)")
+    uniform = min_uniform_null_vector(geometry, P, w, t_min=t_min, t_max=t_max)
+    peer = "quadprog, bounded QP"
+    T_peer = None
+    if _have("quadprog"):
+        solve = QuadprogAllocation(t_min, t_max)
+        T_peer = np.array(_measure(workload, peer, "solve", lambda k: solve(Js[k], w),
+                                   range(len(Js)), baseline=True))
+    else:
+        _missing(workload, peer, "quadprog")
+    tol = 1e-9 * t_max
+    for label, method in method_variants(t_min, t_max, geometry.num_cables,
+                                         uniform.c_min if uniform.exists else None):
+        previous = [None]
+
+        def allocate(k, method=method, previous=previous):
+            result = method.solve(Js[k], w, previous[0])
+            previous[0] = result.active_set
+            return result
+
+        results = _measure(workload, label, "solve", allocate, range(len(Js)), warmup=0)
+        T = np.array([r.tensions for r in results])
+        residual = max(r.residual for r in results)
+        inside = int(np.sum(np.all((T >= t_min - tol) & (T <= t_max + tol), axis=1)))
+        workload.row(label).notes = (f"within the bounds at {inside}/{len(Js)}; max ‖J T − w‖ "
+                                     f"{residual:.2g} N")
+        workload.checks[label] = {"within_bounds": inside, "max_residual": residual}
+        if T_peer is not None:
+            workload.compare(label, [peer])
+            if label == "qp":
+                diff = float(np.max(np.abs(T - T_peer)))
+                workload.checks["qp vs quadprog"] = {"max_tension_difference": diff,
+                                                     "tolerance": 1e-6 * t_max}
+                workload.targets.append(Target("qp tensions = quadprog's within 1e-6 · t_max",
+                                               diff <= 1e-6 * t_max,
+                                               f"max difference {diff:.2g} N"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W7 sagging cables
 # ---------------------------------------------------------------------------------------------
 
 def _irvine_residual(x, l, h, L0, w, EA):
@@ -830,8 +895,8 @@ def _irvine_residual(x, l, h, L0, w, EA):
             (V * L0 + 0.5 * w * L0**2) / EA + (np.hypot(H, VB) - np.hypot(H, V)) / w - h]
 
 
-def w6_sag(quick=False) -> Workload:
-    """W6: the elastic catenary of the twelve cables and the sagging equilibrium, along the
+def w7_sag(quick=False) -> Workload:
+    """W7: the elastic catenary of the twelve cables and the sagging equilibrium, along the
     paper's circle (8 mm steel rope), each warm-started from the previous point."""
     from c4drake.catenary import _initial_guess
     from c4drake.geometry import C4Geometry
@@ -845,7 +910,7 @@ def w6_sag(quick=False) -> Workload:
     theta = np.radians(np.arange(n))  # 1° steps: each point warm-starts the next
     poses = np.stack([15 * np.cos(theta), 15 * np.sin(theta), np.full(n, 5.0)], axis=1)
     w = required_wrench(PAPER_MASS)
-    workload = Workload("W6", f"sagging cables ({n} poses 1° apart on the paper's circle, "
+    workload = Workload("W7", f"sagging cables ({n} poses 1° apart on the paper's circle, "
                               "8 mm steel)")
     pulleys = geometry.anchor_points()
     starts = [geometry.attachment_points(p) for p in poses]
@@ -921,11 +986,97 @@ def w6_sag(quick=False) -> Workload:
 
 
 # ---------------------------------------------------------------------------------------------
-# W7 printing a house
+# W8 forward kinematics
 # ---------------------------------------------------------------------------------------------
 
-def w7_print(quick=False) -> Workload:
-    """W7: `c4drake print diagrams/house.gcode` in the closed loop, rigid plant, computed
+def tracking_poses(quick=False, rate=1000.0):
+    """The paper's circle (radius 15 m at z = 3 m, 60 s a lap, full speed 1.57 m/s) sampled at
+    `rate` Hz, with a small wobble of the orientation (≤ 0.01 rad): [(p, R)]."""
+    from pydrake.math import RollPitchYaw
+
+    n = 200 if quick else 5_000
+    t = np.arange(n) / rate
+    angle = 2.0 * np.pi * t / 60.0
+    positions = np.column_stack([15.0 * np.cos(angle), 15.0 * np.sin(angle), np.full(n, 3.0)])
+    rpy = 0.01 * np.column_stack([np.sin(2.0 * t), np.cos(3.0 * t), np.sin(5.0 * t)])
+    return [(p, RollPitchYaw(a).ToRotationMatrix().matrix()) for p, a in zip(positions, rpy)]
+
+
+def _scipy_forward_kinematics(geometry):
+    """scipy's `least_squares` (Levenberg–Marquardt, finite-difference Jacobian, tolerances
+    1e-15) on L(P, R) − ℓ over (P, roll-pitch-yaw), warm-started from the previous answer."""
+    from pydrake.math import RollPitchYaw
+    from scipy.optimize import least_squares
+
+    def solve(lengths, x0):
+        def residual(x):
+            return geometry.cable_lengths(x[:3], RollPitchYaw(x[3:]).ToRotationMatrix().matrix()) \
+                - lengths
+        return least_squares(residual, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    return solve
+
+
+def w8_forward_kinematics(quick=False) -> Workload:
+    """W8: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
+    paper's circle at 1 kHz from the previous sample's pose, against scipy's `least_squares`."""
+    from c4drake.geometry import C4Geometry
+    from c4drake.kinematics import forward_kinematics
+
+    geometry = C4Geometry()
+    poses = tracking_poses(quick)
+    lengths = [geometry.cable_lengths(p, R) for p, R in poses]
+    workload = Workload("W8", f"forward kinematics ({len(poses)} poses at 1 kHz on the circle, "
+                              "item = one solve)")
+    ours = "c4drake forward_kinematics, warm"
+    previous = [forward_kinematics(geometry, lengths[0], guess=poses[0][0])]
+
+    def solve(k):
+        previous[0] = forward_kinematics(geometry, lengths[k], guess=previous[0])
+        return previous[0]
+
+    results = _measure(workload, ours, "solve", solve, range(1, len(poses)), warmup=0)
+    error = max(float(np.linalg.norm(r.position - poses[k + 1][0]))
+                for k, r in enumerate(results))
+    workload.row(ours).notes = (f"max position error {error:.2g} m, "
+                                f"{max(r.iterations for r in results)} iterations at most")
+    workload.checks["max_position_error"] = error
+    workload.checks["all_ok"] = all(r.status == "ok" for r in results)
+    peer = "scipy least_squares (LM), warm"
+    if _have("scipy"):
+        from pydrake.math import RollPitchYaw, RotationMatrix
+
+        scipy_solve = _scipy_forward_kinematics(geometry)
+        x = [np.r_[poses[0][0], RollPitchYaw(RotationMatrix(poses[0][1])).vector()]]
+
+        def theirs(k):
+            x[0] = scipy_solve(lengths[k], x[0])
+            return x[0]
+
+        answers = _measure(workload, peer, "solve", theirs, range(1, len(poses)),
+                           baseline=True, warmup=0)
+        difference = max(float(np.linalg.norm(a[:3] - r.position))
+                         for a, r in zip(answers, results))
+        workload.row(peer).notes = f"max |P − P_c4drake| {difference:.2g} m"
+        workload.checks[peer] = {"max_position_difference": difference}
+        workload.compare(ours, [peer])
+    else:
+        _missing(workload, peer, "scipy")
+    median = workload.row(ours).median
+    workload.targets.append(Target("≤ 50 µs warm", median <= 50e-6,
+                                   f"median {median * 1e6:.1f} µs"))
+    ratio = workload.row(ours).ratios.get(peer)
+    if ratio is not None:
+        workload.targets.append(Target("≥ 10× faster than scipy least_squares", ratio <= 0.1,
+                                       f"ratio {ratio:.3f}"))
+    return workload
+
+
+# ---------------------------------------------------------------------------------------------
+# W9 printing a house
+# ---------------------------------------------------------------------------------------------
+
+def w9_print(quick=False) -> Workload:
+    """W9: `c4drake print diagrams/house.gcode` in the closed loop, rigid plant, computed
     torque and allocation sampled at 1 kHz (diagrams/house_print.yaml); item = one simulated
     second. --quick: 10 s of the first layer."""
     from c4drake.gcode import read_gcode
@@ -934,7 +1085,7 @@ def w7_print(quick=False) -> Workload:
     from c4drake.scenario import load_scenario
     from c4drake.simulation import simulate
 
-    workload = Workload("W7", "print (diagrams/house.gcode, rigid plant, 1 kHz control, item = "
+    workload = Workload("W9", "print (diagrams/house.gcode, rigid plant, 1 kHz control, item = "
                               "one simulated second)")
     scenario = load_scenario(DIAGRAMS / "house_print.yaml", check_motion=False)
     start = time.perf_counter()
@@ -960,8 +1111,8 @@ def w7_print(quick=False) -> Workload:
                                 "planning_s": planning}
     workload.targets.append(Target("rigid plant at 1 kHz: ≥ 10× real time", rtf >= 10.0,
                                    f"{rtf:.3g}×"))
-    workload.notes.append("the realistic plant (sagging cables) has not landed: its row "
-                          "(target ≥ 2×) is still to come")
+    workload.notes.append("a realistic-plant row (target ≥ 2×) is still to come: c4drake print "
+                          "runs the rigid plant")
     if quick:
         workload.notes.append("--quick: 10 s of the first layer, not the house")
     return workload
@@ -972,7 +1123,8 @@ def w7_print(quick=False) -> Workload:
 # ---------------------------------------------------------------------------------------------
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
-             "W4": w4_workspace, "W5": w5_memory, "W6": w6_sag, "W7": w7_print}
+             "W4": w4_workspace, "W5": w5_memory, "W6": w6_tension_methods, "W7": w7_sag,
+             "W8": w8_forward_kinematics, "W9": w9_print}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:

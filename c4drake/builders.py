@@ -17,15 +17,24 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from c4drake.cables import CABLE_MODELS
+from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable
+from c4drake.errors import InputError
+from c4drake.lumped_mass import chain_equilibrium_lengths
 from c4drake.scenario import Scenario
-from c4drake.statics import required_wrench
+from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.external_wrench import ExternalWrenchSource
+from c4drake.systems.load_cells import LoadCells
+from c4drake.systems.lumped_mass_plant import LumpedMassPlant
+from c4drake.systems.pose_sensor import PoseSensor
+from c4drake.systems.sagging_allocator import SaggingAllocator
+from c4drake.systems.state_estimator import StateEstimator
 from c4drake.systems.tension_allocator import TensionAllocator
-from c4drake.systems.trajectory_source import make_trajectory_source
+from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
+                                               make_trajectory_source)
+from c4drake.systems.winch_encoders import WinchEncoders
 
 
 @dataclasses.dataclass
@@ -40,31 +49,41 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink]
     visualizer: object = None
     faults: object = None
+    estimator: object = None
 
 
 def make_plant(scenario: Scenario, reference_position=None):
     """The scenario's `CablePlant`: its end-effector on the cables of `plant.model`
-    (`c4drake.cables.CABLE_MODELS`), built for the end-effector at `reference_position`
-    (default: the start position) where the cable model needs one."""
+    (`c4drake.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
+    end-effector at `reference_position` (default: the start position) where the cable model
+    needs one."""
     geometry, config = scenario.geometry, scenario.plant
     p = scenario.start_position() if reference_position is None else reference_position
     cable = CABLE_MODELS[config.model].from_scenario(scenario, p)
-    return CablePlant(geometry, config.mass, config.inertia_moments(geometry.ee_side), cable,
-                      config.cg_offset)
+    plant = LumpedMassPlant if isinstance(cable, LumpedMassCable) else CablePlant
+    return plant(geometry, config.mass, config.inertia_moments(geometry.ee_side), cable,
+                 config.cg_offset)
 
 
 def make_controller(scenario: Scenario, gains=None):
     """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
-    plant's, exact) and `gains` (default the scenario's)."""
+    plant's, exact) and `gains` (default the scenario's); with the orientation ports when the
+    scenario has an orientation profile."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
     return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
-                                    if gains is None else gains)
+                                    if gains is None else gains,
+                                    scenario.orientation is not None)
 
 
 def make_allocator(scenario: Scenario, period=None):
-    """The scenario's `TensionAllocator`, sampled every `period` s (default the controller's)."""
+    """The scenario's `TensionAllocator` (or `SaggingAllocator` for `allocator.cables:
+    catenary`), sampled every `period` s (default the controller's)."""
     allocation, plant_config = scenario.allocator, scenario.plant
+    if allocation.cables == "catenary":
+        return SaggingAllocator(scenario.geometry, plant_config.cable.catenary(),
+                                allocation.t_min, allocation.t_max, plant_config.reel_radius,
+                                scenario.controller.period if period is None else period)
     return TensionAllocator(
         scenario.geometry, allocation.make_method(scenario.geometry.num_cables),
         allocation.t_min, allocation.t_max, plant_config.reel_radius,
@@ -74,18 +93,27 @@ def make_allocator(scenario: Scenario, period=None):
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
-                     reference_position=None):
+                     reference_position=None, plant=None, allocator=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
-    allocator and the plant. The controller's desired_* inputs are left for the caller.
-    Returns (plant, controller, allocator)."""
-    plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
+    allocator and the plant, and with `estimator.source` "estimate" the controller and the
+    allocator fed by the `StateEstimator` on the encoders (`add_state_estimator`) instead of
+    the plant's state. The controller's desired_* inputs are left for the caller.
+    `plant`, `allocator`: systems to use in place of the scenario's (e.g. other cables, the
+    `SaggingAllocator`). Returns (plant, controller, allocator)."""
+    plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position)
+                                   if plant is None else plant)
     controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
-    allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
+    allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period)
+                                       if allocator is None else allocator)
     ee_state = plant.GetOutputPort("ee_state")
-    builder.Connect(ee_state, controller.GetInputPort("ee_state"))
-    builder.Connect(ee_state, allocator.GetInputPort("ee_state"))
+    feedback = ee_state
+    if scenario.estimator.source == "estimate":
+        feedback = add_state_estimator(builder, scenario, plant, controller, period,
+                                       reference_position)
+    builder.Connect(feedback, controller.GetInputPort("ee_state"))
+    builder.Connect(feedback, allocator.GetInputPort("ee_state"))
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))
     command = "cable_tensions" if scenario.plant.actuation == "tensions" else "actuator_torques"
@@ -102,6 +130,71 @@ def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
     return plant, controller, allocator
 
 
+def make_encoders(scenario: Scenario, period=None, reference_position=None) -> WinchEncoders:
+    """The scenario's `WinchEncoders` (`sensors.encoders`), zeroed at the straight cable lengths
+    of `reference_position` (default the start), read every `period` s (default the
+    scenario's encoder period; 0 continuously, without noise)."""
+    config = scenario.sensors.encoders
+    p = scenario.start_position() if reference_position is None else reference_position
+    period = config.period if period is None else float(period)
+    return WinchEncoders(scenario.geometry.cable_lengths(np.asarray(p, dtype=float)),
+                         scenario.plant.reel_radius, config.counts_per_turn, period,
+                         config.noise if period > 0.0 else 0.0, config.seed)
+
+
+def make_estimator(scenario: Scenario, sample_period=None) -> StateEstimator:
+    """The scenario's `StateEstimator` (`estimator`) with the controller's model, for encoders
+    read every `sample_period` s (default the scenario's encoder period)."""
+    mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
+                                                          scenario.geometry.ee_side)
+    config = scenario.estimator
+    period = scenario.sensors.encoders.period if sample_period is None else sample_period
+    return StateEstimator(scenario.geometry, mass, inertia, cg, config.bandwidth,
+                          config.damping, scenario.estimator_tolerance(), period)
+
+
+def add_state_estimator(builder, scenario: Scenario, plant, controller, period=None,
+                        reference_position=None):
+    """Add "winch_encoders" on the plant's cable lengths and "state_estimator" on them and on the
+    controller's desired wrench; returns the estimator's `ee_state` port. With the loop's
+    `period` 0 (the linearisation's continuous loop) the encoders are read continuously, else
+    every `sensors.encoders.period`."""
+    sample_period = 0.0 if period == 0.0 else None
+    encoders = builder.AddNamedSystem("winch_encoders", make_encoders(
+        scenario, sample_period, reference_position))
+    estimator = builder.AddNamedSystem("state_estimator", make_estimator(scenario,
+                                                                         sample_period))
+    builder.Connect(plant.GetOutputPort("cable_lengths"), encoders.GetInputPort("cable_lengths"))
+    builder.Connect(encoders.GetOutputPort("measured_lengths"),
+                    estimator.GetInputPort("measured_lengths"))
+    builder.Connect(controller.GetOutputPort("desired_wrench"),
+                    estimator.GetInputPort("desired_wrench"))
+    return estimator.GetOutputPort("ee_state")
+
+
+def add_sensors(builder, scenario: Scenario, plant, faults=None) -> dict:
+    """The enabled `LoadCells` ("load_cells", reading the applied tensions, or `faults`'
+    measured ones with their drift) and `PoseSensor` ("pose_sensor"); their output ports by
+    log name."""
+    ports = {}
+    config = scenario.sensors
+    if config.load_cells.enabled:
+        cells = config.load_cells
+        load_cells = builder.AddNamedSystem("load_cells", LoadCells(
+            scenario.geometry.num_cables, cells.period, cells.noise, cells.bias, cells.seed))
+        sensed = (faults.GetOutputPort("measured_tensions") if faults is not None
+                  else plant.GetOutputPort("applied_tensions"))
+        builder.Connect(sensed, load_cells.GetInputPort("tensions"))
+        ports["load_cell_tensions"] = load_cells.GetOutputPort("measured_tensions")
+    if config.pose_sensor.enabled:
+        tracker = config.pose_sensor
+        sensor = builder.AddNamedSystem("pose_sensor", PoseSensor(
+            tracker.period, tracker.position_noise, tracker.orientation_noise, tracker.seed))
+        builder.Connect(plant.GetOutputPort("ee_state"), sensor.GetInputPort("ee_state"))
+        ports["external_pose"] = sensor.GetOutputPort("measured_pose")
+    return ports
+
+
 def make_faults(scenario: Scenario) -> CableFaults:
     """The scenario's `faults` as a `CableFaults` system (a stuck winch's rope: `plant.cable`)."""
     cable = scenario.plant.cable
@@ -113,7 +206,7 @@ def make_faults(scenario: Scenario) -> CableFaults:
 
 
 def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
-                      visualizer_config=None) -> ClosedLoop:
+                      visualizer_config=None, plant=None, allocator=None) -> ClosedLoop:
     """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
 
     The plant is rigid or elastic (`plant.model`); the controller's model of the end-effector is
@@ -121,18 +214,24 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    A trajectory with `external_wrench(t)` (a planned print) also drives the plant's
-    `external_wrench` input (the nozzle's reaction, the hose's weight), unknown to the
-    controller. The scenario must pass `validate` and `validate_motion` (InputError otherwise).
+    `plant`, `allocator`: systems in place of the scenario's (`add_control_loop`). The scenario
+    must pass `validate` and `validate_motion` (InputError otherwise). A trajectory with
+    `external_wrench(t)` (a planned print) also drives the plant's `external_wrench` input (the
+    nozzle's reaction, the hose's weight), unknown to the controller.
     """
     scenario.validate()
     scenario.validate_motion()
     geometry = scenario.geometry
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(builder, scenario)
+    plant, controller, allocator = add_control_loop(builder, scenario, plant=plant,
+                                                    allocator=allocator)
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    if scenario.orientation is not None:
+        orientation = builder.AddSystem(make_orientation_source(scenario.orientation))
+        for name in ORIENTATION_PORTS:
+            builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     if hasattr(scenario.trajectory, "external_wrench"):
         loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(
             scenario.trajectory))
@@ -149,6 +248,12 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     faults = (builder.GetMutableSubsystemByName("cable_faults") if scenario.faults else None)
     if faults is not None:
         ports["measured_tensions"] = faults.GetOutputPort("measured_tensions")
+    if scenario.estimator.source == "estimate":
+        estimator = builder.GetMutableSubsystemByName("state_estimator")
+        ports["estimated_state"] = estimator.GetOutputPort("ee_state")
+        ports["measured_lengths"] = builder.GetMutableSubsystemByName(
+            "winch_encoders").GetOutputPort("measured_lengths")
+    ports.update(add_sensors(builder, scenario, plant, faults))
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, publish_period=scenario.log_period)
@@ -161,13 +266,21 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
                                     desired_position=source.GetOutputPort("desired_position"))
     diagram = builder.Build()
     diagram.set_name("c4_closed_loop")
-    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer, faults)
+    estimator = (diagram.GetSubsystemByName("state_estimator")
+                 if scenario.estimator.source == "estimate" else None)
+    return ClosedLoop(diagram, plant, controller, allocator, source, loggers, visualizer, faults,
+                      estimator)
 
 
 def set_rest_state(plant, allocator, plant_context, p, wrench) -> None:
     """The end-effector at rest at P = p, orientation zero, with the cables' state carrying the
     tensions the allocator gives for `wrench` (J T = w, eq. 3) where the cable model has state
-    (an ideal cable's tension is the command itself)."""
+    (an ideal cable's tension is the command itself); cables that sag hold `wrench` as
+    `sagging_equilibrium` does (`set_sagging_rest_state`)."""
+    weight = getattr(plant.cable, "weight_per_length", None)
+    if weight is not None:
+        set_sagging_rest_state(plant, plant_context, p, wrench, *allocator.tension_limits)
+        return
     tensions = None
     if plant.cable.state_names:
         J = allocator.jacobian(np.concatenate([p, np.zeros(9)]))
@@ -175,8 +288,40 @@ def set_rest_state(plant, allocator, plant_context, p, wrench) -> None:
     plant.SetStaticEquilibrium(plant_context, p, tensions)
 
 
+def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_000.0):
+    """A plant whose cables sag (catenary or lumped-mass) at rest at P = p, orientation zero:
+    the reels paying out the unstretched lengths of `sagging_equilibrium` for `wrench` (the
+    cables' rope, tension bounds [t_min, t_max]), so that the cables hold the end-effector
+    (lumped-mass chains: the nearest lengths whose chains hold it, `chain_equilibrium_lengths`,
+    O(1/N²) away; their winches' torques are then O(1/N²) off balance). Returns the `SaggingEquilibrium`; InputError where it
+    has none."""
+    cable = plant.cable
+    rope = ElasticCatenary(cable.weight_per_length, cable.axial_stiffness)
+    equilibrium = sagging_equilibrium(plant.geometry, p, rope, wrench, t_min, t_max)
+    if not equilibrium.ok:
+        raise InputError(f"position = {np.asarray(p).tolist()}: the sagging cables have no "
+                         f"static equilibrium there within [{t_min:g}, {t_max:g}] N "
+                         f"({equilibrium.status})")
+    if isinstance(plant, LumpedMassPlant):
+        attachments = plant.geometry.attachment_points(p)
+        lengths = chain_equilibrium_lengths(
+            attachments, plant.geometry.anchor_points(), equilibrium.unstretched_lengths,
+            cable.num_segments, cable.weight_per_length, cable.axial_stiffness,
+            attachments - np.asarray(p, dtype=float), wrench)
+        plant.SetStaticEquilibrium(plant_context, p, unstretched_lengths=lengths)
+    else:
+        plant.SetState(plant_context, p,
+                       cable_state=cable.state_for_lengths(equilibrium.unstretched_lengths))
+    return equilibrium
+
+
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
-    """At rest at the start position, the cables holding the static wrench (eq. 3)."""
+    """At rest at the start position, the cables holding the static wrench (eq. 3); the
+    estimator, if any, starts from that state (the robot homed there)."""
     config = scenario.plant
-    set_rest_state(loop.plant, loop.allocator, loop.plant.GetMyMutableContextFromRoot(context),
-                   scenario.start_position(), required_wrench(config.mass, config.cg_offset))
+    plant_context = loop.plant.GetMyMutableContextFromRoot(context)
+    set_rest_state(loop.plant, loop.allocator, plant_context, scenario.start_position(),
+                   required_wrench(config.mass, config.cg_offset))
+    if loop.estimator is not None:
+        loop.estimator.SetEstimate(loop.estimator.GetMyMutableContextFromRoot(context),
+                                   loop.plant.GetOutputPort("ee_state").Eval(plant_context))

@@ -29,10 +29,13 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.printing import PrintConfig
 from c4drake.rigid_body import inertia_matrix
+from c4drake.robots import GenericRobot
+from c4drake.sensing import encoder_resolution
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
 from c4drake.time_scaling import PrintTrajectory
-from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
+from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
+                                  WaypointTrajectory)
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
 
@@ -51,7 +54,10 @@ def _check_duration(value, field: str) -> float:
                          "of simulated time, days of computing)")
     return duration
 
-Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory, PrintTrajectory]
+Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory,
+                   PrintTrajectory]
+#: The robot: the C4 (untagged, as always) or any cable robot (`!GenericRobot`).
+Geometry = Union[C4Geometry, GenericRobot]
 
 
 @dataclasses.dataclass
@@ -121,8 +127,11 @@ class PlantConfig:
     (kg·m² about the CG; None: a solid cube, m s²/6), `cg_offset` ^P P_CG (m, end-effector
     frame, eq. 2), `reel_radius` r (m, eq. 5) and `actuation`: "torques" (the allocator's τ = r T
     drives the plant, T = τ / r, eq. 12 — the paper's control variables) or "tensions".
-    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`) or "elastic" (elastic
-    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels)."""
+    `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`), "elastic" (elastic
+    cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels),
+    "catenary" (elastic catenaries with weight on those reels, quasi-static,
+    `c4drake.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
+    reels, `LumpedMassPlant`)."""
 
     mass: float = PAPER_MASS
     inertia: Optional[list[float]] = None
@@ -131,6 +140,8 @@ class PlantConfig:
     actuation: str = DEFAULT_ACTUATION
     model: str = "rigid"
     cable: CableConfig = dataclasses.field(default_factory=CableConfig)
+    #: Segments per cable of the lumped-mass plant (`plant.model: lumped_mass`).
+    num_segments: int = 10
 
     def validate(self) -> None:
         positive_number(self.mass, "plant.mass", "kg")
@@ -142,9 +153,14 @@ class PlantConfig:
         if self.model not in CABLE_MODELS:
             raise InputError(f"plant.model = {self.model!r}: must be one of "
                              f"{', '.join(CABLE_MODELS)}")
-        if self.model == "elastic" and self.actuation != "torques":
-            raise InputError(f"plant.actuation = {self.actuation!r}: the elastic plant's reels "
-                             "are driven by motor torques, so it needs 'torques'")
+        if CABLE_MODELS[self.model].command_port == "actuator_torques" \
+                and self.actuation != "torques":
+            raise InputError(f"plant.actuation = {self.actuation!r}: the {self.model} plant's "
+                             "reels are driven by motor torques, so it needs 'torques'")
+        if isinstance(self.num_segments, bool) or not isinstance(self.num_segments, int) \
+                or self.num_segments < 2:
+            raise InputError(f"plant.num_segments = {self.num_segments!r}: must be an integer "
+                             "≥ 2 (segments per lumped-mass cable)")
         if not isinstance(self.cable, CableConfig):
             raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
         self.cable.validate()
@@ -243,7 +259,10 @@ class AllocatorConfig:
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
     the static wrench towards it, same direction) or "closest" (the least-squares closest).
     `options`: the method's further options by name (numbers; `c4drake.tensions.method_options`),
-    e.g. `{method: p_norm, options: {p: 4}}`."""
+    e.g. `{method: p_norm, options: {p: 4}}`. `cables`: the allocator's model of the cables,
+    "straight" (massless, eq. 3–4: `method` on J) or "catenary" (the elastic catenaries of
+    `plant.cable`, `SaggingAllocator` by `c4drake.statics.sagging_equilibrium`, within t_min,
+    t_max; `method` and its options unused; no faults)."""
 
     method: str = "qp"
     t_min: float = 0.0
@@ -254,6 +273,9 @@ class AllocatorConfig:
     lower_tensions: Optional[list[float]] = None
     saturation: str = DEFAULT_SATURATION
     options: Dict[str, float] = dataclasses.field(default_factory=dict)
+    cables: str = "straight"
+
+    CABLES = ("straight", "catenary")
 
     def sizes(self, num_cables: int) -> dict[str, int]:
         """How many values each per-cable option holds for a robot of `num_cables` cables."""
@@ -262,6 +284,7 @@ class AllocatorConfig:
                 "lower_tensions": lower}
 
     def validate(self, num_cables: int) -> None:
+        one_of(self.cables, "allocator.cables", self.CABLES)
         one_of(self.method, "allocator.method", METHODS)
         one_of(self.saturation, "allocator.saturation", SATURATIONS)
         t_min = finite_number(self.t_min, "allocator.t_min", "N", 0.0)
@@ -309,6 +332,108 @@ class AllocatorConfig:
 
 
 
+#: Where the controller's state comes from (`estimator.source`).
+ESTIMATOR_SOURCES = ("true_state", "estimate")
+
+
+@dataclasses.dataclass
+class EncoderConfig:
+    """Winch encoders (`WinchEncoders`): `counts_per_turn` N (the reel's radius is
+    `plant.reel_radius`, so one count is Δ = 2π r / N of cable), read every `period` s (0:
+    continuously), with a length noise of standard deviation `noise` (m; needs `period` > 0),
+    seeded `seed`. The default, 4096 counts (12 bits) on a 0.1 m reel, resolves 0.15 mm."""
+
+    counts_per_turn: float = 4096.0
+    period: float = 0.001
+    noise: float = 0.0
+    seed: int = 0
+
+    def validate(self) -> None:
+        positive_number(self.counts_per_turn, "sensors.encoders.counts_per_turn", "counts")
+        finite_number(self.period, "sensors.encoders.period", "s; 0 reads continuously", 0.0)
+        finite_number(self.noise, "sensors.encoders.noise", "m", 0.0)
+        if self.noise > 0.0 and self.period == 0.0:
+            raise InputError(f"sensors.encoders.noise = {self.noise!r}: needs sampled encoders "
+                             "(sensors.encoders.period > 0)")
+
+
+@dataclasses.dataclass
+class LoadCellConfig:
+    """Load cells at the pulleys (`LoadCells`), `enabled` or not: read every `period` s with a
+    `bias` (N, 1 or 12 values) and a Gaussian `noise` (N, standard deviation), seeded `seed`;
+    a `sensor_drift` fault's drift adds to what they read."""
+
+    enabled: bool = False
+    period: float = 0.001
+    noise: float = 0.0
+    bias: List[float] = dataclasses.field(default_factory=lambda: [0.0])
+    seed: int = 1
+
+    def validate(self, num_cables: int) -> None:
+        finite_number(self.period, "sensors.load_cells.period", "s", 0.0, strict=True)
+        finite_number(self.noise, "sensors.load_cells.noise", "N", 0.0)
+        vector(self.bias, "sensors.load_cells.bias", num_cables, "N")
+
+
+@dataclasses.dataclass
+class PoseSensorConfig:
+    """An external pose sensor (`PoseSensor`, a laser tracker say), `enabled` or not: the pose
+    every `period` s with Gaussian noise `position_noise` (m) and `orientation_noise` (rad),
+    seeded `seed`. The defaults: 10 Hz, 0.1 mm and 0.1 mrad."""
+
+    enabled: bool = False
+    period: float = 0.1
+    position_noise: float = 1.0e-4
+    orientation_noise: float = 1.0e-4
+    seed: int = 2
+
+    def validate(self) -> None:
+        finite_number(self.period, "sensors.pose_sensor.period", "s", 0.0, strict=True)
+        finite_number(self.position_noise, "sensors.pose_sensor.position_noise", "m", 0.0)
+        finite_number(self.orientation_noise, "sensors.pose_sensor.orientation_noise", "rad",
+                      0.0)
+
+
+@dataclasses.dataclass
+class SensorsConfig:
+    """What the robot measures: `encoders`, `load_cells`, `pose_sensor`."""
+
+    encoders: EncoderConfig = dataclasses.field(default_factory=EncoderConfig)
+    load_cells: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
+    pose_sensor: PoseSensorConfig = dataclasses.field(default_factory=PoseSensorConfig)
+
+    def validate(self, num_cables: int) -> None:
+        for name, kind in (("encoders", EncoderConfig), ("load_cells", LoadCellConfig),
+                           ("pose_sensor", PoseSensorConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(f"sensors.{name} = {getattr(self, name)!r}: must be a "
+                                 f"{kind.__name__}")
+        self.encoders.validate()
+        self.load_cells.validate(num_cables)
+        self.pose_sensor.validate()
+
+
+@dataclasses.dataclass
+class EstimatorConfig:
+    """What the controller and the allocator see: `source` "true_state" (the plant's state, the
+    paper's assumption) or "estimate" (`StateEstimator`: forward kinematics of the encoders and
+    an observer of bandwidth `bandwidth` ω_f, rad/s, and damping `damping` ζ_f, using the
+    controller's model; rigid plant only). `tolerance` (m; None: one encoder count plus four
+    noise deviations): the largest cable-length residual forward kinematics accepts."""
+
+    source: str = "true_state"
+    bandwidth: float = 200.0
+    damping: float = 1.0
+    tolerance: Optional[float] = None
+
+    def validate(self) -> None:
+        one_of(self.source, "estimator.source", ESTIMATOR_SOURCES)
+        finite_number(self.bandwidth, "estimator.bandwidth", "rad/s", 0.0, strict=True)
+        finite_number(self.damping, "estimator.damping", "1", 0.0, strict=True)
+        if self.tolerance is not None:
+            positive_number(self.tolerance, "estimator.tolerance", "m")
+
+
 @dataclasses.dataclass
 class FaultConfig:
     """One injected fault (`c4drake.systems.cable_faults.CableFaults`), on cable `cable` (a name
@@ -349,11 +474,15 @@ class Scenario:
     `duration` (s; None: the trajectory's own duration, one period for the circle).
     `log_period` (s): the loggers sample every `log_period` seconds (0: every integrator
     step — memory then grows with the number of steps). `faults`: injected cable faults
-    (`FaultConfig`), rigid plant only. `printing`: how `c4drake print` prints a G-code toolpath
-    (`c4drake.printing.PrintConfig`; its trajectory replaces `trajectory`).
+    (`FaultConfig`), rigid plant only. `orientation`: the platform's orientation profile
+    (`OrientationProfile`; None: held level, the paper's translation-only motion).
+    `sensors`: what the robot measures (`SensorsConfig`); `estimator`: whether the controller sees
+    the true state or the estimate (`EstimatorConfig`; default the true state). `printing`: how
+    `c4drake print` prints a G-code toolpath (`c4drake.printing.PrintConfig`; its trajectory
+    replaces `trajectory`).
     """
 
-    geometry: C4Geometry = dataclasses.field(default_factory=C4Geometry)
+    geometry: Geometry = dataclasses.field(default_factory=C4Geometry)
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     trajectory: Trajectory = dataclasses.field(default_factory=CircleTrajectory)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
@@ -363,14 +492,18 @@ class Scenario:
     initial_position: Optional[list[float]] = None
     log_period: float = 0.01
     faults: List[FaultConfig] = dataclasses.field(default_factory=list)
+    orientation: Optional[OrientationProfile] = None
+    sensors: SensorsConfig = dataclasses.field(default_factory=SensorsConfig)
+    estimator: EstimatorConfig = dataclasses.field(default_factory=EstimatorConfig)
     printing: PrintConfig = dataclasses.field(default_factory=PrintConfig)
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
         for name in ("geometry", "plant", "trajectory", "controller", "allocator"):
             value = getattr(self, name)
-            expected = typing.get_args(Trajectory) if name == "trajectory" else (
-                _FIELD_TYPES[name],)
+            expected = (typing.get_args(Trajectory) if name == "trajectory" else
+                        typing.get_args(Geometry) if name == "geometry" else
+                        (_FIELD_TYPES[name],))
             if not isinstance(value, expected):
                 raise InputError(f"{name} = {value!r}: must be a "
                                  f"{' or '.join(t.__name__ for t in expected)}")
@@ -378,6 +511,8 @@ class Scenario:
                 value.validate(self.geometry.num_cables)
             else:
                 value.validate()
+        if isinstance(self.geometry, GenericRobot):
+            _check_robot_values(self)
         self._validate_simulator()
         _check_duration(self.simulation_duration(), "duration")
         if self.initial_position is not None:
@@ -391,6 +526,36 @@ class Scenario:
         if not isinstance(self.printing, PrintConfig):
             raise InputError(f"printing = {self.printing!r}: must be a PrintConfig")
         self.printing.validate()
+        if self.allocator.cables == "catenary" and self.faults:
+            raise InputError("allocator.cables = 'catenary': takes no faults (the sagging "
+                             "allocator has no cable_available input); use 'straight'")
+        if self.orientation is not None:
+            if not isinstance(self.orientation, OrientationProfile):
+                raise InputError(f"orientation = {self.orientation!r}: must be an "
+                                 "OrientationProfile (times, rpy)")
+            self.orientation.validate()
+        self._validate_sensing()
+
+    def _validate_sensing(self) -> None:
+        for name, kind in (("sensors", SensorsConfig), ("estimator", EstimatorConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(f"{name} = {getattr(self, name)!r}: must be a {kind.__name__}")
+        self.sensors.validate(self.geometry.num_cables)
+        self.estimator.validate()
+        if self.estimator.source == "estimate" and self.plant.model != "rigid":
+            raise InputError(f"estimator.source = 'estimate': needs plant.model 'rigid' (got "
+                             f"{self.plant.model!r}; the encoders of elastic cables read "
+                             "unstretched lengths)")
+
+    def encoder_resolution(self) -> float:
+        """Δ = 2π r / N, the cable length of one encoder count (m)."""
+        return encoder_resolution(self.plant.reel_radius, self.sensors.encoders.counts_per_turn)
+
+    def estimator_tolerance(self) -> float:
+        """`estimator.tolerance`, or one encoder count plus four noise deviations (m)."""
+        if self.estimator.tolerance is not None:
+            return float(self.estimator.tolerance)
+        return self.encoder_resolution() + 4.0 * self.sensors.encoders.noise
 
     def _validate_faults(self, duration) -> None:
         if not isinstance(self.faults, list):
@@ -433,15 +598,24 @@ class Scenario:
         Separate from `validate`: a workspace study may take an outline outside that range."""
         duration = self.simulation_duration()
         g = self.geometry
-        half = 0.5 * (g.frame_side - g.ee_side)
-        z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
-        allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
-                   f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
+        if isinstance(g, GenericRobot):
+            low, high = g.workspace_box()
+            allowed = (f"must lie inside the robot's box (geometry.box), {low.tolist()} < "
+                       f"(x, y, z) < {high.tolist()} m")
 
-        def outside(p):
-            p = np.atleast_2d(p)
-            return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
-                    | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
+            def outside(p):
+                p = np.atleast_2d(p)
+                return np.any((p <= low) | (p >= high), axis=1)
+        else:
+            half = 0.5 * (g.frame_side - g.ee_side)
+            z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
+            allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
+                       f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
+
+            def outside(p):
+                p = np.atleast_2d(p)
+                return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
+                        | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
 
         if self.initial_position is not None and outside(vector3(
                 self.initial_position, "initial_position"))[0]:
@@ -526,6 +700,71 @@ class Scenario:
         if self.initial_position is None:
             return np.asarray(self.trajectory.start_position(), dtype=float)
         return vector3(self.initial_position, "initial_position")
+
+
+#: The robot's values a generic robot gives the plant and the allocator (`apply_robot`).
+_ROBOT_FIELDS = (("plant.mass", "mass"), ("plant.cg_offset", "com"), ("plant.inertia", "inertia"),
+                 ("allocator.t_min", "t_min"), ("allocator.t_max", "t_max"))
+
+
+def _robot_values(robot) -> dict:
+    """{field: value} of a `CableRobot` for the scenario's plant and allocator; InputError
+    unless its tension limits are one value for every cable (the allocator's t_min, t_max)."""
+    for name in ("t_min", "t_max"):
+        limits = getattr(robot, name)
+        if np.ptp(limits) != 0.0:
+            raise InputError(f"geometry.{name} = {limits.tolist()}: the allocator takes one "
+                             f"{name} for every cable; per-cable limits are not yet supported "
+                             "in a scenario")
+    return {"plant.mass": robot.mass, "plant.cg_offset": robot.com.tolist(),
+            "plant.inertia": robot.inertia.tolist(), "allocator.t_min": float(robot.t_min[0]),
+            "allocator.t_max": float(robot.t_max[0])}
+
+
+def _get(scenario, field):
+    part, name = field.split(".")
+    return getattr(getattr(scenario, part), name)
+
+
+def _check_robot_values(scenario) -> None:
+    """InputError unless the plant's and the allocator's values are the generic robot's."""
+    for field, value in _robot_values(scenario.geometry.robot()).items():
+        if not np.array_equal(np.asarray(_get(scenario, field), dtype=float), value):
+            raise InputError(f"{field} = {_get(scenario, field)!r}: a generic robot gives it "
+                             f"(geometry.{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave "
+                             f"{field} out (c4drake.scenario.apply_robot fills it)")
+
+
+def apply_robot(scenario: "Scenario") -> "Scenario":
+    """The scenario with a generic robot's mass, CoM, inertia and tension limits as the plant's
+    and the allocator's (a C4 scenario unchanged). A field given both ways must agree; one left
+    at its default takes the robot's."""
+    if not isinstance(scenario.geometry, GenericRobot):
+        return scenario
+    values = _robot_values(scenario.geometry.robot())
+    defaults = Scenario(geometry=scenario.geometry)
+    changes = {"plant": {}, "allocator": {}}
+    for field, value in values.items():
+        given = _get(scenario, field)
+        if given != _get(defaults, field) and not np.array_equal(
+                np.asarray(given, dtype=float), value):
+            raise InputError(f"{field} = {given!r}: a generic robot gives it (geometry."
+                             f"{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave {field} out")
+        part, name = field.split(".")
+        changes[part][name] = value
+    return dataclasses.replace(
+        scenario, plant=dataclasses.replace(scenario.plant, **changes["plant"]),
+        allocator=dataclasses.replace(scenario.allocator, **changes["allocator"]))
+
+
+def _relative_files(scenario: "Scenario", folder: Path) -> "Scenario":
+    """A generic robot's CASPR file names taken relative to the scenario file's `folder`."""
+    g = scenario.geometry
+    if not isinstance(g, GenericRobot) or g.caspr_bodies is None and g.caspr_cables is None:
+        return scenario
+    files = {name: str(folder / getattr(g, name)) for name in ("caspr_bodies", "caspr_cables")
+             if getattr(g, name) is not None}
+    return dataclasses.replace(scenario, geometry=dataclasses.replace(g, **files))
 
 
 _FIELD_TYPES = {"geometry": C4Geometry, "plant": PlantConfig, "controller": ControllerConfig,
@@ -683,6 +922,7 @@ def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
     if duration is not None:
         scenario = dataclasses.replace(scenario, duration=float(duration))
     try:
+        scenario = apply_robot(_relative_files(scenario, path.parent))
         scenario.validate()
         if check_motion or for_simulation:
             scenario.validate_motion()

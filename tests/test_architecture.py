@@ -12,8 +12,9 @@ PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary", "ropes",
          "cables",
          "control_law",
-         "tensions", "allocation", "feasibility", "trajectories", "gcode", "printing",
-         "time_scaling"}
+         "tensions", "allocation", "feasibility", "trajectories", "lumped_mass",
+         "robots",
+         "kinematics", "sensing", "gcode", "printing", "time_scaling"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,

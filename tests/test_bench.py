@@ -134,12 +134,12 @@ def test_w5_child_reports_its_peak_memory(quick_run):
     assert w5["checks"]["num_layers"] >= 20  # a build of about an hour
 
 
-def test_w7_simulates_the_house_print(quick_run):
-    w7 = _workload(quick_run[1], "W7")
-    assert w7["checks"]["rigid"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
-    (row,) = w7["rows"]
+def test_w9_simulates_the_house_print(quick_run):
+    w9 = _workload(quick_run[1], "W9")
+    assert w9["checks"]["rigid"]["simulated_s"] == pytest.approx(10.0, abs=0.05)
+    (row,) = w9["rows"]
     assert row["count"] == 10 and row["median"] > 0.0
-    assert w7["targets"][0]["text"].startswith("rigid plant at 1 kHz")
+    assert w9["targets"][0]["text"].startswith("rigid plant at 1 kHz")
 
 
 def test_wall_build_lasts_about_an_hour():
@@ -158,10 +158,38 @@ def test_command_rejects_a_bad_only():
         command.run(_parser().parse_args(["--quick", "--only", "W1,X"]))
 
 
-def test_w6_catenary_agrees_with_fsolve_and_every_equilibrium_holds(quick_run):
+def test_w6_has_a_row_per_tension_method_against_quadprog(quick_run):
+    """A row per registered method (p_norm as p = 1, 2, 4), each with its ratio to quadprog on
+    the same poses; the qp method's tensions are quadprog's to 1e-6 t_max; the bounded methods
+    keep every tension within [10, 10 000] N and every method balances w to 1e-6 N."""
+    pytest.importorskip("quadprog", reason="the bench extra is not installed")
+    from c4drake.paper.statics_report import method_variants
+
     w6 = _workload(quick_run[1], "W6")
+    labels = [label for label, _ in method_variants(null_vector=100.0)]
+    rows = {r["variant"]: r for r in w6["rows"]}
+    assert list(rows) == ["quadprog, bounded QP"] + labels
+    assert rows["quadprog, bounded QP"]["baseline"]
+    for label in labels:
+        assert set(rows[label]["ratios"]) == {"quadprog, bounded QP"}
+        assert rows[label]["count"] == 36 and w6["checks"][label]["max_residual"] < 1e-6
+    assert w6["checks"]["qp vs quadprog"]["max_tension_difference"] <= 1e-6 * T_MAX
+    for label in ("qp", "min_max", "max_margin", "dykstra", "analytic_centre"):
+        assert w6["checks"][label]["within_bounds"] == 36
+
+
+def test_w7_catenary_agrees_with_fsolve_and_every_equilibrium_holds(quick_run):
+    w7 = _workload(quick_run[1], "W7")
     peer = "scipy fsolve per cable, 12 cables (warm)"
-    check = w6["checks"][peer]
+    check = w7["checks"][peer]
     assert check["max_force_difference"] <= check["tolerance"]
-    row = next(r for r in w6["rows"] if r["variant"] == "c4drake sagging_equilibrium (warm)")
+    row = next(r for r in w7["rows"] if r["variant"] == "c4drake sagging_equilibrium (warm)")
     assert row["notes"].startswith("24/24 ok")
+
+
+def test_w8_forward_kinematics_agrees_with_scipy(quick_run):
+    w8 = _workload(quick_run[1], "W8")
+    assert w8["checks"]["all_ok"] and w8["checks"]["max_position_error"] < 1e-9
+    peer = w8["checks"].get("scipy least_squares (LM), warm")
+    if peer is not None:
+        assert peer["max_position_difference"] < 1e-9

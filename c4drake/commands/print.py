@@ -137,6 +137,11 @@ def run(args) -> int:
     if args.layers is not None and args.layers < 1:
         raise InputError(f"--layers = {args.layers!r}: must be at least 1")
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
+    from c4drake.geometry import C4Geometry
+
+    if not isinstance(scenario.geometry, C4Geometry):
+        raise InputError(f"geometry = {type(scenario.geometry).__name__}: printing needs the C4 "
+                         "(its lower pulleys move up the posts between layers)")
     if scenario.plant.model != "rigid":
         raise InputError(f"plant.model = {scenario.plant.model!r}: printing uses the rigid "
                          "plant ('rigid'), whose lower pulleys move between layers")
