@@ -25,6 +25,7 @@ from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.external_wrench import ExternalWrenchSource
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.pose_sensor import PoseSensor
@@ -214,7 +215,9 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
     `plant`, `allocator`: systems in place of the scenario's (`add_control_loop`). The scenario
-    must pass `validate` and `validate_motion` (InputError otherwise).
+    must pass `validate` and `validate_motion` (InputError otherwise). A trajectory with
+    `external_wrench(t)` (a planned print) also drives the plant's `external_wrench` input (the
+    nozzle's reaction, the hose's weight), unknown to the controller.
     """
     scenario.validate()
     scenario.validate_motion()
@@ -229,6 +232,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
         orientation = builder.AddSystem(make_orientation_source(scenario.orientation))
         for name in ORIENTATION_PORTS:
             builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
+    if hasattr(scenario.trajectory, "external_wrench"):
+        loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(
+            scenario.trajectory))
+        builder.Connect(loads.get_output_port(), plant.GetInputPort("external_wrench"))
     ee_state = plant.GetOutputPort("ee_state")
 
     ports = {"ee_state": ee_state,

@@ -27,11 +27,13 @@ from c4drake.catenary import ElasticCatenary
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
+from c4drake.printing import PrintConfig
 from c4drake.rigid_body import inertia_matrix
 from c4drake.robots import GenericRobot
 from c4drake.sensing import encoder_resolution
 from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
 from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
+from c4drake.time_scaling import PrintTrajectory
 from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
                                   WaypointTrajectory)
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
@@ -52,7 +54,8 @@ def _check_duration(value, field: str) -> float:
                          "of simulated time, days of computing)")
     return duration
 
-Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory]
+Trajectory = Union[CircleTrajectory, ContourWallTrajectory, WaypointTrajectory,
+                   PrintTrajectory]
 #: The robot: the C4 (untagged, as always) or any cable robot (`!GenericRobot`).
 Geometry = Union[C4Geometry, GenericRobot]
 
@@ -474,7 +477,9 @@ class Scenario:
     (`FaultConfig`), rigid plant only. `orientation`: the platform's orientation profile
     (`OrientationProfile`; None: held level, the paper's translation-only motion).
     `sensors`: what the robot measures (`SensorsConfig`); `estimator`: whether the controller sees
-    the true state or the estimate (`EstimatorConfig`; default the true state).
+    the true state or the estimate (`EstimatorConfig`; default the true state). `printing`: how
+    `c4drake print` prints a G-code toolpath (`c4drake.printing.PrintConfig`; its trajectory
+    replaces `trajectory`).
     """
 
     geometry: Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -490,6 +495,7 @@ class Scenario:
     orientation: Optional[OrientationProfile] = None
     sensors: SensorsConfig = dataclasses.field(default_factory=SensorsConfig)
     estimator: EstimatorConfig = dataclasses.field(default_factory=EstimatorConfig)
+    printing: PrintConfig = dataclasses.field(default_factory=PrintConfig)
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -517,6 +523,9 @@ class Scenario:
             raise InputError(f"controller.period = {self.controller.period!r}: must not exceed "
                              f"the duration, {duration:g} s")
         self._validate_faults(duration)
+        if not isinstance(self.printing, PrintConfig):
+            raise InputError(f"printing = {self.printing!r}: must be a PrintConfig")
+        self.printing.validate()
         if self.allocator.cables == "catenary" and self.faults:
             raise InputError("allocator.cables = 'catenary': takes no faults (the sagging "
                              "allocator has no cable_available input); use 'straight'")
@@ -617,7 +626,9 @@ class Scenario:
             i = bad[0]
             field = {"CircleTrajectory": "trajectory.center/radius",
                      "ContourWallTrajectory": "trajectory (outline, base_height, layers)",
-                     "WaypointTrajectory": "trajectory.positions"}[type(self.trajectory).__name__]
+                     "WaypointTrajectory": "trajectory.positions",
+                     "PrintTrajectory": "trajectory (the planned print)"}[
+                         type(self.trajectory).__name__]
             raise InputError(f"{field}: the path at t = {t[i]:.3g} s, point "
                              f"{np.round(p[i], 3).tolist()}, {allowed}")
 

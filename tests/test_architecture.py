@@ -14,7 +14,7 @@ MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary"
          "control_law",
          "tensions", "allocation", "feasibility", "trajectories", "lumped_mass",
          "robots",
-         "kinematics", "sensing"}
+         "kinematics", "sensing", "gcode", "printing", "time_scaling"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,
