@@ -246,9 +246,10 @@ def cable_clearance(geometry, positions, boxes: Boxes, cables=None):
     return d.min(axis=-1), d.argmin(axis=-1)
 
 
-#: Points per catenary for its clearance: pieces of ≤ 0.7 m on a 70 m cable, whose chords lie
-#: above the cable by at most w Δ² / (8 H) (0.1 mm for 2.5 N/m at 1.5 kN).
-CATENARY_POINTS = 100
+#: Points per catenary for its clearance: pieces of ≤ 0.18 m on a 70 m cable, whose chords lie
+#: above the cable by at most w Δ² / (8 H) (0.1 mm for 2.5 N/m at 100 N; that bound is subtracted
+#: from each cable's clearance, so that the chords never make it look clearer than it is).
+CATENARY_POINTS = 400
 
 
 def _polyline_clearance(points, boxes: Boxes, reach):
@@ -284,7 +285,12 @@ def catenary_clearance(geometry, positions, wrenches, rope, boxes: Boxes, t_min,
         ok[i] = eq.ok
         warm = eq if eq.ok else None
         if len(boxes):
-            out[i] = _polyline_clearance(eq.catenary.points(CATENARY_POINTS), boxes, reach)
+            c = eq.catenary
+            piece = c.unstretched_length * (1.0 + c.tension_at_end * c.compliance) / (
+                CATENARY_POINTS - 1)
+            chord_gap = c.weight_per_length * piece**2 / (8.0 * c.horizontal_tension)
+            out[i] = np.minimum(_polyline_clearance(c.points(CATENARY_POINTS), boxes, reach)
+                                - chord_gap, reach)
     return out, ok
 
 

@@ -221,6 +221,10 @@ def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations
     """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
     iterations on log H for the cables that hang below it (the lowest point rises with H),
     from `guess` (a previous raised H) where it is above exp(x)."""
+    # A cable whose end is at (or below) the floor reaches it there: it may not dip more than
+    # 1e-3 of its chord below that end (a floor of its own, so that the limit stays unique).
+    chord = np.linalg.norm(end - start, axis=1)
+    floor = np.minimum(floor, np.minimum(start[:, 2], end[:, 2]) - 1e-3 * chord)
     s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
     gap = s.lowest_height - floor
     low = gap < 0.0
@@ -235,7 +239,8 @@ def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations
     k = x0.size
     both = rope.solve_for_horizontal_tension(np.vstack([a, a]), np.vstack([b, b]),
                                              np.exp(np.concatenate([x0, x1])))
-    g = both.lowest_height - floor
+    floor = floor[low]
+    g = both.lowest_height - np.concatenate([floor, floor])
     g0, g1 = g[:k], g[k:]
     sol = None
     for _ in range(iterations):

@@ -149,8 +149,8 @@ def test_wall_build_lasts_about_an_hour():
 
 
 def test_unknown_workload_is_an_input_error():
-    with pytest.raises(InputError, match="W9"):
-        bench.run(quick=True, workloads=("W9",))
+    with pytest.raises(InputError, match="W99"):
+        bench.run(quick=True, workloads=("W99",))
 
 
 def test_command_rejects_a_bad_only():

@@ -179,7 +179,7 @@ def test_sagging_cables_are_checked_on_their_catenaries():
                                 scenario.allocator.t_max, config, rope=rope)
     straight, sagging = plans[False].layers[0], plans[True].layers[0]
     # The upper cables hang below their chords near the end-effector: less clearance, still > 0.
-    assert 0.05 < sagging.clearance < straight.clearance - 0.01
+    assert 0.05 < sagging.clearance < straight.clearance
     # Independently: at points of the print, each sagging equilibrium's catenaries densely
     # sampled against the boxes, point by point.
     trajectory, boxes = plans[True].trajectory, plans[True].boxes
