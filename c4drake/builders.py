@@ -23,6 +23,7 @@ from c4drake.statics import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
+from c4drake.systems.scheduled_lqr import ScheduledLqrController
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import make_trajectory_source
 
@@ -52,11 +53,25 @@ def make_plant(scenario: Scenario, reference_position=None):
                       config.cg_offset)
 
 
-def make_controller(scenario: Scenario, gains=None):
-    """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
-    plant's, exact) and `gains` (default the scenario's)."""
+def make_controller(scenario: Scenario, gains=None, reference_position=None, schedule=None):
+    """The scenario's controller (`controller.kind`) with the controller's model
+    (`controller.model`; default the plant's, exact): computed torque (eq. 24) with `gains`
+    (default the scenario's), or the scheduled LQR with `schedule` (default: designed for the
+    scenario, `c4drake.studies.lqr_schedule.design_schedule`) for the plant built at
+    `reference_position` (`make_plant`)."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
+    if scenario.controller.kind == "lqr_scheduled":
+        if schedule is None:
+            from c4drake.studies.lqr_schedule import design_schedule
+            schedule = design_schedule(scenario)
+        p = scenario.start_position() if reference_position is None else reference_position
+        allocation = scenario.allocator
+        return ScheduledLqrController(
+            scenario.geometry, schedule,
+            CABLE_MODELS[scenario.plant.model].from_scenario(scenario, p),
+            allocation.make_method(scenario.geometry.num_cables), allocation.saturation, mass,
+            inertia, cg)
     return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
                                     if gains is None else gains)
 
@@ -73,17 +88,22 @@ def make_allocator(scenario: Scenario, period=None):
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
-                     reference_position=None):
+                     reference_position=None, schedule=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
-    allocator and the plant. The controller's desired_* inputs are left for the caller.
-    Returns (plant, controller, allocator)."""
+    allocator and the plant; the plant's cable state feeds a controller that reads it (the
+    scheduled LQR, with `schedule`). The controller's desired_* inputs are left for the
+    caller. Returns (plant, controller, allocator)."""
     plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position))
-    controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
+    controller = builder.AddNamedSystem("controller", make_controller(
+        scenario, gains, reference_position, schedule))
     allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period))
     ee_state = plant.GetOutputPort("ee_state")
     builder.Connect(ee_state, controller.GetInputPort("ee_state"))
+    state_port = plant.cable.state_port
+    if state_port is not None and controller.HasInputPort(state_port):
+        builder.Connect(plant.GetOutputPort(state_port), controller.GetInputPort(state_port))
     builder.Connect(ee_state, allocator.GetInputPort("ee_state"))
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))

@@ -185,6 +185,34 @@ class ControllerModelConfig:
         return self.mass is None and self.inertia is None and self.cg_offset is None
 
 
+#: The controllers a scenario chooses from (`controller.kind`).
+CONTROLLER_KINDS = ("computed_torque", "lqr_scheduled")
+
+
+@dataclasses.dataclass
+class ScheduleConfig:
+    """Where the scheduled LQR's gains are computed (`c4drake.studies.lqr_schedule`): a
+    `grid` × `grid` square of nodes over |x|, |y| ≤ `extent` (m; None: a/2 − s, the whole
+    frame) at each of `heights` (m; None: the trajectory's start height), interpolated in
+    between (`c4drake.lqr.GainSchedule`)."""
+
+    grid: int = 5
+    extent: Optional[float] = None
+    heights: Optional[list[float]] = None
+
+    def validate(self) -> None:
+        if isinstance(self.grid, bool) or not isinstance(self.grid, int) or self.grid < 2:
+            raise InputError(f"controller.schedule.grid = {self.grid!r}: must be an integer "
+                             "≥ 2 (nodes per side)")
+        if self.extent is not None:
+            positive_number(self.extent, "controller.schedule.extent", "m")
+        if self.heights is not None:
+            h = np.asarray(self.heights, dtype=float).reshape(-1)
+            if h.size == 0 or not np.all(np.isfinite(h)) or np.any(np.diff(h) <= 0.0):
+                raise InputError(f"controller.schedule.heights = {self.heights!r}: must be "
+                                 "ascending finite numbers (m)")
+
+
 @dataclasses.dataclass
 class ControllerConfig:
     """Computed-torque gains (eq. 24–27) and sampling.
@@ -204,8 +232,18 @@ class ControllerConfig:
     kv_rotation: Optional[list[float]] = None
     period: float = 0.0
     model: ControllerModelConfig = dataclasses.field(default_factory=ControllerModelConfig)
+    #: "computed_torque" (the paper's, eq. 24) or "lqr_scheduled" (`c4drake.lqr`: LQR with
+    #: computed torque's inverse-optimal weights at `omega_n`, `zeta`, on the linearised
+    #: plant + allocator, gains scheduled over the workspace by `schedule`).
+    kind: str = "computed_torque"
+    schedule: ScheduleConfig = dataclasses.field(default_factory=ScheduleConfig)
 
     def validate(self) -> None:
+        one_of(self.kind, "controller.kind", CONTROLLER_KINDS)
+        if not isinstance(self.schedule, ScheduleConfig):
+            raise InputError(f"controller.schedule = {self.schedule!r}: must be a "
+                             "ScheduleConfig")
+        self.schedule.validate()
         finite_number(self.omega_n, "controller.omega_n", "rad/s", 0.0, strict=True)
         finite_number(self.zeta, "controller.zeta", "1", 0.0, strict=True)
         for name in ("kp", "kv", "kp_rotation", "kv_rotation"):

@@ -1,0 +1,367 @@
+"""Certification of a controller over the workspace: the sampled closed loop linearised at every
+point of a grid covering the wrench-feasible area of each layer, with its spectral radius, gain
+margin and delay margin (`certify`, `c4drake certify`).
+
+At a point p the loop is x_{k+1} = Φ x_k + Γ u_k, u_k = u* + K (x_k − x*): (Φ, Γ) the plant's
+zero-order-hold map (Drake's `Linearize` and `DiscreteTimeApproximation`, `OperatingPoint`), K
+the controller + allocator's static map (12 × n): ∂u/∂x_ee C_ee + ∂u/∂w ∂w/∂x with the
+controller's ∂w/∂x from Drake's `Linearize` of the scenario's controller (`controller.kind`).
+Where the allocation is non-smooth every smooth piece is certified and the worst counts.
+
+- spectral radius ρ(Φ + Γ K): stable when < 1;
+- gain margin: the largest k ≥ 1 with Φ + k' Γ K stable for every k' in [1, k] (the loop gain
+  multiplied by k on the control input); also the smallest such k ≤ 1 (`gain_margin_lower`);
+- delay margin: the largest whole number of samples d for which u_k = u* + K (x_{k−d} − x*)
+  stays stable. The loop first loses stability at a delay d* where z^{−d*} λ_i(z) = 1 on the
+  unit circle, λ_i the eigenvalues of the loop transfer L(z) = K (zI − Φ)⁻¹ Γ; so d* = arg λ_i /
+  θ at the frequencies θ where |λ_i(e^{jθ})| = 1 (`delay_margin`), checked on the loop
+  augmented with the delay line at d and d + 1 where those are at most `DELAY_CHECK_MAX`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+
+import numpy as np
+from pydrake.systems.analysis import DiscreteTimeApproximation
+from pydrake.systems.primitives import Linearize, LinearSystem
+
+from c4drake.errors import InputError
+from c4drake.feasibility import shared_lp
+from c4drake.scenario import Scenario
+from c4drake.statics import required_wrench
+from c4drake.studies.executors import default_executor
+from c4drake.studies.linearization import OperatingPoint, SaturatedPoint
+from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
+
+#: The paper's three (lower-pulley height h, layer height z) cases (section 3.2), m.
+PAPER_LAYERS = ((0.0, 3.0), (15.0, 18.0), (30.0, 33.0))
+#: The gain margin is searched up to this factor (beyond it: reported as None, "≥").
+GAIN_SEARCH_MAX = 100.0
+#: Delay margins up to this many samples are checked on the loop augmented with its delay line.
+DELAY_CHECK_MAX = 40
+#: Frequencies θ (rad per sample) of the delay-margin search: log-spaced over (0, π].
+NUM_FREQUENCIES = 1500
+STABLE_TOL = 1e-9
+
+
+def spectral_radius(M) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def _stable(Phi, Gamma, K, k=1.0) -> bool:
+    return spectral_radius(Phi + k * Gamma @ K) < 1.0 - STABLE_TOL
+
+
+def gain_margins(Phi, Gamma, K, k_max=GAIN_SEARCH_MAX, rtol=1e-3) -> tuple:
+    """(lower, upper): the interval of loop-gain factors k around 1 over which
+    Φ + k Γ K stays stable, found by a scan in steps of 5 % and bisection to `rtol`; upper is
+    inf beyond `k_max`, lower 0 below 1/`k_max`. (0, 0) if k = 1 is unstable."""
+    if not _stable(Phi, Gamma, K):
+        return 0.0, 0.0
+
+    def edge(step, limit):
+        good = 1.0
+        while True:
+            trial = good * step
+            if (step > 1 and trial > limit) or (step < 1 and trial < limit):
+                return None
+            if not _stable(Phi, Gamma, K, trial):
+                bad = trial
+                break
+            good = trial
+        while abs(bad / good - 1.0) > rtol:
+            mid = np.sqrt(good * bad)
+            good, bad = (mid, bad) if _stable(Phi, Gamma, K, mid) else (good, mid)
+        return float(good)
+
+    upper, lower = edge(1.05, k_max), edge(1 / 1.05, 1.0 / k_max)
+    return (0.0 if lower is None else lower), (np.inf if upper is None else upper)
+
+
+def _loop_eigenvalues(Phi, Gamma, K, theta) -> np.ndarray:
+    """Eigenvalues of L(e^{jθ}) = K (e^{jθ} I − Φ)⁻¹ Γ, sorted by decreasing modulus."""
+    n = Phi.shape[0]
+    L = K @ np.linalg.solve(np.exp(1j * theta) * np.eye(n) - Phi, Gamma)
+    lam = np.linalg.eigvals(L)
+    return lam[np.argsort(-np.abs(lam))]
+
+
+def critical_delay(Phi, Gamma, K, num_frequencies=NUM_FREQUENCIES) -> float:
+    """d* (samples, real): the smallest delay at which the loop has a pole on the unit circle
+    (module docstring); inf if |λ_i(e^{jθ})| never crosses 1."""
+    thetas = np.pi * np.logspace(-5, 0, num_frequencies)
+    moduli = np.array([np.abs(_loop_eigenvalues(Phi, Gamma, K, t)) for t in thetas])
+    best = np.inf
+    for i in range(moduli.shape[1]):
+        side = moduli[:, i] > 1.0
+        for j in np.flatnonzero(side[:-1] != side[1:]):
+            lo, hi = thetas[j], thetas[j + 1]
+            for _ in range(40):
+                mid = np.sqrt(lo * hi)
+                if (abs(_loop_eigenvalues(Phi, Gamma, K, mid)[i]) > 1.0) == side[j]:
+                    lo = mid
+                else:
+                    hi = mid
+            theta = np.sqrt(lo * hi)
+            phase = np.angle(_loop_eigenvalues(Phi, Gamma, K, theta)[i]) % (2.0 * np.pi)
+            best = min(best, phase / theta)
+    return float(best)
+
+
+def delayed_loop(Phi, Gamma, K, d) -> np.ndarray:
+    """The loop with u_k = K x_{k−d}: state [x ; u_{k−1} … u_{k−d}]."""
+    if d == 0:
+        return Phi + Gamma @ K
+    n, m = Phi.shape[0], Gamma.shape[1]
+    M = np.zeros((n + m * d, n + m * d))
+    M[:n, :n] = Phi
+    M[:n, n + m * (d - 1):] = Gamma
+    M[n:n + m, :n] = K
+    M[n + m:, n:n + m * (d - 1)] = np.eye(m * (d - 1))
+    return M
+
+
+def delay_margin(Phi, Gamma, K) -> tuple:
+    """(d, checked): the largest whole number of samples of loop delay that stays stable
+    (inf if every delay does), and whether the delay line confirmed it (stable at d, unstable
+    at d + 1; None where d + 1 > `DELAY_CHECK_MAX`). (0, True) if the loop is unstable."""
+    if not _stable(Phi, Gamma, K):
+        return 0, True
+    d_star = critical_delay(Phi, Gamma, K)
+    if not np.isfinite(d_star):
+        return np.inf, None
+    d = max(int(np.ceil(d_star)) - 1, 0)
+    if d + 1 > DELAY_CHECK_MAX:
+        return d, None
+    checked = (spectral_radius(delayed_loop(Phi, Gamma, K, d)) < 1.0 - STABLE_TOL
+               and spectral_radius(delayed_loop(Phi, Gamma, K, d + 1)) >= 1.0 - STABLE_TOL)
+    return d, checked
+
+
+def controller_state_jacobian(scenario: Scenario, point: OperatingPoint, schedule=None):
+    """∂w/∂x (6 × n) of the scenario's controller at `point`'s equilibrium (Drake's
+    `Linearize` of the controller with its desired inputs at p_d, at rest)."""
+    from c4drake.builders import make_controller
+
+    n = point.num_states
+    C_ee = point.plant.C()[:12]
+    if scenario.controller.kind == "computed_torque":
+        return point.controller_jacobian() @ C_ee
+    p = point.regulator.position
+    controller = make_controller(scenario, reference_position=p, schedule=schedule)
+    context = controller.CreateDefaultContext()
+    for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
+                        ("desired_acceleration", np.zeros(3)), ("ee_state", point.x_ee)):
+        controller.GetInputPort(name).FixValue(context, value)
+    out = controller.GetOutputPort("desired_wrench").get_index()
+    port = point.regulator.plant.cable.state_port
+    inputs = [("ee_state", C_ee)]
+    if port is not None:
+        selector = np.hstack([np.zeros((n - 12, 12)), np.eye(n - 12)])
+        controller.GetInputPort(port).FixValue(context, selector @ point.x)
+        inputs.append((port, selector))
+    jacobian = np.zeros((6, n))
+    for name, rows in inputs:
+        jacobian += Linearize(controller, context, controller.GetInputPort(name).get_index(),
+                              out).D() @ rows
+    return jacobian
+
+
+def sampled_loop(scenario: Scenario, position, schedule=None):
+    """(Φ, Γ_u, [K per smooth piece of the allocation]) of the sampled loop at `position`."""
+    period = scenario.controller.period
+    point = OperatingPoint(computed_torque_twin(scenario), position)
+    plant = point.plant
+    discrete = DiscreteTimeApproximation(
+        LinearSystem(plant.A(), plant.B(), plant.C(), plant.D()), period)
+    Phi, Gamma = discrete.A(), discrete.B()[:, :12]
+    dw_dx = controller_state_jacobian(scenario, point, schedule)
+    C_ee = plant.C()[:12]
+    return Phi, Gamma, [state @ C_ee + wrench @ dw_dx for state, wrench in point.pieces]
+
+
+def certify_point(scenario: Scenario, position, schedule=None) -> dict:
+    """The verdict at one point (runs in a worker): spectral radius, gain margins, delay margin
+    (the worst smooth piece of each); {"saturated": True} where the allocation cannot hold the
+    end-effector there (saturated, or its KKT system singular: no linearisation)."""
+    try:
+        Phi, Gamma, gains = sampled_loop(scenario, position, schedule)
+    except (SaturatedPoint, np.linalg.LinAlgError):
+        return {"saturated": True}
+    rho = max(spectral_radius(Phi + Gamma @ K) for K in gains)
+    margins = [gain_margins(Phi, Gamma, K) for K in gains]
+    delays = [delay_margin(Phi, Gamma, K) for K in gains]
+    delay, checked = min(delays, key=lambda d: d[0])
+    return {"saturated": False, "spectral_radius": rho,
+            "gain_margin": min(m[1] for m in margins),
+            "gain_margin_lower": max(m[0] for m in margins),
+            "delay_margin_samples": delay, "delay_checked": checked,
+            "pieces": len(gains)}
+
+
+def layer_points(scenario: Scenario, h, z, points_per_layer=50, extent=None) -> np.ndarray:
+    """At least `points_per_layer` wrench-feasible points at height z with the lower pulleys
+    at h: the smallest n × n square grid over |x|, |y| ≤ `extent` (default a/2 − s) whose
+    feasible points (tension margin ≥ 0 for the static wrench within the allocator's bounds,
+    `FeasibilityLP`) number that many."""
+    geometry = scenario.geometry.with_lower_pulley_heights([h] * 4)
+    if not z > h:
+        raise InputError(f"layer (h, z) = ({h:g}, {z:g}): the layer must lie above the lower "
+                         "pulleys (z > h)")
+    extent = 0.5 * geometry.frame_side - geometry.ee_side if extent is None else float(extent)
+    allocation = scenario.allocator
+    lp = shared_lp(geometry.num_cables, allocation.t_min, allocation.t_max, 10_000.0)
+    w = required_wrench(scenario.plant.mass, scenario.plant.cg_offset)
+    n = max(2, int(np.ceil(np.sqrt(points_per_layer))))
+    while n <= 100:
+        x = np.linspace(-extent, extent, n)
+        X, Y = np.meshgrid(x, x)
+        P = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, float(z))])
+        feasible = np.array([lp.solve(J, w).margin >= 0.0 for J in geometry.jacobians(P)])
+        if feasible.sum() >= points_per_layer:
+            return P[feasible]
+        n += 1
+    raise InputError(f"layer (h, z) = ({h:g}, {z:g}): fewer than {points_per_layer} "
+                     "wrench-feasible points on a 100 × 100 grid")
+
+
+def layer_scenario(scenario: Scenario, h) -> Scenario:
+    return dataclasses.replace(scenario, geometry=scenario.geometry.with_lower_pulley_heights(
+        [float(h)] * 4), simulator=None)
+
+
+def scenario_layer(scenario: Scenario) -> tuple:
+    """(h, z) of the scenario itself: its highest lower pulley and its start height."""
+    return (float(max(scenario.geometry.lower_pulley_heights)),
+            float(scenario.start_position()[2]))
+
+
+@dataclasses.dataclass
+class Certification:
+    """Per point of every layer: `layer` (index into `layers`, (h, z) m), `positions` (N, 3),
+    `saturated`, `spectral_radius`, `gain_margin` (inf: ≥ `GAIN_SEARCH_MAX`),
+    `gain_margin_lower`, `delay_margin_samples` (inf: any delay), `delay_checked` (1 confirmed
+    on the delay line, 0 not, −1 not checked); `period` (s); `controller` (`controller.kind`)."""
+
+    controller: str
+    plant: str
+    period: float
+    layers: list
+    layer: np.ndarray
+    positions: np.ndarray
+    saturated: np.ndarray
+    spectral_radius: np.ndarray
+    gain_margin: np.ndarray
+    gain_margin_lower: np.ndarray
+    delay_margin_samples: np.ndarray
+    delay_checked: np.ndarray
+
+    @property
+    def stable(self) -> np.ndarray:
+        return ~self.saturated & (self.spectral_radius < 1.0 - STABLE_TOL)
+
+    def summary(self) -> dict:
+        """Worst figures over the certified (unsaturated) points, per layer and overall."""
+        def worst(mask):
+            held = mask & ~self.saturated
+            if not held.any():
+                return {"points": int(mask.sum()), "certified_points": 0}
+            delay = float(self.delay_margin_samples[held].min())
+            gain = float(self.gain_margin[held].min())
+            return {"points": int(mask.sum()), "certified_points": int(held.sum()),
+                    "stable_points": int((self.stable & held).sum()),
+                    "all_stable": bool(self.stable[held].all()),
+                    "worst_spectral_radius": float(self.spectral_radius[held].max()),
+                    "worst_gain_margin": None if np.isinf(gain) else gain,
+                    "worst_gain_margin_lower": float(self.gain_margin_lower[held].max()),
+                    "worst_delay_margin_samples": None if np.isinf(delay) else int(delay),
+                    "worst_delay_margin_s": None if np.isinf(delay) else delay * self.period}
+        rows = {f"h{h:g}_z{z:g}": worst(self.layer == i) for i, (h, z) in
+                enumerate(self.layers)}
+        return {"controller": self.controller, "plant": self.plant, "period": self.period,
+                "gain_search_max": GAIN_SEARCH_MAX, "layers": rows,
+                "overall": worst(np.ones_like(self.saturated))}
+
+    def write_csv(self, path):
+        from c4drake.io import atomic_path
+
+        columns = ("h", "z_layer", "x", "y", "z", "saturated", "spectral_radius",
+                   "gain_margin", "gain_margin_lower", "delay_margin_samples",
+                   "delay_margin_s", "delay_checked")
+        with atomic_path(path) as tmp, open(tmp, "w") as f:
+            f.write(",".join(columns) + "\n")
+            for k, p in enumerate(self.positions):
+                h, z = self.layers[self.layer[k]]
+                d = self.delay_margin_samples[k]
+                row = (h, z, *p, int(self.saturated[k]), self.spectral_radius[k],
+                       self.gain_margin[k], self.gain_margin_lower[k], d, d * self.period,
+                       int(self.delay_checked[k]))
+                f.write(",".join(f"{v:.10g}" for v in row) + "\n")
+        return path
+
+    def write_json(self, path):
+        from c4drake.io import write_text
+
+        return write_text(path, json.dumps(self.summary(), indent=1) + "\n")
+
+
+def _results(futures, progress):
+    results = []
+    for k, future in enumerate(futures):
+        results.append(future.result())
+        if progress is not None:
+            progress(k + 1, len(futures))
+    return results
+
+
+def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
+            progress=None, extent=None) -> Certification:
+    """Certify the scenario's controller and plant, sampled every `controller.period`, at
+    ≥ `points_per_layer` wrench-feasible points of each layer (`layers`: (h, z) pairs, m;
+    default the scenario's own, `scenario_layer`; `PAPER_LAYERS` for the paper's three).
+
+    The scheduled LQR gets its gains designed per layer (`design_schedule` on the layer's
+    geometry at its z). Points run on `executor` (any `concurrent.futures.Executor`; default a
+    `RecyclingProcessPool` over the cores), `progress(done, total)` called as they finish."""
+    scenario.validate()
+    period = scenario.controller.period
+    if not period > 0.0:
+        raise InputError(f"controller.period = {period!r}: certification linearises the sampled "
+                         "loop; set a sampling period > 0 (s)")
+    layers = [scenario_layer(scenario)] if layers is None else [
+        (float(h), float(z)) for h, z in layers]
+    if int(points_per_layer) != points_per_layer or points_per_layer < 1:
+        raise InputError(f"points_per_layer = {points_per_layer!r}: must be an integer ≥ 1")
+    tasks, index, positions = [], [], []
+    for i, (h, z) in enumerate(layers):
+        layered = layer_scenario(scenario, h)
+        points = layer_points(layered, h, z, int(points_per_layer), extent)
+        schedule = None
+        if scenario.controller.kind == "lqr_scheduled":
+            config = dataclasses.replace(layered.controller.schedule, heights=[z])
+            layered = dataclasses.replace(layered, controller=dataclasses.replace(
+                layered.controller, schedule=config))
+            schedule = design_schedule(dataclasses.replace(layered, initial_position=[0, 0, z]))
+        tasks += [(layered, p, schedule) for p in points]
+        index += [i] * len(points)
+        positions.append(points)
+    own = executor is None
+    executor = default_executor(min(len(tasks), os.cpu_count() or 1)) if own else executor
+    try:
+        results = _results([executor.submit(certify_point, *task) for task in tasks], progress)
+    finally:
+        if own:
+            executor.shutdown()
+
+    def column(name, default):
+        return np.array([r.get(name, default) for r in results], dtype=float)
+
+    return Certification(
+        scenario.controller.kind, scenario.plant.model, period, layers, np.array(index),
+        np.vstack(positions), np.array([r["saturated"] for r in results]),
+        column("spectral_radius", np.nan), column("gain_margin", 0.0),
+        column("gain_margin_lower", 0.0), column("delay_margin_samples", 0.0),
+        np.array([{True: 1, False: 0, None: -1}[r.get("delay_checked")] for r in results]))

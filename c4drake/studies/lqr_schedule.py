@@ -1,0 +1,90 @@
+"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the plant + allocator linearised by Drake
+at the nodes of a grid over the workspace (`controller.schedule`).
+
+At a node p the loop is linearised at the computed-torque loop's equilibrium (the same rest
+state: w_ff holds the end-effector there) by `OperatingPoint`: the plant's (A, B) with Drake's
+`Linearize` (and `DiscreteTimeApproximation`, zero-order hold, when sampled) and the allocator's
+∂u/∂x_ee, ∂u/∂w. The LQR's input is the wrench w: A_w = A + B_u ∂u/∂x_ee C_ee, B_w = B_u ∂u/∂w
+(for the sampled loop the same on Φ, Γ); K from Drake's `LinearQuadraticRegulator` or
+`DiscreteTimeLinearQuadraticRegulator` with `c4drake.lqr.lqr_weights`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.analysis import DiscreteTimeApproximation
+from pydrake.systems.primitives import LinearSystem
+
+from c4drake.errors import InputError
+from c4drake.lqr import GainSchedule, lqr_gain, lqr_weights
+from c4drake.scenario import Scenario
+from c4drake.studies.linearization import OperatingPoint, SaturatedPoint
+
+
+def computed_torque_twin(scenario: Scenario) -> Scenario:
+    """The scenario with computed torque in place of its controller: the loop whose equilibrium
+    and plant + allocator linearisation the LQR is designed on."""
+    return dataclasses.replace(scenario, controller=dataclasses.replace(
+        scenario.controller, kind="computed_torque"))
+
+
+def wrench_model(point: OperatingPoint, period: float):
+    """(A_w, B_w): the plant + allocator from the wrench w to the state, continuous
+    (`period` 0) or the zero-order-hold map sampled every `period` s (first smooth piece of
+    the allocation)."""
+    A, B, C, D = (point.plant.A(), point.plant.B(), point.plant.C(), point.plant.D())
+    if period > 0.0:
+        discrete = DiscreteTimeApproximation(LinearSystem(A, B, C, D), period)
+        A, B = discrete.A(), discrete.B()
+    state, wrench = point.allocator_state, point.allocator_wrench
+    B_u = B[:, :12]
+    return A + B_u @ state @ C[:12], B_u @ wrench
+
+
+def lqr_at(scenario: Scenario, position, period=None) -> np.ndarray:
+    """K (6 × n) of the LQR at `position` (see the module docstring)."""
+    period = scenario.controller.period if period is None else float(period)
+    point = OperatingPoint(computed_torque_twin(scenario), position)
+    A_w, B_w = wrench_model(point, period)
+    config = scenario.controller
+    mass, inertia, _ = config.model.resolve(scenario.plant, scenario.geometry.ee_side)
+    Q, R = lqr_weights(mass, inertia, config.omega_n, config.zeta, A_w.shape[0])
+    return lqr_gain(A_w, B_w, Q, R, period)
+
+
+def schedule_axes(scenario: Scenario) -> tuple:
+    """The grid of `controller.schedule`: (x, y, z) axes."""
+    config, geometry = scenario.controller.schedule, scenario.geometry
+    extent = (0.5 * geometry.frame_side - geometry.ee_side if config.extent is None
+              else float(config.extent))
+    xy = np.linspace(-extent, extent, config.grid)
+    heights = ([float(scenario.start_position()[2])] if config.heights is None
+               else list(config.heights))
+    return xy, xy.copy(), np.asarray(heights, dtype=float)
+
+
+def design_schedule(scenario: Scenario) -> GainSchedule:
+    """LQR gains at every node of `controller.schedule` (`lqr_at`). A node the allocation
+    cannot hold (saturated, or held by fewer cables than its KKT system needs) takes the gains of the nearest node that it can; InputError if none
+    can."""
+    axes = schedule_axes(scenario)
+    nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    flat = nodes.reshape(-1, 3)
+    gains, held = [None] * len(flat), []
+    for k, p in enumerate(flat):
+        try:
+            gains[k] = lqr_at(scenario, p)
+            held.append(k)
+        except (SaturatedPoint, np.linalg.LinAlgError):
+            continue
+    if not held:
+        raise InputError("controller.schedule: the allocation cannot hold the end-effector at "
+                         "any node of the grid (no gains to schedule)")
+    for k in range(len(flat)):
+        if gains[k] is None:
+            nearest = min(held, key=lambda j: np.linalg.norm(flat[j] - flat[k]))
+            gains[k] = gains[nearest]
+    K = np.stack(gains).reshape(nodes.shape[:3] + gains[0].shape)
+    return GainSchedule(axes, K)
