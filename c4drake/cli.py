@@ -17,7 +17,8 @@ import threading
 from c4drake.errors import InputError
 from c4drake.io import raise_interrupted
 
-COMMANDS = ("simulate", "diagram", "statics", "workspace", "linearize", "gains", "bench")
+COMMANDS = ("simulate", "diagram", "statics", "workspace", "linearize", "gains", "bench",
+            "certify")
 
 
 def _parser() -> argparse.ArgumentParser:

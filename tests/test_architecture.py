@@ -12,7 +12,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary", "ropes",
          "cables",
          "control_law",
-         "tensions", "allocation", "feasibility", "trajectories"}
+         "tensions", "allocation", "feasibility", "trajectories",
+         "lqr"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,

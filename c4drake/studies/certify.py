@@ -365,3 +365,69 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         column("spectral_radius", np.nan), column("gain_margin", 0.0),
         column("gain_margin_lower", 0.0), column("delay_margin_samples", 0.0),
         np.array([{True: 1, False: 0, None: -1}[r.get("delay_checked")] for r in results]))
+
+
+@dataclasses.dataclass
+class NonlinearCheck:
+    """A nonlinear run of the regulating loop at `position`, started `perturbation` (m) off it
+    along x: the position error's norm at the start, its peak over the last `tail` of the run
+    and the verdict, "settles" (below half the start), "diverges" (above twice the start, or
+    the run failed) or "undecided"."""
+
+    position: np.ndarray
+    duration: float
+    initial_error: float
+    final_peak_error: float
+    verdict: str
+    message: str = ""
+
+
+def nonlinear_check(scenario: Scenario, position, duration=2.0, perturbation=1e-3, tail=0.2,
+                    schedule=None) -> NonlinearCheck:
+    """Simulate the sampled loop regulating to `position` (the scenario's plant, controller
+    and allocator, the plant built there), from rest at the static equilibrium moved by
+    `perturbation` along x, for `duration` s (Drake's simulator, the scenario's integrator)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+    from c4drake.builders import add_control_loop, set_rest_state
+
+    p = np.asarray(position, dtype=float)
+    builder = DiagramBuilder()
+    plant, controller, allocator = add_control_loop(builder, scenario, reference_position=p,
+                                                    schedule=schedule)
+    for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
+                        ("desired_acceleration", np.zeros(3))):
+        source = builder.AddSystem(ConstantVectorSource(value))
+        builder.Connect(source.get_output_port(), controller.GetInputPort(name))
+    period = scenario.controller.period
+    log = LogVectorOutput(plant.GetOutputPort("ee_state"), builder, publish_period=period)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator or SimulatorConfig(), simulator)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    set_rest_state(plant, allocator, plant_context, p,
+                   required_wrench(scenario.plant.mass, scenario.plant.cg_offset))
+    x = plant_context.get_continuous_state_vector().CopyToVector()
+    x[0] += perturbation
+    plant_context.SetContinuousState(x)
+    message = ""
+    try:
+        simulator.AdvanceTo(duration)
+    except (RuntimeError, InputError) as error:
+        message = f"the run stopped at t = {context.get_time():.3g} s: {error}"
+    data = log.FindLog(context)
+    t, error = data.sample_times(), np.linalg.norm(data.data()[:3].T - p, axis=1)
+    error = np.where(np.isfinite(error), error, np.inf)
+    start = float(np.linalg.norm(x[:3] - p))
+    late = error[t >= (1.0 - tail) * t[-1]] if len(t) else np.array([np.inf])
+    peak = float(late.max()) if late.size else float("inf")
+    if message or peak > 2.0 * start:
+        verdict = "diverges"
+    elif peak < 0.5 * start:
+        verdict = "settles"
+    else:
+        verdict = "undecided"
+    return NonlinearCheck(p, float(duration), start, peak, verdict, message)

@@ -1,0 +1,132 @@
+"""`c4drake certify SCENARIO.yaml`: the scenario's controller and plant certified over the
+workspace (`c4drake.studies.certify`): spectral radius, gain and delay margins, with maps."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from c4drake.errors import InputError
+
+HELP = ("Certify the scenario's controller on its plant over the workspace: linearise the "
+        "sampled closed loop at ≥ N wrench-feasible points of each layer (lower-pulley height, "
+        "layer height) and report the worst spectral radius, gain margin and delay margin "
+        "(certification.csv, summary.json, maps). Runs on a process pool, or on a Dask "
+        "cluster with --dask.")
+
+#: The files the command writes (besides summary.json).
+FILES = ("certification.csv", "spectral_radius.png", "gain_margin.png", "delay_margin.png")
+
+
+def add_arguments(parser):
+    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: results/certify_<scenario name>)")
+    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
+                        help="YAML overrides, e.g. '{controller: {kind: lqr_scheduled}}'")
+    parser.add_argument("--layers", nargs="+", default=None, metavar="H,Z",
+                        help="layers as lower-pulley height,layer height in m (e.g. 0,3 15,18), "
+                             "or 'paper' for the paper's (0,3) (15,18) (30,33) (default: the "
+                             "scenario's own)")
+    parser.add_argument("--points", type=int, default=50,
+                        help="wrench-feasible points per layer, at least (default: %(default)s)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes of the local pool (default: the machine's cores)")
+    parser.add_argument("--dask", default=None, metavar="ADDRESS",
+                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
+
+
+def parse_layers(values):
+    """[(h, z), …] from `--layers` (None: the scenario's own)."""
+    from c4drake.studies.certify import PAPER_LAYERS
+
+    if values is None:
+        return None
+    if values == ["paper"]:
+        return list(PAPER_LAYERS)
+    layers = []
+    for text in values:
+        try:
+            h, z = (float(v) for v in text.split(","))
+        except ValueError:
+            raise InputError(f"--layers {text!r}: must be two numbers H,Z in m (e.g. 15,18), "
+                             "or 'paper'") from None
+        layers.append((h, z))
+    return layers
+
+
+def _progress(done, total):
+    if done == total or done % max(1, total // 20) == 0:
+        print(f"  {done} of {total} points", file=sys.stderr, flush=True)
+
+
+def run(args) -> int:
+    from c4drake.io import OutputFolder
+
+    out = args.out if args.out is not None else Path("results") / f"certify_{args.scenario.stem}"
+    with OutputFolder(out, "--out", FILES + ("summary.json",)) as folder:  # before any work
+        code = _run(args, out, folder)
+        folder.commit()
+    return code
+
+
+def _run(args, out, folder) -> int:
+    from c4drake.scenario import load_scenario
+    from c4drake.studies import certify as cert, executors
+
+    if args.points < 1:
+        raise InputError(f"--points {args.points}: must be ≥ 1")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    layers = parse_layers(args.layers)
+    scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
+    executor = client = None
+    if args.dask is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("--dask: needs dask[distributed] (pip install "
+                             "'dask[distributed]')") from None
+        client = Client(args.dask)
+        executor = client.get_executor()
+    elif args.workers is not None:
+        executor = executors.default_executor(args.workers)
+    start = time.perf_counter()
+    try:
+        result = cert.certify(scenario, layers, args.points, executor, _progress)
+    finally:
+        if client is not None:
+            client.close()
+        elif executor is not None:
+            executor.shutdown()
+    wall = time.perf_counter() - start
+    files = [result.write_csv(folder.place(out / "certification.csv"))]
+    if not args.no_plots:
+        from c4drake.plots.certify import plot_certification_maps
+
+        files += plot_certification_maps(result, folder.staging)
+    summary = result.summary()
+    summary.update(scenario=str(args.scenario), wall_time_s=round(wall, 1),
+                   files=[Path(f).name for f in files] + ["summary.json"])
+    (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"{args.scenario}: {result.controller} on the {result.plant} plant, sampled every "
+          f"{result.period:g} s, {len(result.positions)} points in {len(result.layers)} "
+          f"layers ({wall:.1f} s)")
+    for name, row in list(summary["layers"].items()) + [("overall", summary["overall"])]:
+        if not row.get("certified_points"):
+            print(f"  {name}: no point could be linearised ({row['points']} saturated)")
+            continue
+        gain, delay = row["worst_gain_margin"], row["worst_delay_margin_samples"]
+        print(f"  {name}: {row['stable_points']} of {row['certified_points']} stable, worst "
+              f"spectral radius {row['worst_spectral_radius']:.6g}, gain margin "
+              + (f"≥ {cert.GAIN_SEARCH_MAX:g}" if gain is None else f"{gain:.3g}")
+              + ", delay margin "
+              + ("unbounded" if delay is None else
+                 f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)")
+              + (f", {row['points'] - row['certified_points']} saturated"
+                 if row['points'] > row['certified_points'] else ""))
+    print(f"  wrote {out}/ ({', '.join(summary['files'])})")
+    return 0

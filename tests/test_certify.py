@@ -1,0 +1,170 @@
+"""Certification over the workspace (`c4drake.studies.certify`) and the scheduled LQR
+(`c4drake.lqr`, `ScheduledLqrController`): margins against brute force, the paper's computed
+torque unstable and the LQR stable on the elastic plant, nonlinear runs agreeing."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from c4drake.errors import InputError
+from c4drake.lqr import GainSchedule
+from c4drake.scenario import load_scenario
+from c4drake.studies import certify as cert
+from c4drake.studies.executors import RecyclingProcessPool
+
+ELASTIC = ("{plant: {model: elastic}, allocator: {t_min: 100}, controller: {period: 0.001}}")
+LQR = ("{plant: {model: elastic}, allocator: {t_min: 100}, controller: {period: 0.001, "
+       "kind: lqr_scheduled, schedule: {grid: 2, extent: 6}}}")
+POINT = [5.0, 3.0, 3.0]
+
+
+class InProcess:
+    """A synchronous executor (concurrent.futures interface) for small grids in tests."""
+
+    def submit(self, fn, *args):
+        import concurrent.futures
+
+        future = concurrent.futures.Future()
+        future.set_result(fn(*args))
+        return future
+
+    def shutdown(self, wait=True):
+        pass
+
+
+def _brute_force_delay(Phi, Gamma, K, d_max=30):
+    for d in range(d_max + 1):
+        if cert.spectral_radius(cert.delayed_loop(Phi, Gamma, K, d)) >= 1.0 - 1e-9:
+            return d - 1
+    return np.inf
+
+
+@pytest.mark.parametrize("a, b, k", [(1.0, 1.0, -0.5), (1.0, 1.0, -0.1), (0.9, 0.5, -0.3)])
+def test_scalar_loop_margins_match_the_closed_form_and_the_delay_line(a, b, k):
+    Phi, Gamma, K = np.array([[a]]), np.array([[b]]), np.array([[k]])
+    lower, upper = cert.gain_margins(Phi, Gamma, K)
+    # x+ = (a + c b k) x is stable for −1 < a + c b k < 1: c < (−1 − a) / (b k).
+    assert upper == pytest.approx((-1.0 - a) / (b * k), rel=2e-3)
+    assert lower == pytest.approx(max((1.0 - a) / (b * k), 0.0) if (1.0 - a) / (b * k) > 0.01
+                                  else 0.0, abs=2e-3)
+    d, checked = cert.delay_margin(Phi, Gamma, K)
+    assert d == _brute_force_delay(Phi, Gamma, K)
+    assert checked
+
+
+def test_delay_margin_of_an_oscillator_matches_the_delay_line():
+    dt, w = 0.01, 5.0
+    Phi = np.array([[1.0, dt], [-w**2 * dt, 1.0 - 0.02 * dt]])
+    Gamma = np.array([[0.0], [dt]])
+    K = -np.array([[20.0, 8.0]])
+    d, checked = cert.delay_margin(Phi, Gamma, K)
+    assert 1 <= d <= 30
+    assert d == _brute_force_delay(Phi, Gamma, K)
+    assert checked
+
+
+def test_unstable_loop_has_no_margins():
+    Phi, Gamma, K = np.array([[1.0]]), np.array([[1.0]]), np.array([[-2.5]])
+    assert cert.gain_margins(Phi, Gamma, K) == (0.0, 0.0)
+    assert cert.delay_margin(Phi, Gamma, K) == (0, True)
+
+
+def test_gain_schedule_interpolates_between_nodes():
+    axes = ([0.0, 2.0], [0.0, 1.0], [3.0])
+    K = np.zeros((2, 2, 1, 6, 12))
+    K[1, 0, 0] = 1.0
+    K[1, 1, 0] = 3.0
+    schedule = GainSchedule(axes, K)
+    assert np.allclose(schedule.gain([2.0, 0.0, 3.0]), 1.0)
+    assert np.allclose(schedule.gain([1.0, 0.5, 3.0]), (0 + 1 + 0 + 3) / 4)
+    assert np.allclose(schedule.gain([9.0, 9.0, 7.0]), 3.0)   # beyond the grid: the edge
+    with pytest.raises(InputError, match="ascending"):
+        GainSchedule(([1.0, 0.0], [0.0, 1.0], [3.0]), K)
+
+
+def test_paper_computed_torque_is_unstable_and_the_lqr_stable_at_a_point():
+    ct = load_scenario("diagrams/paper_circle_ramp_in.yaml", ELASTIC)
+    bad = cert.certify_point(ct, POINT)
+    assert bad["spectral_radius"] > 1.01            # 1.022 measured at ω_n = 50 rad/s
+    assert bad["gain_margin"] == 0.0 and bad["delay_margin_samples"] == 0
+    lqr = load_scenario("diagrams/paper_circle_ramp_in.yaml", LQR)
+    good = cert.certify_point(lqr, POINT)
+    assert 0.99 < good["spectral_radius"] < 1.0 - 1e-6
+    assert good["gain_margin"] >= 2.0
+    assert good["delay_margin_samples"] >= 1 and good["delay_checked"]
+
+
+def test_lqr_jacobian_is_minus_the_scheduled_gain_through_drake():
+    from c4drake.builders import make_controller
+    from c4drake.studies.linearization import OperatingPoint
+    from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
+
+    lqr = load_scenario("diagrams/paper_circle_ramp_in.yaml", LQR)
+    schedule = design_schedule(lqr)
+    point = OperatingPoint(computed_torque_twin(lqr), POINT)
+    jacobian = cert.controller_state_jacobian(lqr, point, schedule)
+    assert np.allclose(jacobian, -schedule.gain(POINT), rtol=1e-9, atol=1e-9 * np.abs(
+        schedule.gain(POINT)).max())
+    assert make_controller(lqr, schedule=schedule).ToAutoDiffXd() is not None
+
+
+def test_nonlinear_runs_agree_with_the_linear_verdict():
+    ct = load_scenario("diagrams/paper_circle_ramp_in.yaml", ELASTIC)
+    lqr = load_scenario("diagrams/paper_circle_ramp_in.yaml", LQR)
+    assert cert.nonlinear_check(ct, POINT, duration=0.3).verdict == "diverges"
+    settled = cert.nonlinear_check(lqr, POINT, duration=0.3)
+    assert settled.verdict == "settles"
+    assert settled.final_peak_error < 0.1 * settled.initial_error
+
+
+def test_layer_points_are_wrench_feasible_and_enough():
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml", ELASTIC)
+    points = cert.layer_points(scenario, 0.0, 3.0, 50)
+    assert len(points) >= 50 and np.all(points[:, 2] == 3.0)
+    with pytest.raises(InputError, match="above the lower pulleys"):
+        cert.layer_points(scenario, 5.0, 3.0)
+
+
+def test_certify_on_the_recycling_pool_beyond_two_batches():
+    """7 points on one worker recycled every 2 tasks: 4 pools, every result back."""
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml",
+                             "{controller: {period: 0.01, omega_n: 10}}")
+    pool = RecyclingProcessPool(1, tasks_per_worker=2)
+    try:
+        result = cert.certify(scenario, points_per_layer=7, executor=pool,
+                              extent=10.0)
+    finally:
+        pool.shutdown()
+    assert pool.pools_started >= 4
+    assert len(result.positions) >= 7 and result.stable.all()
+    # rigid plant, exact model: the designed double pole e^{−ω_n Δt} sampled, to 1e-3
+    assert np.allclose(result.spectral_radius, np.exp(-0.1), atol=2e-2)
+
+
+def test_certify_refuses_continuous_control_and_bad_layers(tmp_path):
+    from c4drake.cli import main
+
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml")
+    with pytest.raises(InputError, match="controller.period"):
+        cert.certify(scenario, executor=InProcess())
+    assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--layers", "3",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
+                 "{controller: {kind: lqr}}", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_certify_command_writes_one_set(tmp_path, capsys):
+    from c4drake.cli import main
+
+    out = tmp_path / "cert"
+    assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
+                 "{controller: {period: 0.01, omega_n: 10}}", "--points", "3", "--workers",
+                 "1", "--out", str(out)]) == 0
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["overall"]["all_stable"] and summary["overall"]["certified_points"] >= 3
+    assert sorted(p.name for p in out.iterdir()) == sorted(summary["files"])
+    assert "stable" in capsys.readouterr().out
