@@ -193,6 +193,7 @@ COMMANDS = {  # command line without the destination, the function that does the
     "statics": (["statics", "--out"], "c4drake.paper.statics_report.circle_study"),
     "workspace": (["workspace", str(RAMP), "--out"], "c4drake.studies.workspace.feasible_map"),
     "gains": (["gains", str(RAMP), "--out"], "c4drake.studies.gain_sweep.gain_sweep"),
+    "certify": (["certify", str(RAMP), "--out"], "c4drake.studies.certify.certify"),
     "diagram": (["diagram", str(RAMP), "-o"], "c4drake.builders.build_closed_loop"),
 }
 

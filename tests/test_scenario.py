@@ -29,7 +29,8 @@ PAPER = {
 
 def test_all_shipped_scenarios_are_there():
     assert {p.stem for p in SHIPPED} == set(PAPER) | {"contour_crafting_wall",
-                                                      "paper_circle_ramp_in", "cable_break"}
+                                                      "paper_circle_ramp_in", "cable_break",
+                                                      "lqr_circle_elastic"}
 
 
 def test_ramp_in_scenario_starts_on_the_path_at_rest():
@@ -115,6 +116,9 @@ def test_yaml_overrides_text():
     ("geometry: {lower_pulley_heights: [3, 3, 3]}", r"geometry\.lower_pulley_heights"),
     ("controller: {omega_n: 0}", r"controller\.omega_n"),
     ("controller: {kp: [1, 2]}", r"controller\.kp"),
+    ("controller: {kind: pid}", r"controller\.kind = 'pid'.*computed_torque, lqr_scheduled"),
+    ("controller: {schedule: {grid: 1}}", r"controller\.schedule\.grid = 1"),
+    ("controller: {schedule: {heights: [5, 3]}}", r"controller\.schedule\.heights"),
     ("allocator: {method: pinv}", r"allocator\.method"),
     ("allocator: {method: homogeneous}", r"allocator\.null_vector"),
     ("allocator: {t_min: 100, t_max: 50}", r"allocator\.t_max"),

@@ -32,6 +32,11 @@ def add_arguments(parser):
                              "scenario's own)")
     parser.add_argument("--points", type=int, default=50,
                         help="wrench-feasible points per layer, at least (default: %(default)s)")
+    parser.add_argument("--min-margin", type=float, default=0.0,
+                        help="only points with at least this tension margin s*, N: the "
+                             "wrench-feasible set less a reserve (default: %(default)s)")
+    parser.add_argument("--extent", type=float, default=None,
+                        help="half-side of the square grid, m (default: a/2 − s, the frame)")
     parser.add_argument("--workers", type=int, default=None,
                         help="processes of the local pool (default: the machine's cores)")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
@@ -81,6 +86,10 @@ def _run(args, out, folder) -> int:
         raise InputError(f"--points {args.points}: must be ≥ 1")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    if not args.min_margin >= 0.0 or args.min_margin == float("inf"):
+        raise InputError(f"--min-margin {args.min_margin!r}: must be a finite number ≥ 0 (N)")
+    if args.extent is not None and not 0.0 < args.extent < float("inf"):
+        raise InputError(f"--extent {args.extent!r}: must be a positive number (m)")
     layers = parse_layers(args.layers)
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
     executor = client = None
@@ -96,7 +105,8 @@ def _run(args, out, folder) -> int:
         executor = executors.default_executor(args.workers)
     start = time.perf_counter()
     try:
-        result = cert.certify(scenario, layers, args.points, executor, _progress)
+        result = cert.certify(scenario, layers, args.points, executor, _progress, args.extent,
+                              args.min_margin)
     finally:
         if client is not None:
             client.close()
@@ -114,7 +124,7 @@ def _run(args, out, folder) -> int:
     (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(f"{args.scenario}: {result.controller} on the {result.plant} plant, sampled every "
           f"{result.period:g} s, {len(result.positions)} points in {len(result.layers)} "
-          f"layers ({wall:.1f} s)")
+          f"layers with tension margin ≥ {result.min_margin:g} N ({wall:.1f} s)")
     for name, row in list(summary["layers"].items()) + [("overall", summary["overall"])]:
         if not row.get("certified_points"):
             print(f"  {name}: no point could be linearised ({row['points']} saturated)")

@@ -202,11 +202,12 @@ def certify_point(scenario: Scenario, position, schedule=None) -> dict:
             "pieces": len(gains)}
 
 
-def layer_points(scenario: Scenario, h, z, points_per_layer=50, extent=None) -> np.ndarray:
+def layer_points(scenario: Scenario, h, z, points_per_layer=50, extent=None,
+                 min_margin=0.0) -> np.ndarray:
     """At least `points_per_layer` wrench-feasible points at height z with the lower pulleys
     at h: the smallest n × n square grid over |x|, |y| ≤ `extent` (default a/2 − s) whose
-    feasible points (tension margin ≥ 0 for the static wrench within the allocator's bounds,
-    `FeasibilityLP`) number that many."""
+    feasible points (tension margin s* ≥ `min_margin` N for the static wrench within the
+    allocator's bounds, `FeasibilityLP`) number that many."""
     geometry = scenario.geometry.with_lower_pulley_heights([h] * 4)
     if not z > h:
         raise InputError(f"layer (h, z) = ({h:g}, {z:g}): the layer must lie above the lower "
@@ -220,7 +221,8 @@ def layer_points(scenario: Scenario, h, z, points_per_layer=50, extent=None) -> 
         x = np.linspace(-extent, extent, n)
         X, Y = np.meshgrid(x, x)
         P = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, float(z))])
-        feasible = np.array([lp.solve(J, w).margin >= 0.0 for J in geometry.jacobians(P)])
+        feasible = np.array([lp.solve(J, w).margin >= min_margin
+                             for J in geometry.jacobians(P)])
         if feasible.sum() >= points_per_layer:
             return P[feasible]
         n += 1
@@ -244,12 +246,14 @@ class Certification:
     """Per point of every layer: `layer` (index into `layers`, (h, z) m), `positions` (N, 3),
     `saturated`, `spectral_radius`, `gain_margin` (inf: ≥ `GAIN_SEARCH_MAX`),
     `gain_margin_lower`, `delay_margin_samples` (inf: any delay), `delay_checked` (1 confirmed
-    on the delay line, 0 not, −1 not checked); `period` (s); `controller` (`controller.kind`)."""
+    on the delay line, 0 not, −1 not checked); `period` (s); `controller` (`controller.kind`);
+    `min_margin`: the tension margin (N) every point has at least."""
 
     controller: str
     plant: str
     period: float
     layers: list
+    min_margin: float
     layer: np.ndarray
     positions: np.ndarray
     saturated: np.ndarray
@@ -282,7 +286,8 @@ class Certification:
         rows = {f"h{h:g}_z{z:g}": worst(self.layer == i) for i, (h, z) in
                 enumerate(self.layers)}
         return {"controller": self.controller, "plant": self.plant, "period": self.period,
-                "gain_search_max": GAIN_SEARCH_MAX, "layers": rows,
+                "min_tension_margin": self.min_margin, "gain_search_max": GAIN_SEARCH_MAX,
+                "layers": rows,
                 "overall": worst(np.ones_like(self.saturated))}
 
     def write_csv(self, path):
@@ -318,10 +323,11 @@ def _results(futures, progress):
 
 
 def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
-            progress=None, extent=None) -> Certification:
+            progress=None, extent=None, min_margin=0.0) -> Certification:
     """Certify the scenario's controller and plant, sampled every `controller.period`, at
     ≥ `points_per_layer` wrench-feasible points of each layer (`layers`: (h, z) pairs, m;
-    default the scenario's own, `scenario_layer`; `PAPER_LAYERS` for the paper's three).
+    default the scenario's own, `scenario_layer`; `PAPER_LAYERS` for the paper's three), those
+    whose tension margin is at least `min_margin` N (`layer_points`).
 
     The scheduled LQR gets its gains designed per layer (`design_schedule` on the layer's
     geometry at its z). Points run on `executor` (any `concurrent.futures.Executor`; default a
@@ -335,10 +341,12 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         (float(h), float(z)) for h, z in layers]
     if int(points_per_layer) != points_per_layer or points_per_layer < 1:
         raise InputError(f"points_per_layer = {points_per_layer!r}: must be an integer ≥ 1")
+    if not (np.isfinite(min_margin) and min_margin >= 0.0):
+        raise InputError(f"min_margin = {min_margin!r}: must be a finite number ≥ 0 (N)")
     tasks, index, positions = [], [], []
     for i, (h, z) in enumerate(layers):
         layered = layer_scenario(scenario, h)
-        points = layer_points(layered, h, z, int(points_per_layer), extent)
+        points = layer_points(layered, h, z, int(points_per_layer), extent, min_margin)
         schedule = None
         if scenario.controller.kind == "lqr_scheduled":
             config = dataclasses.replace(layered.controller.schedule, heights=[z])
@@ -360,7 +368,8 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         return np.array([r.get(name, default) for r in results], dtype=float)
 
     return Certification(
-        scenario.controller.kind, scenario.plant.model, period, layers, np.array(index),
+        scenario.controller.kind, scenario.plant.model, period, layers, float(min_margin),
+        np.array(index),
         np.vstack(positions), np.array([r["saturated"] for r in results]),
         column("spectral_radius", np.nan), column("gain_margin", 0.0),
         column("gain_margin_lower", 0.0), column("delay_margin_samples", 0.0),

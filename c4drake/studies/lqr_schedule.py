@@ -30,28 +30,38 @@ def computed_torque_twin(scenario: Scenario) -> Scenario:
         scenario.controller, kind="computed_torque"))
 
 
-def wrench_model(point: OperatingPoint, period: float):
+def wrench_model(point: OperatingPoint, period: float, piece: int = 0):
     """(A_w, B_w): the plant + allocator from the wrench w to the state, continuous
-    (`period` 0) or the zero-order-hold map sampled every `period` s (first smooth piece of
-    the allocation)."""
+    (`period` 0) or the zero-order-hold map sampled every `period` s, on the smooth piece
+    `piece` of the allocation."""
     A, B, C, D = (point.plant.A(), point.plant.B(), point.plant.C(), point.plant.D())
     if period > 0.0:
         discrete = DiscreteTimeApproximation(LinearSystem(A, B, C, D), period)
         A, B = discrete.A(), discrete.B()
-    state, wrench = point.allocator_state, point.allocator_wrench
+    state, wrench = point.pieces[piece]
     B_u = B[:, :12]
     return A + B_u @ state @ C[:12], B_u @ wrench
 
 
+def _worst_margin(models, K, period) -> float:
+    """The largest spectral radius (sampled) or real part (continuous) of A_w − B_w K over
+    the pieces' `models`."""
+    poles = [np.linalg.eigvals(A - B @ K) for A, B in models]
+    return max(float(np.max(np.abs(p)) if period > 0.0 else np.max(p.real)) for p in poles)
+
+
 def lqr_at(scenario: Scenario, position, period=None) -> np.ndarray:
-    """K (6 × n) of the LQR at `position` (see the module docstring)."""
+    """K (6 × n) of the LQR at `position` (see the module docstring). Where the allocation is
+    non-smooth the LQR of each smooth piece is tried on every piece and the one with the
+    smallest worst stability margin kept."""
     period = scenario.controller.period if period is None else float(period)
     point = OperatingPoint(computed_torque_twin(scenario), position)
-    A_w, B_w = wrench_model(point, period)
+    models = [wrench_model(point, period, k) for k in range(len(point.pieces))]
     config = scenario.controller
     mass, inertia, _ = config.model.resolve(scenario.plant, scenario.geometry.ee_side)
-    Q, R = lqr_weights(mass, inertia, config.omega_n, config.zeta, A_w.shape[0])
-    return lqr_gain(A_w, B_w, Q, R, period)
+    Q, R = lqr_weights(mass, inertia, config.omega_n, config.zeta, models[0][0].shape[0])
+    gains = [lqr_gain(A_w, B_w, Q, R, period) for A_w, B_w in models]
+    return min(gains, key=lambda K: _worst_margin(models, K, period))
 
 
 def schedule_axes(scenario: Scenario) -> tuple:
