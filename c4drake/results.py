@@ -117,6 +117,15 @@ class SimulationResult:
         return {"wall_time": self.wall_time,
                 "realtime_factor": factor if np.isfinite(factor) else None}
 
+    def peak_error_tracking(self):
+        """The peak ‖p_d − p‖ (m) after the trajectory's ramp-in (`ramp_time`; none: the whole
+        run), None if the run ended before it."""
+        ramp = float(getattr(self.scenario.trajectory, "ramp_time", 0.0) or 0.0)
+        after = self.t >= ramp
+        if not after.any():
+            return None
+        return float(np.max(np.linalg.norm(self.position_error()[after], axis=1)))
+
     def summary(self, settle_fraction: float = 0.5) -> dict:
         """Peak errors over the run, steady-state errors over its last `settle_fraction` (the run
         timing is in `timing()`)."""
@@ -131,6 +140,7 @@ class SimulationResult:
             "duration": float(self.t[-1]),
             "peak_error": float(np.max(np.linalg.norm(e, axis=1))),
             "peak_error_xyz": np.max(np.abs(e), axis=0).tolist(),
+            "peak_error_tracking": self.peak_error_tracking(),
             "steady_state_error": float(np.max(np.linalg.norm(e[late], axis=1))),
             "steady_state_error_xyz": np.max(np.abs(e[late]), axis=0).tolist(),
             "status_counts": self.status_counts(),

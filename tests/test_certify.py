@@ -168,3 +168,17 @@ def test_certify_command_writes_one_set(tmp_path, capsys):
     assert summary["overall"]["all_stable"] and summary["overall"]["certified_points"] >= 3
     assert sorted(p.name for p in out.iterdir()) == sorted(summary["files"])
     assert "stable" in capsys.readouterr().out
+
+
+def test_summary_reports_the_peak_error_after_the_ramp_in():
+    from c4drake.simulation import simulate
+
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml")
+    scenario = dataclasses.replace(scenario, duration=0.6, trajectory=dataclasses.replace(
+        scenario.trajectory, ramp_time=0.3))
+    result = simulate(scenario)
+    summary = result.summary()
+    e = np.linalg.norm(result.position_error(), axis=1)
+    assert summary["peak_error_tracking"] == pytest.approx(e[result.t >= 0.3].max(), rel=1e-12)
+    short = simulate(dataclasses.replace(scenario, duration=0.2)).summary()
+    assert short["peak_error_tracking"] is None          # the run ended during the ramp-in
