@@ -161,11 +161,13 @@ def test_certify_command_writes_one_set(tmp_path, capsys):
     out = tmp_path / "cert"
     assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
                  "{controller: {period: 0.01, omega_n: 10}}", "--points", "3", "--workers",
-                 "1", "--out", str(out)]) == 0
+                 "1", "--nonlinear", "1", "--out", str(out)]) == 0
     import json
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["overall"]["all_stable"] and summary["overall"]["certified_points"] >= 3
+    assert summary["nonlinear"] == {"points": 1, "all_agree": True,
+                                    "verdicts": [["stable", "settles"]]}
     assert sorted(p.name for p in out.iterdir()) == sorted(summary["files"])
     assert "stable" in capsys.readouterr().out
 

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from c4drake.errors import InputError
 
 HELP = ("Certify the scenario's controller on its plant over the workspace: linearise the "
@@ -17,7 +19,8 @@ HELP = ("Certify the scenario's controller on its plant over the workspace: line
         "cluster with --dask.")
 
 #: The files the command writes (besides summary.json).
-FILES = ("certification.csv", "spectral_radius.png", "gain_margin.png", "delay_margin.png")
+FILES = ("certification.csv", "spectral_radius.png", "gain_margin.png", "delay_margin.png",
+         "nonlinear.csv")
 
 
 def add_arguments(parser):
@@ -41,6 +44,9 @@ def add_arguments(parser):
                         help="processes of the local pool (default: the machine's cores)")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
                         help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
+    parser.add_argument("--nonlinear", type=int, default=0, metavar="N",
+                        help="also simulate the nonlinear loop at the N least stable points "
+                             "and compare with the linear verdict (nonlinear.csv)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
 
 
@@ -84,6 +90,8 @@ def _run(args, out, folder) -> int:
 
     if args.points < 1:
         raise InputError(f"--points {args.points}: must be ≥ 1")
+    if args.nonlinear < 0:
+        raise InputError(f"--nonlinear {args.nonlinear}: must be ≥ 0")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be ≥ 1")
     if not args.min_margin >= 0.0 or args.min_margin == float("inf"):
@@ -107,6 +115,8 @@ def _run(args, out, folder) -> int:
     try:
         result = cert.certify(scenario, layers, args.points, executor, _progress, args.extent,
                               args.min_margin)
+        agreement = (cert.nonlinear_agreement(result, args.nonlinear, executor=executor)
+                     if args.nonlinear else None)
     finally:
         if client is not None:
             client.close()
@@ -119,6 +129,12 @@ def _run(args, out, folder) -> int:
 
         files += plot_certification_maps(result, folder.staging)
     summary = result.summary()
+    if agreement is not None:
+        rows, agree = agreement
+        files.append(_write_nonlinear(folder.place(out / "nonlinear.csv"), result, rows))
+        summary["nonlinear"] = {"points": len(rows), "all_agree": agree,
+                                "verdicts": [[verdict, check.verdict] for _, verdict, check
+                                             in rows]}
     summary.update(scenario=str(args.scenario), wall_time_s=round(wall, 1),
                    files=[Path(f).name for f in files] + ["summary.json"])
     (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
@@ -138,5 +154,28 @@ def _run(args, out, folder) -> int:
                  f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)")
               + (f", {row['points'] - row['certified_points']} saturated"
                  if row['points'] > row['certified_points'] else ""))
+    if agreement is not None:
+        rows, agree = agreement
+        for k, verdict, check in rows:
+            print(f"  nonlinear at {np.round(result.positions[k], 2).tolist()} m: linear "
+                  f"{verdict}, {check.duration:g} s run from {check.initial_error:.3g} m off: "
+                  f"{check.verdict} (peak error over its last fifth {check.final_peak_error:.3g}"
+                  f" m){' ' + check.message if check.message else ''}")
+        print(f"  nonlinear runs {'agree' if agree else 'DISAGREE'} with the linear verdicts")
     print(f"  wrote {out}/ ({', '.join(summary['files'])})")
     return 0
+
+
+def _write_nonlinear(path, result, rows):
+    from c4drake.io import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write("h,z_layer,x,y,z,spectral_radius,linear,nonlinear,duration_s,initial_error_m,"
+                "final_peak_error_m\n")
+        for k, verdict, check in rows:
+            h, z = result.layers[result.layer[k]]
+            f.write(",".join([f"{h:g}", f"{z:g}", *(f"{v:.10g}" for v in result.positions[k]),
+                              f"{result.spectral_radius[k]:.10g}", verdict, check.verdict,
+                              f"{check.duration:g}", f"{check.initial_error:.6g}",
+                              f"{check.final_peak_error:.6g}"]) + "\n")
+    return path

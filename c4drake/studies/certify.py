@@ -262,6 +262,10 @@ class Certification:
     gain_margin_lower: np.ndarray
     delay_margin_samples: np.ndarray
     delay_checked: np.ndarray
+    #: Per layer: the scenario certified (its geometry's lower pulleys at h) and the scheduled
+    #: LQR's gains (None for computed torque).
+    scenarios: list = dataclasses.field(default_factory=list)
+    schedules: list = dataclasses.field(default_factory=list)
 
     @property
     def stable(self) -> np.ndarray:
@@ -343,7 +347,7 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         raise InputError(f"points_per_layer = {points_per_layer!r}: must be an integer ≥ 1")
     if not (np.isfinite(min_margin) and min_margin >= 0.0):
         raise InputError(f"min_margin = {min_margin!r}: must be a finite number ≥ 0 (N)")
-    tasks, index, positions = [], [], []
+    tasks, index, positions, scenarios, schedules = [], [], [], [], []
     for i, (h, z) in enumerate(layers):
         layered = layer_scenario(scenario, h)
         points = layer_points(layered, h, z, int(points_per_layer), extent, min_margin)
@@ -354,6 +358,8 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
                 layered.controller, schedule=config))
             schedule = design_schedule(dataclasses.replace(layered, initial_position=[0, 0, z]))
         tasks += [(layered, p, schedule) for p in points]
+        scenarios.append(layered)
+        schedules.append(schedule)
         index += [i] * len(points)
         positions.append(points)
     own = executor is None
@@ -373,7 +379,8 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         np.vstack(positions), np.array([r["saturated"] for r in results]),
         column("spectral_radius", np.nan), column("gain_margin", 0.0),
         column("gain_margin_lower", 0.0), column("delay_margin_samples", 0.0),
-        np.array([{True: 1, False: 0, None: -1}[r.get("delay_checked")] for r in results]))
+        np.array([{True: 1, False: 0, None: -1}[r.get("delay_checked")] for r in results]),
+        scenarios, schedules)
 
 
 @dataclasses.dataclass
@@ -440,3 +447,36 @@ def nonlinear_check(scenario: Scenario, position, duration=2.0, perturbation=1e-
     else:
         verdict = "undecided"
     return NonlinearCheck(p, float(duration), start, peak, verdict, message)
+
+
+def nonlinear_agreement(certification: Certification, count=5, duration=2.0, executor=None):
+    """`nonlinear_check` at the `count` certified points of largest spectral radius (the
+    least stable, or the most unstable), spread over the layers: [(index, linear verdict
+    "stable"/"unstable", NonlinearCheck)], and whether every nonlinear verdict agrees
+    (stable ↔ "settles", unstable ↔ "diverges")."""
+    held = np.flatnonzero(~certification.saturated)
+    order = held[np.argsort(-certification.spectral_radius[held], kind="stable")]
+    chosen, layers = [], set()
+    for k in order:                       # first the worst of each layer, then the next worst
+        if certification.layer[k] not in layers:
+            chosen.append(k)
+            layers.add(certification.layer[k])
+    chosen += [k for k in order if k not in chosen]
+    chosen = chosen[:count]
+    own = executor is None
+    executor = default_executor(min(len(chosen), os.cpu_count() or 1)) if own else executor
+    try:
+        futures = [executor.submit(
+            nonlinear_check, certification.scenarios[certification.layer[k]],
+            certification.positions[k], duration, 1e-3, 0.2,
+            certification.schedules[certification.layer[k]]) for k in chosen]
+        checks = [f.result() for f in futures]
+    finally:
+        if own:
+            executor.shutdown()
+    rows = [(int(k), "stable" if certification.stable[k] else "unstable", check)
+            for k, check in zip(chosen, checks)]
+    agree = all((verdict == "stable") == (check.verdict == "settles")
+                and (verdict == "unstable") == (check.verdict == "diverges")
+                for _, verdict, check in rows)
+    return rows, agree
