@@ -184,3 +184,20 @@ def test_summary_reports_the_peak_error_after_the_ramp_in():
     assert summary["peak_error_tracking"] == pytest.approx(e[result.t >= 0.3].max(), rel=1e-12)
     short = simulate(dataclasses.replace(scenario, duration=0.2)).summary()
     assert short["peak_error_tracking"] is None          # the run ended during the ramp-in
+
+
+def test_lqr_at_a_non_smooth_corner_stabilises_both_pieces():
+    """At (24, 24, 18) m with the lower pulleys at 15 m two smooth pieces of the allocation
+    meet; the LQR of either piece alone leaves the other unstable (spectral radius 1.52)."""
+    from c4drake.studies.linearization import OperatingPoint
+    from c4drake.studies.lqr_schedule import computed_torque_twin, lqr_at, wrench_model
+
+    scenario = cert.layer_scenario(load_scenario("diagrams/lqr_circle_elastic.yaml",
+                                                 check_motion=False), 15.0)
+    corner = [24.0, 24.0, 18.0]
+    point = OperatingPoint(computed_torque_twin(scenario), corner)
+    assert len(point.pieces) == 2
+    K = lqr_at(scenario, corner)
+    for piece in range(2):
+        A_w, B_w = wrench_model(point, 0.001, piece)
+        assert cert.spectral_radius(A_w - B_w @ K) < 1.0 - 1e-4

@@ -52,15 +52,18 @@ def _worst_margin(models, K, period) -> float:
 
 def lqr_at(scenario: Scenario, position, period=None) -> np.ndarray:
     """K (6 × n) of the LQR at `position` (see the module docstring). Where the allocation is
-    non-smooth the LQR of each smooth piece is tried on every piece and the one with the
-    smallest worst stability margin kept."""
+    non-smooth the LQR of each smooth piece and that of the pieces' mean model are tried on
+    every piece, and the one with the smallest worst stability margin kept (at a frame corner
+    of the layer h = 15 m, z = 18 m only the mean model's stabilises both pieces)."""
     period = scenario.controller.period if period is None else float(period)
     point = OperatingPoint(computed_torque_twin(scenario), position)
     models = [wrench_model(point, period, k) for k in range(len(point.pieces))]
     config = scenario.controller
     mass, inertia, _ = config.model.resolve(scenario.plant, scenario.geometry.ee_side)
     Q, R = lqr_weights(mass, inertia, config.omega_n, config.zeta, models[0][0].shape[0])
-    gains = [lqr_gain(A_w, B_w, Q, R, period) for A_w, B_w in models]
+    candidates = models if len(models) == 1 else models + [
+        tuple(np.mean(matrices, axis=0) for matrices in zip(*models))]
+    gains = [lqr_gain(A_w, B_w, Q, R, period) for A_w, B_w in candidates]
     return min(gains, key=lambda K: _worst_margin(models, K, period))
 
 
