@@ -201,3 +201,12 @@ def test_lqr_at_a_non_smooth_corner_stabilises_both_pieces():
     for piece in range(2):
         A_w, B_w = wrench_model(point, 0.001, piece)
         assert cert.spectral_radius(A_w - B_w @ K) < 1.0 - 1e-4
+
+
+def test_the_gain_tools_refuse_the_lqr_in_one_line(capsys):
+    from c4drake.cli import main
+
+    assert main(["linearize", "diagrams/lqr_circle_elastic.yaml", "--at", "5", "3", "3",
+                 "--set", "{controller: {schedule: {grid: 2, extent: 6}}}"]) == 2
+    error = capsys.readouterr().err
+    assert "controller.kind = 'lqr_scheduled'" in error and len(error.splitlines()) == 1

@@ -341,6 +341,10 @@ class OperatingPoint:
 
     def controller_jacobian(self, gains=None) -> np.ndarray:
         """∂w/∂x_ee (6 × 12) of computed torque with `gains` at the equilibrium (Linearize)."""
+        if self.scenario.controller.kind != "computed_torque":
+            raise InputError(f"controller.kind = {self.scenario.controller.kind!r}: this "
+                             "linearises computed torque with its gains; certify other "
+                             "controllers with c4drake.studies.certify (c4drake certify)")
         controller = make_controller(self.scenario, self.gains if gains is None else gains)
         context = controller.CreateDefaultContext()
         for name, value in (("desired_position", self.regulator.position),
