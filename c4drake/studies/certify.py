@@ -356,7 +356,7 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
             config = dataclasses.replace(layered.controller.schedule, heights=[z])
             layered = dataclasses.replace(layered, controller=dataclasses.replace(
                 layered.controller, schedule=config))
-            schedule = design_schedule(dataclasses.replace(layered, initial_position=[0, 0, z]))
+            schedule = design_schedule(layered)
         tasks += [(layered, p, schedule) for p in points]
         scenarios.append(layered)
         schedules.append(schedule)
