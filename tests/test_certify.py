@@ -96,7 +96,6 @@ def test_paper_computed_torque_is_unstable_and_the_lqr_stable_at_a_point():
 
 
 def test_lqr_jacobian_is_minus_the_scheduled_gain_through_drake():
-    from c4drake.builders import make_controller
     from c4drake.studies.linearization import OperatingPoint
     from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
 
@@ -106,7 +105,6 @@ def test_lqr_jacobian_is_minus_the_scheduled_gain_through_drake():
     jacobian = cert.controller_state_jacobian(lqr, point, schedule)
     assert np.allclose(jacobian, -schedule.gain(POINT), rtol=1e-9, atol=1e-9 * np.abs(
         schedule.gain(POINT)).max())
-    assert make_controller(lqr, schedule=schedule).ToAutoDiffXd() is not None
 
 
 def test_nonlinear_runs_agree_with_the_linear_verdict():
@@ -210,3 +208,27 @@ def test_the_gain_tools_refuse_the_lqr_in_one_line(capsys):
                  "--set", "{controller: {schedule: {grid: 2, extent: 6}}}"]) == 2
     error = capsys.readouterr().err
     assert "controller.kind = 'lqr_scheduled'" in error and len(error.splitlines()) == 1
+
+
+def test_a_non_smooth_operating_point_leaves_no_stale_drake_system():
+    """`OperatingPoint` keeps the `NonSmoothAllocation` it caught; with its traceback the
+    frames kept the Python side of an AutoDiffXd allocator that Drake's `Linearize` had freed,
+    and pydrake then returned that stale object for new systems built at its address
+    ("the Context given as an argument was not created for this InputPort")."""
+    import gc
+
+    from c4drake.systems.computed_torque import ComputedTorqueController
+    from c4drake.studies.linearization import OperatingPoint
+    from c4drake.studies.lqr_schedule import computed_torque_twin
+
+    scenario = cert.layer_scenario(load_scenario("diagrams/lqr_circle_elastic.yaml",
+                                                 check_motion=False), 15.0)
+    points = [OperatingPoint(computed_torque_twin(scenario), [24.0, 24.0, 18.0])
+              for _ in range(3)]
+    assert all(point.non_smooth is not None for point in points)
+    gc.collect()
+    for _ in range(200):
+        system = ComputedTorqueController(100.0, [10.0, 10.0, 10.0]).ToAutoDiffXd()
+        context = system.CreateDefaultContext()
+        assert system.num_input_ports() == 4
+        system.get_input_port(0).FixValue(context, np.zeros(3))

@@ -327,7 +327,10 @@ class OperatingPoint:
             self.non_smooth = None
         except NonSmoothAllocation as error:
             self.pieces = [derivatives(piece) for piece in error.structure.pieces]
-            self.non_smooth = error
+            # Without its traceback: the frames would keep alive the Python side of the
+            # AutoDiffXd allocator Drake's `Linearize` built and freed, and pydrake would then
+            # hand that stale object out for a new system built at the same address.
+            self.non_smooth = error.with_traceback(None)
             allocator.set_derivative_active_set(fixed, None)
         self.allocator_state, self.allocator_wrench = self.pieces[0]
 
