@@ -21,7 +21,6 @@ Where the allocation is non-smooth every smooth piece is certified and the worst
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 
 import numpy as np
@@ -310,11 +309,6 @@ class Certification:
                        int(self.delay_checked[k]))
                 f.write(",".join(f"{v:.10g}" for v in row) + "\n")
         return path
-
-    def write_json(self, path):
-        from c4drake.io import write_text
-
-        return write_text(path, json.dumps(self.summary(), indent=1) + "\n")
 
 
 def _results(futures, progress):
