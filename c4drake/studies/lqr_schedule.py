@@ -80,8 +80,8 @@ def schedule_axes(scenario: Scenario) -> tuple:
 
 def design_schedule(scenario: Scenario) -> GainSchedule:
     """LQR gains at every node of `controller.schedule` (`lqr_at`). A node the allocation
-    cannot hold (saturated, or held by fewer cables than its KKT system needs) takes the gains of the nearest node that it can; InputError if none
-    can."""
+    cannot hold (saturated, or held by fewer cables than its KKT system needs) takes the gains
+    of the nearest node that it can; InputError if none can."""
     axes = schedule_axes(scenario)
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
     flat = nodes.reshape(-1, 3)
