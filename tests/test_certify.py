@@ -232,3 +232,17 @@ def test_a_non_smooth_operating_point_leaves_no_stale_drake_system():
         context = system.CreateDefaultContext()
         assert system.num_input_ports() == 4
         system.get_input_port(0).FixValue(context, np.zeros(3))
+
+
+def test_certify_is_identical_in_process_and_on_dask():
+    distributed = pytest.importorskip("dask.distributed")
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml",
+                             "{controller: {period: 0.01, omega_n: 10}}")
+    here = cert.certify(scenario, points_per_layer=3, executor=InProcess(), extent=10.0)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = cert.certify(scenario, points_per_layer=3, executor=client.get_executor(),
+                            extent=10.0)
+    for name in ("positions", "spectral_radius", "gain_margin", "delay_margin_samples"):
+        np.testing.assert_array_equal(getattr(dask, name), getattr(here, name))
