@@ -31,6 +31,7 @@ from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.pose_sensor import PoseSensor
 from c4drake.systems.sagging_allocator import SaggingAllocator
 from c4drake.systems.state_estimator import StateEstimator
+from c4drake.systems.scheduled_lqr import ScheduledLqrController
 from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
@@ -65,12 +66,26 @@ def make_plant(scenario: Scenario, reference_position=None):
                  config.cg_offset)
 
 
-def make_controller(scenario: Scenario, gains=None):
-    """Computed torque (eq. 24) with the controller's model (`controller.model`; default the
-    plant's, exact) and `gains` (default the scenario's); with the orientation ports when the
+def make_controller(scenario: Scenario, gains=None, reference_position=None, schedule=None):
+    """The scenario's controller (`controller.kind`) with the controller's model
+    (`controller.model`; default the plant's, exact): computed torque (eq. 24) with `gains`
+    (default the scenario's), or the scheduled LQR with `schedule` (default: designed for the
+    scenario, `c4drake.studies.lqr_schedule.design_schedule`) for the plant built at
+    `reference_position` (`make_plant`); computed torque gets the orientation ports when the
     scenario has an orientation profile."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
+    if scenario.controller.kind == "lqr_scheduled":
+        if schedule is None:
+            from c4drake.studies.lqr_schedule import design_schedule
+            schedule = design_schedule(scenario)
+        p = scenario.start_position() if reference_position is None else reference_position
+        allocation = scenario.allocator
+        return ScheduledLqrController(
+            scenario.geometry, schedule,
+            CABLE_MODELS[scenario.plant.model].from_scenario(scenario, p),
+            allocation.make_method(scenario.geometry.num_cables), allocation.saturation, mass,
+            inertia, cg)
     return ComputedTorqueController(mass, inertia, cg, scenario.controller.gains()
                                     if gains is None else gains,
                                     scenario.orientation is not None)
@@ -93,18 +108,20 @@ def make_allocator(scenario: Scenario, period=None):
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
-                     reference_position=None, plant=None, allocator=None):
+                     reference_position=None, plant=None, allocator=None, schedule=None):
     """Add plant, controller and allocator to `builder`, wired as in the paper's figure 8:
     ee_state → controller → desired_wrench → allocator → τ = r T (or T) → plant, with the
     scenario's `faults` (if any) applied by a `CableFaults` system "cable_faults" between the
     allocator and the plant, and with `estimator.source` "estimate" the controller and the
     allocator fed by the `StateEstimator` on the encoders (`add_state_estimator`) instead of
-    the plant's state. The controller's desired_* inputs are left for the caller.
-    `plant`, `allocator`: systems to use in place of the scenario's (e.g. other cables, the
-    `SaggingAllocator`). Returns (plant, controller, allocator)."""
+    the plant's state; the plant's cable state feeds a controller that reads it (the
+    scheduled LQR, with `schedule`). The controller's desired_* inputs are left for the
+    caller. `plant`, `allocator`: systems to use in place of the scenario's (e.g. other
+    cables, the `SaggingAllocator`). Returns (plant, controller, allocator)."""
     plant = builder.AddNamedSystem("plant", make_plant(scenario, reference_position)
                                    if plant is None else plant)
-    controller = builder.AddNamedSystem("controller", make_controller(scenario, gains))
+    controller = builder.AddNamedSystem("controller", make_controller(
+        scenario, gains, reference_position, schedule))
     allocator = builder.AddNamedSystem("allocator", make_allocator(scenario, period)
                                        if allocator is None else allocator)
     ee_state = plant.GetOutputPort("ee_state")
@@ -113,6 +130,9 @@ def add_control_loop(builder, scenario: Scenario, gains=None, period=None,
         feedback = add_state_estimator(builder, scenario, plant, controller, period,
                                        reference_position)
     builder.Connect(feedback, controller.GetInputPort("ee_state"))
+    state_port = getattr(getattr(plant, "cable", None), "state_port", None)
+    if state_port is not None and controller.HasInputPort(state_port):
+        builder.Connect(plant.GetOutputPort(state_port), controller.GetInputPort(state_port))
     builder.Connect(feedback, allocator.GetInputPort("ee_state"))
     builder.Connect(controller.GetOutputPort("desired_wrench"),
                     allocator.GetInputPort("desired_wrench"))

@@ -14,7 +14,8 @@ MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary"
          "control_law",
          "tensions", "allocation", "feasibility", "trajectories", "lumped_mass",
          "robots",
-         "kinematics", "sensing", "gcode", "printing", "time_scaling"}
+         "kinematics", "sensing", "gcode", "printing", "time_scaling",
+         "lqr"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,

@@ -347,7 +347,10 @@ class OperatingPoint:
             self.non_smooth = None
         except NonSmoothAllocation as error:
             self.pieces = [derivatives(piece) for piece in error.structure.pieces]
-            self.non_smooth = error
+            # Without its traceback: the frames would keep alive the Python side of the
+            # AutoDiffXd allocator Drake's `Linearize` built and freed, and pydrake would then
+            # hand that stale object out for a new system built at the same address.
+            self.non_smooth = error.with_traceback(None)
             allocator.set_derivative_active_set(fixed, None)
         self.allocator_state, self.allocator_wrench = self.pieces[0]
 
@@ -361,6 +364,10 @@ class OperatingPoint:
 
     def controller_jacobian(self, gains=None) -> np.ndarray:
         """∂w/∂x_ee (6 × 12) of computed torque with `gains` at the equilibrium (Linearize)."""
+        if self.scenario.controller.kind != "computed_torque":
+            raise InputError(f"controller.kind = {self.scenario.controller.kind!r}: this "
+                             "linearises computed torque with its gains; certify other "
+                             "controllers with c4drake.studies.certify (c4drake certify)")
         controller = make_controller(self.scenario, self.gains if gains is None else gains)
         context = controller.CreateDefaultContext()
         for name, value in (("desired_position", self.regulator.position),
