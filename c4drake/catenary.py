@@ -49,33 +49,36 @@ def _asinh_difference(a, b, H, TA, TB, wL):
     return np.where(same, stable, plain)
 
 
-def _quotient_difference(a, b, H, TA, TB, wL, w):
-    """(b / T_B − a / T_A) / w = ∫₀^L0 H² / T(s)³ ds, without cancellation when a and b share a
-    sign."""
-    same = a * b > 0.0
-    safe = np.where(same, (b * TA + a * TB) * TA * TB, 1.0)
-    stable = H * H * (wL / w) * (a + b) / safe
-    plain = (b / TB - a / TA) / w
-    return np.where(same, stable, plain)
-
-
 def spans(H, V, L0, w, compliance, jacobian=True):
     """Irvine's (l, h) and, with `jacobian`, their partial derivatives by (H, V, L0) as six arrays
-    (l_H, l_V, l_L, h_H, h_V, h_L); `compliance` = 1/EA."""
+    (l_H, l_V, l_L, h_H, h_V, h_L); `compliance` = 1/EA.
+
+    The differences asinh(V_B/H) − asinh(V/H) and (V_B/T_B − V/T_A)/w = ∫ H²/T³ ds are taken
+    without cancellation where V and V_B = V + wL0 share a sign (through V_B T_A + V T_B)."""
     wL = w * L0
     VB = V + wL
     TA = np.hypot(H, V)
     TB = np.hypot(H, VB)
-    D = _asinh_difference(V, VB, H, TA, TB, wL)
-    dT = wL * (V + VB) / (TA + TB)                       # T_B − T_A
-    l = H * (L0 * compliance + D / w)
-    h = (V + 0.5 * wL) * L0 * compliance + dT / w
+    total = V + VB
+    same = V * VB > 0.0
+    everywhere = same.all()
+    pair = VB * TA + V * TB if everywhere else np.where(same, VB * TA + V * TB, 1.0)
+    D = np.arcsinh(wL * total / pair)
+    if not everywhere:
+        D = np.where(same, D, np.arcsinh(VB / H) - np.arcsinh(V / H))
+    dT = wL * total / (TA + TB)                          # T_B − T_A
+    LC = L0 * compliance
+    l = H * (LC + D / w)
+    h = (V + 0.5 * wL) * LC + dT / w
     if not jacobian:
         return l, h, None
-    Q = _quotient_difference(V, VB, H, TA, TB, wL, w)
-    cross = -H * (dT / w) / (TA * TB)                    # ∂l/∂V = ∂h/∂H
-    l_H = L0 * compliance + D / w - Q
-    h_V = L0 * compliance + Q
+    TATB = TA * TB
+    Q = H * H * L0 * total / (pair * TATB)
+    if not everywhere:
+        Q = np.where(same, Q, (VB / TB - V / TA) / w)
+    cross = -H * (dT / w) / TATB                         # ∂l/∂V = ∂h/∂H
+    l_H = LC + D / w - Q
+    h_V = LC + Q
     l_L = H * compliance + H / TB
     h_L = VB * compliance + VB / TB
     return l, h, (l_H, cross, l_L, cross, h_V, h_L)
@@ -110,13 +113,16 @@ def _newton(l, h, L0, w, compliance, H, V):
             return H, V, jac
         l_H, l_V, _, h_H, h_V, _ = jac
         det = l_H * h_V - l_V * h_H
-        dH = np.where(todo, (h_V * rl - l_V * rh) / det, 0.0)
-        dV = np.where(todo, (l_H * rh - h_H * rl) / det, 0.0)
+        dH = (h_V * rl - l_V * rh) / det
+        dV = (l_H * rh - h_H * rl) / det
+        every = todo.all()
+        if not every:  # converged cables stay where they are
+            dH, dV = np.where(todo, dH, 0.0), np.where(todo, dV, 0.0)
         H_new, V_new = H - dH, V - dV
         if H_new.min() > 0.0:
             x, y, jac_new = spans(H_new, V_new, L0, w, compliance)
             norm_new = np.hypot(x - l, y - h)
-            if np.all((norm_new < norm) | ~todo):
+            if (norm_new < norm).all() if every else np.all((norm_new < norm) | ~todo):
                 H, V, jac, norm = H_new, V_new, jac_new, norm_new
                 rl, rh = x - l, y - h
                 continue
@@ -413,13 +419,15 @@ class ElasticCatenary:
                              f"must be longer than its chord {chord[bad].tolist()} (cables "
                              f"{bad.tolist()})")
         if isinstance(guess, CatenarySolution) and guess.start.shape == p.shape:
-            # first-order prediction from the previous solution's derivatives
-            dHV_dd, dHV_dL = guess._derivatives[:2]
-            change = (q - p) - (guess.end - guess.start)
-            H = guess.horizontal_tension + np.einsum("mj,mj->m", dHV_dd[:, 0], change) \
-                + dHV_dL[:, 0] * (L0 - guess.unstretched_length)
-            V = guess.vertical_force + np.einsum("mj,mj->m", dHV_dd[:, 1], change) \
-                + dHV_dL[:, 1] * (L0 - guess.unstretched_length)
+            # first-order prediction from the previous solution's span Jacobian: the change of
+            # (l, h) less what the change of L0 gives, through ∂(l, h)/∂(H, V)
+            l_H, l_V, l_L, h_H, h_V, h_L = guess.span_jacobian
+            dL = L0 - guess.unstretched_length
+            r1 = l - guess._l - l_L * dL
+            r2 = h - (guess.end[:, 2] - guess.start[:, 2]) - h_L * dL
+            det = l_H * h_V - l_V * h_H
+            H = guess.horizontal_tension + (h_V * r1 - l_V * r2) / det
+            V = guess.vertical_force + (l_H * r2 - h_H * r1) / det
             if H.min() <= 0.0:
                 H, V = guess.horizontal_tension, guess.vertical_force
         elif guess is not None and np.shape(guess) == (2, p.shape[0]) and guess[0].min() > 0.0:
