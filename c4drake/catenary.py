@@ -99,52 +99,61 @@ def _initial_guess(l, h, L0, w, compliance):
     return H, V
 
 
-def _newton(l, h, L0, w, compliance, H, V):
-    """Solve Irvine's equations for (H, V) from a guess; every cable at once. Full Newton steps
-    while they lower every cable's residual (each evaluation gives the next Jacobian too), else
-    per-cable halving of the step."""
-    tol = RELATIVE_TOLERANCE * np.maximum(L0, np.hypot(l, h))
-    x, y, jac = spans(H, V, L0, w, compliance)
-    rl, rh = x - l, y - h
+def _damped_newton(evaluate, u, v, columns, positive, fallback, tol):
+    """Newton's method on two unknowns per cable, every cable at once: `evaluate(u, v,
+    jacobian)` gives the span residuals (l − l*, h − h*) and, with `jacobian`, `spans`' six
+    derivatives, of which `columns` (two of 0, 1, 2: H, V, L0) are ∂/∂u and ∂/∂v; unknown
+    `positive` (0: u, 1: v) stays > 0 (a step that would cross zero scales it by `fallback`).
+    Full steps while they lower every cable's residual (each evaluation gives the next Jacobian
+    too), else per-cable halving. Returns u, v, the derivatives there and the residual norms."""
+    rl, rh, jac = evaluate(u, v, True)
     norm = np.hypot(rl, rh)
+    iu, iv = columns
     for _ in range(MAX_ITERATIONS):
         todo = norm > tol
         if not todo.any():
-            return H, V, jac
-        l_H, l_V, _, h_H, h_V, _ = jac
-        det = l_H * h_V - l_V * h_H
-        dH = (h_V * rl - l_V * rh) / det
-        dV = (l_H * rh - h_H * rl) / det
+            break
+        l_u, l_v, h_u, h_v = jac[iu], jac[iv], jac[iu + 3], jac[iv + 3]
+        det = l_u * h_v - l_v * h_u
+        du = (h_v * rl - l_v * rh) / det
+        dv = (l_u * rh - h_u * rl) / det
         every = todo.all()
         if not every:  # converged cables stay where they are
-            dH, dV = np.where(todo, dH, 0.0), np.where(todo, dV, 0.0)
-        H_new, V_new = H - dH, V - dV
-        if H_new.min() > 0.0:
-            x, y, jac_new = spans(H_new, V_new, L0, w, compliance)
-            norm_new = np.hypot(x - l, y - h)
+            du, dv = np.where(todo, du, 0.0), np.where(todo, dv, 0.0)
+        new = (u - du, v - dv)
+        if new[positive].min() > 0.0:
+            rl_new, rh_new, jac_new = evaluate(*new, True)
+            norm_new = np.hypot(rl_new, rh_new)
             if (norm_new < norm).all() if every else np.all((norm_new < norm) | ~todo):
-                H, V, jac, norm = H_new, V_new, jac_new, norm_new
-                rl, rh = x - l, y - h
+                (u, v), rl, rh, jac, norm = new, rl_new, rh_new, jac_new, norm_new
                 continue
         step = np.where(todo, 1.0, 0.0)
         for _ in range(60):
-            H_new = H - step * dH
-            ok = H_new > 0.0
-            H_try = np.where(ok, H_new, H * 0.1)
-            V_try = np.where(ok, V - step * dV, V)
-            x, y, _ = spans(H_try, V_try, L0, w, compliance, jacobian=False)
-            norm_try = np.hypot(x - l, y - h)
-            better = (norm_try < norm) | ~todo
+            trial = [u - step * du, v - step * dv]
+            ok = trial[positive] > 0.0
+            trial[positive] = np.where(ok, trial[positive], fallback * (u, v)[positive])
+            trial[1 - positive] = np.where(ok, trial[1 - positive], (u, v)[1 - positive])
+            rl_try, rh_try, _ = evaluate(*trial, False)
+            better = (np.hypot(rl_try, rh_try) < norm) | ~todo
             if better.all():
                 break
             step = np.where(better, step, 0.5 * step)
         if not better.any():
             break
-        H = np.where(better, H_try, H)
-        V = np.where(better, V_try, V)
-        x, y, jac = spans(H, V, L0, w, compliance)
-        rl, rh = x - l, y - h
+        u, v = np.where(better, trial[0], u), np.where(better, trial[1], v)
+        rl, rh, jac = evaluate(u, v, True)
         norm = np.hypot(rl, rh)
+    return u, v, jac, norm
+
+
+def _newton(l, h, L0, w, compliance, H, V):
+    """Solve Irvine's equations for (H, V) from a guess (`_damped_newton`)."""
+    def evaluate(H, V, jacobian):
+        x, y, jac = spans(H, V, L0, w, compliance, jacobian)
+        return x - l, y - h, jac
+
+    tol = RELATIVE_TOLERANCE * np.maximum(L0, np.hypot(l, h))
+    H, V, jac, norm = _damped_newton(evaluate, H, V, (0, 1), 0, 0.1, tol)
     bad = np.flatnonzero(norm > tol)
     if bad.size:
         raise CatenaryError(f"the catenary of cables {bad.tolist()} did not converge "
@@ -529,42 +538,15 @@ class ElasticCatenary:
             L0 = np.maximum(straight, hanging)
             V = np.where(hanging > straight, -H * np.sinh(np.clip(x0 / a, -300.0, 300.0)),
                          H * h / l - 0.5 * w * L0)
+
+        def evaluate(V, L0, jacobian):
+            x, y, jac = spans(H, V, L0, w, c, jacobian)
+            return x - l, y - h, jac
+
         tol = RELATIVE_TOLERANCE * np.maximum(chord, L0)
-        x, y, jac = spans(H, V, L0, w, c)
-        norm = np.hypot(x - l, y - h)
-        for _ in range(MAX_ITERATIONS):
-            todo = norm > tol
-            if not todo.any():
-                return self._solution(p, q, L0, p, q, L0, l, H, V, jac)
-            _, l_V, l_L, _, h_V, h_L = jac
-            rl, rh = x - l, y - h
-            det = l_V * h_L - l_L * h_V
-            dV = np.where(todo, (h_L * rl - l_L * rh) / det, 0.0)
-            dL = np.where(todo, (l_V * rh - h_V * rl) / det, 0.0)
-            V_new, L_new = V - dV, L0 - dL
-            if L_new.min() > 0.0:
-                x_new, y_new, jac_new = spans(H, V_new, L_new, w, c)
-                norm_new = np.hypot(x_new - l, y_new - h)
-                if np.all((norm_new < norm) | ~todo):
-                    V, L0, x, y, jac, norm = V_new, L_new, x_new, y_new, jac_new, norm_new
-                    continue
-            step = np.where(todo, 1.0, 0.0)
-            for _ in range(60):
-                L_new = L0 - step * dL
-                ok = L_new > 0.0
-                L_try = np.where(ok, L_new, 0.5 * L0)
-                V_try = np.where(ok, V - step * dV, V)
-                x_try, y_try, _ = spans(H, V_try, L_try, w, c, jacobian=False)
-                norm_try = np.hypot(x_try - l, y_try - h)
-                better = (norm_try < norm) | ~todo
-                if better.all():
-                    break
-                step = np.where(better, step, 0.5 * step)
-            if not better.any():
-                break
-            V, L0 = np.where(better, V_try, V), np.where(better, L_try, L0)
-            x, y, jac = spans(H, V, L0, w, c)
-            norm = np.hypot(x - l, y - h)
+        V, L0, jac, norm = _damped_newton(evaluate, V, L0, (1, 2), 1, 0.5, tol)
+        if np.all(norm <= tol):
+            return self._solution(p, q, L0, p, q, L0, l, H, V, jac)
         if guess is not None:
             return self.solve_for_horizontal_tension(p, q, H)
         bad = np.flatnonzero(norm > tol)
