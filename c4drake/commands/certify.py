@@ -100,28 +100,12 @@ def _run(args, out, folder) -> int:
         raise InputError(f"--extent {args.extent!r}: must be a positive number (m)")
     layers = parse_layers(args.layers)
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
-    executor = client = None
-    if args.dask is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise InputError("--dask: needs dask[distributed] (pip install "
-                             "'dask[distributed]')") from None
-        client = Client(args.dask)
-        executor = client.get_executor()
-    elif args.workers is not None:
-        executor = executors.default_executor(args.workers)
-    start = time.perf_counter()
-    try:
+    with executors.chosen_executor(args.dask, args.workers) as executor:
+        start = time.perf_counter()
         result = cert.certify(scenario, layers, args.points, executor, _progress, args.extent,
                               args.min_margin)
         agreement = (cert.nonlinear_agreement(result, args.nonlinear, executor=executor)
                      if args.nonlinear else None)
-    finally:
-        if client is not None:
-            client.close()
-        elif executor is not None:
-            executor.shutdown()
     wall = time.perf_counter() - start
     files = [result.write_csv(folder.place(out / "certification.csv"))]
     if not args.no_plots:

@@ -80,28 +80,13 @@ def _run(args, out) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     centre, radius = _layer(scenario)
     positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
-    executor = client = None
-    if args.dask is not None:
+    with executors.chosen_executor(args.dask, args.workers) as executor:
         try:
-            from dask.distributed import Client
-        except ImportError:
-            raise InputError("--dask: needs dask[distributed] (pip install "
-                             "'dask[distributed]')") from None
-        client = Client(args.dask)
-        executor = client.get_executor()
-    elif args.workers is not None:
-        executor = executors.default_executor(args.workers)
-    try:
-        sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
-                              period=args.period, omega_max=LIMIT_SEARCH_MAX)
-    except an.SaturatedPoint as error:
-        raise InputError(f"--grid/--z: a point of the grid cannot be linearised: {error}") \
-            from None
-    finally:
-        if client is not None:
-            client.close()
-        elif executor is not None:
-            executor.shutdown()
+            sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
+                                  period=args.period, omega_max=LIMIT_SEARCH_MAX)
+        except an.SaturatedPoint as error:
+            raise InputError(f"--grid/--z: a point of the grid cannot be linearised: "
+                             f"{error}") from None
     files = [sweep.write_csv(out / "sweep.csv")]
     summary = {"scenario": str(args.scenario), "plant": scenario.plant.model,
                "period": sweep.period, "omega_n": sweep.omega_n.tolist(),

@@ -4,6 +4,7 @@ recycles them by batches (pydrake leaks every Python system built, so long studi
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
 
@@ -59,3 +60,28 @@ def default_executor(max_workers=None, tasks_per_worker=None) -> concurrent.futu
     replaced by a fresh pool after about `tasks_per_worker` (default `TASKS_PER_WORKER`) tasks
     each."""
     return RecyclingProcessPool(max_workers or os.cpu_count() or 1, tasks_per_worker)
+
+
+@contextlib.contextmanager
+def chosen_executor(dask=None, workers=None):
+    """The executor a command's `--dask ADDRESS` / `--workers N` ask for, closed on exit: a Dask
+    client's executor, a `default_executor(workers)`, or None (the study's own default)."""
+    if dask is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("--dask: needs dask[distributed] (pip install "
+                             "'dask[distributed]')") from None
+        client = Client(dask)
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+    elif workers is not None:
+        executor = default_executor(workers)
+        try:
+            yield executor
+        finally:
+            executor.shutdown()
+    else:
+        yield None
