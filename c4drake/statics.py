@@ -257,6 +257,22 @@ def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations
     return np.exp(x), T
 
 
+def tension_imbalance(geometry, position, rope, tensions, wrench=None, rotation=None):
+    """Σ [F_k ; r_k × F_k] − w (6,) when the cables are catenaries of `rope` carrying `tensions`
+    (N, e.g. a massless method's) at their pulleys, on the taut branch; a cable cannot pull less
+    than at its taut limit (`taut_limit`, floor at z = 0), where a lower tension is held."""
+    from c4drake.rigid_body import cross_rows
+
+    p = vector3(position, "position")
+    R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    start, end = geometry.attachment_points(p, R), geometry.anchor_points()
+    _, least = taut_limit(rope, start, end, floor=0.0)
+    held = np.maximum(np.asarray(tensions, dtype=float), least)
+    forces = rope.solve(start, end, rope.unstretched_length(start, end, held)).force_on_start
+    return np.concatenate([forces.sum(axis=0), cross_rows(start - p, forces).sum(axis=0)]) - w
+
+
 _PROGRAMS: dict = {}
 
 

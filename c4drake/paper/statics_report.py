@@ -193,7 +193,7 @@ class MethodRow:
     ≤ `JUMP_TOL`, `jump_angle` where it is (deg); `time` the median wall-clock time of one `solve` on the circle (s);
     `cable_loss` the successes (of `loss_poses`) per lost cable; `sag_imbalance` the largest
     force its tensions leave unbalanced (N) at `sag_poses` circle poses when the cables are 8 mm
-    steel catenaries instead of straight (`c4drake.studies.sag.tension_imbalance`; NaN where it
+    steel catenaries instead of straight (`c4drake.statics.tension_imbalance`; NaN where it
     returns a negative tension).
     """
 
@@ -334,7 +334,7 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         return int(sum(lp.solve(J, w).margin >= 0.0 for J in Jset))
 
     from c4drake.ropes import ROPES
-    from c4drake.studies.sag import tension_imbalance
+    from c4drake.statics import tension_imbalance
 
     rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
     every = max(1, int(round(sag_step_deg / step_deg))) if sag_step_deg else 0

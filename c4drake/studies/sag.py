@@ -11,13 +11,9 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.rigid_body import cross_rows
-from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium, taut_limit
+from c4drake.statics import (PAPER_MASS, required_wrench, sagging_equilibrium,
+                              tension_imbalance)
 from c4drake.tensions import TensionQP
-
-
-def _wrench(arms, forces):
-    return np.concatenate([forces.sum(axis=0), cross_rows(arms, forces).sum(axis=0)])
 
 
 @dataclasses.dataclass
@@ -51,7 +47,6 @@ def compare_at(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
     p = np.asarray(position, dtype=float)
     w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
     start, end = geometry.attachment_points(p), geometry.anchor_points()
-    arms = start - p
     d = end - start
     chord = np.linalg.norm(d, axis=1)
     T0 = TensionQP(t_min, t_max, num_cables=geometry.num_cables).solve(
@@ -72,19 +67,6 @@ def compare_at(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
         cable_weight_share=float(rope.weight_per_length * e.unstretched_lengths.sum()
                                  / (PAPER_MASS * 9.81)), status=e.status)
     return comparison, e
-
-
-def tension_imbalance(geometry, position, rope, tensions, wrench=None):
-    """Σ [F_k ; r_k × F_k] − w (6,) when the cables are catenaries of `rope` carrying `tensions`
-    (N, e.g. a massless method's) at their pulleys, on the taut branch; a cable cannot pull less
-    than at its taut limit (`taut_limit`, floor at z = 0), where a lower tension is held."""
-    p = np.asarray(position, dtype=float)
-    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
-    start, end = geometry.attachment_points(p), geometry.anchor_points()
-    _, T_floor = taut_limit(rope, start, end, floor=0.0)
-    held = np.maximum(np.asarray(tensions, dtype=float), T_floor)
-    forces = rope.solve(start, end, rope.unstretched_length(start, end, held)).force_on_start
-    return _wrench(start - p, forces) - w
 
 
 def along_circle(geometry, rope, n=72, centre=(0.0, 0.0, 5.0), radius=15.0, **limits):

@@ -14,7 +14,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from c4drake.geometry import CableRobotGeometry
 from c4drake.errors import InputError
 from c4drake.rigid_body import ORIENTATION, POSITION, rotation_rows
-from c4drake.statics import sagging_equilibrium, taut_limit
+from c4drake.statics import sagging_equilibrium, tension_imbalance
 from c4drake.tensions import STATUS_CODES
 from c4drake.validation import positive_number
 
@@ -110,18 +110,11 @@ class SaggingAllocator(LeafSystem):
 
     def wrench_shortfall(self, ee_state, tensions, desired_wrench) -> float:
         """What `tensions` at the pulleys leave of w on the sagging cables (N, N·m mixed) at the
-        pose in `ee_state`, a cable below its taut limit held there (as
-        `c4drake.studies.sag.tension_imbalance`)."""
+        pose in `ee_state` (`c4drake.statics.tension_imbalance`)."""
         x = np.asarray(ee_state, dtype=float)
         R = np.array(rotation_rows(*x[ORIENTATION].tolist())).reshape(3, 3)
-        start = self._geometry.attachment_points(x[POSITION], R)
-        end = self._geometry.anchor_points()
-        _, least = taut_limit(self._rope, start, end, floor=0.0)
-        lengths = self._rope.unstretched_length(start, end, np.maximum(tensions, least))
-        forces = self._rope.solve(start, end, lengths).force_on_start
-        arms = start - x[POSITION]
-        wrench = np.concatenate([forces.sum(axis=0), np.cross(arms, forces).sum(axis=0)])
-        return float(np.linalg.norm(wrench - desired_wrench))
+        return float(np.linalg.norm(tension_imbalance(
+            self._geometry, x[POSITION], self._rope, tensions, desired_wrench, R)))
 
     def _sample(self, context, state):
         held = copy.copy(context.get_abstract_state(self._held).get_value())
