@@ -11,13 +11,12 @@ import dataclasses
 import numpy as np
 
 from c4drake.kinematics import (forward_kinematics, length_sensitivity,
-                                sagging_forward_kinematics, worst_case_position_error)
+                                sagging_forward_kinematics, sagging_inverse_kinematics,
+                                worst_case_position_error)
 from c4drake.scenario import Scenario
 from c4drake.sensing import observer_covariance
 from c4drake.simulation import simulate
-from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.studies.linearization import linearize_closed_loop
-from c4drake.tensions import TensionQP
 
 
 def worst_case_gains(geometry, positions) -> np.ndarray:
@@ -128,30 +127,17 @@ def estimator_poles(scenario: Scenario, position) -> np.ndarray:
 
 
 def sagging_lengths(geometry, rope, position, rotation=None, wrench=None, t_min=200.0,
-                    t_max=10_000.0, tolerance=1e-9, max_iterations=50):
+                    t_max=10_000.0):
     """Unstretched lengths L0 (m) for which catenary cables of `rope` hold the end-effector in
-    equilibrium at the pose (`position`, `rotation`): from the straight-cable QP tensions
-    (`TensionQP` within [t_min, t_max], the wrench `wrench`, default the paper's 1000 N) made
-    the catenaries' start tensions (`ElasticCatenary.unstretched_length`), then Gauss–Newton
-    (minimum-norm steps, 12 lengths for 6 equations) on the balance to `tolerance` N.
-    Returns (L0, the catenary solution)."""
-    R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
-    p = np.asarray(position, dtype=float)
-    w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
-    arms = geometry.body_points() @ R.T
-    starts, anchors = p + arms, geometry.anchor_points()
-    tensions = TensionQP(t_min, t_max).solve(geometry.jacobian(p, R), w).tensions
-    L0 = rope.unstretched_length(starts, anchors, tensions, at="start")
-    for _ in range(max_iterations):
-        solution = rope.solve(starts, anchors, L0)
-        f = solution.force_on_start
-        r = np.concatenate([f.sum(axis=0), np.cross(arms, f).sum(axis=0)]) - w
-        if np.abs(r).max() <= tolerance:
-            return L0, solution
-        dF = solution.d_force_d_length
-        L0 = L0 - np.linalg.pinv(np.vstack([dF.T, np.cross(arms, dF).T])) @ r
-    raise RuntimeError(f"no sagging equilibrium found at {p.tolist()} (|residual| "
-                       f"{np.abs(r).max():.3g} N)")
+    equilibrium at the pose (`position`, `rotation`) against `wrench` (default the paper's
+    1000 N), with pulley tensions in [t_min, t_max] (`c4drake.kinematics.
+    sagging_inverse_kinematics`). Returns (L0, the catenary solution)."""
+    e = sagging_inverse_kinematics(geometry, position, rope, wrench, t_min, t_max,
+                                   rotation=rotation)
+    if not e.ok:
+        raise RuntimeError(f"no sagging equilibrium found at {np.asarray(position).tolist()} "
+                           f"({e.status}, |residual| {np.abs(e.residual).max():.3g} N)")
+    return e.unstretched_lengths, e.catenary
 
 
 @dataclasses.dataclass
