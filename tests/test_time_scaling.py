@@ -1,5 +1,5 @@
 """Time scaling of a print: the feed rate on straight print moves, the acceleration and jerk
-limits on print moves, tensions within [t_min, t_max] along the whole path (allocated), and
+limits on print moves (a ramp set by the acceleration, an arc that caps the rate), tensions within [t_min, t_max] along the whole path (allocated), and
 travel no slower than the fastest feasible constant-speed plan."""
 
 import dataclasses
@@ -187,3 +187,66 @@ def test_travel_acceleration_caps_the_time_optimal_travel(planned):
     with pytest.raises(InputError, match=r"printing\.travel_acceleration = 0\.0: must be a "
                                          r"positive"):
         load_scenario(SCENARIO, "{printing: {travel_acceleration: 0.0}}", check_motion=False)
+
+
+def _chain(toolpath, **printing):
+    """The one print chain of `toolpath` planned on the house scenario with `printing` set."""
+    scenario = load_scenario(SCENARIO, check_motion=False)
+    config = dataclasses.replace(scenario.printing, **printing)
+    plan = plan_print(parse_gcode(toolpath, "chain.gcode"), scenario.geometry,
+                      scenario.plant.mass, scenario.plant.cg_offset, scenario.allocator.t_min,
+                      scenario.allocator.t_max, config)
+    assert plan.failure is None
+    (start, piece), = [(s, p) for s, p in _pieces(plan, ChainPiece) if p.prints]
+    return config, plan, start, piece
+
+
+def test_the_acceleration_limit_sets_the_ramp_where_it_binds():
+    """a_max = 0.5 m/s², j_max = 5 m/s³ at 0.25 m/s: the acceleration, not the jerk, sets the
+    ramp. Sampled along the ramp, |s̈| ≤ a_max and reaches it. For the one profile shape s̈
+    scales as v / τ and the jerk as v / τ², so the shortest ramp within both limits is
+    τ · max(A / a_max, √(J / j_max)) with A, J the sampled peaks at the ramp τ: the ramp is that
+    one. No ramp within the limits beats the time-optimal jerk-limited S-curve's
+    v / a_max + a_max / j_max (for v ≥ a_max² / j_max)."""
+    a_max, j_max = 0.5, 5.0
+    config, _, _, piece = _chain("G21\nG90\nM83\nG0 X-1000 Y0 Z50\nG1 X1000 E3000 F15000\n",
+                                 max_acceleration=a_max, max_jerk=j_max)
+    assert piece.rate == FEED
+    tau = np.linspace(0.0, piece.ramp, 20001)
+    _, _, accel = piece.progress(tau)
+    h = 1e-5
+    jerk = (piece.progress(tau + h)[2] - piece.progress(tau - h)[2]) / (2 * h)
+    peak_accel, peak_jerk = np.abs(accel).max(), np.abs(jerk[1:-1]).max()
+    assert peak_accel <= a_max * (1 + 1e-9)
+    assert peak_accel >= a_max * (1 - 1e-6)                      # the limit is reached
+    assert peak_jerk < 0.7 * j_max                               # the jerk does not bind
+    shortest = piece.ramp * max(peak_accel / a_max, math.sqrt(peak_jerk / j_max))
+    assert piece.ramp == pytest.approx(shortest, rel=1e-6)
+    assert FEED >= a_max ** 2 / j_max
+    assert piece.ramp >= FEED / a_max + a_max / j_max            # 0.9375 s ≥ 0.6 s
+
+
+def test_a_tight_arc_caps_the_chain_rate():
+    """A semicircle of R = 20 mm between two straight moves (one chain, tangent, no corner) at
+    0.25 m/s: v²/R = 3.1 m/s² > a_max = 1, so the chain runs at √(a_max R) = 0.141 m/s; along
+    the arc the speed is that rate and the normal acceleration v² / R reaches a_max, never more."""
+    config, plan, start, piece = _chain(
+        "G21\nG90\nM83\nG0 X-1000 Y0 Z50\nG1 X0 E1500 F15000\n"
+        "G3 X0 Y40 I0 J20 E94.247780\nG1 X-1000 E1500\n")
+    a_max, radius = config.max_acceleration, 0.02
+    assert FEED ** 2 / radius > 3 * a_max
+    assert piece.rate == pytest.approx(math.sqrt(a_max * radius), rel=1e-12)
+    tau = np.linspace(piece.ramp, piece.length / piece.rate, 200001)
+    s = piece.progress(tau)[0]
+    k = np.clip(np.searchsorted(piece.path.breaks, s, side="right") - 1, 0,
+                len(piece.path.curvatures) - 1)
+    on_arc = np.isclose(np.abs(piece.path.curvatures[k]), 1.0 / radius, rtol=1e-9)
+    assert on_arc.sum() > 1000
+    _, v, a = plan.trajectory.evaluate(start + tau[on_arc])
+    speed = np.linalg.norm(v, axis=1)
+    np.testing.assert_allclose(speed, math.sqrt(a_max * radius), rtol=1e-9)
+    tangent = v / speed[:, None]
+    normal = np.linalg.norm(a - (a * tangent).sum(axis=1)[:, None] * tangent, axis=1)
+    np.testing.assert_allclose(normal, speed ** 2 / radius, rtol=1e-6)
+    assert normal.max() <= a_max * (1 + 1e-9)
+    assert normal.max() >= a_max * (1 - 1e-6)
