@@ -1,6 +1,7 @@
 """Time scaling of a print: the feed rate on straight print moves, the acceleration and jerk
-limits on print moves (a ramp set by the acceleration, an arc that caps the rate), tensions within [t_min, t_max] along the whole path (allocated), and
-travel no slower than the fastest feasible constant-speed plan."""
+limits on print moves (a ramp set by the acceleration, an arc that caps the rate), tensions
+within [t_min, t_max] along the whole path (allocated), and travel no slower than the fastest
+feasible constant-speed plan."""
 
 import dataclasses
 import math
