@@ -168,11 +168,15 @@ def test_house_cables_clear_the_part_checked_independently():
             local = np.stack([rel[..., 0] * e[..., 0] + rel[..., 1] * e[..., 1],
                               rel[..., 1] * e[..., 0] - rel[..., 0] * e[..., 1], rel[..., 2]],
                              -1)
-            dist = np.linalg.norm(np.maximum(np.abs(local) - half[inside][None], 0), axis=-1)
+            dist = np.linalg.norm(np.maximum(np.abs(local) - half[inside][None], 0),
+                                  axis=-1).min(axis=1)
             step = length / (len(u) - 1)
-            worst = min(worst, dist.min() - 0.5 * step)
+            # The distance to the part changes by at most the step between two samples.
+            worst = min(worst, (0.5 * (dist[:-1] + dist[1:] - step)).min())
     assert worst > 0.0
-    assert worst == pytest.approx(min(layer.clearance for layer in plan.layers), abs=0.01)
+    # A lower bound within about half a sample step (1 cm) of the samples' distance: the
+    # planner's clearance (at its own samples) agrees to 2 mm.
+    assert worst == pytest.approx(min(layer.clearance for layer in plan.layers), abs=2e-3)
 
 
 def _square(cx, cy, z, half=500):
@@ -184,6 +188,33 @@ def _square(cx, cy, z, half=500):
 #: (a slicer's "one object after the other"): cable 7 must cross the tower.
 TOWERS = ("G21\nG90\nM83\n" + "".join(_square(-15000, -15000, z) for z in (400, 800, 1200))
           + _square(5000, 5000, 50))
+
+
+def test_a_layer_is_refused_below_the_clearance_and_accepted_above_it():
+    """One square layer: its best clearance is the 0.3 m between the bead and the upper cables'
+    attachment, the end-effector's bottom vertex ee_side / 2 above P and the nozzle tip 0.8 m
+    below P, whatever the lower-pulley height. Asked for 1 mm more, the layer is refused; for
+    1 mm less, accepted with that clearance."""
+    scenario = load_scenario(SCENARIO, check_motion=False)
+    best = -scenario.printing.nozzle_offset[2] - 0.5 * scenario.geometry.ee_side
+    assert best == pytest.approx(0.3, abs=1e-12)
+    toolpath = parse_gcode("G21\nG90\nM83\n" + _square(0, 0, 50), "square.gcode")
+
+    def plan(clearance):
+        config = dataclasses.replace(scenario.printing, clearance=clearance)
+        return plan_print(toolpath, scenario.geometry, scenario.plant.mass,
+                          scenario.plant.cg_offset, scenario.allocator.t_min,
+                          scenario.allocator.t_max, config)
+    refused = plan(best + 1e-3)
+    assert refused.layers == [] and refused.trajectory is None
+    assert refused.failure.startswith("square.gcode: layer 1 (Z = 50 mm, from line 5) cannot be "
+                                      "printed interference-free: no lower-pulley height gives "
+                                      "the clearance 0.301 m: the best")
+    # (Several upper cables and every height tie at 0.3 m: which one is named is not asserted.)
+    assert " leaves 0.3 m between cable " in refused.failure
+    accepted = plan(best - 1e-3)
+    assert accepted.failure is None and len(accepted.layers) == 1
+    assert accepted.layers[0].clearance == pytest.approx(best, abs=1e-9)
 
 
 def test_a_colliding_toolpath_is_reported(tmp_path):
