@@ -174,8 +174,8 @@ def test_house_cables_clear_the_part_checked_independently():
             # The distance to the part changes by at most the step between two samples.
             worst = min(worst, (0.5 * (dist[:-1] + dist[1:] - step)).min())
     assert worst > 0.0
-    # A lower bound within about half a sample step (1 cm) of the samples' distance: the
-    # planner's clearance (at its own samples) agrees to 2 mm.
+    # `worst` is a lower bound at most half a step (5 mm) below the distance (1.1 mm here):
+    # the planner's clearance (exact, at its own samples) agrees to 2 mm.
     assert worst == pytest.approx(min(layer.clearance for layer in plan.layers), abs=2e-3)
 
 
