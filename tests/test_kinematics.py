@@ -9,8 +9,9 @@ from pydrake.math import RollPitchYaw
 from c4drake.cables import ElasticCatenary
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
-from c4drake.kinematics import (INCONSISTENT, OK, SLACK, catenary_wrench, forward_kinematics,
-                                length_sensitivity, rotate, worst_case_position_error)
+from c4drake.kinematics import (INCONSISTENT, OK, SLACK, UNSTABLE, catenary_wrench,
+                                forward_kinematics, length_sensitivity, rotate,
+                                worst_case_position_error)
 from c4drake.studies.sensing import sagging_lengths
 
 GEOMETRY = C4Geometry()
@@ -198,3 +199,32 @@ def test_catenary_wrench_derivative_against_central_differences():
         minus = catenary_wrench(GEOMETRY, ROPE, L0, p - step[:3], rotate(-step[3:], R))
         np.testing.assert_allclose(J[:, i], (plus[0] - minus[0]) / (2 * h), rtol=1e-5, atol=1e-3)
         np.testing.assert_allclose(dT[:, i], (plus[2] - minus[2]) / (2 * h), rtol=1e-5, atol=1e-3)
+
+
+def test_a_balance_that_tips_over_is_unstable():
+    """The upper cables pull up on the cube's bottom vertices, ee_side / 2 below P, and the
+    lower ones down on its top edges, above P: tilting the end-effector, their tensions turn it
+    further, and only the cables' stretch turns it back. A soft cord (EA = 10 kN) pretensioned
+    to 2 kN at the frame's axis balances the load level, but a tilt of 1 mrad about x (P held)
+    leaves a moment that tilts it further: the balance is unstable, so not the robot's pose,
+    and said so. The steel rope (EA = 2.92 MN) at the same tensions turns it back (OK)."""
+    p = np.array([0.0, 0.0, 20.0])
+    tilt = 1e-3
+    for axial_stiffness, status in ((1e4, UNSTABLE), (2.92e6, OK)):
+        rope = ElasticCatenary(weight_per_length=2.45, axial_stiffness=axial_stiffness)
+        L0, solution = sagging_lengths(GEOMETRY, rope, p, t_min=2000.0)
+        assert solution.tension_at_end.min() == pytest.approx(2000.0, rel=1e-6)
+        moments = [catenary_wrench(GEOMETRY, rope, L0, p, rotate([sign * tilt, 0.0, 0.0],
+                                                                 np.eye(3)))[0][3]
+                   for sign in (1.0, -1.0)]
+        stiffness = -(moments[0] - moments[1]) / (2 * tilt)         # N·m/rad, > 0 restores
+        fk = forward_kinematics(GEOMETRY, L0, guess=p, cable=rope)
+        assert np.linalg.norm(fk.position - p) < 1e-6             # it is a balance
+        assert rotation_angle(fk.rotation, np.eye(3)) < 1e-6
+        assert np.abs(fk.residual).max() < 1e-3                    # N, N·m
+        assert fk.status == status
+        if status == UNSTABLE:
+            assert stiffness < -500.0                              # −1 055 N·m/rad
+            assert not fk.ok
+        else:
+            assert stiffness > 1e5 and fk.ok                       # 1.9e5 N·m/rad
