@@ -26,14 +26,23 @@ def _short():
 
 
 def test_draws_are_uniform_within_the_spread_and_reproducible():
+    """Each column uniform on ±its half-width h about its centre (1 for the factors, 0 m for
+    the CG offsets): within the range, both ends reached, mean 0 and standard deviation h / √3
+    to five standard errors of N draws (h / √(3 N) and h / √(15 N) for a uniform); each end is
+    missed by more than ε h with probability (1 − ε / 2)^N, 1e-9 at ε = 2 ln(1e9) / N."""
     spread = mc.ModelErrorSpread()
-    d = mc.draw_model_errors(4000, 7, spread)
-    assert np.array_equal(d, mc.draw_model_errors(4000, 7, spread))
-    for column, half in ((0, 0.10), (1, 0.20), (2, 0.20)):
-        assert np.all(np.abs(d[:, column] - 1.0) <= half)
-        assert np.abs(d[:, column] - 1.0).max() > 0.98 * half         # the whole range is used
-        assert abs(np.std(d[:, column]) - half / np.sqrt(3.0)) < 0.03 * half
-    assert np.all(np.abs(d[:, 3:6]) <= 0.05) and np.all(d[:, 6] == 1e-6)
+    n = 4000
+    d = mc.draw_model_errors(n, 7, spread)
+    assert np.array_equal(d, mc.draw_model_errors(n, 7, spread))
+    end = 1.0 - 2.0 * np.log(1e9) / n
+    for column, centre, half in ((0, 1.0, 0.10), (1, 1.0, 0.20), (2, 1.0, 0.20),
+                                 (3, 0.0, 0.05), (4, 0.0, 0.05), (5, 0.0, 0.05)):
+        x = d[:, column] - centre
+        assert np.all(np.abs(x) <= half)
+        assert x.max() > end * half and x.min() < -end * half     # the whole range is used
+        assert abs(x.mean()) < 5.0 * half / np.sqrt(3.0 * n)
+        assert abs(np.std(x) - half / np.sqrt(3.0)) < 5.0 * half / np.sqrt(15.0 * n)
+    assert np.all(d[:, 6] == 1e-6)
     with pytest.raises(InputError, match="axial_stiffness"):
         mc.draw_model_errors(3, 0, mc.ModelErrorSpread(axial_stiffness=1.5))
 
