@@ -14,6 +14,8 @@ against scipy's fsolve per cable, and the sagging equilibrium against the massle
 
 Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
 `bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
+
+One run's results, and what limits each workload against its target: `BENCHMARK.md` beside this file.
 """
 
 from __future__ import annotations

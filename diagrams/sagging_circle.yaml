@@ -3,7 +3,7 @@
 # the winches (plant.model: catenary), allocated with the sagging model (allocator.cables:
 # catenary, sampled at 20 Hz). The robot starts at rest on the path, in the sagging equilibrium;
 # the desired point ramps in over 10 s. omega_n = 5 rad/s: on this plant the paper's computed
-# torque is stable up to about 7 rad/s (README, "Cables with mass in the plant"); the paper's 50
+# torque is stable up to about 7 rad/s (notebook 08, "Cables with mass in the plant"); the paper's 50
 # rad/s diverges.
 geometry:
   lower_pulley_heights: [3.0, 3.0, 3.0, 3.0]

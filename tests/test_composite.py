@@ -177,7 +177,7 @@ def test_shipped_composite_keeps_6_db_and_6_samples_at_its_least_robust_point():
 
 
 def test_each_part_alone_is_not_enough():
-    """ω_n = 20 at (5, 3, 3) m (README): computed torque ρ = 1.0074, with the reel feed-forward
+    """ω_n = 20 at (5, 3, 3) m (notebook 03, "4b"): computed torque ρ = 1.0074, with the reel feed-forward
     only (ζ_f = 0) 1.0138, with the fast term only 0.99596, both 0.98909 — so the certified K
     carries both reel-torque terms."""
     def rho(override):

@@ -61,7 +61,7 @@ def test_height_study_against_an_independent_computation(geometry, paper_wrench)
                                        10_000.0)
             np.testing.assert_allclose([c_min, c_max], [lo, hi], rtol=1e-9)
     assert np.all(hs.circle_c_min >= hs.centre_c_min)
-    # Section 2.2.1: about 500 N at the centre at z = 46 m (c4drake: 563 N, the README's figure).
+    # Section 2.2.1: about 500 N at the centre at z = 46 m (c4drake: 563 N, notebook 01's figure).
     assert 500.0 < hs.centre_c_min[1] < 600.0
 
 

@@ -1,8 +1,8 @@
 """The paper's numbered claims of sections 2.2 and 3.2, measured with c4drake.
 
-One source of truth for the notebooks in `notebooks/` and the README's "paper versus c4drake"
-table: `statics_study` (section 2.2: the circle of figure 4 and the h = 40 m height limit) and
-`controller_study` (section 3.2: figures 9–13) run the library on the paper's cases and keep the
+One source of truth for the "paper versus c4drake" tables of notebooks 01 and 02 (the README sums
+up their verdicts): `statics_study` (section 2.2: the circle of figure 4 and the h = 40 m height
+limit) and `controller_study` (section 3.2: figures 9–13) run the library on the paper's cases and keep the
 numbers; `statics_claims` and `controller_claims` turn them into `Claim` rows, each verdict
 decided from the measured numbers; `markdown_table` prints the rows.
 

@@ -5,7 +5,7 @@
 # CoM, inertia about the CoM, force limits 100 N … 5000 N) are those of CASPR's CoGiRo model
 # (github.com/darwinlau/CASPR, data/model_config/models/SCDM/spatial_manipulators/CoGiRo), which
 # takes them from that paper; the reference point P is CASPR's joint origin, the centre of the
-# platform's lower face. The paper's workspace figures could not be found to compare with (README,
+# platform's lower face. The paper's workspace figures could not be found to compare with (notebook 09,
 # "Against the publications"). The trajectory is ours: a level circle of radius 1.5 m at z = 2 m.
 geometry: !GenericRobot
   name: CoGiRo-type (Gouttefarde et al. 2015, via CASPR)
