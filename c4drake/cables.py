@@ -61,6 +61,36 @@ def cable_damping(axial_stiffness, lengths, mass, damping_ratio) -> np.ndarray:
     return 2.0 * float(damping_ratio) * np.sqrt(k * float(mass))
 
 
+def _values(x):
+    return x if x.dtype != object else ExtractValue(x)[:, 0]
+
+
+def unilateral(tension, taut=None):
+    """(T)⁺: T where `taut` (default: where T exceeds `SLACK_TENSION`), else 0 — a cable pulls
+    or is slack, it never pushes. The 0 is 0 T + 0 = +0.0 (a −0.0 would be reported as "−0 N";
+    a NaN stays NaN). Float or AutoDiffXd arrays (the decision is taken on the values)."""
+    if taut is None:
+        taut = _values(tension) > SLACK_TENSION
+    return np.where(taut, tension, 0.0 * tension + 0.0)
+
+
+def sagging_end_forces(force_on_start, tension_at_start, tension_at_end, dashpot):
+    """A sagging cable's end forces with its Kelvin–Voigt dashpot d_k lumped at the two ends
+    (`CatenaryWinchCable`): each end's tension grows by d_k along the cable's tangent there,
+    and is never below 0 (`unilateral`):
+
+        on the attachment   F_k = (T_A,k + d_k)⁺ t̂_A,k,   t̂_A,k = force_on_start_k / T_A,k
+        at the winch        T'_B,k = (T_B,k + d_k)⁺
+
+    `force_on_start` (m, 3) and the end tensions T_A, T_B (m,) are the catenaries'
+    (`CatenarySolution`), d_k (m,) in N. Returns (F (m, 3), T'_B (m,)). An attachment end with
+    T_A = 0 gets F = 0 (no tangent is needed). Float or AutoDiffXd arrays."""
+    start = unilateral(tension_at_start + dashpot)
+    pulls = _values(tension_at_start) > 0.0
+    scale = np.where(pulls, start / np.where(pulls, tension_at_start, 1.0), 0.0 * start)
+    return force_on_start * scale[:, None], unilateral(tension_at_end + dashpot)
+
+
 def elastic_tensions(stretch, stretch_rate, unstretched, axial_stiffness, damping):
     """T_k = EA δ_k / ℓ_k + c_k δ̇_k where δ_k ≥ 0 and that exceeds `SLACK_TENSION`, else 0
     (Hooke's law on the unstretched length ℓ_k with a Kelvin–Voigt dashpot; unilateral: no push).
@@ -73,7 +103,7 @@ def elastic_tensions(stretch, stretch_rate, unstretched, axial_stiffness, dampin
                 & (ExtractValue(tension)[:, 0] > SLACK_TENSION))
     else:
         taut = (stretch >= 0.0) & (tension > SLACK_TENSION)
-    return np.where(taut, tension, 0.0 * tension)
+    return unilateral(tension, taut)
 
 
 #: The registered cable models by name (`plant.model` in a scenario), in registration order.
@@ -89,10 +119,6 @@ def register_cable_model(name: str):
         CABLE_MODELS[name] = cls
         return cls
     return register
-
-
-def _values(x):
-    return x if x.dtype != object else ExtractValue(x)[:, 0]
 
 
 class CableModel:
@@ -259,15 +285,22 @@ class CatenaryWinchCable(ElasticWinchCable):
     its motor torque τ_k, quasi-statically: the cable takes its static shape at every instant.
 
         unstretched free length   ℓ_k = ℓ0_k − r θ_k                (θ_k > 0 winds cable in)
-        force on the end-effector F_k = force_on_start(attachment, pulley, ℓ_k) + d_k L̂_k
-        reel                      J_r θ̈_k = τ_k − r (tension_at_end + d_k)
-        dashpot                   d_k = c_k (L̇_k + r θ̇_k), along the chord
+        catenary                  force_on_start F_A,k, T_A,k = |F_A,k|, tension_at_end T_B,k
+                                  (attachment, pulley, ℓ_k)
+        dashpot                   d_k = c_k (L̇_k + r θ̇_k)
+        force on the end-effector F_k = (T_A,k + d_k)⁺ F_A,k / T_A,k
+        reel                      J_r θ̈_k = τ_k − r (T_B,k + d_k)⁺
 
-    It neglects the cable's inertia and so its transverse and axial waves (`c4drake.lumped_mass`
-    is the dynamic reference), bending stiffness, aerodynamic drag and the pulley's geometry; the
-    dashpot is the elastic plant's on the chord's stretch rate (so w → 0 gives
-    `ElasticWinchCable`), not the rope's internal damping of a sagging cable. A hanging cable
-    always pulls (never slack). Parameters as `ElasticWinchCable`, plus `weight_per_length` w
+    with (x)⁺ = max(x, 0) (`sagging_end_forces`). The damping is a Kelvin–Voigt dashpot (in
+    parallel with the rope's elasticity) on the cable's stretch rate L̇_k + r θ̇_k (the chord's
+    rate less the paid-out length's), lumped at the two ends: it adds d_k to the tension at each
+    end, along the cable's tangent there (so w → 0 gives `ElasticWinchCable`'s d_k L̂_k). It
+    neglects how the strain rate and the damping force vary along the sagging arc, and it
+    damps no change of shape at constant chord (the sag's and the transverse swing's). A cable
+    never pushes: an end whose damped tension would be ≤ 0 is slack (0 N) while the catenary
+    keeps its static shape. It neglects the cable's inertia and so its transverse and axial
+    waves (`c4drake.lumped_mass` is the dynamic reference), bending stiffness, aerodynamic drag
+    and the pulley's geometry. Parameters as `ElasticWinchCable`, plus `weight_per_length` w
     (N per unstretched metre). The last solution warm-starts the next solve (it changes Newton's
     iterations, not the converged answer, to 1e-13 relative); a warm start that fails falls back
     to the cold start.
@@ -315,8 +348,8 @@ class CatenaryWinchCable(ElasticWinchCable):
         r = self.reel_radius
         solution = self.solve(attachments, anchors, self.unstretched_lengths - r * angles)
         dashpot = self.damping * (length_rates + r * rates)
-        return (solution.force_on_start + unit * dashpot[:, None],
-                solution.tension_at_end + dashpot)
+        return sagging_end_forces(solution.force_on_start, solution.tension_at_start,
+                                  solution.tension_at_end, dashpot)
 
     def tensions(self, lengths, length_rates, cable_state, command):
         raise NotImplementedError("a catenary cable gives force vectors (`forces`)")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.cables import SLACK_TENSION
+from c4drake.cables import SLACK_TENSION, unilateral
 from c4drake.errors import InputError
 from c4drake.statics import GRAVITY
 
@@ -58,7 +58,7 @@ def segment_tensions(points, velocities, segment_lengths, segment_length_rates,
     tension = (axial_stiffness * stretch / segment_lengths[:, None]
                + segment_damping[:, None] * rate)
     taut = (_values(stretch) >= 0.0) & (_values(tension) > SLACK_TENSION)
-    return np.where(taut, tension, 0.0 * tension), unit
+    return unilateral(tension, taut), unit
 
 
 def chain_forces(tensions, unit, node_weights):

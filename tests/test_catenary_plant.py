@@ -6,16 +6,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.primitives import Linearize
 
 from c4drake.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
-                            LumpedMassCable, cable_damping)
+                            LumpedMassCable, cable_damping, sagging_end_forces)
 from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
 from c4drake.studies.cable_dynamics import closed_loop_eigenvalues, compare_plants
+from c4drake.studies.comparison import run_case
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 from c4drake.systems.cable_plant import CablePlant
@@ -80,6 +82,89 @@ def test_weightless_catenary_plant_is_the_elastic_plant():
     x = moving_state(context)
     a, b = derivatives(plant, context, x), derivatives(elastic, elastic_context, x)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max())
+
+
+def independent_sagging_forces(plant, x):
+    """The catenary plant's cable forces at the state x (level end-effector) computed apart from
+    the plant: L̇_k = (a_k − A_k) · ȧ_k / |a_k − A_k| with ȧ_k = v + ω × b_k, the dashpots
+    d_k = c_k (L̇_k + r θ̇_k), a cold catenary solve, its tangent at the attachment
+    t̂_k = (H e_h + V e_z) / √(H² + V²). Returns (catenary, d, t̂, L̇)."""
+    cable, r = plant.cable, plant.reel_radius
+    attachments = GEOMETRY.attachment_points(x[:3])
+    anchors = GEOMETRY.anchor_points()
+    velocities = x[6:9] + np.cross(x[9:12], GEOMETRY.body_points())
+    chords = attachments - anchors
+    rates = (chords * velocities).sum(axis=1) / np.linalg.norm(chords, axis=1)
+    d = cable.damping * (rates + r * x[24:36])
+    s = ElasticCatenary(W, EA).solve(attachments, anchors,
+                                     cable.unstretched_lengths - r * x[12:24])
+    e_h = -chords * [1.0, 1.0, 0.0] / np.hypot(chords[:, 0], chords[:, 1])[:, None]
+    H, V = s.horizontal_tension, s.vertical_force
+    tangent = (H[:, None] * e_h + V[:, None] * [0.0, 0.0, 1.0]) / np.hypot(H, V)[:, None]
+    return s, d, tangent, rates
+
+
+def test_sagging_cable_dashpot_acts_along_its_end_tangent():
+    """The Kelvin–Voigt dashpot d_k = c_k (L̇_k + r θ̇_k) of a taut sagging cable adds d_k t̂_k
+    to the catenary's force on the attachment (t̂_k its tangent there, not the chord: ≈ 0.1 rad
+    apart at 300 N) and d_k to the tension the reel sees; checked on the model (parallel and
+    equal to 1e-12) and on the plant's accelerations (to 1e-9 m/s², rad/s²)."""
+    plant, context = catenary_plant()
+    x = moving_state(context)
+    s, d, tangent, rates = independent_sagging_forces(plant, x)
+    assert np.abs(d).min() > 1.0 and np.all(s.tension_at_start + d > 0.0)
+    chords = GEOMETRY.unit_vectors(PAPER_POSE)
+    assert np.arccos((chords * tangent).sum(axis=1)).max() > 0.05          # rad
+    cable = CatenaryWinchCable(plant.cable.unstretched_lengths, W, EA, plant.cable.damping)
+    unit, lengths = GEOMETRY.unit_vectors(PAPER_POSE), GEOMETRY.cable_lengths(PAPER_POSE)
+    force, winch = cable.forces(GEOMETRY.attachment_points(PAPER_POSE), GEOMETRY.anchor_points(),
+                                unit, lengths, rates, x[12:], None)
+    dashpot = force - s.force_on_start
+    size = np.linalg.norm(dashpot, axis=1)
+    assert np.abs(np.cross(dashpot, tangent)).max() <= 1e-12 * size.max()
+    np.testing.assert_allclose((dashpot * tangent).sum(axis=1), d, rtol=1e-12,
+                               atol=1e-12 * 300.0)
+    np.testing.assert_allclose(winch - s.tension_at_end, d, rtol=1e-12, atol=1e-12 * 300.0)
+    # the plant: a = Σ F_k / m − g, α = Σ b_k × F_k / I (CG at P, isotropic inertia, level)
+    xdot = derivatives(plant, context, x)
+    F = s.force_on_start + d[:, None] * tangent
+    np.testing.assert_allclose(xdot[6:9], F.sum(axis=0) / PAPER_MASS + [0.0, 0.0, -9.81],
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xdot[9:12], np.cross(GEOMETRY.body_points(), F).sum(axis=0)
+                               / INERTIA[0], rtol=0, atol=1e-9)
+    torque = plant.get_command_input_port().Eval(context)
+    np.testing.assert_allclose(xdot[24:36], (torque - 0.1 * (s.tension_at_end + d)) / 0.2,
+                               rtol=0, atol=1e-9)
+
+
+def test_a_slack_sagging_end_pulls_nothing_without_nan():
+    """`sagging_end_forces` where the dashpot takes more than the catenary's tension, and where
+    the catenary's end force is itself zero: 0 N and zero vectors, no NaN, no warning, in
+    floats and in AutoDiffXd (zero derivatives)."""
+    force = np.array([[30.0, 40.0, 0.0], [0.0, 0.0, 0.0]])
+    with np.errstate(all="raise"):
+        F, T = sagging_end_forces(force, np.array([50.0, 0.0]), np.array([80.0, 0.0]),
+                                  np.array([-60.0, -1.0]))
+    np.testing.assert_array_equal(F, np.zeros((2, 3)))
+    np.testing.assert_array_equal(T, [20.0, 0.0])
+    ad = InitializeAutoDiff(np.r_[force.reshape(-1), 50.0, 0.0, 80.0, 0.0, -60.0, -1.0])[:, 0]
+    with np.errstate(all="raise"):
+        F, T = sagging_end_forces(ad[:6].reshape(2, 3), ad[6:8], ad[8:10], ad[10:])
+    values = ExtractValue(np.r_[F.reshape(-1), T])[:, 0]
+    gradients = ExtractGradient(np.r_[F.reshape(-1), T])
+    np.testing.assert_array_equal(values, [0.0] * 6 + [20.0, 0.0])
+    assert np.all(np.isfinite(gradients)) and np.abs(gradients[:6]).max() == 0.0
+    assert not np.any(np.signbit(values))
+
+
+def test_the_diverging_composite_run_on_sag_never_pushes():
+    """`c4drake compare diagrams/realistic_circle_z3.yaml --controllers composite --plants
+    catenary --duration 0.3`: the run diverges (its error passes 0.1 m at t ≈ 0.21 s) with the
+    winches at up to ≈ 13 kN; every applied tension stays ≥ 0 (it reached −684 N while the
+    catenary's dashpot could push)."""
+    row = run_case(DIAGRAMS / "realistic_circle_z3.yaml", "composite", "catenary", duration=0.3)
+    assert row["min_applied_tension"] >= 0.0 and not np.signbit(row["min_applied_tension"])
+    assert row["max_applied_tension"] > 1000.0
 
 
 def test_linearisation_matches_central_differences():
