@@ -173,9 +173,11 @@ def elastic_setpoints(geometry, allocator, axial_stiffness):
 
 
 def dashpot_forces(geometry, damping, positions, velocities, free_length_rates):
-    """The cables' dashpots d_k = c_k (L̇_k − ℓ̇_k) along the chords (`CatenaryWinchCable`,
-    `ElasticWinchCable`), L̇_k = −L̂_k · q̇ (n, m), and their wrench on the end-effector about P,
-    [Σ d_k L̂_k ; Σ r_k × d_k L̂_k] (n, 6), for a level end-effector at `positions` (n, 3)."""
+    """The cables' dashpots d_k = c_k (L̇_k − ℓ̇_k) along the chords (`ElasticWinchCable`;
+    `CatenaryWinchCable`'s act along the end tangents, a sag angle off the chord: this is its
+    straight-cable approximation), L̇_k = −L̂_k · q̇ (n, m), and their wrench on the
+    end-effector about P, [Σ d_k L̂_k ; Σ r_k × d_k L̂_k] (n, 6), for a level end-effector at
+    `positions` (n, 3)."""
     P = np.asarray(positions, dtype=float).reshape(-1, 3)
     U = np.array([geometry.unit_vectors(p) for p in P])                  # (n, m, 3)
     rates = -np.einsum("nkj,nj->nk", U, np.asarray(velocities, dtype=float).reshape(-1, 3))
