@@ -82,28 +82,38 @@ def test_sagging_setpoints_are_inverted_by_the_forward_kinematics():
     assert 0.0 < np.abs(reference.dashpots).max() < 1.0
 
 
-def test_dashpots_are_the_plants():
+def test_dashpots_are_the_plants_but_along_the_chords():
+    """`dashpot_forces` against the catenary plant's cables, taut at 600 N at the winches and
+    stretching at ≈ 0.1 m/s: the winches see the same d_k (to 1e-9 N); on the end-effector the
+    plant's dashpots act along the cables' end tangents t̂_k, `dashpot_forces` takes the chords
+    L̂_k (the sag angle, < 0.1 rad here, is its whole difference: to 1e-9)."""
     s = _scenario()
     plant = make_plant(s)
     cable = plant.cable
     g = s.geometry
     rng = np.random.default_rng(5)
-    p, v = np.array([3.0, 2.0, 6.0]), rng.normal(size=3)
-    free_rates = rng.normal(size=12)
+    p, v = np.array([3.0, 2.0, 6.0]), 0.1 * rng.normal(size=3)
+    free_rates = 0.1 * rng.normal(size=12)
     d, wrench = cascade.dashpot_forces(g, cable.damping, p, v, free_rates)
     unit = g.unit_vectors(p)
     rates = -unit @ v                                       # L̇ = −L̂ · v
-    state = np.concatenate([np.zeros(12), -free_rates / cable.reel_radius])  # ℓ̇ = −r θ̇
-    ell = cable.unstretched_lengths
     attachments = g.attachment_points(p)
+    rest = cable.rest_state_between(attachments, g.anchor_points(), np.full(12, 600.0))
+    state = np.concatenate([rest[:12], -free_rates / cable.reel_radius])  # ℓ̇ = −r θ̇
+    ell = cable.unstretched_lengths - cable.reel_radius * rest[:12]
     forces, tensions = cable.forces(attachments, g.anchor_points(), unit, None, rates, state,
                                     None)
     static = cable.solve(attachments, g.anchor_points(), ell)
+    assert np.abs(d).max() > 1.0 and np.all(static.tension_at_start + d[0] > 0.0)
     np.testing.assert_allclose(d[0], tensions - static.tension_at_end, rtol=1e-9, atol=1e-9)
+    tangent = static.force_on_start / static.tension_at_start[:, None]
+    assert np.arccos((tangent * unit).sum(axis=1)).max() < 0.1
     arms = attachments - p
     extra = forces - static.force_on_start
-    np.testing.assert_allclose(wrench[0], np.concatenate([extra.sum(0), np.cross(arms, extra)
-                                                          .sum(0)]), rtol=1e-9, atol=1e-9)
+    off_chord = d[0][:, None] * (tangent - unit)
+    np.testing.assert_allclose(
+        wrench[0] + np.concatenate([off_chord.sum(0), np.cross(arms, off_chord).sum(0)]),
+        np.concatenate([extra.sum(0), np.cross(arms, extra).sum(0)]), rtol=1e-9, atol=1e-9)
 
 
 def test_joint_reference_splines_and_holds():
