@@ -21,13 +21,26 @@ COMMANDS = ("simulate", "diagram", "statics", "workspace", "linearize", "gains",
             "certify", "montecarlo", "compare")
 
 
+def _verbatim_help(text: str) -> str:
+    """`text` as argparse shows it unchanged in a list of sub-commands: argparse %-formats every
+    help string (for "%(default)s"), so a literal "%" (e.g. "±10 %") must be written "%%"."""
+    return text.replace("%", "%%")
+
+
+def _verbatim_description(text: str) -> str:
+    """`text` as argparse shows it unchanged as a parser's description: argparse %-formats a
+    description only when it holds "%(prog)", so only then is "%" written "%%"."""
+    return _verbatim_help(text) if "%(prog)" in text else text
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="c4drake", description="The C4 cable robot on Drake: statics, simulation, analysis.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         module = importlib.import_module(f"c4drake.commands.{name}")
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(name, help=_verbatim_help(module.HELP),
+                           description=_verbatim_description(module.HELP))
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
