@@ -232,16 +232,20 @@ def allocation_sets(quick=False, t_max=10_000.0):
 class QuadprogAllocation:
     """quadprog's min ½ xᵀG x − aᵀx s.t. Cᵀx ≥ b (first meq rows equalities) for
     min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max: G = 2 I, a = 2 t_min, C = [Jᵀ, I, −I],
-    b = [w, t_min, −t_max]. C and b are allocated once and J, w copied in per call."""
+    b = [w, t_min, −t_max] (`t_min`, `t_max` one value each or one per cable). C and b are
+    allocated once and J, w copied in per call."""
 
     def __init__(self, t_min, t_max, m=12):
         import quadprog
 
+        from c4drake.tensions import check_bounds
+
+        t_min, t_max = check_bounds(t_min, t_max, m)
         self._solve = quadprog.solve_qp
         self._G = 2.0 * np.eye(m)
-        self._a = np.full(m, 2.0 * t_min)
+        self._a = 2.0 * t_min
         self._C = np.hstack([np.zeros((m, 6)), np.eye(m), -np.eye(m)])
-        self._b = np.concatenate([np.zeros(6), np.full(m, t_min), np.full(m, -t_max)])
+        self._b = np.concatenate([np.zeros(6), t_min, -t_max])
 
     def __call__(self, J, w):
         self._C[:, :6] = J.T

@@ -40,6 +40,7 @@ from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
+from c4drake.tensions import limits_text
 
 
 @dataclasses.dataclass
@@ -502,7 +503,8 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
                            t_ref=None):
     """A plant whose cables sag (catenary or lumped-mass) at rest at P = p, orientation zero:
     the reels paying out the unstretched lengths of `sagging_equilibrium` for `wrench` (the
-    cables' rope, tension bounds [t_min, t_max], nearest `t_ref`), so that the cables hold the end-effector
+    cables' rope, tension bounds [t_min, t_max] (one value each or one per cable), nearest
+    `t_ref`), so that the cables hold the end-effector
     (lumped-mass chains: the nearest lengths whose chains hold it, `chain_equilibrium_lengths`,
     O(1/N²) away; their winches' torques are then O(1/N²) off balance). Returns the `SaggingEquilibrium`; InputError where it
     has none."""
@@ -511,7 +513,7 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
     equilibrium = sagging_equilibrium(plant.geometry, p, rope, wrench, t_min, t_max, t_ref=t_ref)
     if not equilibrium.ok:
         raise InputError(f"position = {np.asarray(p).tolist()}: the sagging cables have no "
-                         f"static equilibrium there within [{t_min:g}, {t_max:g}] N "
+                         f"static equilibrium there within {limits_text(t_min, t_max)} "
                          f"({equilibrium.status})")
     if isinstance(plant, LumpedMassPlant):
         attachments = plant.geometry.attachment_points(p)

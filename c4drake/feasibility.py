@@ -33,10 +33,15 @@ _ROWS_WITHOUT = np.array([[r for r in range(6) if r != i] for i in range(6)])
 _COFACTOR_SIGNS = np.array([(-1.0) ** i for i in range(6)])
 
 
-def check_tension_limits(t_min, t_max):
-    """(t_min, t_max) as two floats (`c4drake.tensions.check_bounds` for one value each)."""
-    lower, upper = check_bounds(t_min, t_max, 1)
-    return float(lower[0]), float(upper[0])
+def check_tension_limits(t_min, t_max, num_cables=1):
+    """(t_min, t_max) from 1 or `num_cables` values each (`c4drake.tensions.check_bounds`, the
+    package's one rule for tension limits): two floats when every cable has the same limits,
+    else two read-only (m,) arrays (per-cable limits, e.g. a `CableRobot`'s t_min, t_max)."""
+    lower, upper = check_bounds(t_min, t_max, num_cables)
+    if np.all(lower == lower[0]) and np.all(upper == upper[0]):
+        return float(lower[0]), float(upper[0])
+    lower.flags.writeable = upper.flags.writeable = False
+    return lower, upper
 
 
 def check_wrench(wrench, name="wrench"):
@@ -70,8 +75,15 @@ def box_support(c, t_min, t_max):
 
     For y ∈ R⁶, yᵀ J T ≤ h(Jᵀy) for every T in the box, so yᵀw > h(Jᵀy) certifies that no tensions
     in the box balance w (Farkas). `c` may have leading dimensions; sums run over the last axis.
+    `t_min`, `t_max`: one value each, or one per cable (as `check_tension_limits` gives them).
     """
     c = np.asarray(c, dtype=float)
+    if np.ndim(t_min) or np.ndim(t_max):    # per-cable limits (m,)
+        positive = np.clip(c, 0.0, None)
+        with np.errstate(invalid="ignore"):
+            upper = np.where(positive > 0.0, positive * np.asarray(t_max, dtype=float), 0.0)
+        return upper.sum(axis=-1) + (np.clip(c, None, 0.0) * np.asarray(t_min, dtype=float)
+                                     ).sum(axis=-1)
     positive = np.clip(c, 0.0, None).sum(axis=-1)
     negative = np.clip(c, None, 0.0).sum(axis=-1)
     if np.isfinite(t_max):
@@ -108,10 +120,7 @@ class FeasibilityLP:
     def __init__(self, num_cables=12, t_min=0.0, t_max=10_000.0,
                  margin_cap=DEFAULT_MARGIN_CAP):
         m = int(num_cables)
-        if np.ndim(t_min) or np.ndim(t_max):
-            self.t_min, self.t_max = check_bounds(t_min, t_max, m)
-        else:
-            self.t_min, self.t_max = check_tension_limits(t_min, t_max)
+        self.t_min, self.t_max = check_tension_limits(t_min, t_max, m)
         self.margin_cap = positive_number(margin_cap, "margin_cap", "N")
         prog = self._prog = MathematicalProgram()
         self._T = prog.NewContinuousVariables(m, "T")
@@ -146,8 +155,17 @@ class FeasibilityLP:
                           y / scale if scale > 0 else y)
 
 
-@functools.lru_cache(maxsize=16)
 def shared_lp(num_cables, t_min, t_max, margin_cap) -> FeasibilityLP:
+    """The `FeasibilityLP` for this tension box, built once and kept (16 boxes at most);
+    `t_min`, `t_max` one value or one per cable."""
+    t_min, t_max = check_tension_limits(t_min, t_max, num_cables)
+    key = (lambda v: v if isinstance(v, float) else tuple(v.tolist()))
+    return _shared_lp(int(num_cables), key(t_min), key(t_max),
+                      positive_number(margin_cap, "margin_cap", "N"))
+
+
+@functools.lru_cache(maxsize=16)
+def _shared_lp(num_cables, t_min, t_max, margin_cap) -> FeasibilityLP:
     return FeasibilityLP(num_cables, t_min, t_max, margin_cap)
 
 
@@ -183,10 +201,11 @@ def capacity_margin(J, w, t_min=0.0, t_max=10_000.0, disturbances=None) -> float
     Negative when w itself is infeasible: then −ρ is a lower bound on the disturbance force (or
     scale) needed to make the pose feasible; −inf when no force can (a pure-moment facet is
     violated). +inf when no facet limits the disturbance (t_max = ∞ and a positive null vector).
+    `t_min`, `t_max`: one value each, or one per cable (a column of J).
     """
-    t_min, t_max = check_tension_limits(t_min, t_max)
-    w = check_wrench(w, "w")
     J = np.asarray(J, dtype=float)
+    t_min, t_max = check_tension_limits(t_min, t_max, J.shape[-1] if J.ndim == 2 else 1)
+    w = check_wrench(w, "w")
     normals, valid = facet_normals(J)
     normals = np.concatenate([normals[valid], -normals[valid]])
     c = normals @ J
@@ -237,15 +256,16 @@ def wrench_feasible(geometry, position, wrench=None, t_min=0.0, t_max=10_000.0,
 
     Translation-only pose (R = I); `wrench` is w of J T = w (eq. 3, `required_wrench`). The verdict
     is the LP of `FeasibilityLP` (a program kept per tension box and reused), the capacity margin
-    that of `capacity_margin` for `disturbances` (None: forces in any direction).
+    that of `capacity_margin` for `disturbances` (None: forces in any direction). `t_min`,
+    `t_max`: one value each, or one per cable of `geometry` (e.g. `robot.t_min`, `robot.t_max`).
     """
-    t_min, t_max = check_tension_limits(t_min, t_max)
+    t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     p = check_positions(geometry, position)
     if len(p) != 1:
         raise InputError(f"position: must be one (x, y, z) point; got {len(p)} (use feasible_map)")
     J = geometry.jacobian(p[0])
-    sol = shared_lp(geometry.num_cables, t_min, t_max, float(margin_cap)).solve(J, w)
+    sol = shared_lp(geometry.num_cables, t_min, t_max, margin_cap).solve(J, w)
     feasible = sol.margin >= 0.0
     tensions = sol.tensions if feasible else None
     residual = float(np.linalg.norm(J @ tensions - w)) if feasible else float("nan")

@@ -188,7 +188,8 @@ def min_uniform_null_vector(geometry, poses, wrench=None, t_min=0.0, t_max=None)
 
     T(c) = J⁺ w + c n with n = (I − J⁺J) 1, so each cable at each pose bounds c from one side:
     t_min ≤ T_k(c) ≤ t_max gives c ≥ (t_min − T_pk)/n_k for n_k > 0, c ≤ … for n_k < 0.
-    `wrench` defaults to the paper's 1000 N end-effector (J T = w).
+    `wrench` defaults to the paper's 1000 N end-effector (J T = w). `t_min`, `t_max`: one value
+    each or one per cable (`check_bounds`); t_max None: no upper limit.
     """
     from c4drake.statics import PAPER_MASS, required_wrench
 
@@ -196,6 +197,7 @@ def min_uniform_null_vector(geometry, poses, wrench=None, t_min=0.0, t_max=None)
     w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
     Js = geometry.jacobians(poses)
     m = Js.shape[2]
+    lower, upper = check_bounds(t_min, np.inf if t_max is None else t_max, m)
     W = np.broadcast_to(w, (len(poses), 6))
     JJt = Js @ np.swapaxes(Js, 1, 2)
     Tp = np.einsum("nki,nk->ni", Js, np.linalg.solve(JJt, W[..., None])[..., 0])
@@ -205,7 +207,7 @@ def min_uniform_null_vector(geometry, poses, wrench=None, t_min=0.0, t_max=None)
     tiny = 1e-12
     lo, hi = -np.inf, np.inf
     with np.errstate(divide="ignore", invalid="ignore"):
-        bounds = [(t_min, 1.0)] + ([] if t_max is None else [(t_max, -1.0)])
+        bounds = [(lower, 1.0)] + ([] if t_max is None else [(upper, -1.0)])
         for limit, side in bounds:
             # side * (Tp + c n - limit) >= 0
             a, b = side * n, side * (Tp - limit)
@@ -219,9 +221,9 @@ def min_uniform_null_vector(geometry, poses, wrench=None, t_min=0.0, t_max=None)
             lo = max(lo, np.max(c[a > tiny], initial=-np.inf))
             hi = min(hi, np.min(c[a < -tiny], initial=np.inf))
     exists = lo <= hi
-    reason = "" if exists else (f"no uniform null vector keeps every tension in [{t_min}, "
-                                f"{t_max}] N: it needs c ≥ {lo:.6g} N for the lower bound and "
-                                f"c ≤ {hi:.6g} N for the others")
+    reason = "" if exists else (f"no uniform null vector keeps every tension in "
+                                f"{limits_text(lower, upper)}: it needs c ≥ {lo:.6g} N for the "
+                                f"lower bound and c ≤ {hi:.6g} N for the others")
     return UniformNullVector(float(lo), float(hi), bool(exists), reason)
 
 
@@ -270,7 +272,10 @@ def specified_values_solution(J, w, lower_tensions, num_upper=8) -> TensionResul
 
 def check_bounds(t_min, t_max, num_cables):
     """(t_min, t_max) as (m,) arrays from 1 or m values each: t_min finite and ≥ 0 (cables
-    cannot push), t_max > t_min (inf for no upper limit)."""
+    cannot push), t_max > t_min (inf for no upper limit). The package's one rule for tension
+    limits: every function that takes them checks them here."""
+    # a message shows an array as the list it holds
+    t_min, t_max = (v.tolist() if isinstance(v, np.ndarray) else v for v in (t_min, t_max))
     lower = vector(t_min, "t_min", num_cables, "N; cables cannot push", minimum=0.0)
     try:
         upper = np.broadcast_to(np.asarray(t_max, dtype=float), (num_cables,)).copy()

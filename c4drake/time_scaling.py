@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
+from c4drake.tensions import check_bounds
 from c4drake.trajectories import (PlanarPath, evaluate_planar_path, ramp_progress_scalar,
                                   start_stop_progress)
 
@@ -305,9 +306,14 @@ def chain_piece(moves, offset, radius, max_acceleration, max_jerk, layer) -> Cha
 class TravelBoundsLP:
     """max / min s̈ such that J T = w₀ + s̈ b with t_min + δ ≤ T ≤ t_max − δ (eq. 3 along a
     line: w = m [s̈ e − g ; r_CG × (s̈ e − g)] − W_R, so b = m [e ; r_CG × e]); a Drake LP built
-    once (Clp), its equality and cost updated per point."""
+    once (Clp), its equality and cost updated per point. `t_min`, `t_max`: one value each or
+    one per cable (`c4drake.tensions.check_bounds`); `margin` δ (N, a box it empties gives no
+    s̈: nan)."""
 
-    def __init__(self, num_cables, t_min, t_max, max_acceleration=ACCELERATION_CAP):
+    def __init__(self, num_cables, t_min, t_max, max_acceleration=ACCELERATION_CAP,
+                 margin=0.0):
+        t_min, t_max = check_bounds(t_min, t_max, num_cables)
+        t_min, t_max = t_min + margin, t_max - margin
         prog = self._prog = MathematicalProgram()
         self._T = prog.NewContinuousVariables(num_cables, "T")
         self._a = prog.NewContinuousVariables(1, "a")
@@ -334,8 +340,9 @@ def travel_bounds(geometry, points, direction, mass, cg_offset, base_wrench, t_m
                   margin, max_acceleration=ACCELERATION_CAP):
     """(a_low, a_high) (N,) at each point of a straight travel: the s̈ range the tensions in
     [t_min + margin, t_max − margin] can give (`TravelBoundsLP`), within ±`max_acceleration`;
-    `base_wrench` (6,) w₀, the wrench at rest (eq. 3 with the external wrench)."""
-    lp = TravelBoundsLP(geometry.num_cables, t_min + margin, t_max - margin, max_acceleration)
+    `base_wrench` (6,) w₀, the wrench at rest (eq. 3 with the external wrench); `t_min`,
+    `t_max` one value each or one per cable (`c4drake.tensions.check_bounds`)."""
+    lp = TravelBoundsLP(geometry.num_cables, t_min, t_max, max_acceleration, margin)
     e = np.asarray(direction, dtype=float)
     b = mass * np.concatenate([e, np.cross(cg_offset, e)])
     Js = geometry.jacobians(points)

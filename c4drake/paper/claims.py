@@ -359,6 +359,7 @@ def circle_scenario(h, z, omega_n, start="paper", ramp_time=0.0, duration=60.0,
 
     `start` "paper": at rest at (50/3, 0, z), 1.67 m outside the circle; "path": at rest on the
     circle (its start point). `ramp_time` > 0 blends the circle's speed in from rest.
+    `t_max`: one value or one per cable (checked with the scenario).
     """
     if start not in ("paper", "path"):
         raise ValueError(f"start = {start!r}: must be 'paper' or 'path'")
@@ -368,7 +369,8 @@ def circle_scenario(h, z, omega_n, start="paper", ramp_time=0.0, duration=60.0,
         trajectory=CircleTrajectory(center=[0.0, 0.0, float(z)], radius=15.0, period=60.0,
                                     ramp_time=float(ramp_time)),
         controller=ControllerConfig(omega_n=float(omega_n), zeta=1.0, period=float(period)),
-        allocator=AllocatorConfig(t_min=0.0, t_max=float(t_max), saturation="scale"),
+        allocator=AllocatorConfig(t_min=0.0, t_max=float(t_max) if np.ndim(t_max) == 0 else
+                                  [float(v) for v in t_max], saturation="scale"),
         simulator=SimulatorConfig(integration_scheme="runge_kutta3", accuracy=float(accuracy),
                                   max_step_size=0.1, use_error_control=True),
         duration=float(duration),

@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.feasibility import FeasibilityLP
+from c4drake.feasibility import FeasibilityLP, check_tension_limits
 from c4drake.geometry import C4Geometry
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.tensions import (METHODS, SpecifiedValues, get_method, method_class,
@@ -306,10 +306,12 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
     cables, as `c4drake.studies.cable_loss` does — for the end-effector of `mass` (J T = w,
     eq. 3). The figures per method are `MethodRow`'s. The homogeneous solution takes the
     smallest uniform vector c·1 keeping every circle tension ≥ t_min (`circle_study`'s).
+    `t_min`, `t_max`: one value each or one per cable (a lost cable's dropped with it).
     Times are wall-clock on this machine, to compare methods within one run only.
     """
     geometry = geometry or C4Geometry()
     m = geometry.num_cables
+    t_min, t_max = check_tension_limits(t_min, t_max, m)
     theta, P = circle_poses(centre, radius, step_deg)
     w = required_wrench(mass)
     Js = geometry.jacobians(P)
@@ -325,13 +327,15 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
     _, P_loss = circle_poses(centre, radius, loss_step_deg)
     J_loss = geometry.jacobians(P_loss)
     keep = {name: np.arange(m) != names.index(name) for name in lost}
+    limits = {name: tuple(v if np.ndim(v) == 0 else v[keep[name]] for v in (t_min, t_max))
+              for name in lost}
     upper = len(names) - 4
-    loss_variants = {name: dict(method_variants(t_min, t_max, m - 1, c, lower_tension,
+    loss_variants = {name: dict(method_variants(*limits[name], m - 1, c, lower_tension,
                                                 upper - (names.index(name) < upper)))
                      for name in lost}
 
-    def feasible(Jset, num_cables):
-        lp = FeasibilityLP(num_cables, t_min, t_max)
+    def feasible(Jset, num_cables, bounds=(t_min, t_max)):
+        lp = FeasibilityLP(num_cables, *bounds)
         return int(sum(lp.solve(J, w).margin >= 0.0 for J in Jset))
 
     from c4drake.ropes import ROPES
@@ -365,7 +369,7 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         loss = {}
         for name in lost:
             reduced = loss_variants[name][label]
-            loss[name] = sum(_succeeds(Jk, w, reduced.solve(Jk, w).tensions, t_min, t_max)
+            loss[name] = sum(_succeeds(Jk, w, reduced.solve(Jk, w).tensions, *limits[name])
                              for Jk in J_loss[:, :, keep[name]])
         peak = float(T[ok].max()) if any(ok) else np.nan
         sagging = [np.linalg.norm(tension_imbalance(geometry, P[i], rope, T[i], w)[:3])
@@ -377,7 +381,8 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         tensions[label] = T
     return MethodComparison(rows, theta, tensions, len(Jr), len(P_loss), feasible(Js, m),
                             feasible(Jr, m),
-                            {name: feasible(J_loss[:, :, keep[name]], m - 1) for name in lost},
+                            {name: feasible(J_loss[:, :, keep[name]], m - 1, limits[name])
+                             for name in lost},
                             t_min, t_max, step_deg)
 
 
@@ -393,7 +398,8 @@ def plot_method_tensions(comparison: MethodComparison, labels, names):
         T = comparison.tensions[label]
         for k, name in enumerate(names):
             ax.plot(deg, T[:, k], lw=1.0, ls="-" if k < 8 else "--", label=f"t{name}")
-        ax.axhline(comparison.t_min, color="k", lw=0.6, ls=":")
+        for limit in np.unique(comparison.t_min):
+            ax.axhline(limit, color="k", lw=0.6, ls=":")
         ax.set_title(label, fontsize=9)
         ax.set_xlim(0, 360)
         ax.grid(alpha=0.3)

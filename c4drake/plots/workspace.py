@@ -48,8 +48,10 @@ def plot_map(wmap, path, quantity="tension_margin"):
         ax.set_aspect("equal")
     label = {"tension_margin": "tension margin s* (N)",
              "capacity_margin": "force capacity margin ρ (N)"}[quantity]
-    t_max = "∞" if not np.isfinite(wmap.t_max) else f"{wmap.t_max:g} N"
-    fig.suptitle(f"Wrench-feasible workspace, {g.title}, {wmap.t_min:g} N ≤ T ≤ {t_max}")
+    t_max = "∞" if np.all(np.isinf(wmap.t_max)) else f"{limit_text(wmap.t_max)} N"
+    per_cable = " per cable" if np.ndim(wmap.t_min) or np.ndim(wmap.t_max) else ""
+    fig.suptitle(f"Wrench-feasible workspace, {g.title}, {limit_text(wmap.t_min)} N ≤ T ≤ "
+                 f"{t_max}{per_cable}")
     fig.colorbar(image, ax=axes[0].tolist(), label=label, shrink=0.9)
     return save_figure(fig, path)
 

@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 
 from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.feasibility import FeasibilityLP
+from c4drake.feasibility import FeasibilityLP, check_tension_limits
 
 
 @dataclasses.dataclass
@@ -46,16 +46,21 @@ class CableLossStudy:
 def single_cable_loss(geometry, positions, wrench=None, t_min=0.0, t_max=10_000.0):
     """The tension margin along `positions` (N, 3) with each cable lost in turn (and none).
 
-    `wrench` is what the cables must supply (J T = w, eq. 3; default: the paper's 1000 N load).
+    `wrench` is what the cables must supply (J T = w, eq. 3; default: the paper's 1000 N load);
+    `t_min`, `t_max` one value each or one per cable (the lost cable's are dropped with it).
     """
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
     w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
+    m = geometry.num_cables
+    t_min, t_max = check_tension_limits(t_min, t_max, m)
     Js = geometry.jacobians(positions)
-    m = Js.shape[2]
-    reduced, full = FeasibilityLP(m - 1, t_min, t_max), FeasibilityLP(m, t_min, t_max)
+    full = FeasibilityLP(m, t_min, t_max)
+    uniform = FeasibilityLP(m - 1, t_min, t_max) if np.ndim(t_min) == 0 else None
     margins = np.empty((m + 1, len(positions)))
     for k in range(m):
         keep = np.arange(m) != k
+        reduced = uniform if uniform is not None else FeasibilityLP(m - 1, t_min[keep],
+                                                                    t_max[keep])
         margins[k] = [reduced.solve(J[:, keep], w).margin for J in Js]
     margins[m] = [full.solve(J, w).margin for J in Js]
     return CableLossStudy(positions, tuple(geometry.cable_names), margins)

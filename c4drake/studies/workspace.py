@@ -2,6 +2,9 @@
 grids of positions (`feasible_map`), height limits by bisection (`height_limit`), the paper's
 uniform null-space vector (eq. 6, `uniform_null_vector_study`) and the lower-pulley heights that
 keep a layer outline feasible (`pulley_height_range`).
+
+Every `t_min`, `t_max` here is one value for every cable or one per cable of the geometry
+(`c4drake.feasibility.check_tension_limits`).
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ from c4drake.feasibility import (DEFAULT_MARGIN_CAP, capacity_margin, check_posi
 def tension_margins(geometry, positions, wrench=None, t_min=0.0, t_max=10_000.0,
                     margin_cap=DEFAULT_MARGIN_CAP) -> np.ndarray:
     """s* of `FeasibilityLP` at each of N positions (N, 3): feasible where ≥ 0 (N)."""
-    t_min, t_max = check_tension_limits(t_min, t_max)
+    t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     p = check_positions(geometry, positions, "positions")
-    lp = shared_lp(geometry.num_cables, t_min, t_max, float(margin_cap))
+    lp = shared_lp(geometry.num_cables, t_min, t_max, margin_cap)
     return np.array([lp.solve(J, w).margin for J in geometry.jacobians(p)])
 
 
@@ -100,14 +103,15 @@ class WorkspaceMap:
     """Tension (and capacity) margins over a grid, one layer per lower-pulley setting.
 
     tension_margin, capacity_margin: (n_heights, n_v, n_u); feasible where tension_margin ≥ 0.
+    t_min, t_max: one value each (N), or (m,) per-cable limits.
     """
 
     grid: Grid
     pulley_heights: np.ndarray
     tension_margin: np.ndarray
     capacity_margin: Optional[np.ndarray]
-    t_min: float
-    t_max: float
+    t_min: float | np.ndarray
+    t_max: float | np.ndarray
 
     @property
     def feasible(self) -> np.ndarray:
@@ -127,11 +131,11 @@ def feasible_map(geometry, grid: Grid, pulley_heights=None, wrench=None, t_min=0
     """
     if not isinstance(grid, Grid):
         raise InputError("grid: must be a workspace.Grid (horizontal_grid or vertical_grid)")
-    t_min, t_max = check_tension_limits(t_min, t_max)
+    t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     heights = _pulley_height_list(geometry, pulley_heights)
     P = check_positions(geometry, grid.positions, "grid")
-    lp = shared_lp(geometry.num_cables, t_min, t_max, float(margin_cap))
+    lp = shared_lp(geometry.num_cables, t_min, t_max, margin_cap)
     shape = (len(heights),) + grid.positions.shape[:-1]
     margin = np.empty(shape)
     rho = np.empty(shape) if capacity else None
@@ -201,7 +205,7 @@ def height_limit(geometry, xy, wrench=None, t_min=0.0, t_max=10_000.0, tol=1e-3,
     then bisects each feasible/infeasible transition to `tol`; an interval reaching an end of
     z_range ends there.
     """
-    t_min, t_max = check_tension_limits(t_min, t_max)
+    t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     xy = np.asarray(xy, dtype=float).reshape(-1)
     if xy.shape != (2,) or not np.all(np.isfinite(xy)):
@@ -285,7 +289,7 @@ def pulley_height_range(geometry, outline, z=None, margin=0.0, kind="tension", w
     """
     if kind not in ("tension", "capacity"):
         raise InputError(f"kind = {kind!r}: must be 'tension' or 'capacity'")
-    t_min, t_max = check_tension_limits(t_min, t_max)
+    t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     pts = np.atleast_2d(np.asarray(outline, dtype=float))
     if pts.ndim != 2 or pts.shape[1] not in (2, 3) or (pts.shape[1] == 2) == (z is None):

@@ -15,7 +15,7 @@ from c4drake.geometry import CableRobotGeometry
 from c4drake.errors import InputError
 from c4drake.rigid_body import ORIENTATION, POSITION, rotation_rows
 from c4drake.statics import sagging_equilibrium, tension_imbalance
-from c4drake.tensions import STATUS_CODES
+from c4drake.tensions import STATUS_CODES, check_bounds
 from c4drake.validation import positive_number
 
 
@@ -32,8 +32,8 @@ class _Held:
 class SaggingAllocator(LeafSystem):
     """The tensions at the pulleys for which the cables, elastic catenaries of `rope`, supply
     the desired wrench w about P at the end-effector's pose, Σ_k [F_k ; r_k × F_k] = w, each in
-    [t_min, t_max] (`sagging_equilibrium`, its objective: least Σ (T_k − t_min)² over taut
-    cables), and the torques τ = r T (eq. 5) a winch needs to hold them at rest.
+    [t_min, t_max] (one value each or one per cable; `sagging_equilibrium`, its objective:
+    least Σ (T_k − t_min)² over taut cables), and the torques τ = r T (eq. 5) a winch needs to hold them at rest.
 
     @system
     name: SaggingAllocator
@@ -64,7 +64,7 @@ class SaggingAllocator(LeafSystem):
             raise InputError(f"period = {period!r}: must be 0 (continuous) or a positive "
                              "sampling period (s)")
         self._geometry, self._rope = geometry, rope
-        self._t_min, self._t_max = float(t_min), float(t_max)
+        self._t_min, self._t_max = check_bounds(t_min, t_max, geometry.num_cables)
         self._reel_radius = positive_number(reel_radius, "reel_radius", "m")
         self._period = float(period)
         m = geometry.num_cables
@@ -99,7 +99,8 @@ class SaggingAllocator(LeafSystem):
 
     @property
     def tension_limits(self) -> tuple[float, float]:
-        return self._t_min, self._t_max
+        """(t_min, t_max), N (the lowest t_min and highest t_max of per-cable bounds)."""
+        return float(self._t_min.min()), float(self._t_max.max())
 
     def equilibrium(self, ee_state, w, warm_start=None):
         """`sagging_equilibrium` at the pose in `ee_state` for the wrench w."""
