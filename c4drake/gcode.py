@@ -276,7 +276,7 @@ def parse_gcode(text: str, source: str = "<gcode>") -> Toolpath:
 def read_gcode(path) -> Toolpath:
     """`parse_gcode` of a file (InputError naming it when it cannot be read)."""
     path = Path(path)
-    return parse_gcode(read_text(path, "G-code file"), str(path))
+    return parse_gcode(read_text(path, "G-code file", "G-code"), str(path))
 
 
 def format_gcode(toolpath: Toolpath, comment: str = "") -> str:

@@ -98,7 +98,7 @@ def _numbers(element, tag: str, count: int, where: str) -> np.ndarray:
 
 
 def _parse(path, what: str):
-    text = read_text(path, what)
+    text = read_text(path, what, "XML")
     try:
         return ElementTree.fromstring(text.encode("utf-8"))
     except ElementTree.ParseError as error:

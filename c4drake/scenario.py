@@ -1113,7 +1113,7 @@ def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
     path = Path(path)
     if duration is not None:
         _check_duration(duration, "--duration")
-    file_text = read_text(path, "scenario file")
+    file_text = read_text(path, "scenario file", "YAML")
     _check_text(file_text, str(path))
     if text:
         _check_text(text, "--set")

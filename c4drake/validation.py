@@ -118,12 +118,13 @@ def written_tag(tag: str) -> str:
     return f"!<{tag}>"
 
 
-def read_text(path, what: str) -> str:
+def read_text(path, what: str, kind: str = "YAML") -> str:
     """The UTF-8 text of the file `path`, or InputError naming it as `what` (e.g. "scenario file")
-    when it is missing, a directory, unreadable or not UTF-8 text."""
+    and saying what it must be, `kind` text ("YAML", "G-code", "XML"), when it is missing, a
+    directory, unreadable or not UTF-8 text."""
     path = Path(path)
     if path.is_dir():
-        raise InputError(f"{what} {str(path)!r}: is a directory, must be a YAML file")
+        raise InputError(f"{what} {str(path)!r}: is a directory, must be a {kind} file")
     if not path.is_file():
         raise InputError(f"{what} {str(path)!r}: no such file")
     try:
@@ -134,7 +135,7 @@ def read_text(path, what: str) -> str:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise InputError(f"{what} {str(path)!r}: not a text file (byte {data[e.start]:#04x} at "
-                         f"offset {e.start} is not UTF-8); must be YAML text") from None
+                         f"offset {e.start} is not UTF-8); must be {kind} text") from None
 
 
 def parse_yaml(text: str, where: str):

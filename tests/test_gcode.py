@@ -137,3 +137,54 @@ def test_command_line_rejects_a_bad_line_with_status_2(tmp_path, capsys):
     assert status == 2
     assert len(err) == 1 and f"{bad}:5: 'M104 S200': M104: not supported" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+# --- issue 26, item 4: a file that is not text says what it must be ------------------------------
+
+BINARY = b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe"
+
+
+def test_a_binary_gcode_file_must_be_gcode_text(tmp_path):
+    path = tmp_path / "part.gcode"
+    path.write_bytes(BINARY)
+    with pytest.raises(InputError) as error:
+        read_gcode(path)
+    assert str(error.value) == (f"G-code file {str(path)!r}: not a text file (byte 0x89 at "
+                                "offset 0 is not UTF-8); must be G-code text")
+    with pytest.raises(InputError, match=r": is a directory, must be a G-code file$"):
+        read_gcode(tmp_path)
+
+
+def test_the_print_command_says_a_binary_toolpath_must_be_gcode_text(tmp_path, capsys):
+    path = tmp_path / "part.gcode"
+    path.write_bytes(BINARY)
+    status = cli.main(["print", str(path), "--scenario", str(DIAGRAMS / "house_print.yaml"),
+                       "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert err[0].endswith("is not UTF-8); must be G-code text") and "YAML" not in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_binary_scenario_still_must_be_yaml_text(tmp_path, capsys):
+    path = tmp_path / "scenario.yaml"
+    path.write_bytes(BINARY)
+    part = tmp_path / "part.gcode"
+    part.write_text("G21\nG90\nM83\nG0 X0 Y0 Z50\nG1 X100 E5 F1000\n")
+    status = cli.main(["print", str(part), "--scenario", str(path), "--out",
+                       str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert err.endswith(f"scenario file {str(path)!r}: not a text file (byte 0x89 at offset 0 "
+                        "is not UTF-8); must be YAML text")
+
+
+def test_a_binary_caspr_file_must_be_xml_text(tmp_path):
+    from c4drake.robots import from_caspr
+
+    bodies, cables = tmp_path / "bodies.xml", tmp_path / "cables.xml"
+    bodies.write_bytes(BINARY)
+    cables.write_text("<cables/>")
+    with pytest.raises(InputError, match=r"^CASPR bodies file .*: not a text file \(byte 0x89 at "
+                                         r"offset 0 is not UTF-8\); must be XML text$"):
+        from_caspr(bodies, cables)
