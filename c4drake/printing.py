@@ -6,6 +6,10 @@ trajectory with the lower-pulley height of each layer.
   end-effector level, orientation zero).
 - **Layers.** A layer is a run of printing moves at one Z; the travel moves before a layer
   belong to it (a *segment* of the print). Printing moves must be horizontal.
+- **The ground.** The build plate is the ground, the frame's z = 0 (the floor of the base frame,
+  `diagrams/conventions.md`). From the first printing move on, no move may take the tip below
+  it (frame z < 0, `origin_offset` included), and a printing move's tip is above it (z > 0: its
+  bead rises from the ground or the layer below up to the tip); `check_above_ground`.
 - **The part.** Each printing move deposits a bead `bead_width` wide from the layer below (or
   the floor) up to the tip: a box per line (capped by half the width at each end), per chord of
   an arc (widened by the chord's sagitta), so the boxes contain the bead.
@@ -136,6 +140,29 @@ def split_segments(toolpath):
             pending.append(m)
     segments[-1][1].extend(pending)
     return segments
+
+
+#: Round-off allowed on the tip's frame height (m), origin_offset[2] + Z.
+GROUND_TOLERANCE = 1e-9
+
+
+def check_above_ground(segments, origin_offset, source: str) -> None:
+    """InputError naming the G-code line of the first move of `split_segments`' segments that
+    takes the nozzle tip below the ground, the frame's z = 0 (a printing move: not above it),
+    with the tip at origin_offset + (X, Y, Z) in the frame."""
+    lift = float(origin_offset[2])
+    for _, moves in segments:
+        for m in moves:
+            low = min(m.start[2], m.end[2])
+            z = lift + low
+            if z < -GROUND_TOLERANCE or (m.prints and z <= GROUND_TOLERANCE):
+                what = "a printing move's tip must be above it" if m.prints else \
+                    "the tip may not go below it"
+                raise InputError(
+                    f"{source}:{m.line}: the nozzle tip at Z = {low * 1e3:g} mm is at z = "
+                    f"{z:.6g} m in the frame (printing.origin_offset z = {lift:g} m), "
+                    f"{'below' if z < -GROUND_TOLERANCE else 'on'} the ground (the build "
+                    f"plate, the frame's z = 0): {what}")
 
 
 @dataclasses.dataclass
@@ -404,14 +431,18 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
                name: str = "", rope=None) -> PrintPlan:
     """The `PrintPlan` of `toolpath` on the C4 `geometry` (its lower-pulley heights are
     replaced per layer) for an end-effector of `mass` (kg) with its CG at `cg_offset`, within
-    the tension limits [t_min, t_max] (see the module docstring); with `config.sag`, the
-    clearance of the cables as `rope` (an `ElasticCatenary`) sagging."""
+    the tension limits [t_min, t_max] (one value each or one per cable; see the module
+    docstring); with `config.sag`, the
+    clearance of the cables as `rope` (an `ElasticCatenary`) sagging. A toolpath that takes
+    the tip below the ground (frame z < 0, `check_above_ground`) is an InputError naming the
+    line."""
     if config.sag and rope is None:
         raise InputError("printing.sag = true: needs the cable's rope (an ElasticCatenary)")
     config.validate()
     cg = np.asarray(cg_offset, dtype=float)
     offset = config.tip_to_centre()
     segments = split_segments(toolpath)
+    check_above_ground(segments, config.origin_offset, toolpath.source)
     boxes = bead_boxes(segments, config.origin_offset, config.bead_width)
     lp = FeasibilityLP(geometry.num_cables, t_min, t_max)
     lower = np.arange(8, geometry.num_cables)

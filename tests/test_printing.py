@@ -255,3 +255,63 @@ def test_sagging_cables_are_checked_on_their_catenaries():
             axis=(1, 2))
         near = dense < 5.0
         np.testing.assert_allclose(clearance[i][near], dense[near], atol=2e-3)
+
+
+# --- issue 26, item 3: a toolpath below the ground ----------------------------------------------
+# The ground (the build plate) is the frame's z = 0; the tip is at origin_offset + (X, Y, Z).
+
+def _layer(z_mm, travel_z_mm=None):
+    """A travel to a 1 m line at Z = z_mm (line 5), a travel to Z = travel_z_mm (line 6,
+    default the layer's Z) and back, and a second line (line 8)."""
+    travel = z_mm if travel_z_mm is None else travel_z_mm
+    return (f"G21\nG90\nM83\nG0 X-500 Y-500 Z{z_mm}\nG1 X500 E1000 F15000\n"
+            f"G0 X500 Y0 Z{travel}\nG0 Z{z_mm}\nG1 X-500 E1000\n")
+
+
+def _plan_with_origin(text, origin_z):
+    s = load_scenario(SCENARIO, check_motion=False)
+    printing = dataclasses.replace(s.printing, origin_offset=[0.0, 0.0, origin_z])
+    return plan_print(parse_gcode(text, "low.gcode"), s.geometry, s.plant.mass,
+                      s.plant.cg_offset, s.allocator.t_min, s.allocator.t_max, printing)
+
+
+@pytest.mark.parametrize("text, origin_z, message", [
+    (_layer(-5), 0.0, r"^low\.gcode:5: the nozzle tip at Z = -5 mm is at z = -0\.005 m in the "
+                      r"frame \(printing\.origin_offset z = 0 m\), below the ground \(the build "
+                      r"plate, the frame's z = 0\): a printing move's tip must be above it$"),
+    (_layer(5), -0.01, r"^low\.gcode:5: the nozzle tip at Z = 5 mm is at z = -0\.005 m in the "
+                       r"frame \(printing\.origin_offset z = -0\.01 m\), below the ground"),
+    (_layer(50, -20), 0.0, r"^low\.gcode:6: the nozzle tip at Z = -20 mm is at z = -0\.02 m .*"
+                           r"below the ground .*: the tip may not go below it$"),
+    (_layer(0), 0.0, r"^low\.gcode:5: the nozzle tip at Z = 0 mm is at z = 0 m .*, on the "
+                     r"ground .*: a printing move's tip must be above it$"),
+], ids=["layer at -5 mm", "below after origin_offset", "travel below", "layer on the ground"])
+def test_a_toolpath_below_the_ground_is_refused_naming_the_line(text, origin_z, message):
+    with pytest.raises(InputError, match=message) as error:
+        _plan_with_origin(text, origin_z)
+    assert "\n" not in str(error.value)
+
+
+def test_the_ground_is_in_the_frame_not_the_file():
+    """Z = −5 mm with the G-code origin 10 mm above the ground: the tip 5 mm up, planned."""
+    plan = _plan_with_origin(_layer(-5), 0.01)
+    assert plan.failure is None and len(plan.layers) == 1
+    assert plan.layers[0].z == pytest.approx(0.005, abs=1e-12)
+    # moves before the first printing move are not made: below the ground, they are no error
+    plan = _plan_with_origin("G21\nG90\nM83\nG0 X0 Y0 Z-30\n" + _layer(50).split("\n", 3)[3],
+                             0.0)
+    assert plan.failure is None
+
+
+def test_the_command_refuses_a_layer_below_the_ground(tmp_path, capsys):
+    path = tmp_path / "low.gcode"
+    path.write_text(_layer(-5))
+    out = tmp_path / "out"
+    status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
+                       "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert err[0].startswith(f"c4drake print: error: {path}:5: the nozzle tip at Z = -5 mm is at "
+                             "z = -0.005 m in the frame")
+    assert "below the ground" in err[0] and "Traceback" not in err[0]
+    assert not out.exists()
