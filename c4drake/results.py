@@ -91,6 +91,9 @@ class SimulationResult:
     #: None on the rigid plant, which has no motors.
     motor_torques: np.ndarray = None
     reel_rates: np.ndarray = None
+    #: The scenario's name (e.g. its file's stem, as `c4drake simulate` sets it), shown in the
+    #: plots' titles; "" when unnamed.
+    name: str = ""
 
     status_names = STATUS_NAMES
 
@@ -132,11 +135,18 @@ class SimulationResult:
         return {"wall_time": self.wall_time,
                 "realtime_factor": factor if np.isfinite(factor) else None}
 
+    def ramp_in_time(self) -> float:
+        """How long the trajectory's ramp-in lasts (its `ramp_time`, s; 0 without one)."""
+        return float(getattr(self.scenario.trajectory, "ramp_time", 0.0) or 0.0)
+
+    def after_ramp_in(self) -> np.ndarray:
+        """Which log samples lie after the trajectory's ramp-in (`ramp_in_time`), (N,)."""
+        return self.t >= self.ramp_in_time()
+
     def _tracking_errors(self):
-        """‖p_d − p‖ (m) at the log samples after the trajectory's ramp-in (`ramp_time`; none:
-        the whole run), None if the run ended before it."""
-        ramp = float(getattr(self.scenario.trajectory, "ramp_time", 0.0) or 0.0)
-        after = self.t >= ramp
+        """‖p_d − p‖ (m) at the log samples after the trajectory's ramp-in (`after_ramp_in`),
+        None if the run ended before it."""
+        after = self.after_ramp_in()
         if not after.any():
             return None
         return np.linalg.norm(self.position_error()[after], axis=1)
@@ -150,6 +160,13 @@ class SimulationResult:
         """The RMS of ‖p_d − p‖ (m) after the ramp-in, None if the run ended before it."""
         e = self._tracking_errors()
         return None if e is None else float(np.sqrt(np.mean(e ** 2)))
+
+    def steady_state_samples(self, settle_fraction: float = 0.5) -> np.ndarray:
+        """Which log samples lie in the run's last `settle_fraction` (the steady state of
+        `summary`), (N,)."""
+        if len(self.t) == 0:
+            return np.zeros(0, dtype=bool)
+        return self.t >= self.t[0] + (1.0 - settle_fraction) * (self.t[-1] - self.t[0])
 
     def motor_power(self) -> np.ndarray:
         """P_k = τ_k θ̇_k (W, N × m): the mechanical power each motor delivers at its reel
@@ -179,7 +196,7 @@ class SimulationResult:
         if len(self.t) == 0:
             return {"duration": 0.0, **info}
         e = self.position_error()
-        late = self.t >= self.t[0] + (1.0 - settle_fraction) * (self.t[-1] - self.t[0])
+        late = self.steady_state_samples(settle_fraction)
         return {
             "duration": float(self.t[-1]),
             "peak_error": float(np.max(np.linalg.norm(e, axis=1))),
