@@ -124,6 +124,7 @@ def run(args) -> int:
             scenario = dataclasses.replace(scenario, simulator=realtime)
         html = None if args.html is None else folder.place(args.html)
         result = simulate(scenario, progress=not args.no_progress, meshcat=meshcat, html=html)
+        result.name = args.scenario.stem          # the plots' titles name the scenario
         summary, stopped = _write_set(result, folder, not args.no_plots and len(result.t) >= 2)
         folder.commit()
         late = take_interrupt()
