@@ -108,7 +108,7 @@ def test_main_job_tracking_error_is_scaled_to_the_lap(main_job):
     e = r.position_error()
     steady_peak = np.abs(e[lap]).max()
     fig = FIGURES["errors"](r)
-    whole, after = fig.axes
+    components, whole, after = fig.axes
     # The lap's error panel spans less than 10× the lap's peak, not the start's 2 m; its unit
     # fits (nm here: the lap's error is ≈ 0.1 µm).
     unit = {"m": 1.0, "mm": 1e-3, "µm": 1e-6, "nm": 1e-9}[after.get_ylabel()[3:-1]]
@@ -119,6 +119,8 @@ def test_main_job_tracking_error_is_scaled_to_the_lap(main_job):
     # The whole run, on a log scale, holds both the start's 2 m and the lap's level.
     norm = np.linalg.norm(e, axis=1)
     assert whole.get_yscale() == "log" and _shown(whole, [norm.max(), norm[lap].min()])
+    # The paper's figure 10 (e_x, e_y of the whole run, in m) is kept on top.
+    assert components.get_ylabel() == "e (m)" and _shown(components, e)
 
 
 def test_main_job_path_axes_hold_the_path_and_the_start(main_job):
@@ -145,7 +147,7 @@ def test_each_figure_scales_to_the_samples_after_the_ramp_in(name):
         assert max(x1 - x0, y1 - y0) <= 1.2 * 30.0
     elif name == "errors":
         e = r.position_error()[after] * 1e6                      # µm: the steady 0.2 mm
-        ax = fig.axes[1]
+        ax = fig.axes[-1]
         assert ax.get_ylabel() == "e (µm)" and _shown(ax, e)
         assert np.ptp(ax.get_ylim()) < 10 * np.abs(e).max()
     else:
@@ -180,7 +182,7 @@ def test_the_transient_is_shaded_and_its_clipped_peak_written(main_job):
         peak = r.tensions[:split.start, cables].max()
         assert f"the transient clipped: peak {peak:.5g} N" in ax.get_title(loc="left")
     errors = FIGURES["errors"](r)
-    assert "the transient clipped: peak ‖e‖ 2.08 m" in errors.axes[1].get_title(loc="left")
+    assert "the transient clipped: peak ‖e‖ 2.08 m" in errors.axes[-1].get_title(loc="left")
 
 
 def test_a_run_inside_its_ramp_in_is_shown_whole():

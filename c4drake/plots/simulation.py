@@ -241,16 +241,33 @@ def _panel_title(ax, what: str, split: Phases, note: str = ""):
 
 
 def error_figure(result) -> Figure:
-    """Position errors e = q_d − q_r (eq. 16) versus time (figures 10 and 12): ‖e‖ over the
-    whole run on a log scale, then e_x, e_y, e_z scaled to the samples after the transient, in
-    a unit that fits them."""
-    fig = Figure(figsize=(10.0, 6.5), layout="constrained")
-    top, bottom = fig.subplots(2, 1, sharex=True)
+    """Position errors e = q_d − q_r (eq. 16) versus time: with a transient over 10× the
+    error after it, e_x, e_y, e_z over the transient (the paper's figures 10 and 12); ‖e‖ of
+    the whole run on a log scale; then e_x, e_y, e_z scaled to the samples after the
+    transient, each in a unit that fits."""
     split = phases(result)
     t, e = result.t, result.position_error()
     norm = np.linalg.norm(e, axis=1)
     steady = split.steady(len(t))
     peak = float(np.max(norm[steady]))
+    before = slice(0, split.start if split.clipped else 0)
+    large = split.clipped and norm[before].max() > 10.0 * peak    # off the lap's axis
+    fig = Figure(figsize=(10.0, 9.0 if large else 6.5), layout="constrained")
+    axes = fig.subplots(3 if large else 2, 1)
+    top, bottom = axes[-2:]
+    bottom.sharex(top)
+    top.tick_params(labelbottom=False)
+    if large:                     # the paper's figures 10 and 12: the transient as it is
+        start = axes[0]
+        scale, unit = _length_unit(float(norm[before].max()))
+        for k, name in enumerate("xyz"):
+            start.plot(t, e[:, k] / scale, color=f"C{k}", lw=1.0, label=f"e_{name}")
+        _mark_time(start, result, split, label=False)
+        start.set_xlim(t[0], min(t[-1], t[0] + 2.0 * (split.end - t[0])))
+        start.set(xlabel="t (s)", ylabel=f"e ({unit})")
+        start.set_title(f"position error e = p_d − p: the {split.cause.split(' ')[0]} "
+                        "(shaded) and as long again", fontsize="medium", loc="left")
+        _legend(start)
     positive = norm > 0
     if positive.any():
         top.semilogy(t, np.where(positive, norm, np.nan), color="k", lw=1.0, label="‖e‖")
@@ -267,7 +284,7 @@ def error_figure(result) -> Figure:
                     label=f"peak after the {split.cause.split(' ')[0]}: {_length(peak)}")
     _mark_time(top, result, split, label=True)
     top.set_ylabel("‖e‖ (m, log scale)")
-    top.set_title("position error e = p_d − p, the whole run", fontsize="medium", loc="left")
+    top.set_title("‖e‖, the whole run", fontsize="medium", loc="left")
     _legend(top)
     scale, unit = _length_unit(peak)
     for k, name in enumerate("xyz"):
@@ -277,11 +294,10 @@ def error_figure(result) -> Figure:
     _mark_time(bottom, result, split, label=False)
     bottom.set_ylabel(f"e ({unit})")
     bottom.set_xlabel("t (s)")
-    before = slice(0, split.start if split.clipped else 0)
     out = _peak_outside(e[before] / scale, limits)
     _panel_title(bottom, "e_x, e_y, e_z", split,
                  "" if out is None else f"the transient clipped: peak ‖e‖ "
-                                        f"{_length(float(norm[before].max()))} (above)")
+                                        f"{_length(float(norm[before].max()))} (see above)")
     _legend(bottom)
     fig.suptitle(_title(result), fontsize="medium")
     return fig
