@@ -284,3 +284,32 @@ def test_certification_under_model_error_at_the_corners_of_the_box():
         result["spectral_radius"] for _, _, result in rows))
     with pytest.raises(InputError, match="mass"):
         cert.model_error_corners(ModelErrorSpread(mass=1.5))
+
+
+def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_nearest_gains(
+        monkeypatch):
+    """Issue 26: under model error the Newton search for the loop's equilibrium near a grid
+    corner can cross a saturated allocation (`SaturatedAllocation`, not its subclass
+    `SaturatedPoint` for a node saturated at rest); the node takes the gains of the nearest
+    node held, 1 m above it, as a saturated node does."""
+    from c4drake.errors import SaturatedAllocation
+    from c4drake.studies import lqr_schedule
+
+    scenario = load_scenario("diagrams/lqr_circle_elastic.yaml",
+                             "{controller: {schedule: {grid: 3, heights: [3.0, 4.0]}}}")
+    x, y, z = lqr_schedule.schedule_axes(scenario)
+    corner = np.array([x[0], y[-1], z[0]])
+
+    def lqr_at(s, p, period=None):                  # a gain that says where it was designed
+        if np.allclose(p, corner):
+            raise SaturatedAllocation("TensionAllocator at ee_state [-24.0, 24.0, 3.0]: the "
+                                      "allocation is saturated")
+        return np.full((6, 2), p[0] + 100.0 * p[1] + 1e4 * p[2])
+
+    monkeypatch.setattr(lqr_schedule, "lqr_at", lqr_at)
+    schedule = lqr_schedule.design_schedule(scenario)
+    above = corner + [0.0, 0.0, 1.0]
+    np.testing.assert_array_equal(schedule.gains[0, -1, 0], lqr_at(scenario, above))
+    np.testing.assert_array_equal(schedule.gains[0, -1, 1], lqr_at(scenario, above))
+    np.testing.assert_array_equal(schedule.gains[1, 1, 0], lqr_at(scenario, [0.0, 0.0, 3.0]))
+
