@@ -61,6 +61,11 @@ def save_figure(fig, path, **kwargs) -> Path:
     return path
 
 
+def csv_text(text: str) -> str:
+    """`text` as one quoted CSV cell (its double quotes made single: a cause or a message)."""
+    return '"' + str(text).replace('"', "'") + '"'
+
+
 def write_text(path, text: str) -> Path:
     path = Path(path)
     with atomic_path(path) as tmp:

@@ -433,3 +433,45 @@ def test_gains_cli_names_the_margin_and_skips_an_empty_limit_plot(tmp_path):
     assert (tmp_path / "d" / "largest_stable_omega_n.png").exists()
     header = (tmp_path / "d" / "sweep.csv").read_text().splitlines()[0].split(",")
     assert "spectral_radius" in header
+
+
+def test_a_point_the_allocation_cannot_hold_is_a_failed_point_and_the_others_are_swept(
+        tmp_path, capsys):
+    """Issue 26, with t_min = 100 N and t_max = 300 N: the centre of the z = 3 m layer is held
+    (tension margin 68 N), the circle's points 15 m out are not (−9 N). On a process pool the
+    sweep records those two with their cause (`SaturatedPoint`) and sweeps the centre (the
+    rigid exact loop: the designed poles); the command writes, counts and prints them."""
+    import csv
+    import json
+
+    from c4drake.cli import main
+
+    s = scenario(t_min=100.0, t_max=300.0)
+    positions = [[0.0, 0.0, 3.0], [15.0, 0.0, 3.0], [0.0, 15.0, 3.0]]
+    pool = executors.RecyclingProcessPool(1)
+    try:
+        sweep = gs.gain_sweep(s, positions, [10.0, 50.0], [1.0], executor=pool)
+    finally:
+        pool.shutdown()
+    assert sweep.failed.tolist() == [False, True, True]
+    assert sweep.failures[1].startswith("SaturatedPoint: the allocation is saturated at p_d = "
+                                        "[15.0, 0.0, 3.0] m")
+    assert sweep.failure_counts() == {"SaturatedPoint": 2}
+    assert np.isnan(sweep.margin[1:]).all() and not sweep.stable[1:].any()
+    assert sweep.stable[0].all()
+    for i, omega_n in enumerate(sweep.omega_n):
+        assert_same_poles(sweep.poles[0, i, 0], designed_poles(omega_n, 1.0), 1e-6 * omega_n)
+
+    out = tmp_path / "gains"
+    assert main(["gains", str(DIAGRAMS / "paper_circle.yaml"), "--grid", "2", "2", "--omega-n",
+                 "10", "--workers", "1", "--no-plots", "--set",
+                 "{allocator: {t_min: 100, t_max: 300}}", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failed_points"] == 2 and summary["failure_causes"] == {"SaturatedPoint": 2}
+    assert summary["stable_fraction"] == [[1.0]]                 # of the one point swept
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [row["failure"].split(":")[0] for row in rows] == ["", "SaturatedPoint",
+                                                              "SaturatedPoint"]
+    assert "2 points failed (SaturatedPoint 2)" in printed
+    assert "stable at 1 of 1 points" in printed

@@ -313,3 +313,63 @@ def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_neare
     np.testing.assert_array_equal(schedule.gains[0, -1, 1], lqr_at(scenario, above))
     np.testing.assert_array_equal(schedule.gains[1, 1, 0], lqr_at(scenario, [0.0, 0.0, 3.0]))
 
+
+def test_a_point_or_case_whose_certification_raises_is_recorded_and_the_others_go_on(
+        tmp_path, monkeypatch, capsys):
+    """The rigid loop (ω_n = 10, Δt = 0.01 s) at 3 points, its linearisation made to raise at
+    the second point and for every plant 10 % heavier (8 of the 16 model-error corners), and
+    the nonlinear check to raise: each is recorded with its cause (the message's first line),
+    counted in summary.json, written in the CSV files; the other points keep their verdicts."""
+    import csv
+    import json
+
+    from c4drake.cli import main
+
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml",
+                             "{controller: {period: 0.01, omega_n: 10}}")
+    nominal = cert.certify(scenario, points_per_layer=3, executor=InProcess(), extent=10.0)
+    bad, real = nominal.positions[1], cert.sampled_loop
+
+    def sampled_loop(s, p, schedule=None):
+        if np.allclose(p, bad) or s.plant.mass > 1.05 * scenario.plant.mass:
+            raise RuntimeError("no linearisation here\nsecond line")
+        return real(s, p, schedule)
+
+    def nonlinear_check(*args):
+        raise RuntimeError("the regulating loop could not be built")
+
+    monkeypatch.setattr(cert, "sampled_loop", sampled_loop)
+    monkeypatch.setattr(cert, "nonlinear_check", nonlinear_check)
+    monkeypatch.setattr(cert, "default_executor", lambda *a: InProcess())
+    result = cert.certify(scenario, points_per_layer=3, executor=InProcess(), extent=10.0)
+    n = len(result.positions)
+    assert result.failures == ["", "RuntimeError: no linearisation here"] + [""] * (n - 2)
+    held = np.arange(n) != 1
+    np.testing.assert_array_equal(result.spectral_radius[held], nominal.spectral_radius[held])
+    assert not result.saturated[1] and not result.stable[1] and result.stable[held].all()
+    assert 1 not in cert.least_stable(result, n)
+    summary = result.summary()
+    assert summary["failure_causes"] == {"RuntimeError": 1}
+    assert (summary["overall"]["failed_points"], summary["overall"]["certified_points"],
+            summary["overall"]["all_stable"]) == (1, n - 1, True)
+
+    out = tmp_path / "cert"
+    assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
+                 "{controller: {period: 0.01, omega_n: 10}}", "--points", "3", "--extent", "10",
+                 "--nonlinear", "1", "--model-error", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["overall"]["failed_points"] == 1
+    assert summary["model_error"]["cases"] == 16 and summary["model_error"]["failed"] == 8
+    assert summary["model_error"]["failure_causes"] == {"RuntimeError": 8}
+    assert summary["model_error"]["stable"] == summary["model_error"]["certified"] == 8
+    assert summary["nonlinear"]["verdicts"] == [["stable", "failed"]]
+    assert not summary["nonlinear"]["all_agree"]
+    rows = list(csv.DictReader((out / "certification.csv").open()))
+    assert [row["failure"] for row in rows] == result.failures
+    corners = list(csv.DictReader((out / "model_error.csv").open()))
+    assert sum(row["failure"] == "RuntimeError: no linearisation here" for row in corners) == 8
+    assert ("RuntimeError: the regulating loop could not be built"
+            in (out / "nonlinear.csv").read_text())
+    assert f"point at {np.round(bad, 2).tolist()} m failed: RuntimeError" in printed
+    assert "1 failed" in printed and "8 failed" in printed

@@ -143,3 +143,42 @@ def test_compare_runs_the_cases_on_a_pool_and_the_command_writes_one_set(tmp_pat
     assert main(["compare", "--controllers", "pid", "--out", str(tmp_path / "x")]) == 2
     assert "controller = 'pid'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+_RUN_CASE = comparison.run_case
+
+
+def _raises_for_the_cascade(path, controller, plant, duration=None, max_error=0.1):
+    """`run_case`, but the cascade's case raises (module level: a spawned worker unpickles
+    it)."""
+    if controller == "cascade":
+        raise RuntimeError("the cascade's set-points could not be built\nsecond line")
+    return _RUN_CASE(path, controller, plant, duration, max_error)
+
+
+def test_a_case_that_raises_is_a_failed_row_and_the_others_run(tmp_path, monkeypatch, capsys):
+    """Two cases on the command's process pool (one worker), the cascade's raising: its row
+    is "failed" with the cause (the message's first line), counted in summary.json; computed
+    torque's 0.3 s run, inside the 10 s ramp-in, prints its peak error over the run (no NaN)."""
+    import csv
+
+    monkeypatch.setattr(comparison, "run_case", _raises_for_the_cascade)
+    out = tmp_path / "compare"
+    assert main(["compare", str(CIRCLE), "--controllers", "computed_torque", "cascade",
+                 "--plants", "elastic", "--duration", "0.3", "--workers", "1",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failed_cases"] == 1 and summary["failure_causes"] == {"RuntimeError": 1}
+    rows = {row["controller"]: row for row in summary["rows"]}
+    assert rows["cascade"]["status"] == "failed" and rows["cascade"]["failure"] == "RuntimeError"
+    assert rows["cascade"]["message"] == "RuntimeError: the cascade's set-points could not be built"
+    assert rows["cascade"]["peak_error"] is None
+    assert rows["computed_torque"]["status"] == "ok" and rows["computed_torque"]["failure"] == ""
+    assert 0.0 < rows["computed_torque"]["peak_error"] < 0.1
+    table = {row["controller"]: row for row in csv.DictReader((out / "comparison.csv").open())}
+    assert table["cascade"]["message"] == rows["cascade"]["message"]
+    assert "nan" not in printed
+    whole = rows["computed_torque"]["peak_error"] * 1e3
+    assert f"peak {whole:.4g} mm over the run (it ends inside the ramp-in)" in printed
+    assert "1 failed (RuntimeError 1)" in printed

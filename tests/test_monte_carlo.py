@@ -97,3 +97,78 @@ def test_command_writes_one_set_and_refuses_bad_arguments(tmp_path, capsys):
         assert main(["montecarlo", str(DIAGRAMS / "realistic_circle_z3.yaml"), "--set", SHORT,
                      "--out", str(tmp_path / "bad")] + bad) == 2
         assert field in capsys.readouterr().err
+
+
+def _raises_in_run_1(scenario, simulator_yaml, draw, seed):
+    """`run_drawn`, but run 1 of a study of seed 0 (its seed is 2) raises as the scheduled
+    LQR's design did at a grid corner: a module-level function, so that a spawned worker
+    unpickles it."""
+    from c4drake.errors import SaturatedAllocation
+
+    if seed == 2:
+        raise SaturatedAllocation("TensionAllocator at ee_state [-24.0, 24.0, 3.0]: the "
+                                  "allocation is saturated\nso it has no derivative")
+    return mc.run_drawn(scenario, simulator_yaml, draw, seed)
+
+
+def test_a_run_that_raises_is_a_failed_row_and_the_others_finish(tmp_path, monkeypatch,
+                                                                 capsys):
+    """3 runs of the command on its process pool (one spawned worker), run 1 raising: the
+    study finishes, runs.csv holds run 1 with its cause (the message's first line) and no
+    figures, summary.json counts it by cause, and the figures are those of runs 0 and 2."""
+    import csv
+
+    from c4drake.cli import main
+
+    monkeypatch.setattr(mc, "run_drawn", _raises_in_run_1)
+    out = tmp_path / "mc"
+    assert main(["montecarlo", str(DIAGRAMS / "realistic_circle_z3.yaml"), "--set", SHORT,
+                 "--duration", "0.5", "--runs", "3", "--workers", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert [row["run"] for row in rows] == ["0", "1", "2"]
+    assert rows[1]["failure"] == ("SaturatedAllocation: TensionAllocator at ee_state "
+                                  "[-24.0, 24.0, 3.0]: the allocation is saturated")
+    assert rows[1]["peak_error_tracking"] == "nan" and rows[1]["partial"] == "1"
+    assert rows[0]["failure"] == rows[2]["failure"] == ""
+    ended = [float(rows[k]["peak_error_tracking"]) for k in (0, 2)]
+    assert all(0.0 < e < 1e-2 for e in ended)                  # runs that tracked, to < 1 cm
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 3 and summary["failed_runs"] == 1
+    assert summary["failure_causes"] == {"SaturatedAllocation": 1}
+    assert summary["peak_error_tracking"]["max"] == pytest.approx(max(ended), rel=1e-9)
+    assert summary["peak_error_tracking"]["p50"] == pytest.approx(np.mean(ended), rel=1e-9)
+    assert "1 failed (SaturatedAllocation 1)" in printed and "run 1 failed: Saturated" in printed
+    assert sorted(p.name for p in out.iterdir()) == sorted(summary["files"])
+
+
+def test_a_run_that_stops_early_is_failed_with_its_stop_event():
+    runs = mc.MonteCarlo(np.ones((2, 7)), [
+        {"peak_error_tracking": 2e-3, "peak_error": 3e-3, "min_tension": 90.0,
+         "max_tension": 400.0, "partial": False, "failure": "", "kind": ""},
+        {"peak_error_tracking": np.inf, "peak_error": 0.5, "min_tension": 10.0,
+         "max_tension": 9000.0, "partial": True, "kind": "integrator_failure",
+         "failure": "integrator failure at t = 0.3 s: step size below the minimum"}], 1.0, 0)
+    summary = runs.summary()
+    assert summary["failed_runs"] == 1
+    assert summary["failure_causes"] == {"integrator_failure": 1}
+    assert summary["peak_error_tracking"]["max"] == 2e-3           # over the run that ended
+    assert (summary["min_tension"], summary["max_tension"]) == (10.0, 9000.0)
+    json.dumps(summary, allow_nan=False)                         # no NaN nor Infinity
+
+
+def test_an_interruption_or_a_users_mistake_in_a_run_still_stops_the_study():
+    """`recorded` turns a run's failure into its result, but not Ctrl-C or SIGTERM
+    (KeyboardInterrupt, `io.Interrupted`) nor a user's mistake (InputError)."""
+    from c4drake.io import Interrupted
+    from c4drake.studies import executors
+
+    for error in (KeyboardInterrupt(), Interrupted("SIGTERM"), InputError("plant.mass = -1")):
+        def task(error=error):
+            raise error
+
+        with pytest.raises(type(error)):
+            executors.recorded(task)
+    assert executors.recorded(divmod, 1, 0) == executors.Failed(
+        "ZeroDivisionError", "ZeroDivisionError: integer division or modulo by zero")
+    assert executors.recorded(divmod, 7, 2) == (3, 1)

@@ -303,8 +303,8 @@ def test_evaluated_waypoints_and_orientation_profiles_pickle():
 
 
 def test_gains_on_waypoints_of_a_generic_robot_and_a_saturated_grid(tmp_path, capsys):
-    """Without a circle the grid spans a quarter of the robot's box; a grid point the tensions
-    cannot hold is one line naming the options (exit status 2), not a traceback."""
+    """Without a circle the grid spans a quarter of the robot's box; a grid whose points the
+    tensions cannot hold is one line naming the options (exit status 2), not a traceback."""
     import subprocess
     import sys
 
@@ -320,5 +320,5 @@ def test_gains_on_waypoints_of_a_generic_robot_and_a_saturated_grid(tmp_path, ca
                          capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.strip().count("\n") == 0
-    assert "--grid/--z: a point of the grid cannot be linearised: the allocation is saturated" \
-        in run.stderr
+    assert "--grid/--z: no point of the grid can be linearised (1 of 1 failed)" in run.stderr
+    assert "SaturatedPoint: the allocation is saturated" in run.stderr

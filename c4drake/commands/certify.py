@@ -21,6 +21,8 @@ HELP = ("Certify the scenario's controller on its plant over the workspace: line
 #: The files the command writes (besides summary.json).
 FILES = ("certification.csv", "spectral_radius.png", "gain_margin.png", "delay_margin.png",
          "nonlinear.csv", "model_error.csv")
+#: The failed points or cases whose cause is printed (all are in the CSV files).
+SHOWN_FAILURES = 5
 
 
 def add_arguments(parser):
@@ -139,8 +141,11 @@ def _run(args, out, folder) -> int:
           f"{result.period:g} s, {len(result.positions)} points in {len(result.layers)} "
           f"layers with tension margin ≥ {result.min_margin:g} N ({wall:.1f} s)")
     for name, row in list(summary["layers"].items()) + [("overall", summary["overall"])]:
-        if not row.get("certified_points"):
-            print(f"  {name}: no point could be linearised ({row['points']} saturated)")
+        saturated = row["points"] - row["certified_points"] - row["failed_points"]
+        left = (f", {saturated} saturated" if saturated else "") + (
+            f", {row['failed_points']} failed" if row["failed_points"] else "")
+        if not row["certified_points"]:
+            print(f"  {name}: no point could be linearised ({row['points']} points{left})")
             continue
         gain, delay = row["worst_gain_margin"], row["worst_delay_margin_samples"]
         print(f"  {name}: {row['stable_points']} of {row['certified_points']} stable, worst "
@@ -148,9 +153,9 @@ def _run(args, out, folder) -> int:
               + (f"≥ {cert.GAIN_SEARCH_MAX:g}" if gain is None else f"{gain:.3g}")
               + ", delay margin "
               + ("unbounded" if delay is None else
-                 f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)")
-              + (f", {row['points'] - row['certified_points']} saturated"
-                 if row['points'] > row['certified_points'] else ""))
+                 f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)") + left)
+    _print_failures("point", [(result.positions[k], cause)
+                              for k, cause in enumerate(result.failures) if cause])
     if agreement is not None:
         rows, agree = agreement
         for k, verdict, check in rows:
@@ -167,40 +172,56 @@ def _run(args, out, folder) -> int:
                   f"{row['certified']} stable, worst spectral radius "
                   f"{row['worst_spectral_radius']:.6g}, gain margin "
                   + (f"≥ {cert.GAIN_SEARCH_MAX:g}" if gain is None else f"{gain:.3g}")
-                  + ", delay margin " + ("unbounded" if delay is None else f"{delay} samples"))
+                  + ", delay margin " + ("unbounded" if delay is None else f"{delay} samples")
+                  + (f", {row['failed']} failed" if row["failed"] else ""))
         else:
-            print(f"  under model error: no case could be linearised ({row['cases']} saturated)")
+            print(f"  under model error: no case could be linearised ({row['cases']} cases, "
+                  f"{row['failed']} failed)")
+        rows, corners = robust
+        _print_failures("model-error case", [
+            (result.positions[k], f"corner {j}: {r['failure']}") for k, j, r in rows
+            if r.get("failure")])
     print(f"  wrote {out}/ ({', '.join(summary['files'])})")
     return 0
 
 
+def _print_failures(what, failures):
+    """One line per failed `what` (position, cause), at most `SHOWN_FAILURES`."""
+    for p, cause in failures[:SHOWN_FAILURES]:
+        print(f"  {what} at {np.round(p, 2).tolist()} m failed: {cause}")
+    if len(failures) > SHOWN_FAILURES:
+        print(f"  … and {len(failures) - SHOWN_FAILURES} more (column failure of the CSV)")
+
+
 def _write_model_error(path, result, rows, corners):
-    from c4drake.io import atomic_path
+    from c4drake.io import atomic_path, csv_text
     from c4drake.studies.monte_carlo import COLUMNS
 
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(",".join(("h", "z_layer", "x", "y", "z") + COLUMNS[:6]
                          + ("saturated", "spectral_radius", "gain_margin",
-                            "delay_margin_samples")) + "\n")
+                            "delay_margin_samples", "failure")) + "\n")
         for k, j, r in rows:
             h, z = result.layers[result.layer[k]]
             values = (h, z, *result.positions[k], *corners[j][:6], float(r["saturated"]),
                       r.get("spectral_radius", np.nan), r.get("gain_margin", np.nan),
                       r.get("delay_margin_samples", np.nan))
-            f.write(",".join(f"{v:.10g}" for v in values) + "\n")
+            f.write(",".join([f"{v:.10g}" for v in values]
+                             + [csv_text(r.get("failure", ""))]) + "\n")
     return path
 
 
 def _write_nonlinear(path, result, rows):
-    from c4drake.io import atomic_path
+    from c4drake.io import atomic_path, csv_text
 
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write("h,z_layer,x,y,z,spectral_radius,linear,nonlinear,duration_s,initial_error_m,"
-                "final_peak_error_m\n")
+                "final_peak_error_m,message\n")
         for k, verdict, check in rows:
             h, z = result.layers[result.layer[k]]
             f.write(",".join([f"{h:g}", f"{z:g}", *(f"{v:.10g}" for v in result.positions[k]),
                               f"{result.spectral_radius[k]:.10g}", verdict, check.verdict,
                               f"{check.duration:g}", f"{check.initial_error:.6g}",
-                              f"{check.final_peak_error:.6g}"]) + "\n")
+                              f"{check.final_peak_error:.6g}",
+                              csv_text(check.message)]) + "\n")
     return path

@@ -73,16 +73,24 @@ def _run(args, folder) -> int:
         from c4drake.plots.comparison import plot_comparison
 
         files.append(plot_comparison(study, folder.staging / "comparison.png"))
+    causes = study.failure_counts()
     summary = {"cases": len(study.rows), "wall_time_s": round(wall, 1),
                "max_error_m": args.max_error,
+               "failed_cases": sum(causes.values()), "failure_causes": causes,
                "rows": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                          for k, v in row.items()} for row in study.rows],
                "files": [Path(f).name for f in files] + ["summary.json"]}
     (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     for row in study.rows:
-        e = row["peak_error_tracking"]
+        e, whole = row["peak_error_tracking"], row["peak_error"]
+        figure = (f"peak {e * 1e3:.4g} mm after the ramp-in" if math.isfinite(e) else
+                  f"peak {whole * 1e3:.4g} mm over the run (it ends inside the ramp-in)"
+                  if row["status"] in ("ok", "slack") else
+                  f"peak {whole * 1e3:.4g} mm over the run" if math.isfinite(whole) else "")
         print(f"{row['controller']:>16} {row['plant']:>8} {row['path']:>26}: {row['status']:>8}"
-              f"  peak {e * 1e3 if math.isfinite(e) else float('nan'):.4g} mm")
-    print(f"  {len(study.rows)} cases in {wall:.1f} s; wrote {args.out}/ "
+              f"  {figure}" + (f"  {row['message']}" if row["status"] == "failed" else ""))
+    failed = (f"; {summary['failed_cases']} failed ("
+              + ", ".join(f"{kind} {n}" for kind, n in causes.items()) + ")" if causes else "")
+    print(f"  {len(study.rows)} cases in {wall:.1f} s{failed}; wrote {args.out}/ "
           f"({', '.join(summary['files'])})")
     return 0

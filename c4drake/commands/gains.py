@@ -11,6 +11,8 @@ from c4drake.errors import InputError
 
 #: ω_n (rad/s) up to which the largest stable ω_n is searched (`largest_stable_omega_n`).
 LIMIT_SEARCH_MAX = 1.0e5
+#: The failed points whose cause is printed (all are in sweep.csv and summary.json).
+SHOWN_FAILURES = 5
 
 HELP = ("Sweep ω_n and ζ over a grid of workspace points: closed-loop poles, damping ratios, "
         "stability margin and the largest stable ω_n (sweep.csv, summary.json, pole map and "
@@ -81,26 +83,31 @@ def _run(args, out) -> int:
     centre, radius = _layer(scenario)
     positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
     with executors.chosen_executor(args.dask, args.workers) as executor:
-        try:
-            sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
-                                  period=args.period, omega_max=LIMIT_SEARCH_MAX)
-        except an.SaturatedPoint as error:
-            raise InputError(f"--grid/--z: a point of the grid cannot be linearised: "
-                             f"{error}") from None
+        sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
+                              period=args.period, omega_max=LIMIT_SEARCH_MAX)
+    held = ~sweep.failed
+    if not held.any():
+        raise InputError(f"--grid/--z: no point of the grid can be linearised ({len(positions)} "
+                         f"of {len(positions)} failed), e.g. at "
+                         f"{np.round(positions[0], 3).tolist()} m: {sweep.failures[0]}")
     files = [sweep.write_csv(out / "sweep.csv")]
     summary = {"scenario": str(args.scenario), "plant": scenario.plant.model,
                "period": sweep.period, "omega_n": sweep.omega_n.tolist(),
                "zeta": sweep.zeta.tolist(), "positions": sweep.positions.tolist(),
-               "stable_fraction": sweep.stable.mean(axis=0).tolist(),
-               "largest_stable_omega_n": [[None if np.isinf(v) else float(v) for v in row]
-                                          for row in sweep.largest_stable_omega_n]}
+               "stable_fraction": sweep.stable[held].mean(axis=0).tolist(),
+               "largest_stable_omega_n": [[float(v) if np.isfinite(v) else None for v in row]
+                                          for row in sweep.largest_stable_omega_n],
+               "failed_points": int(sweep.failed.sum()),
+               "failure_causes": sweep.failure_counts(),
+               "failures": [{"position": p.tolist(), "cause": cause}
+                            for p, cause in zip(positions, sweep.failures) if cause]}
     notes = []
     if not args.no_plots:
         from c4drake.plots import analysis as plots
 
         for i, omega in enumerate(sweep.omega_n):
             files.append(plots.plot_pole_map(sweep, out / f"poles_wn{omega:g}.png", i))
-        if np.all(np.isinf(sweep.largest_stable_omega_n)):
+        if np.all(np.isinf(sweep.largest_stable_omega_n[held])):
             notes.append("largest_stable_omega_n.png not written: every point is stable up to "
                          f"the search limit ω_n = {LIMIT_SEARCH_MAX:g} rad/s for every ζ (no "
                          "limit to plot)")
@@ -109,7 +116,7 @@ def _run(args, out) -> int:
         omega = np.logspace(-1, np.log10(np.pi / sweep.period) if sweep.discrete else 4, 200)
         responses = {}
         for value in sweep.omega_n:
-            system = an.linearize_closed_loop(scenario, positions[0],
+            system = an.linearize_closed_loop(scenario, positions[held][0],
                                               an.gains_for(scenario, value, sweep.zeta[0]),
                                               sweep.period)
             responses[f"ω_n = {value:g}"] = an.frequency_response(system, omega)
@@ -117,16 +124,25 @@ def _run(args, out) -> int:
                                                    out / "disturbance_response.png"))
     files.append(write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n"))
     sampling = f"Δt = {sweep.period:g} s" if sweep.discrete else "continuous control"
+    failed = summary["failed_points"]
     print(f"{args.scenario}: {scenario.plant.model} plant, {sampling}, "
-          f"{len(positions)} points × {len(sweep.omega_n)} ω_n × {len(sweep.zeta)} ζ")
+          f"{len(positions)} points × {len(sweep.omega_n)} ω_n × {len(sweep.zeta)} ζ"
+          + (f"; {failed} points failed (" + ", ".join(
+              f"{kind} {n}" for kind, n in summary["failure_causes"].items()) + ")"
+             if failed else ""))
+    for failure in summary["failures"][:SHOWN_FAILURES]:
+        print(f"  point {np.round(failure['position'], 3).tolist()} m failed: "
+              f"{failure['cause']}")
+    if failed > SHOWN_FAILURES:
+        print(f"  … and {failed - SHOWN_FAILURES} more (sweep.csv, column failure)")
     worst = ("worst spectral radius max |z| (stable < 1)" if sweep.discrete
              else "worst largest real part max Re s (stable < 0)")
     for j, zeta in enumerate(sweep.zeta):
         for i, omega in enumerate(sweep.omega_n):
             print(f"  ζ = {zeta:g}, ω_n = {omega:g} rad/s: stable at "
-                  f"{int(sweep.stable[:, i, j].sum())} of {len(positions)} points, "
-                  f"{worst} {sweep.margin[:, i, j].max():.4g}")
-        largest = sweep.largest_stable_omega_n[:, j]
+                  f"{int(sweep.stable[:, i, j].sum())} of {int(held.sum())} points, "
+                  f"{worst} {sweep.margin[held, i, j].max():.4g}")
+        largest = sweep.largest_stable_omega_n[held, j]
         if np.all(np.isinf(largest)):
             print(f"  ζ = {zeta:g}: stable up to the search limit ω_n = {LIMIT_SEARCH_MAX:g} "
                   "rad/s at every point")

@@ -16,6 +16,8 @@ HELP = ("Monte-Carlo of the closed loop under model error: the plant's end-effec
         "(runs.csv, summary.json, histogram.png). Runs on a process pool, or on Dask.")
 
 FILES = ("runs.csv", "histogram.png")
+#: The failed runs whose cause is printed (all are in runs.csv).
+SHOWN_FAILURES = 5
 
 
 def add_arguments(parser):
@@ -85,10 +87,18 @@ def _run(args, out, folder) -> int:
                    wall_time_s=round(wall, 1),
                    files=[Path(f).name for f in files] + ["summary.json"])
     (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    e = summary["peak_error_tracking"]
+    e, failed = summary["peak_error_tracking"], summary["failed_runs"]
+    ended = summary["runs"] - failed
+    figures = (f"peak tracking error over the {ended} that ended: median {e['p50']:.3g} m, "
+               f"95th percentile {e['p95']:.3g} m, max {e['max']:.3g} m" if ended
+               else "no run ended")
+    causes = ", ".join(f"{kind} {n}" for kind, n in summary["failure_causes"].items())
     print(f"{args.scenario}: {summary['runs']} runs of {summary['duration_s']:g} s in "
-          f"{wall:.1f} s; peak tracking error median {e.get('p50', float('nan')):.3g} m, 95th "
-          f"percentile {e.get('p95', float('nan')):.3g} m, max {e['max']:.3g} m; "
-          f"{summary['failed_runs']} runs failed")
+          f"{wall:.1f} s; {figures}; {failed} failed" + (f" ({causes})" if failed else ""))
+    failures = [(k, r["failure"]) for k, r in enumerate(study.results) if r["failure"]]
+    for k, cause in failures[:SHOWN_FAILURES]:
+        print(f"  run {k} failed: {cause}")
+    if len(failures) > SHOWN_FAILURES:
+        print(f"  … and {len(failures) - SHOWN_FAILURES} more (runs.csv, column failure)")
     print(f"  wrote {out}/ ({', '.join(summary['files'])})")
     return 0

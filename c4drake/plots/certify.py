@@ -14,8 +14,9 @@ MAPS = (("spectral_radius", "spectral_radius", "spectral radius max |z| (stable 
 
 def plot_certification_map(certification, path, column, label):
     """One panel per layer: the points coloured by `column`; unstable points ringed red,
-    points not linearised (saturated) as grey crosses, values beyond the search drawn at the
-    largest finite one (said in the title)."""
+    points not linearised (saturated) as grey crosses, those whose certification failed as
+    red crosses, values beyond the search drawn at the largest finite one (said in the
+    title)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,7 +25,7 @@ def plot_certification_map(certification, path, column, label):
     layers = certification.layers
     fig, axes = plt.subplots(1, len(layers), figsize=(4.6 * len(layers), 4.2), squeeze=False)
     values = np.asarray(getattr(certification, column), dtype=float)
-    held = ~certification.saturated
+    held = certification.held
     finite = held & np.isfinite(values)
     beyond = int((held & ~np.isfinite(values)).sum())
     top = values[finite].max() if finite.any() else 1.0
@@ -39,15 +40,18 @@ def plot_certification_map(certification, path, column, label):
         bad = at & held & ~certification.stable
         ax.scatter(p[bad, 0], p[bad, 1], facecolors="none", edgecolors="r", s=90, lw=1.2,
                    label="unstable" if bad.any() else None)
-        gone = at & ~held
+        gone = at & certification.saturated
         ax.scatter(p[gone, 0], p[gone, 1], marker="x", c="0.5",
                    label="not linearised" if gone.any() else None)
+        failed = at & certification.failed
+        ax.scatter(p[failed, 0], p[failed, 1], marker="x", c="r",
+                   label="failed" if failed.any() else None)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"h = {h:g} m, z = {z:g} m: {int((at & certification.stable).sum())} of "
                      f"{int(at.sum())} stable", fontsize=9)
-        if bad.any() or gone.any():
+        if bad.any() or gone.any() or failed.any():
             ax.legend(fontsize=7, loc="upper right")
         fig.colorbar(sc, ax=ax, shrink=0.8)
     title = (f"{label}: {certification.controller}, {certification.plant} plant, "

@@ -32,7 +32,8 @@ from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.feasibility import shared_lp
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
-from c4drake.studies.executors import default_executor
+from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
+                                       recorded)
 from c4drake.studies.linearization import OperatingPoint
 from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
 
@@ -272,8 +273,9 @@ class Certification:
     """Per point of every layer: `layer` (index into `layers`, (h, z) m), `positions` (N, 3),
     `saturated`, `spectral_radius`, `gain_margin` (inf: ≥ `GAIN_SEARCH_MAX`),
     `gain_margin_lower`, `delay_margin_samples` (inf: any delay), `delay_checked` (1 confirmed
-    on the delay line, 0 not, −1 not checked); `period` (s); `controller` (`controller.kind`);
-    `min_margin`: the tension margin (N) every point has at least."""
+    on the delay line, 0 not, −1 not checked), `failures` (why the point's certification
+    raised, `executors.Failed.cause`; "" where it did not); `period` (s); `controller`
+    (`controller.kind`); `min_margin`: the tension margin (N) every point has at least."""
 
     controller: str
     plant: str
@@ -292,20 +294,35 @@ class Certification:
     #: LQR's gains (None for computed torque).
     scenarios: list = dataclasses.field(default_factory=list)
     schedules: list = dataclasses.field(default_factory=list)
+    failures: list = dataclasses.field(default_factory=list)
+
+    @property
+    def failed(self) -> np.ndarray:
+        """The points whose certification raised (`failures`)."""
+        return np.array([bool(c) for c in self.failures] if self.failures
+                        else np.zeros(len(self.positions), dtype=bool))
+
+    @property
+    def held(self) -> np.ndarray:
+        """The points linearised: neither saturated nor failed."""
+        return ~self.saturated & ~self.failed
 
     @property
     def stable(self) -> np.ndarray:
-        return ~self.saturated & (self.spectral_radius < 1.0 - STABLE_TOL)
+        return self.held & (self.spectral_radius < 1.0 - STABLE_TOL)
 
     def summary(self) -> dict:
-        """Worst figures over the certified (unsaturated) points, per layer and overall."""
+        """Worst figures over the certified (linearised) points, per layer and overall; the
+        points whose certification failed, counted by cause."""
         def worst(mask):
-            held = mask & ~self.saturated
+            held = mask & self.held
+            counts = {"points": int(mask.sum()), "certified_points": int(held.sum()),
+                      "failed_points": int((mask & self.failed).sum())}
             if not held.any():
-                return {"points": int(mask.sum()), "certified_points": 0}
+                return counts
             delay = float(self.delay_margin_samples[held].min())
             gain = float(self.gain_margin[held].min())
-            return {"points": int(mask.sum()), "certified_points": int(held.sum()),
+            return {**counts,
                     "stable_points": int((self.stable & held).sum()),
                     "all_stable": bool(self.stable[held].all()),
                     "worst_spectral_radius": float(self.spectral_radius[held].max()),
@@ -318,14 +335,16 @@ class Certification:
         return {"controller": self.controller, "plant": self.plant, "period": self.period,
                 "min_tension_margin": self.min_margin, "gain_search_max": GAIN_SEARCH_MAX,
                 "layers": rows,
-                "overall": worst(np.ones_like(self.saturated))}
+                "overall": worst(np.ones_like(self.saturated)),
+                "failure_causes": failure_counts(cause_kind(c) for c in self.failures)}
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path
+        from c4drake.io import atomic_path, csv_text
 
         columns = ("h", "z_layer", "x", "y", "z", "saturated", "spectral_radius",
                    "gain_margin", "gain_margin_lower", "delay_margin_samples",
-                   "delay_margin_s", "delay_checked")
+                   "delay_margin_s", "delay_checked", "failure")
+        failures = self.failures or [""] * len(self.positions)
         with atomic_path(path) as tmp, open(tmp, "w") as f:
             f.write(",".join(columns) + "\n")
             for k, p in enumerate(self.positions):
@@ -334,14 +353,22 @@ class Certification:
                 row = (h, z, *p, int(self.saturated[k]), self.spectral_radius[k],
                        self.gain_margin[k], self.gain_margin_lower[k], d, d * self.period,
                        int(self.delay_checked[k]))
-                f.write(",".join(f"{v:.10g}" for v in row) + "\n")
+                f.write(",".join([f"{v:.10g}" for v in row] + [csv_text(failures[k])])
+                        + "\n")
         return path
 
 
+def failed_point(failure: Failed) -> dict:
+    """The verdict of a point whose certification raised (`failure`): none, its cause."""
+    return {"saturated": False, "failure": failure.cause}
+
+
 def _results(futures, progress):
+    """The futures' verdicts as they finish (`failed_point` for a task that raised)."""
     results = []
     for k, future in enumerate(futures):
-        results.append(future.result())
+        result = future.result()
+        results.append(failed_point(result) if isinstance(result, Failed) else result)
         if progress is not None:
             progress(k + 1, len(futures))
     return results
@@ -356,7 +383,9 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
 
     The scheduled LQR gets its gains designed per layer (`design_schedule` on the layer's
     geometry at its z). Points run on `executor` (any `concurrent.futures.Executor`; default a
-    `RecyclingProcessPool` over the cores), `progress(done, total)` called as they finish."""
+    `RecyclingProcessPool` over the cores), `progress(done, total)` called as they finish. A
+    point whose certification raises is recorded with its cause (`Certification.failures`)
+    and the others go on."""
     scenario.validate()
     period = scenario.controller.period
     if not period > 0.0:
@@ -386,7 +415,8 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
     own = executor is None
     executor = default_executor(min(len(tasks), os.cpu_count() or 1)) if own else executor
     try:
-        results = _results([executor.submit(certify_point, *task) for task in tasks], progress)
+        results = _results([executor.submit(recorded, certify_point, *task) for task in tasks],
+                           progress)
     finally:
         if own:
             executor.shutdown()
@@ -401,7 +431,7 @@ def certify(scenario: Scenario, layers=None, points_per_layer=50, executor=None,
         column("spectral_radius", np.nan), column("gain_margin", 0.0),
         column("gain_margin_lower", 0.0), column("delay_margin_samples", 0.0),
         np.array([{True: 1, False: 0, None: -1}[r.get("delay_checked")] for r in results]),
-        scenarios, schedules)
+        scenarios, schedules, [r.get("failure", "") for r in results])
 
 
 @dataclasses.dataclass
@@ -487,7 +517,7 @@ def nonlinear_check(scenario: Scenario, position, duration=2.0, perturbation=1e-
 def least_stable(certification: Certification, count: int) -> list:
     """The `count` certified points of largest spectral radius (the least stable, or the most
     unstable), spread over the layers: first the worst of each layer, then the next worst."""
-    held = np.flatnonzero(~certification.saturated)
+    held = np.flatnonzero(certification.held)
     order = held[np.argsort(-certification.spectral_radius[held], kind="stable")]
     chosen, layers = [], set()
     for k in order:                       # first the worst of each layer, then the next worst
@@ -501,16 +531,20 @@ def least_stable(certification: Certification, count: int) -> list:
 def nonlinear_agreement(certification: Certification, count=5, duration=2.0, executor=None):
     """`nonlinear_check` at the `count` `least_stable` points: [(index, linear verdict
     "stable"/"unstable", NonlinearCheck)], and whether every nonlinear verdict agrees
-    (stable ↔ "settles", unstable ↔ "diverges")."""
+    (stable ↔ "settles", unstable ↔ "diverges"). A check that raises has the verdict "failed"
+    and its cause as its message (and does not agree)."""
     chosen = least_stable(certification, count)
     own = executor is None
     executor = default_executor(min(len(chosen), os.cpu_count() or 1)) if own else executor
     try:
         futures = [executor.submit(
-            nonlinear_check, certification.scenarios[certification.layer[k]],
+            recorded, nonlinear_check, certification.scenarios[certification.layer[k]],
             certification.positions[k], duration, 1e-3, 0.2,
             certification.schedules[certification.layer[k]]) for k in chosen]
         checks = [f.result() for f in futures]
+        checks = [NonlinearCheck(certification.positions[k], float(duration), np.nan, np.nan,
+                                 "failed", check.cause) if isinstance(check, Failed) else check
+                  for k, check in zip(chosen, checks)]
     finally:
         if own:
             executor.shutdown()
@@ -560,8 +594,8 @@ def certify_model_error(certification: Certification, count=5, spread=None, exec
     (`c4drake.studies.monte_carlo.perturbed`), the plant linearised at its own rest at the point
     (the offset of the equilibrium that the model error makes is left out; computed torque's
     and the LQR's loops are linearised at the drawn loop's own equilibrium, which may not
-    exist: then `no_equilibrium`). Returns [(point index, corner index, `certify_point`
-    result)], the corners."""
+    exist: then `no_equilibrium`; a case that raises otherwise: `failed_point`). Returns
+    [(point index, corner index, `certify_point` result)], the corners."""
     from c4drake.studies.monte_carlo import perturbed
 
     chosen = least_stable(certification, count)
@@ -575,9 +609,9 @@ def certify_model_error(certification: Certification, count=5, spread=None, exec
     own = executor is None
     executor = default_executor(min(len(tasks), os.cpu_count() or 1)) if own else executor
     try:
-        results = _results([executor.submit(_certify_drawn, drawn, certification.positions[k],
-                                            schedule) for k, _, drawn, schedule in tasks],
-                           progress)
+        results = _results([executor.submit(recorded, _certify_drawn, drawn,
+                                            certification.positions[k], schedule)
+                            for k, _, drawn, schedule in tasks], progress)
     finally:
         if own:
             executor.shutdown()
@@ -585,17 +619,21 @@ def certify_model_error(certification: Certification, count=5, spread=None, exec
 
 
 def model_error_summary(rows, period) -> dict:
-    """The worst figures of `certify_model_error`'s rows."""
-    held = [r for _, _, r in rows if not r["saturated"]]
-    missing = sum(bool(r.get("no_equilibrium")) for _, _, r in rows)
+    """The worst figures of `certify_model_error`'s rows; the cases that failed, counted by
+    cause."""
+    failures = [r["failure"] for _, _, r in rows if r.get("failure")]
+    held = [r for _, _, r in rows if not r["saturated"] and not r.get("failure")]
+    counts = {"points": len({k for k, _, _ in rows}), "cases": len(rows),
+              "certified": len(held),
+              "no_equilibrium": sum(bool(r.get("no_equilibrium")) for _, _, r in rows),
+              "failed": len(failures),
+              "failure_causes": failure_counts(cause_kind(c) for c in failures)}
     if not held:
-        return {"points": len({k for k, _, _ in rows}), "cases": len(rows), "certified": 0,
-                "no_equilibrium": missing}
+        return counts
     rho = max(r["spectral_radius"] for r in held)
     gain = min(r["gain_margin"] for r in held)
     delay = min(r["delay_margin_samples"] for r in held)
-    return {"points": len({k for k, _, _ in rows}), "cases": len(rows), "certified": len(held),
-            "no_equilibrium": missing, "stable": sum(r["spectral_radius"] < 1.0 - STABLE_TOL for r in held),
+    return {**counts, "stable": sum(r["spectral_radius"] < 1.0 - STABLE_TOL for r in held),
             "worst_spectral_radius": float(rho),
             "worst_gain_margin": None if np.isinf(gain) else float(gain),
             "worst_delay_margin_samples": None if np.isinf(delay) else int(delay),

@@ -57,8 +57,11 @@ SAGGING_ALLOCATION = ("computed_torque",)
 PATHS = ("realistic_wall.yaml", "realistic_circle_z3.yaml", "realistic_circle_z18.yaml",
          "realistic_circle_z33.yaml")
 
-#: The columns of a row (`run_case`), after the case's controller, plant and path.
-COLUMNS = ("status", "t_end", "peak_error_tracking", "rms_error_tracking", "peak_error",
+#: The columns of a row (`run_case`), after the case's controller, plant and path. `status`:
+#: "ok", "slack" (a cable went slack), "diverged" (stopped at `max_error`) or "failed" (the
+#: integrator stopped, or the case raised); `failure`: why a failed case failed (the stop
+#: event's kind, "integrator_failure", or the exception's type; its `message` says more).
+COLUMNS = ("status", "failure", "t_end", "peak_error_tracking", "rms_error_tracking", "peak_error",
            "min_applied_tension", "max_applied_tension", "peak_motor_torque",
            "peak_motor_power", "peak_braking_power", "peak_total_power", "wall_time",
            "message")
@@ -113,12 +116,22 @@ def run_case(path, controller: str, plant: str, duration=None, max_error=0.1) ->
     status = ("diverged" if "diverged" in kinds else "failed" if result.partial
               else "slack" if result.slack_events else "ok")
     row = {"controller": controller, "plant": plant, "path": Path(path).stem, "status": status,
+           "failure": result.events[-1].kind if status == "failed" else "",
            "t_end": float(result.t[-1]) if len(result.t) else 0.0,
            "wall_time": time.perf_counter() - start, "message": result.message}
     for key in COLUMNS:
         if key not in row:
             value = summary.get(key)
             row[key] = np.nan if value is None else float(value)
+    return row
+
+
+def failed_case(path, controller: str, plant: str, failure) -> dict:
+    """The row of a case that raised (`failure`, an `executors.Failed`): no figures, its
+    cause as the message."""
+    row = {key: np.nan for key in COLUMNS}
+    row.update(controller=controller, plant=plant, path=Path(path).stem, status="failed",
+               failure=failure.kind, message=failure.cause)
     return row
 
 
@@ -129,16 +142,21 @@ class Comparison:
     rows: list
     wall_time: float
 
+    def failure_counts(self) -> dict:
+        """The failed cases counted by cause (`failure`)."""
+        from c4drake.studies.executors import failure_counts
+
+        return failure_counts(row["failure"] for row in self.rows)
+
     def write_csv(self, path):
-        from c4drake.io import atomic_path
+        from c4drake.io import atomic_path, csv_text
 
         keys = ("controller", "plant", "path") + COLUMNS
         with atomic_path(path) as tmp, open(tmp, "w") as f:
             f.write(",".join(keys) + "\n")
             for row in self.rows:
                 cells = [f"{row[k]:.6g}" if isinstance(row[k], float) else
-                         '"' + str(row[k]).replace('"', "'") + '"' if k == "message"
-                         else str(row[k]) for k in keys]
+                         csv_text(row[k]) if k == "message" else str(row[k]) for k in keys]
                 f.write(",".join(cells) + "\n")
         return path
 
@@ -148,24 +166,27 @@ def compare(controllers=tuple(CONTROLLERS), plants=tuple(PLANTS), paths=None, du
     """Every case of `controllers` × `plants` × `paths` (scenario files; default the shipped
     `PATHS`), each `duration` s (default the file's), stopped where the error exceeds
     `max_error` m, on `executor` (default a `RecyclingProcessPool` over the cores);
-    `progress(done, total)`."""
-    from c4drake.studies.executors import default_executor
+    `progress(done, total)`. Every case's scenario is loaded first (a bad one: InputError
+    before any run); a case that raises is a row with its cause (`failed_case`) and the others
+    go on."""
+    from c4drake.studies.executors import Failed, default_executor, recorded
 
     if paths is None:
         folder = Path(__file__).resolve().parents[2] / "diagrams"
         paths = [folder / name for name in PATHS]
     cases = [(str(p), c, q) for p in paths for q in plants for c in controllers]
-    for controller in controllers:
-        for plant in plants:
-            case_scenario(cases[0][0], controller, plant, duration)   # a bad case fails here
+    for case in cases:
+        case_scenario(*case, duration)                                # a bad case fails here
     own = executor is None
     executor = default_executor() if own else executor
     start = time.perf_counter()
     try:
-        futures = [executor.submit(run_case, *case, duration, max_error) for case in cases]
+        futures = [executor.submit(recorded, run_case, *case, duration, max_error)
+                   for case in cases]
         rows = []
-        for k, future in enumerate(futures):
-            rows.append(future.result())
+        for k, (case, future) in enumerate(zip(cases, futures)):
+            row = future.result()
+            rows.append(failed_case(*case, row) if isinstance(row, Failed) else row)
             if progress is not None:
                 progress(k + 1, len(cases))
     finally:

@@ -1,10 +1,14 @@
 """Executors for studies that run on many cores: a process pool of spawned workers that
-recycles them by batches (pydrake leaks every Python system built, so long studies must)."""
+recycles them by batches (pydrake leaks every Python system built, so long studies must), and
+the tasks' failures recorded as results (`recorded`): a study does not die with its first
+failed run."""
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import contextlib
+import dataclasses
 import multiprocessing
 import os
 
@@ -85,3 +89,42 @@ def chosen_executor(dask=None, workers=None):
             executor.shutdown()
     else:
         yield None
+
+
+@dataclasses.dataclass(frozen=True)
+class Failed:
+    """What a task that raised gives back (`recorded`): `kind`, the exception's type name, and
+    `cause`, "Kind: the first line of its message"."""
+
+    kind: str
+    cause: str
+
+
+def failed(error: BaseException) -> Failed:
+    """The `Failed` record of `error`."""
+    kind = type(error).__name__
+    lines = str(error).strip().splitlines()
+    return Failed(kind, f"{kind}: {lines[0]}" if lines else kind)
+
+
+def recorded(task, *args):
+    """`task(*args)` (runs in a worker), or its `Failed` record if it raises: a failed run, point
+    or case is a result of its study and the others go on. A user's mistake (`InputError`: the
+    studies check the scenario before any task starts) and an interruption
+    (KeyboardInterrupt, not an `Exception`) still stop the study."""
+    try:
+        return task(*args)
+    except InputError:
+        raise
+    except Exception as error:
+        return failed(error)
+
+
+def cause_kind(cause: str) -> str:
+    """The kind of a `Failed.cause` (the exception's type, before the first colon)."""
+    return cause.split(":", 1)[0]
+
+
+def failure_counts(kinds) -> dict:
+    """{kind: how many} of the non-empty `kinds` (a study's failures by cause), most first."""
+    return dict(collections.Counter(k for k in kinds if k).most_common())

@@ -11,7 +11,8 @@ import numpy as np
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
-from c4drake.studies.executors import default_executor
+from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
+                                       recorded)
 from c4drake.studies.linearization import (OperatingPoint, damping_ratios, is_stable,
                                            stability_margin)
 from c4drake.validation import vector3
@@ -108,6 +109,9 @@ class GainSweep:
     `stable` (P, W, Z), `min_damping_ratio` (P, W, Z) (of s = ln z / Δt when discrete),
     `largest_stable_omega_n` (P, Z) (rad/s; see `largest_stable_omega_n`). At a point where
     the allocation is non-smooth, the poles of its worst smooth piece (`worst_poles`).
+    `failures` (P): why a point's analysis raised (`executors.Failed.cause`, e.g. a point the
+    allocation cannot hold), "" where it did not; a failed point's figures are NaN and it is
+    not stable.
     """
 
     positions: np.ndarray
@@ -119,6 +123,17 @@ class GainSweep:
     stable: np.ndarray
     min_damping_ratio: np.ndarray
     largest_stable_omega_n: np.ndarray
+    failures: list = dataclasses.field(default_factory=list)
+
+    @property
+    def failed(self) -> np.ndarray:
+        """The points whose analysis raised (`failures`)."""
+        return np.array([bool(c) for c in self.failures] if self.failures
+                        else np.zeros(len(self.positions), dtype=bool))
+
+    def failure_counts(self) -> dict:
+        """The failed points counted by cause (the exception's type)."""
+        return failure_counts(cause_kind(c) for c in self.failures)
 
     @property
     def discrete(self) -> bool:
@@ -131,7 +146,8 @@ class GainSweep:
 
     def rows(self):
         """One dict per (point, ω_n, ζ), for the CSV (the margin's column named by
-        `margin_name`)."""
+        `margin_name`; `failure` last)."""
+        failures = self.failures or [""] * len(self.positions)
         for k, p in enumerate(self.positions):
             for i, omega_n in enumerate(self.omega_n):
                 for j, zeta in enumerate(self.zeta):
@@ -139,17 +155,19 @@ class GainSweep:
                            "period": self.period, self.margin_name: self.margin[k, i, j],
                            "stable": int(self.stable[k, i, j]),
                            "min_damping_ratio": self.min_damping_ratio[k, i, j],
-                           "largest_stable_omega_n": self.largest_stable_omega_n[k, j]}
+                           "largest_stable_omega_n": self.largest_stable_omega_n[k, j],
+                           "failure": failures[k]}
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path
+        from c4drake.io import atomic_path, csv_text
 
         rows = list(self.rows())
         columns = list(rows[0])
         with atomic_path(path) as tmp, open(tmp, "w") as f:
             f.write(",".join(columns) + "\n")
             for row in rows:
-                f.write(",".join(f"{row[c]:.10g}" for c in columns) + "\n")
+                f.write(",".join(csv_text(row[c]) if c == "failure" else f"{row[c]:.10g}"
+                                 for c in columns) + "\n")
         return path
 
 
@@ -160,7 +178,9 @@ def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, execu
     One task per workspace point (its operating point is linearised once and serves every
     ω_n, ζ); tasks run on `executor`, any `concurrent.futures.Executor` — default a process pool
     over the machine's cores, or e.g. `dask.distributed.Client(...).get_executor()` for a
-    cluster. `period` defaults to the scenario's `controller.period` (0: continuous).
+    cluster. `period` defaults to the scenario's `controller.period` (0: continuous). A point
+    whose analysis raises (e.g. `SaturatedPoint`: the allocation cannot hold the end-effector
+    there) is recorded with its cause (`GainSweep.failures`) and the others go on.
     """
     scenario.validate()
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
@@ -181,17 +201,24 @@ def gain_sweep(scenario: Scenario, positions, omega_n_values, zeta_values, execu
     own = executor is None
     executor = default_executor(min(len(positions), os.cpu_count() or 1)) if own else executor
     try:
-        futures = [executor.submit(_sweep_point, portable, p, omegas, zetas, period, omega_max,
-                                   rtol) for p in positions]
+        futures = [executor.submit(recorded, _sweep_point, portable, p, omegas, zetas, period,
+                                   omega_max, rtol) for p in positions]
         results = [f.result() for f in futures]
     finally:
         if own:
             executor.shutdown()
-    poles, margin, min_damping, largest = (np.stack(r) for r in zip(*results))
+    done = [r for r in results if not isinstance(r, Failed)]
+    n = done[0][0].shape[-1] if done else 0
+    W, Z = len(omegas), len(zetas)
+    nothing = (np.full((W, Z, n), np.nan + 0j), np.full((W, Z), np.nan),
+               np.full((W, Z), np.nan), np.full(Z, np.nan))
+    poles, margin, min_damping, largest = (
+        np.stack(r) for r in zip(*(nothing if isinstance(r, Failed) else r for r in results)))
     discrete = period > 0.0
-    stable = np.vectorize(lambda m: is_stable(m, discrete))(margin).astype(bool)
+    with np.errstate(invalid="ignore"):                   # a failed point's NaN: not stable
+        stable = np.vectorize(lambda m: is_stable(m, discrete))(margin).astype(bool)
     return GainSweep(positions, omegas, zetas, period, poles, margin, stable, min_damping,
-                     largest)
+                     largest, [r.cause if isinstance(r, Failed) else "" for r in results])
 
 
 def workspace_grid(center, radius, num_radii=3, num_angles=8, heights=None) -> np.ndarray:

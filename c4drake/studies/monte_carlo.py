@@ -8,6 +8,9 @@ mass, inertia, CG, EA, reel inertia) and draws the plant's, independently and un
 read with a Gaussian length noise of `encoder_noise` (m) and the run's own seed. The rope's weight
 and the geometry stay exact. The draws come from one seeded generator, so a study is
 reproducible run for run.
+
+A run that raises (e.g. a drawn plant whose loop cannot be built) or stops early is a result:
+recorded with its cause, counted in the summary, and the others go on.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
-from c4drake.studies.executors import default_executor
+from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 from c4drake.validation import finite_number
 
 #: The draws' columns.
@@ -90,7 +93,8 @@ def perturbed(scenario: Scenario, draw, seed: int = 0) -> Scenario:
 def run_drawn(scenario: Scenario, simulator_yaml: str, draw, seed: int) -> dict:
     """One nonlinear run (runs in a worker; `scenario` without its `SimulatorConfig`, which does
     not pickle, given as `simulator_yaml`): its peak tracking error after the ramp-in, peak
-    error, applied tension range, whether it ended early."""
+    error, applied tension range, whether it ended early and why (`failure`, the cause; `kind`,
+    the stop event's: "integrator_failure" or "interrupted"; both "" for a run to its end)."""
     from pydrake.common.yaml import yaml_load_typed
     from pydrake.systems.analysis import SimulatorConfig
 
@@ -104,12 +108,22 @@ def run_drawn(scenario: Scenario, simulator_yaml: str, draw, seed: int) -> dict:
             "peak_error": summary.get("peak_error", np.inf),
             "min_tension": float(result.applied_tensions.min()) if len(result.t) else np.nan,
             "max_tension": float(result.applied_tensions.max()) if len(result.t) else np.nan,
-            "partial": bool(result.partial)}
+            "partial": bool(result.partial),
+            "failure": result.message if result.partial else "",
+            "kind": result.events[-1].kind if result.partial and result.events else ""}
+
+
+def failed_run(failure: Failed) -> dict:
+    """The results of a run that raised (`failure`): no figures, its cause."""
+    return {"peak_error_tracking": np.nan, "peak_error": np.nan, "min_tension": np.nan,
+            "max_tension": np.nan, "partial": True, "failure": failure.cause,
+            "kind": failure.kind}
 
 
 @dataclasses.dataclass
 class MonteCarlo:
-    """The draws (runs, 7), each run's results, the wall time (s) and the seed."""
+    """The draws (runs, 7), each run's results (`run_drawn`; `failed_run` for one that
+    raised), the wall time (s) and the seed."""
 
     draws: np.ndarray
     results: list
@@ -117,36 +131,50 @@ class MonteCarlo:
     seed: int
 
     def peak_errors(self) -> np.ndarray:
+        """Each run's peak tracking error (m): inf for a run that stopped early, NaN for one
+        that raised."""
         return np.array([r["peak_error_tracking"] for r in self.results])
 
+    def failed(self) -> np.ndarray:
+        """Whether each run failed: it raised or stopped before its end (its `failure`)."""
+        return np.array([bool(r["failure"]) for r in self.results])
+
     def summary(self) -> dict:
-        e = self.peak_errors()
-        finite = e[np.isfinite(e)]
-        stats = {f"p{q}": float(np.percentile(finite, q)) for q in (50, 90, 95, 99)} \
-            if finite.size else {}
+        """The peak tracking error's percentiles and maximum over the runs that ended (None
+        without one), the applied tensions' range over every run that has samples, and the
+        failed runs, counted by cause (`kind`: the exception's type or the stop event's)."""
+        e = self.peak_errors()[~self.failed()]
+        stats = {f"p{q}": float(np.percentile(e, q)) for q in (50, 90, 95, 99)} if e.size else {}
+        high = [r["max_tension"] for r in self.results if np.isfinite(r["max_tension"])]
+        low = [r["min_tension"] for r in self.results if np.isfinite(r["min_tension"])]
         return {"runs": len(self.results), "seed": self.seed,
-                "failed_runs": int(np.sum(~np.isfinite(e))),
+                "failed_runs": int(self.failed().sum()),
+                "failure_causes": failure_counts(r["kind"] for r in self.results),
                 "peak_error_tracking": {**stats, "max": float(e.max()) if e.size else None},
-                "max_tension": float(max(r["max_tension"] for r in self.results)),
-                "min_tension": float(min(r["min_tension"] for r in self.results)),
+                "max_tension": float(max(high)) if high else None,
+                "min_tension": float(min(low)) if low else None,
                 "wall_time_s": round(self.wall_time, 1)}
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path
+        """runs.csv: per run its draws, its figures and, last, why it failed ("" if not)."""
+        from c4drake.io import atomic_path, csv_text
 
         keys = ("peak_error_tracking", "peak_error", "min_tension", "max_tension", "partial")
         with atomic_path(path) as tmp, open(tmp, "w") as f:
-            f.write(",".join(("run",) + COLUMNS + keys) + "\n")
+            f.write(",".join(("run",) + COLUMNS + keys + ("failure",)) + "\n")
             for k, (draw, result) in enumerate(zip(self.draws, self.results)):
                 f.write(",".join([str(k)] + [f"{v:.10g}" for v in draw]
-                                 + [f"{float(result[key]):.10g}" for key in keys]) + "\n")
+                                 + [f"{float(result[key]):.10g}" for key in keys]
+                                 + [csv_text(result["failure"])]) + "\n")
         return path
 
 
 def monte_carlo(scenario: Scenario, runs=200, seed=0, spread=None, executor=None,
                 progress=None) -> MonteCarlo:
     """`runs` nonlinear runs of `scenario` under drawn model error (module docstring) on
-    `executor` (default a `RecyclingProcessPool` over the cores); `progress(done, total)`."""
+    `executor` (default a `RecyclingProcessPool` over the cores); `progress(done, total)`. A run
+    that raises is recorded with its cause (`failed_run`) and the others go on; a bad scenario
+    (InputError) stops the study before any run."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError(f"runs = {runs!r}: must be an integer ≥ 1")
     scenario.validate()
@@ -160,11 +188,12 @@ def monte_carlo(scenario: Scenario, runs=200, seed=0, spread=None, executor=None
     portable = dataclasses.replace(scenario, simulator=None)
     start = time.perf_counter()
     try:
-        futures = [executor.submit(run_drawn, portable, simulator_yaml, draw, seed + 1 + k)
-                   for k, draw in enumerate(draws)]
+        futures = [executor.submit(recorded, run_drawn, portable, simulator_yaml, draw,
+                                   seed + 1 + k) for k, draw in enumerate(draws)]
         results = []
         for k, future in enumerate(futures):
-            results.append(future.result())
+            result = future.result()
+            results.append(failed_run(result) if isinstance(result, Failed) else result)
             if progress is not None:
                 progress(k + 1, runs)
     finally:
