@@ -53,6 +53,12 @@ class Event:
 SENSING_SIGNALS = ("estimated_state", "measured_lengths", "load_cell_tensions", "external_pose")
 
 
+def ramp_in_time(trajectory) -> float:
+    """The trajectory's ramp-in (s): its `ramp_time`, 0 for one without. The tracking error
+    (`SimulationResult.peak_error_tracking`) is measured after it."""
+    return float(getattr(trajectory, "ramp_time", 0.0) or 0.0)
+
+
 @dataclasses.dataclass
 class SimulationResult:
     """Logged signals, one row per log sample; positions in m, tensions in N.
@@ -135,8 +141,7 @@ class SimulationResult:
     def _tracking_errors(self):
         """‖p_d − p‖ (m) at the log samples after the trajectory's ramp-in (`ramp_time`; none:
         the whole run), None if the run ended before it."""
-        ramp = float(getattr(self.scenario.trajectory, "ramp_time", 0.0) or 0.0)
-        after = self.t >= ramp
+        after = self.t >= ramp_in_time(self.scenario.trajectory)
         if not after.any():
             return None
         return np.linalg.norm(self.position_error()[after], axis=1)

@@ -157,6 +157,25 @@ def test_a_run_that_stops_early_is_failed_with_its_stop_event():
     json.dumps(summary, allow_nan=False)                         # no NaN nor Infinity
 
 
+def test_a_duration_inside_the_ramp_in_is_refused_before_any_run(tmp_path, monkeypatch,
+                                                                 capsys):
+    from c4drake.cli import main
+
+    monkeypatch.setattr(mc, "run_drawn", lambda *a: pytest.fail("a run started"))
+    out = tmp_path / "mc"
+    assert main(["montecarlo", str(DIAGRAMS / "realistic_circle_z3.yaml"), "--runs", "4",
+                 "--duration", "0.5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "--duration = 0.5 s" in err and "ramp_time = 10 s" in err
+    assert "realistic_circle_z3.yaml" in err and not out.exists()
+    s = _short()                                                  # ramp-in 0.2 s, logs 0.01 s
+    for duration in (0.1, 0.2, 0.205):
+        with pytest.raises(InputError, match=r"duration = .* give at least 0\.21 s"):
+            mc.monte_carlo(dataclasses.replace(s, duration=duration), runs=1)
+    mc.check_outlasts_ramp_in(dataclasses.replace(s, duration=0.21))
+
+
 def test_an_interruption_or_a_users_mistake_in_a_run_still_stops_the_study():
     """`recorded` turns a run's failure into its result, but not Ctrl-C or SIGTERM
     (KeyboardInterrupt, `io.Interrupted`) nor a user's mistake (InputError)."""

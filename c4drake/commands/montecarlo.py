@@ -58,7 +58,7 @@ def run(args) -> int:
 def _run(args, out, folder) -> int:
     from c4drake.scenario import load_scenario
     from c4drake.studies import executors
-    from c4drake.studies.monte_carlo import ModelErrorSpread, monte_carlo
+    from c4drake.studies.monte_carlo import ModelErrorSpread, check_outlasts_ramp_in, monte_carlo
 
     if args.runs < 1:
         raise InputError(f"--runs {args.runs}: must be ≥ 1")
@@ -71,6 +71,8 @@ def _run(args, out, folder) -> int:
                              duration=args.duration)
     if args.encoder_noise > 0.0 and not scenario.sensors.encoders.period > 0.0:
         raise InputError("--encoder-noise: needs sampled encoders (sensors.encoders.period > 0)")
+    check_outlasts_ramp_in(scenario, "--duration" if args.duration is not None else "duration",
+                           f"{args.scenario}" + (" with --set" if args.overrides else ""))
     start = time.perf_counter()
     with executors.chosen_executor(args.dask, args.workers) as executor:
         study = monte_carlo(scenario, args.runs, args.seed,

@@ -10,7 +10,9 @@ and the geometry stay exact. The draws come from one seeded generator, so a stud
 reproducible run for run.
 
 A run that raises (e.g. a drawn plant whose loop cannot be built) or stops early is a result:
-recorded with its cause, counted in the summary, and the others go on.
+recorded with its cause, counted in the summary, and the others go on. The figure, the peak
+tracking error, is measured after the trajectory's ramp-in, so a duration that ends inside it is
+refused before any run (`check_outlasts_ramp_in`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 import numpy as np
 
 from c4drake.errors import InputError
+from c4drake.results import ramp_in_time
 from c4drake.scenario import Scenario
 from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 from c4drake.validation import finite_number
@@ -88,6 +91,23 @@ def perturbed(scenario: Scenario, draw, seed: int = 0) -> Scenario:
         scenario, plant=drawn, controller=dataclasses.replace(scenario.controller,
                                                               model=nominal),
         sensors=dataclasses.replace(scenario.sensors, encoders=encoders))
+
+
+def check_outlasts_ramp_in(scenario: Scenario, field: str = "duration",
+                           source: str = "the scenario") -> None:
+    """InputError unless the runs of `scenario` end after its trajectory's ramp-in by at least
+    one log sample: the study's figure is the tracking error after it (a run inside the ramp-in
+    has none). `field` names the duration's option, `source` where the ramp-in comes from."""
+    ramp = ramp_in_time(scenario.trajectory)
+    duration = scenario.simulation_duration()
+    start = float(getattr(scenario.simulator, "start_time", 0.0) or 0.0)
+    needed = ramp + scenario.log_period - start
+    if ramp > 0.0 and duration < needed - 1e-9:                 # 1 ns: the sum's round-off
+        raise InputError(
+            f"{field} = {duration:g} s: the runs would end inside the trajectory's ramp-in "
+            f"(trajectory.ramp_time = {ramp:g} s, from {source}) or before a log sample after "
+            f"it, where the Monte-Carlo measures the tracking error; give at least {needed:g} s "
+            f"(the ramp-in and one log period, log_period = {scenario.log_period:g} s)")
 
 
 def run_drawn(scenario: Scenario, simulator_yaml: str, draw, seed: int) -> dict:
@@ -178,6 +198,7 @@ def monte_carlo(scenario: Scenario, runs=200, seed=0, spread=None, executor=None
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError(f"runs = {runs!r}: must be an integer ≥ 1")
     scenario.validate()
+    check_outlasts_ramp_in(scenario)
     draws = draw_model_errors(runs, seed, spread or ModelErrorSpread())
     perturbed(scenario, draws[0], seed)                 # a bad scenario fails here, once
     from pydrake.common.yaml import yaml_dump_typed
