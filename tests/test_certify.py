@@ -286,14 +286,19 @@ def test_certification_under_model_error_at_the_corners_of_the_box():
         cert.model_error_corners(ModelErrorSpread(mass=1.5))
 
 
+@pytest.mark.parametrize("failure", ["SaturatedAllocation", "NoEquilibrium"])
 def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_nearest_gains(
-        monkeypatch):
+        monkeypatch, failure):
     """Issue 26: under model error the Newton search for the loop's equilibrium near a grid
     corner can cross a saturated allocation (`SaturatedAllocation`, not its subclass
-    `SaturatedPoint` for a node saturated at rest); the node takes the gains of the nearest
-    node held, 1 m above it, as a saturated node does."""
+    `SaturatedPoint` for a node saturated at rest) or not converge (`NoEquilibrium`; both
+    seen at (−24, 24, 3) m in the Monte-Carlo of lqr_circle_elastic.yaml); the node takes the
+    gains of the nearest node held, 1 m above it, as a saturated node does."""
     from c4drake.errors import SaturatedAllocation
     from c4drake.studies import lqr_schedule
+    from c4drake.studies.linearization import NoEquilibrium
+
+    error = {"SaturatedAllocation": SaturatedAllocation, "NoEquilibrium": NoEquilibrium}[failure]
 
     scenario = load_scenario("diagrams/lqr_circle_elastic.yaml",
                              "{controller: {schedule: {grid: 3, heights: [3.0, 4.0]}}}")
@@ -302,8 +307,7 @@ def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_neare
 
     def lqr_at(s, p, period=None):                  # a gain that says where it was designed
         if np.allclose(p, corner):
-            raise SaturatedAllocation("TensionAllocator at ee_state [-24.0, 24.0, 3.0]: the "
-                                      "allocation is saturated")
+            raise error(f"{failure} at {p.tolist()}")
         return np.full((6, 2), p[0] + 100.0 * p[1] + 1e4 * p[2])
 
     monkeypatch.setattr(lqr_schedule, "lqr_at", lqr_at)

@@ -20,7 +20,7 @@ from pydrake.systems.primitives import LinearSystem
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.lqr import GainSchedule, lqr_gain, lqr_weights
 from c4drake.scenario import Scenario
-from c4drake.studies.linearization import OperatingPoint
+from c4drake.studies.linearization import NoEquilibrium, OperatingPoint
 
 
 def computed_torque_twin(scenario: Scenario) -> Scenario:
@@ -94,8 +94,9 @@ def schedule_axes(scenario: Scenario) -> tuple:
 def design_schedule(scenario: Scenario) -> GainSchedule:
     """LQR gains at every node of `controller.schedule` (`lqr_at`). A node the allocation
     cannot hold (saturated at the node or on the way to the loop's equilibrium near it, under
-    model error: `SaturatedAllocation`; or held by fewer cables than its KKT system needs)
-    takes the gains of the nearest node that it can; InputError if none can."""
+    model error: `SaturatedAllocation`; held by fewer cables than its KKT system needs; or,
+    under model error, with no equilibrium of the loop found near it: `NoEquilibrium`) takes
+    the gains of the nearest node that it can; InputError if none can."""
     axes = schedule_axes(scenario)
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
     flat = nodes.reshape(-1, 3)
@@ -104,7 +105,7 @@ def design_schedule(scenario: Scenario) -> GainSchedule:
         try:
             gains[k] = lqr_at(scenario, p)
             held.append(k)
-        except (SaturatedAllocation, np.linalg.LinAlgError):
+        except (SaturatedAllocation, NoEquilibrium, np.linalg.LinAlgError):
             continue
     if not held:
         raise InputError("controller.schedule: the allocation cannot hold the end-effector at "
