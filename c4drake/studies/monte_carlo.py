@@ -164,6 +164,7 @@ class MonteCarlo:
         without one), the applied tensions' range over every run that has samples, and the
         failed runs, counted by cause (`kind`: the exception's type or the stop event's)."""
         e = self.peak_errors()[~self.failed()]
+        e = e[np.isfinite(e)]                         # valid JSON whatever a run measured
         stats = {f"p{q}": float(np.percentile(e, q)) for q in (50, 90, 95, 99)} if e.size else {}
         high = [r["max_tension"] for r in self.results if np.isfinite(r["max_tension"])]
         low = [r["min_tension"] for r in self.results if np.isfinite(r["min_tension"])]
