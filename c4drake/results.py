@@ -53,6 +53,12 @@ class Event:
 SENSING_SIGNALS = ("estimated_state", "measured_lengths", "load_cell_tensions", "external_pose")
 
 
+def ramp_in_time(trajectory) -> float:
+    """The trajectory's ramp-in (s): its `ramp_time`, 0 for one without. The tracking error
+    (`SimulationResult.peak_error_tracking`) is measured after it."""
+    return float(getattr(trajectory, "ramp_time", 0.0) or 0.0)
+
+
 @dataclasses.dataclass
 class SimulationResult:
     """Logged signals, one row per log sample; positions in m, tensions in N.
@@ -136,16 +142,16 @@ class SimulationResult:
                 "realtime_factor": factor if np.isfinite(factor) else None}
 
     def ramp_in_time(self) -> float:
-        """How long the trajectory's ramp-in lasts (its `ramp_time`, s; 0 without one)."""
-        return float(getattr(self.scenario.trajectory, "ramp_time", 0.0) or 0.0)
+        """How long the trajectory's ramp-in lasts (`ramp_in_time` of its trajectory, s)."""
+        return ramp_in_time(self.scenario.trajectory)
 
     def after_ramp_in(self) -> np.ndarray:
         """Which log samples lie after the trajectory's ramp-in (`ramp_in_time`), (N,)."""
         return self.t >= self.ramp_in_time()
 
     def _tracking_errors(self):
-        """‖p_d − p‖ (m) at the log samples after the trajectory's ramp-in (`after_ramp_in`),
-        None if the run ended before it."""
+        """‖p_d − p‖ (m) at the log samples after the trajectory's ramp-in (`after_ramp_in`;
+        none: the whole run), None if the run ended before it."""
         after = self.after_ramp_in()
         if not after.any():
             return None

@@ -284,3 +284,96 @@ def test_certification_under_model_error_at_the_corners_of_the_box():
         result["spectral_radius"] for _, _, result in rows))
     with pytest.raises(InputError, match="mass"):
         cert.model_error_corners(ModelErrorSpread(mass=1.5))
+
+
+@pytest.mark.parametrize("failure", ["SaturatedAllocation", "NoEquilibrium"])
+def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_nearest_gains(
+        monkeypatch, failure):
+    """Issue 26: under model error the Newton search for the loop's equilibrium near a grid
+    corner can cross a saturated allocation (`SaturatedAllocation`, not its subclass
+    `SaturatedPoint` for a node saturated at rest) or not converge (`NoEquilibrium`; both
+    seen at (−24, 24, 3) m in the Monte-Carlo of lqr_circle_elastic.yaml); the node takes the
+    gains of the nearest node held, 1 m above it, as a saturated node does."""
+    from c4drake.errors import SaturatedAllocation
+    from c4drake.studies import lqr_schedule
+    from c4drake.studies.linearization import NoEquilibrium
+
+    error = {"SaturatedAllocation": SaturatedAllocation, "NoEquilibrium": NoEquilibrium}[failure]
+
+    scenario = load_scenario("diagrams/lqr_circle_elastic.yaml",
+                             "{controller: {schedule: {grid: 3, heights: [3.0, 4.0]}}}")
+    x, y, z = lqr_schedule.schedule_axes(scenario)
+    corner = np.array([x[0], y[-1], z[0]])
+
+    def lqr_at(s, p, period=None):                  # a gain that says where it was designed
+        if np.allclose(p, corner):
+            raise error(f"{failure} at {p.tolist()}")
+        return np.full((6, 2), p[0] + 100.0 * p[1] + 1e4 * p[2])
+
+    monkeypatch.setattr(lqr_schedule, "lqr_at", lqr_at)
+    schedule = lqr_schedule.design_schedule(scenario)
+    above = corner + [0.0, 0.0, 1.0]
+    np.testing.assert_array_equal(schedule.gains[0, -1, 0], lqr_at(scenario, above))
+    np.testing.assert_array_equal(schedule.gains[0, -1, 1], lqr_at(scenario, above))
+    np.testing.assert_array_equal(schedule.gains[1, 1, 0], lqr_at(scenario, [0.0, 0.0, 3.0]))
+
+
+def test_a_point_or_case_whose_certification_raises_is_recorded_and_the_others_go_on(
+        tmp_path, monkeypatch, capsys):
+    """The rigid loop (ω_n = 10, Δt = 0.01 s) at 3 points, its linearisation made to raise at
+    the second point and for every plant 10 % heavier (8 of the 16 model-error corners), and
+    the nonlinear check to raise: each is recorded with its cause (the message's first line),
+    counted in summary.json, written in the CSV files; the other points keep their verdicts."""
+    import csv
+    import json
+
+    from c4drake.cli import main
+
+    scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml",
+                             "{controller: {period: 0.01, omega_n: 10}}")
+    nominal = cert.certify(scenario, points_per_layer=3, executor=InProcess(), extent=10.0)
+    bad, real = nominal.positions[1], cert.sampled_loop
+
+    def sampled_loop(s, p, schedule=None):
+        if np.allclose(p, bad) or s.plant.mass > 1.05 * scenario.plant.mass:
+            raise RuntimeError("no linearisation here\nsecond line")
+        return real(s, p, schedule)
+
+    def nonlinear_check(*args):
+        raise RuntimeError("the regulating loop could not be built")
+
+    monkeypatch.setattr(cert, "sampled_loop", sampled_loop)
+    monkeypatch.setattr(cert, "nonlinear_check", nonlinear_check)
+    monkeypatch.setattr(cert, "default_executor", lambda *a: InProcess())
+    result = cert.certify(scenario, points_per_layer=3, executor=InProcess(), extent=10.0)
+    n = len(result.positions)
+    assert result.failures == ["", "RuntimeError: no linearisation here"] + [""] * (n - 2)
+    held = np.arange(n) != 1
+    np.testing.assert_array_equal(result.spectral_radius[held], nominal.spectral_radius[held])
+    assert not result.saturated[1] and not result.stable[1] and result.stable[held].all()
+    assert 1 not in cert.least_stable(result, n)
+    summary = result.summary()
+    assert summary["failure_causes"] == {"RuntimeError": 1}
+    assert (summary["overall"]["failed_points"], summary["overall"]["certified_points"],
+            summary["overall"]["all_stable"]) == (1, n - 1, True)
+
+    out = tmp_path / "cert"
+    assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
+                 "{controller: {period: 0.01, omega_n: 10}}", "--points", "3", "--extent", "10",
+                 "--nonlinear", "1", "--model-error", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["overall"]["failed_points"] == 1
+    assert summary["model_error"]["cases"] == 16 and summary["model_error"]["failed"] == 8
+    assert summary["model_error"]["failure_causes"] == {"RuntimeError": 8}
+    assert summary["model_error"]["stable"] == summary["model_error"]["certified"] == 8
+    assert summary["nonlinear"]["verdicts"] == [["stable", "failed"]]
+    assert not summary["nonlinear"]["all_agree"]
+    rows = list(csv.DictReader((out / "certification.csv").open()))
+    assert [row["failure"] for row in rows] == result.failures
+    corners = list(csv.DictReader((out / "model_error.csv").open()))
+    assert sum(row["failure"] == "RuntimeError: no linearisation here" for row in corners) == 8
+    assert ("RuntimeError: the regulating loop could not be built"
+            in (out / "nonlinear.csv").read_text())
+    assert f"point at {np.round(bad, 2).tolist()} m failed: RuntimeError" in printed
+    assert "1 failed" in printed and "8 failed" in printed
