@@ -74,11 +74,11 @@ def make_controller(scenario: Scenario, gains=None, reference_position=None, sch
     """The scenario's controller (`controller.kind`) with the controller's model
     (`controller.model`; default the plant's, exact): computed torque (eq. 24) with `gains`
     (default the scenario's), or the scheduled LQR with `schedule` (default: designed for the
-    scenario, `c4drake.studies.lqr_schedule.design_schedule`) for the plant built at
-    `reference_position` (`make_plant`; for sagging cables its straight elastic twin, on
-    which the LQR is designed), or the composite controller
-    (`make_composite_controller`); computed torque gets the orientation ports when the
-    scenario has an orientation profile."""
+    scenario, `c4drake.studies.lqr_schedule.design_schedule`) on the cables of the
+    controller's model built at `reference_position` (`Scenario.controller_view`; for sagging
+    cables their straight elastic twin, on which the LQR is designed), or the composite
+    controller (`make_composite_controller`); computed torque gets the orientation ports when
+    the scenario has an orientation profile."""
     mass, inertia, cg = scenario.controller.model.resolve(scenario.plant,
                                                           scenario.geometry.ee_side)
     if scenario.controller.kind == "lqr_scheduled":
@@ -86,10 +86,10 @@ def make_controller(scenario: Scenario, gains=None, reference_position=None, sch
             from c4drake.studies.lqr_schedule import design_schedule
             schedule = design_schedule(scenario)
         p = scenario.start_position() if reference_position is None else reference_position
-        allocation = scenario.allocator
-        twin = "elastic" if scenario.plant.model == "catenary" else scenario.plant.model
+        allocation, view = scenario.allocator, scenario.controller_view()
+        twin = "elastic" if view.plant.model == "catenary" else view.plant.model
         return ScheduledLqrController(
-            scenario.geometry, schedule, CABLE_MODELS[twin].from_scenario(scenario, p),
+            scenario.geometry, schedule, CABLE_MODELS[twin].from_scenario(view, p),
             allocation.make_method(scenario.geometry.num_cables), allocation.saturation, mass,
             inertia, cg)
     if scenario.controller.kind == "composite":
@@ -120,23 +120,24 @@ STRAIGHT_ROPE_WEIGHT = 1.0e-9
 
 
 def controller_rope(scenario: Scenario):
-    """The controller's model of the cables as an `ElasticCatenary`: the plant's rope weight
-    with the controller's EA (`controller.model`); for straight elastic cables (`plant.model:
-    elastic`) the weightless limit (`STRAIGHT_ROPE_WEIGHT`)."""
-    EA, _ = scenario.controller.model.rope(scenario.plant)
-    weight = (scenario.plant.cable.weight() if scenario.plant.model == "catenary"
-              else STRAIGHT_ROPE_WEIGHT)
-    return ElasticCatenary(weight, EA)
+    """The controller's model of the cables as an `ElasticCatenary`: the rope weight and EA of
+    `controller.model` (`Scenario.controller_view`); for straight elastic cables
+    (`plant.model: elastic`) the weightless limit (`STRAIGHT_ROPE_WEIGHT`)."""
+    cable = scenario.controller_view().plant.cable
+    weight = cable.weight() if scenario.plant.model == "catenary" else STRAIGHT_ROPE_WEIGHT
+    return ElasticCatenary(weight, cable.axial_stiffness())
 
 
 def make_joint_reference(scenario: Scenario, hold=None, progress=None):
     """The cascade's set-points (`c4drake.cascade.joint_reference`) along the scenario's path,
     sampled every `controller.cascade.setpoint_spacing` s over the run, or held at the point
     `hold` (a regulator): with sag for the catenary plant, else straight elastic cables with
-    the scenario's tension method; the controller's model of the end-effector and ropes."""
+    the scenario's tension method; the controller's model of the end-effector, ropes and
+    dashpots (`Scenario.controller_view`)."""
     mass, _, cg = scenario.controller.model.resolve(scenario.plant, scenario.geometry.ee_side)
     geometry, allocation = scenario.geometry, scenario.allocator
-    EA, _ = scenario.controller.model.rope(scenario.plant)
+    cable = scenario.controller_view().plant.cable
+    EA = cable.axial_stiffness()
     if scenario.plant.model == "catenary":
         solve = sagging_setpoints(geometry, controller_rope(scenario), *allocation.uniform_bounds(
             geometry.num_cables, "the cascade"), allocation.t_ref)
@@ -150,8 +151,10 @@ def make_joint_reference(scenario: Scenario, hold=None, progress=None):
     spacing = scenario.controller.cascade.setpoint_spacing
     t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / spacing)) + 1))
     p, v, a = scenario.trajectory.evaluate(t)
-    damping = cable_damping(EA, make_plant(scenario).cable.unstretched_lengths, mass,
-                            scenario.plant.cable.damping_ratio)
+    # The dashpots of the plant's cables (`ElasticWinchCable.from_scenario`): on the straight
+    # lengths at the start, the reels' zero.
+    damping = cable_damping(EA, geometry.cable_lengths(scenario.start_position()), mass,
+                            cable.damping_ratio)
     return joint_reference(t, p, a, mass, solve, cg, progress, geometry, damping, v)
 
 
@@ -196,20 +199,20 @@ def add_cascade_loop(builder, scenario: Scenario, plant, hold=None):
 
 def make_allocator(scenario: Scenario, period=None):
     """The scenario's `TensionAllocator` (or `SaggingAllocator` for `allocator.cables:
-    catenary`), sampled every `period` s (default the controller's)."""
-    allocation, plant_config = scenario.allocator, scenario.plant
+    catenary`), sampled every `period` s (default the controller's), on the controller's model
+    of the end-effector and ropes (`Scenario.controller_view`)."""
+    allocation, model = scenario.allocator, scenario.controller_view().plant
     if allocation.cables == "catenary":
-        return SaggingAllocator(scenario.geometry, plant_config.cable.catenary(),
+        return SaggingAllocator(scenario.geometry, model.cable.catenary(),
                                 *allocation.uniform_bounds(scenario.geometry.num_cables,
                                                            "the catenary allocator"),
-                                plant_config.reel_radius,
+                                model.reel_radius,
                                 scenario.controller.period if period is None else period)
     return TensionAllocator(
         scenario.geometry, allocation.make_method(scenario.geometry.num_cables),
-        allocation.t_min, allocation.t_max, plant_config.reel_radius,
+        allocation.t_min, allocation.t_max, model.reel_radius,
         scenario.controller.period if period is None else period,
-        saturation=allocation.saturation, mass=plant_config.mass,
-        cg_offset=plant_config.cg_offset)
+        saturation=allocation.saturation, mass=model.mass, cg_offset=model.cg_offset)
 
 
 def add_control_loop(builder, scenario: Scenario, gains=None, period=None,

@@ -92,12 +92,16 @@ class CableConfig:
     #: w (N per unstretched metre) for the sagging cables; None: the rope's, or a 6×19 IWRC steel
     #: rope's of `diameter` (EN 12385-4, `c4drake.ropes.steel_wire_rope`).
     weight_per_length: Optional[float] = None
+    #: The axial stiffness EA (N) given directly; None: the rope's, or E f π d² / 4.
+    EA: Optional[float] = None
 
     def validate(self) -> None:
         if self.rope is not None:
             ropes.rope(self.rope, "plant.cable.rope")
         if self.weight_per_length is not None:
             positive_number(self.weight_per_length, "plant.cable.weight_per_length", "N/m")
+        if self.EA is not None:
+            positive_number(self.EA, "plant.cable.EA", "N")
         positive_number(self.diameter, "plant.cable.diameter", "m")
         positive_number(self.modulus, "plant.cable.modulus", "Pa")
         fill = finite_number(self.fill_factor, "plant.cable.fill_factor", "1", 0.0, strict=True)
@@ -108,7 +112,9 @@ class CableConfig:
         positive_number(self.reel_inertia, "plant.cable.reel_inertia", "kg·m²")
 
     def axial_stiffness(self) -> float:
-        """EA: the catalogue rope's, else E f π d² / 4, N."""
+        """EA: `EA` if given, else the catalogue rope's, else E f π d² / 4, N."""
+        if self.EA is not None:
+            return float(self.EA)
         if self.rope is not None:
             return ropes.rope(self.rope).axial_stiffness
         return wire_rope_axial_stiffness(self.diameter, self.modulus, self.fill_factor)
@@ -179,23 +185,33 @@ class PlantConfig:
 
 @dataclasses.dataclass
 class ControllerModelConfig:
-    """The controller's model of the end-effector for computed torque (eq. 19–24): `mass` (kg),
-    principal moments `inertia` (kg·m², about the CG) and `cg_offset` (m, end-effector frame);
-    each None (the default) takes the plant's value — the exact model."""
+    """The controller's model of the plant, from which everything on the controller's side is
+    built (gains and their design, allocator, set-points, estimator, print planning): the
+    end-effector's `mass` (kg), principal moments `inertia` (kg·m², about the CG) and
+    `cg_offset` (m, end-effector frame), and the ropes and reels (below); each None (the
+    default) takes the plant's value — the exact model. `plant_config` is this model as a
+    plant."""
 
     mass: Optional[float] = None
     inertia: Optional[list[float]] = None
     cg_offset: Optional[list[float]] = None
-    #: The cascade's model of the ropes and reels (`controller.kind: cascade`): EA (N) and J_r
-    #: (kg·m²); None: the plant's (`plant.cable`).
+    #: The ropes' EA (N) and the reels' J_r (kg·m²); None: the plant's (`plant.cable`).
     axial_stiffness: Optional[float] = None
     reel_inertia: Optional[float] = None
+    #: The ropes' weight w (N per unstretched metre, sagging cables) and the cables' damping
+    #: ratio ζ_c; None: the plant's (`plant.cable`).
+    weight_per_length: Optional[float] = None
+    damping_ratio: Optional[float] = None
 
     def validate(self) -> None:
         if self.axial_stiffness is not None:
             positive_number(self.axial_stiffness, "controller.model.axial_stiffness", "N")
         if self.reel_inertia is not None:
             positive_number(self.reel_inertia, "controller.model.reel_inertia", "kg·m²")
+        if self.weight_per_length is not None:
+            positive_number(self.weight_per_length, "controller.model.weight_per_length", "N/m")
+        if self.damping_ratio is not None:
+            finite_number(self.damping_ratio, "controller.model.damping_ratio", "1", 0.0)
         if self.mass is not None:
             positive_number(self.mass, "controller.model.mass", "kg")
         if self.inertia is not None:
@@ -213,8 +229,7 @@ class ControllerModelConfig:
         return mass, inertia, cg
 
     def is_exact(self) -> bool:
-        return (self.mass is None and self.inertia is None and self.cg_offset is None
-                and self.axial_stiffness is None and self.reel_inertia is None)
+        return all(getattr(self, f.name) is None for f in dataclasses.fields(self))
 
     def rope(self, plant: "PlantConfig"):
         """(EA, J_r) of the controller's model of the ropes and reels."""
@@ -222,6 +237,31 @@ class ControllerModelConfig:
               else float(self.axial_stiffness))
         J = plant.cable.reel_inertia if self.reel_inertia is None else float(self.reel_inertia)
         return EA, J
+
+    def resolved(self, plant: "PlantConfig", ee_side: float) -> "ControllerModelConfig":
+        """This model with every field given: the plant's values where it has None (a model
+        that stays put when the plant changes, `c4drake.studies.monte_carlo.perturbed`)."""
+        mass, inertia, cg = self.resolve(plant, ee_side)
+        EA, J = self.rope(plant)
+        cable = plant.cable
+        return ControllerModelConfig(
+            float(mass), np.asarray(inertia, dtype=float).tolist(),
+            np.asarray(cg, dtype=float).tolist(), EA, J,
+            cable.weight() if self.weight_per_length is None else float(self.weight_per_length),
+            cable.damping_ratio if self.damping_ratio is None else float(self.damping_ratio))
+
+    def plant_config(self, plant: "PlantConfig", ee_side: float) -> "PlantConfig":
+        """The controller's model as a plant: `plant` (its cable model, reel radius, actuation)
+        with this model's end-effector, ropes and reels; `plant` itself for the exact model."""
+        if self.is_exact():
+            return plant
+        model = self.resolved(plant, ee_side)
+        cable = dataclasses.replace(plant.cable, EA=model.axial_stiffness,
+                                    reel_inertia=model.reel_inertia,
+                                    weight_per_length=model.weight_per_length,
+                                    damping_ratio=model.damping_ratio)
+        return dataclasses.replace(plant, mass=model.mass, inertia=model.inertia,
+                                   cg_offset=model.cg_offset, cable=cable)
 
 
 #: The controllers a scenario chooses from (`controller.kind`).
@@ -901,6 +941,19 @@ class Scenario:
         if self.initial_position is None:
             return np.asarray(self.trajectory.start_position(), dtype=float)
         return vector3(self.initial_position, "initial_position")
+
+    def controller_view(self) -> "Scenario":
+        """The scenario as its controller sees it: the plant replaced by the controller's model
+        (`ControllerModelConfig.plant_config`), which is then exact. Everything on the
+        controller's side (gain design, allocator, set-points, the controller's cable and body
+        models, estimator, print planning) is built from this view, never from `plant`; the
+        scenario itself for the exact model."""
+        model = self.controller.model
+        if model.is_exact():
+            return self
+        return dataclasses.replace(
+            self, plant=model.plant_config(self.plant, self.geometry.ee_side),
+            controller=dataclasses.replace(self.controller, model=ControllerModelConfig()))
 
 
 #: The robot's values a generic robot gives the plant and the allocator (`apply_robot`).

@@ -114,8 +114,9 @@ def _write_plan(plan, scenario, folder, rate, rope=None):
     if rope is None:
         lengths, kind = cable_lengths(plan, scenario.geometry, t), "rigid cables"
     else:
-        lengths = sagging_cable_lengths(plan, scenario.geometry, t, rope, scenario.plant.mass,
-                                        scenario.plant.cg_offset, scenario.allocator.t_min,
+        model = scenario.controller_view().plant
+        lengths = sagging_cable_lengths(plan, scenario.geometry, t, rope, model.mass,
+                                        model.cg_offset, scenario.allocator.t_min,
                                         scenario.allocator.t_max)
         kind = "sagging cables, unstretched"
     write_text(folder.staging / "cable_lengths.csv", _csv(
@@ -153,9 +154,10 @@ def run(args) -> int:
     if args.html is not None:
         check_destination(args.html, "--html", folder=False)
     with held_interrupts(), OutputFolder(out, "--out", FILES) as folder:
-        rope = scenario.plant.cable.catenary() if scenario.printing.sag else None
-        plan = plan_print(toolpath, scenario.geometry, scenario.plant.mass,
-                          scenario.plant.cg_offset, scenario.allocator.t_min,
+        model = scenario.controller_view().plant        # planned on the controller's model
+        rope = model.cable.catenary() if scenario.printing.sag else None
+        plan = plan_print(toolpath, scenario.geometry, model.mass,
+                          model.cg_offset, scenario.allocator.t_min,
                           scenario.allocator.t_max, scenario.printing, str(args.toolpath), rope)
         result = errors = None
         if plan.failure is None:

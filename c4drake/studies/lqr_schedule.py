@@ -31,12 +31,14 @@ def computed_torque_twin(scenario: Scenario) -> Scenario:
 
 
 def design_twin(scenario: Scenario) -> Scenario:
-    """The loop the LQR is designed on (`lqr_at`): the `computed_torque_twin` on the true state
-    (the gains are designed for the plant, the estimator apart: the separation principle) and,
-    for sagging cables, their straight elastic twin (the same EA, reels and tension limits; the
-    loop with sag has no Drake linearisation, `OperatingPoint`): the LQR then runs on the
-    sagging plant with gains designed without sag."""
-    twin = computed_torque_twin(scenario)
+    """The loop the LQR is designed on (`lqr_at`): the `computed_torque_twin` of the
+    controller's view (`Scenario.controller_view`: the plant is the controller's model, so
+    under model error the gains are the nominal ones) on the true state (the gains are designed
+    for the plant, the estimator apart: the separation principle) and, for sagging cables,
+    their straight elastic twin (the same EA, reels and tension limits; the loop with sag has no
+    Drake linearisation, `OperatingPoint`): the LQR then runs on the sagging plant with gains
+    designed without sag."""
+    twin = computed_torque_twin(scenario.controller_view())
     plant = (dataclasses.replace(twin.plant, model="elastic")
              if twin.plant.model == "catenary" else twin.plant)
     return dataclasses.replace(twin, plant=plant, estimator=dataclasses.replace(

@@ -2,9 +2,10 @@
 scenario whose plant is drawn about the controller's model, on the executors.
 
 Each run keeps the controller's model at the scenario's (nominal) values (`controller.model`:
-mass, inertia, CG, EA, reel inertia) and draws the plant's, independently and uniformly within
-`ModelErrorSpread`: the end-effector's mass (±10 %), the ropes' EA (±20 %, through
-`plant.cable.modulus`), the reels' inertia (±20 %) and the CG (±5 cm per axis); the encoders
+mass, inertia, CG, EA, reel inertia, rope weight, damping ratio; everything on the controller's
+side is built from it, `Scenario.controller_view`) and draws the plant's, independently and
+uniformly within `ModelErrorSpread`: the end-effector's mass (±10 %), the ropes' EA (±20 %,
+given as `plant.cable.EA`), the reels' inertia (±20 %) and the CG (±5 cm per axis); the encoders
 read with a Gaussian length noise of `encoder_noise` (m) and the run's own seed. The rope's weight
 and the geometry stay exact. The draws come from one seeded generator, so a study is
 reproducible run for run.
@@ -59,24 +60,18 @@ def draw_model_errors(runs: int, seed: int, spread: ModelErrorSpread) -> np.ndar
 
 
 def perturbed(scenario: Scenario, draw, seed: int = 0) -> Scenario:
-    """The scenario with its plant drawn (`draw`, one row of `draw_model_errors`) and its
-    controller's model held at the nominal values."""
+    """The scenario with its plant drawn (`draw`, one row of `draw_model_errors`: the EA as
+    `plant.cable.EA`, the rope's weight held) and its controller's model held at the nominal
+    values (`ControllerModelConfig.resolved`: every field given, so nothing on the controller's
+    side follows the drawn plant)."""
     plant, cable = scenario.plant, scenario.plant.cable
-    if cable.rope is not None:
-        raise InputError(f"plant.cable.rope = {cable.rope!r}: the Monte-Carlo draws EA through "
-                         "plant.cable.modulus; give the rope by diameter and modulus")
     mass_f, ea_f, reel_f = (float(v) for v in draw[:3])
-    mass, inertia, cg = scenario.controller.model.resolve(plant, scenario.geometry.ee_side)
-    EA, reel_inertia = scenario.controller.model.rope(plant)
-    nominal = dataclasses.replace(
-        scenario.controller.model, mass=float(mass), inertia=[float(v) for v in inertia],
-        cg_offset=[float(v) for v in cg], axial_stiffness=float(EA),
-        reel_inertia=float(reel_inertia))
+    nominal = scenario.controller.model.resolved(plant, scenario.geometry.ee_side)
     drawn = dataclasses.replace(
-        plant, mass=plant.mass * mass_f, inertia=[float(v) for v in plant.inertia_moments(
-            scenario.geometry.ee_side) * mass_f],
+        plant, mass=plant.mass * mass_f, inertia=(plant.inertia_moments(
+            scenario.geometry.ee_side) * mass_f).tolist(),
         cg_offset=[float(c + d) for c, d in zip(plant.cg_offset, draw[3:6])],
-        cable=dataclasses.replace(cable, modulus=cable.modulus * ea_f,
+        cable=dataclasses.replace(cable, EA=cable.axial_stiffness() * ea_f,
                                   weight_per_length=cable.weight(),
                                   reel_inertia=cable.reel_inertia * reel_f))
     encoders = dataclasses.replace(scenario.sensors.encoders, noise=float(draw[6]),
