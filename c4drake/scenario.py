@@ -79,6 +79,7 @@ class CableConfig:
     bedding-in, giving EA ≈ 2.9 MN, 58 kN/m for 50 m of rope; ζ_c = 2 %, the few per cent of
     internal (inter-wire) friction damping of steel ropes; J_r = 0.2 kg·m², a ≈ 10 kg steel drum
     of radius 0.1 m plus a geared motor's rotor. All are assumptions to vary, not measurements.
+    `EA` gives the axial stiffness directly (a Monte-Carlo draw, the controller's model).
     """
 
     diameter: float = 0.008
@@ -350,7 +351,7 @@ class ControllerConfig:
     `kp_rotation` or `kv_rotation` (1 or 3 numbers, 1/s² and 1/s) are given — each given one
     replaces the value from ω_n and ζ. `period` = 0: continuous control; > 0: the controller
     and the allocator are sampled every `period` seconds with a zero-order hold. `model`: the
-    controller's end-effector model (default: the plant's, exact).
+    controller's model of the plant (`ControllerModelConfig`; default: the plant's, exact).
     """
 
     omega_n: float = 50.0

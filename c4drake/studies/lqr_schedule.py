@@ -1,5 +1,6 @@
-"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the plant + allocator linearised by Drake
-at the nodes of a grid over the workspace (`controller.schedule`).
+"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the controller's model of the plant
+(`controller.model`, `Scenario.controller_view`) + allocator linearised by Drake at the nodes of
+a grid over the workspace (`controller.schedule`).
 
 At a node p the loop is linearised at the computed-torque loop's equilibrium (the same rest
 state: w_ff holds the end-effector there) by `OperatingPoint`: the plant's (A, B) with Drake's

@@ -42,7 +42,7 @@ def ScheduledLqrController_(T):
         @endsystem
 
         `schedule`: a `GainSchedule` of K (6 × n, n = 12 + the cable states); `cable`: the
-        plant's cable model (the reel angles' zero); `tension_method` and `saturation`: the
+        controller's model of the plant's cables (the reel angles' zero); `tension_method` and `saturation`: the
         allocator's, for the tensions x_d carries; `mass`, `inertia`, `cg_offset`: the
         controller's model of the end-effector (w_ff is eq. 24 with k_p = k_v = 0). x_d and K
         depend on the desired inputs only (their values: a linearisation differentiates the
