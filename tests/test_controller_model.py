@@ -14,6 +14,7 @@ from pydrake.systems.framework import LeafSystem
 from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.scenario import load_scenario
 from c4drake.studies.monte_carlo import perturbed
+from c4drake.trajectories import CircleTrajectory
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The systems on the controller's side of a loop (the plant, its faults and sensors are not).
@@ -21,10 +22,10 @@ CONTROLLER_SIDE = ("controller", "allocator", "state_estimator")
 NOMINAL = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1e-6])
 #: The issue's draw: mass +8 %, EA −15 %, reel inertia +15 %, CG (2, −1, 3) cm.
 DRAWN = np.array([1.08, 0.85, 1.15, 0.02, -0.01, 0.03, 1e-6])
-#: A slow circle, 0.3 s long: few set-points, a cheap path check.
-SHORT = ("trajectory: !CircleTrajectory {center: [0.0, 0.0, 3.0], radius: 15.0, period: 600.0, "
-         "ramp_time: 0.2}")
-SMALL_SCHEDULE = "{controller: {schedule: {grid: 2, extent: 4.0}}}"
+#: A slow circle (run for 0.3 s): few set-points, a cheap path check.
+SHORT = CircleTrajectory(center=[0.0, 0.0, 3.0], radius=15.0, period=600.0, ramp_time=0.2)
+#: The LQR's schedule on 2 × 2 nodes near the path's start, all held by the allocation.
+SMALL_SCHEDULE = "schedule: {grid: 2, extent: 4.0}"
 #: (name, scenario file, overrides): every shipped controller kind, true and estimated state,
 #: straight and sagging cables, the straight and the sagging allocator.
 CASES = (
@@ -34,10 +35,10 @@ CASES = (
     ("computed_torque_sag_estimate", "realistic_circle_z3.yaml",
      "{controller: {kind: computed_torque, omega_n: 5.0, period: 0.05}, "
      "allocator: {cables: catenary}, sensors: {encoders: {period: 0.05}}}"),
-    ("lqr_scheduled", "lqr_circle_elastic.yaml", SMALL_SCHEDULE),
+    ("lqr_scheduled", "lqr_circle_elastic.yaml", "{controller: {" + SMALL_SCHEDULE + "}}"),
     ("lqr_scheduled_estimate", "lqr_circle_elastic.yaml",
      "{plant: {model: catenary}, allocator: {t_min: 500}, estimator: {source: estimate}, "
-     "controller: {schedule: {grid: 2, extent: 4.0}}}"),
+     "controller: {" + SMALL_SCHEDULE + "}}"),
     ("composite", "composite_circle_elastic.yaml", "{}"),
     ("cascade_estimate", "realistic_circle_z3.yaml", "{}"),
     ("cascade", "realistic_circle_z3.yaml",
@@ -46,9 +47,8 @@ CASES = (
 
 
 def _scenario(path, overrides):
-    base = load_scenario(DIAGRAMS / path, overrides, duration=0.3)
-    trajectory = load_scenario(DIAGRAMS / path, SHORT).trajectory
-    return dataclasses.replace(base, trajectory=trajectory)
+    return dataclasses.replace(load_scenario(DIAGRAMS / path, overrides, duration=0.3),
+                               trajectory=SHORT)
 
 
 def numbers(obj, path="", out=None, seen=None):
