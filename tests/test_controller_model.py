@@ -294,3 +294,20 @@ def test_a_print_is_planned_on_the_controllers_model(tmp_path):
         assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-12)
     assert not all(a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-9)
                    for a, b in zip(plans["nominal"], plans["drawn, exact model"]))
+
+
+def test_a_catalogue_rope_is_drawn_through_its_EA():
+    """`perturbed` of a plant on a catalogue rope (`plant.cable.rope`, sagging_circle.yaml): the
+    drawn EA is `plant.cable.EA`, 0.85 × the rope's, its weight the rope's; the controller's
+    model keeps the rope's EA and weight."""
+    from c4drake.ropes import rope
+
+    scenario = load_scenario(DIAGRAMS / "sagging_circle.yaml", check_motion=False)
+    catalogue = rope(scenario.plant.cable.rope)
+    drawn = perturbed(scenario, DRAWN)
+    assert drawn.plant.cable.axial_stiffness() == pytest.approx(
+        0.85 * catalogue.axial_stiffness, rel=1e-15)
+    assert drawn.plant.cable.weight() == catalogue.weight_per_length
+    model = drawn.controller_view().plant.cable
+    assert (model.axial_stiffness(), model.weight()) == (catalogue.axial_stiffness,
+                                                         catalogue.weight_per_length)
