@@ -1,5 +1,6 @@
-"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the plant + allocator linearised by Drake
-at the nodes of a grid over the workspace (`controller.schedule`).
+"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the controller's model of the plant
+(`controller.model`, `Scenario.controller_view`) + allocator linearised by Drake at the nodes of
+a grid over the workspace (`controller.schedule`).
 
 At a node p the loop is linearised at the computed-torque loop's equilibrium (the same rest
 state: w_ff holds the end-effector there) by `OperatingPoint`: the plant's (A, B) with Drake's
@@ -31,12 +32,14 @@ def computed_torque_twin(scenario: Scenario) -> Scenario:
 
 
 def design_twin(scenario: Scenario) -> Scenario:
-    """The loop the LQR is designed on (`lqr_at`): the `computed_torque_twin` on the true state
-    (the gains are designed for the plant, the estimator apart: the separation principle) and,
-    for sagging cables, their straight elastic twin (the same EA, reels and tension limits; the
-    loop with sag has no Drake linearisation, `OperatingPoint`): the LQR then runs on the
-    sagging plant with gains designed without sag."""
-    twin = computed_torque_twin(scenario)
+    """The loop the LQR is designed on (`lqr_at`): the `computed_torque_twin` of the
+    controller's view (`Scenario.controller_view`: the plant is the controller's model, so
+    under model error the gains are the nominal ones) on the true state (the gains are designed
+    for the plant, the estimator apart: the separation principle) and, for sagging cables,
+    their straight elastic twin (the same EA, reels and tension limits; the loop with sag has no
+    Drake linearisation, `OperatingPoint`): the LQR then runs on the sagging plant with gains
+    designed without sag."""
+    twin = computed_torque_twin(scenario.controller_view())
     plant = (dataclasses.replace(twin.plant, model="elastic")
              if twin.plant.model == "catenary" else twin.plant)
     return dataclasses.replace(twin, plant=plant, estimator=dataclasses.replace(
