@@ -230,10 +230,19 @@ def nnls_solution(J, w, max_iterations=None) -> TensionResult:
 
     Its answer is a vertex of the feasible set: few cables carry load, the rest are exactly slack,
     and the active set switches along a path, which makes the tensions non-smooth.
+
+    The tolerance is lsqnonneg's, 10 ε ‖J‖₁ max(6, m), times ‖w‖: T and the gradient Jᵀ(w − J T)
+    scale with w, and so does their rounding. (lsqnonneg's, for data of order 1, is below the
+    rounding of a gradient at w of 1 kN: once J T = w to 1e-13 N it went on adding and dropping
+    cables by that rounding until its iteration limit, on an answer that depended on the BLAS
+    kernel.) Gradients within it of the largest are a tie, which goes to the first cable, as
+    lsqnonneg's `max` does for equal ones: the C4's parallel cables of a pair (1a, 1b) tie
+    exactly at every translation under a pure force, and the last bit of J must not choose
+    between them. The answer is homogeneous: nnls_solution(J, c w) = c · nnls_solution(J, w).
     """
     J, w = _check(J, w)
     m = J.shape[1]
-    tol = 10 * np.finfo(float).eps * np.linalg.norm(J, 1) * max(J.shape)
+    tol = 10 * np.finfo(float).eps * np.linalg.norm(J, 1) * max(J.shape) * np.linalg.norm(w)
     T = np.zeros(m)
     passive = np.zeros(m, dtype=bool)
     grad = J.T @ (w - J @ T)
@@ -241,7 +250,7 @@ def nnls_solution(J, w, max_iterations=None) -> TensionResult:
         if passive.all() or np.max(grad[~passive]) <= tol:
             break
         candidates = np.where(~passive, grad, -np.inf)
-        passive[np.argmax(candidates)] = True
+        passive[np.flatnonzero(candidates >= candidates.max() - tol)[0]] = True
         while True:
             s = np.zeros(m)
             s[passive] = np.linalg.lstsq(J[:, passive], w, rcond=None)[0]

@@ -103,6 +103,34 @@ def test_nnls_never_negative_and_matches_scipy(circle, paper_wrench):
     assert zeros >= 4 * len(Js)
 
 
+def test_nnls_does_not_depend_on_the_last_bits_of_j(geometry, paper_wrench, rng):
+    """Another BLAS kernel changes J T and Jᵀ r in their last bits: so does J × (1 + 4 ε n), n
+    normal. At the circle's poses (every 10°) and 30 random ones, five such J give NNLS's
+    answer: the same loaded cables — at most 6, a vertex (J has rank 6) — and the tensions to
+    1e-9 relative. Scaling w by c scales T by c (1e-3 ≤ c ≤ 1e3), the loaded set unchanged.
+    Before the tolerance scaled with ‖w‖ and near-equal gradients were a tie, the answer
+    changed at 63 of these 66 poses, with up to 10 cables loaded."""
+    _, circle = circle_positions(step_deg=10.0)
+    poses = np.vstack([circle, random_positions(rng, 30, geometry)])
+    eps = np.finfo(float).eps
+    for p in poses:
+        J = geometry.jacobian(p, np.eye(3))
+        r = nnls_solution(J, paper_wrench)
+        loaded = r.tensions > 0.0
+        assert r.status == "ok" and loaded.sum() <= 6
+        for _ in range(5):
+            other = nnls_solution(J * (1.0 + 4 * eps * rng.standard_normal(J.shape)),
+                                  paper_wrench)
+            np.testing.assert_array_equal(other.tensions > 0.0, loaded)
+            np.testing.assert_allclose(other.tensions, r.tensions, rtol=0.0,
+                                       atol=1e-9 * r.tensions.max())
+        for c in (1e-3, 1e3):
+            scaled = nnls_solution(J, c * paper_wrench).tensions
+            np.testing.assert_array_equal(scaled > 0.0, loaded)
+            np.testing.assert_allclose(scaled, c * r.tensions, rtol=0.0,
+                                       atol=1e-9 * c * r.tensions.max())
+
+
 def test_nnls_infeasible_wrench_is_least_squares(geometry, rng):
     """Upper cables alone cannot pull the platform down: NNLS returns the least-squares answer."""
     J = geometry.jacobian(np.array([3.0, -2.0, 20.0]))[:, :8]
