@@ -71,11 +71,11 @@ def test_counts_against_highs_and_the_tensions(comparison):
 
 def test_smoothness_figures(comparison):
     """The largest change per degree is that of the circle tensions (wrapping from 350° to 0°);
-    the QP, the 2-norm and the analytic centre are continuous; NNLS jumps (by 548 N, its
-    vertex switching, the paper's non-smoothness) and the puncture method jumps by about
-    7 kN where the closed form leaves [10, 10 000] N, the closed form being inside on one side
-    of that angle and not on the other; the min-peak LP has the lowest peak (206.4 N), the
-    closed-form family the highest (7382.0 N, about T_m = 5005 N)."""
+    the QP, the 2-norm and the analytic centre are continuous; NNLS jumps (its vertex
+    switching, the paper's non-smoothness: `test_the_nnls_jump_is_a_change_of_vertex`) and the
+    puncture method jumps by about 7 kN where the closed form leaves [10, 10 000] N, the closed
+    form being inside on one side of that angle and not on the other; the min-peak LP has the
+    lowest peak (206.4 N), the closed-form family the highest (7382.0 N, about T_m = 5005 N)."""
     for row in comparison.rows:
         T = comparison.tensions[row.label]
         steps = np.abs(np.diff(np.vstack([T, T[:1]]), axis=0)).max()
@@ -84,7 +84,7 @@ def test_smoothness_figures(comparison):
     for label in ("qp", "p_norm (p = 2)", "analytic_centre", "closed_form", "dykstra"):
         assert comparison.row(label).continuous, label
     nnls, puncture = comparison.row("nnls"), comparison.row("puncture")
-    assert not nnls.continuous and nnls.jump == pytest.approx(548.0, abs=1.0)
+    assert not nnls.continuous
     assert not puncture.continuous and 6000.0 < puncture.jump < 8000.0
     closed_form = dict(method_variants())["closed_form"]
     inside = []
@@ -98,6 +98,32 @@ def test_smoothness_figures(comparison):
                                                                                         abs=0.1)
     assert peaks["closed_form"] == pytest.approx(7382.0, abs=0.1) == peaks["dykstra"]
     assert all(r.time > 0 for r in comparison.rows)
+
+
+def test_the_nnls_jump_is_a_change_of_vertex(comparison):
+    """NNLS's largest jump is a change of vertex, whatever the rounding: ±1e-7° either side of
+    `jump_angle` NNLS loads two different sets of at most six cables (vertices: J has rank 6),
+    each balancing w to 1e-6 N, and the jump is the largest difference of their tensions to
+    1e-3 N (the tensions change by less than 1e-4 N over 2e-7° at `rate` ≈ 47 N/deg). It lies
+    on a mirror plane of the robot (θ a multiple of 90°, to 1e-6°), where the gradients of
+    mirror-image cables cross and Lawson–Hanson's choice between them flips. Its size is a
+    cable's share of the weight: more than W/6 (six loaded cables carry W = 1000 N) and at
+    most the largest NNLS tension on the circle (T ≥ 0). Measured: 452.5 N at 90°, 180°, 270°
+    and 360° alike."""
+    nnls = comparison.row("nnls")
+    method = dict(method_variants())["nnls"]
+    sides = []
+    for delta in (-1e-7, 1e-7):
+        th = np.deg2rad(nnls.jump_angle + delta)
+        J = GEOMETRY.jacobian(np.array([15 * np.cos(th), 15 * np.sin(th), 5.0]), np.eye(3))
+        T = method.solve(J, W).tensions
+        assert np.linalg.norm(J @ T - W) < 1e-6 and np.count_nonzero(T) <= 6
+        sides.append(T)
+    before, after = sides
+    assert not np.array_equal(before > 0.0, after > 0.0)
+    assert nnls.jump == pytest.approx(np.abs(after - before).max(), abs=1e-3)
+    assert abs((nnls.jump_angle + 45.0) % 90.0 - 45.0) < 1e-6
+    assert W[2] / 6 < nnls.jump <= comparison.tensions["nnls"].max()
 
 
 def test_the_table_has_a_line_per_method(comparison):
