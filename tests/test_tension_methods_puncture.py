@@ -153,19 +153,23 @@ def _crossing_cable(method, deg):
 
 
 def test_where_the_crossing_cable_changes_two_pieces_meet_continuously():
-    """In [50, 700] N the cable crossing last changes from t7 to t8 between 90° and 100° of the
-    circle. At the switch (60 bisection steps in the angle) the tensions on both sides agree
-    to 1e-9 N (continuous), `structure` lists the two pieces, and the allocator system's
-    AutoDiffXd allocation raises `NonSmoothAllocation` naming them; 95° is smooth."""
+    """In [50, 700] N the cable crossing last changes from t7 to t8 at 90° of the circle, on
+    the robot's mirror plane x = 0, where t7 and t8 are mirror images and cross together: a
+    tie, which rounding breaks either way, so the bracket starts off it, at 80° (t7) and 100°
+    (t8). The switch (60 bisection steps in the angle) is at 90° to 1e-9°; the tensions on
+    both sides agree to 1e-9 N (continuous), `structure` lists the two pieces, and the
+    allocator system's AutoDiffXd allocation raises `NonSmoothAllocation` naming them; 95° is
+    smooth."""
     from pydrake.autodiffutils import InitializeAutoDiff
 
     method = get_method("puncture", t_min=50.0, t_max=700.0)
-    lo, hi = 90.0, 100.0
+    lo, hi = 80.0, 100.0
     k_lo = _crossing_cable(method, lo)[0]
     assert (k_lo, _crossing_cable(method, hi)[0]) == (10, 11)
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _crossing_cable(method, mid)[0] == k_lo else (lo, mid)
+    assert lo == pytest.approx(90.0, abs=1e-9) and hi == pytest.approx(90.0, abs=1e-9)
     (_, J_lo, r_lo), (_, _, r_hi) = _crossing_cable(method, lo), _crossing_cable(method, hi)
     np.testing.assert_allclose(r_lo.tensions, r_hi.tensions, atol=1e-9)
     structure = method.structure(J_lo, r_lo.tensions)
