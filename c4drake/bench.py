@@ -8,7 +8,7 @@ to every baseline of its workload. Peak memory is the peak resident set size (Li
 reset through /proc/self/clear_refs before each variant, so each variant's own peak), or of
 the child process for W5.
 
-W6 times every registered tension method (`c4drake.tensions.METHODS`) along the circle against
+W6 times every registered tension method (`c4drake.model.tensions.METHODS`) along the circle against
 quadprog solving the bounded QP on the same poses. W7 times the twelve cables' elastic catenary
 against scipy's fsolve per cable, and the sagging equilibrium against the massless QP it replaces.
 
@@ -211,8 +211,8 @@ def allocation_sets(quick=False, t_max=10_000.0):
     to 0.3 rad) with wrenches w = J T_rand, T_rand uniform in [0, 3000] N — feasible by
     construction, no correlation between items, solved cold.
     """
-    from c4drake.geometry import C4Geometry
-    from c4drake.statics import PAPER_MASS, required_wrench
+    from c4drake.model.geometry import C4Geometry
+    from c4drake.model.wrench import PAPER_MASS, required_wrench
 
     geometry = C4Geometry()
     theta = np.deg2rad(np.arange(0.0, 360.0, 3.0 if quick else 0.1))
@@ -240,7 +240,7 @@ class QuadprogAllocation:
     def __init__(self, t_min, t_max, m=12):
         import quadprog
 
-        from c4drake.tensions import check_bounds
+        from c4drake.model.tensions import check_bounds
 
         t_min, t_max = check_bounds(t_min, t_max, m)
         self._solve = quadprog.solve_qp
@@ -295,7 +295,7 @@ W1_BASELINES = ("quadprog", "MathematicalProgram + Solve() per call", "OSQP, pro
 
 def w1_allocation(quick=False) -> Workload:
     """W1: the same QP sequences solved by c4drake's TensionQP and by three peers."""
-    from c4drake.tensions import TensionQP
+    from c4drake.model.tensions import TensionQP
 
     t_max = 10_000.0
     workload = Workload("W1", "allocation (one QP per item)")
@@ -427,8 +427,8 @@ class ClosedLoopODE:
 
     def tensions(self, t, x):
         """The controller and the allocator at (t, x): the commanded tensions T."""
-        from c4drake.control_law import computed_torque
-        from c4drake.rigid_body import rotation_matrix
+        from c4drake.control.control_law import computed_torque
+        from c4drake.model.rigid_body import rotation_matrix
 
         p_d, v_d, a_d = self.trajectory.evaluate(t)
         w = computed_torque(x, p_d, v_d, a_d, self.kp, self.kv, self.mass, self.inertia,
@@ -443,8 +443,8 @@ class ClosedLoopODE:
         """ẋ of the rigid plant (eq. 9) pulled with max(T, 0)."""
         from pydrake.math import RollPitchYaw
 
-        from c4drake.geometry import structure_matrix, unit_vectors
-        from c4drake.rigid_body import rigid_body_acceleration
+        from c4drake.model.geometry import structure_matrix, unit_vectors
+        from c4drake.model.rigid_body import rigid_body_acceleration
 
         rpy = RollPitchYaw(x[3:6])
         R = rpy.ToRotationMatrix().matrix()
@@ -713,9 +713,9 @@ def w4_workspace(quick=False) -> Workload:
     The lower pulleys are at h = 40 m, the paper's height-limit case (section 2.2.1), so that
     the set holds infeasible poses too (about 12 %; with h = 3 m nearly every pose is feasible).
     """
-    from c4drake.geometry import C4Geometry
-    from c4drake.statics import PAPER_MASS, required_wrench
-    from c4drake.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
+    from c4drake.model.geometry import C4Geometry
+    from c4drake.model.wrench import PAPER_MASS, required_wrench
+    from c4drake.model.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
     from c4drake.studies.workspace import tension_margins
 
     geometry = C4Geometry().with_lower_pulley_heights(40.0)
@@ -839,10 +839,10 @@ def w6_tension_methods(quick=False) -> Workload:
     solved in order with the previous answer's warm start (as the allocator does), against
     quadprog solving the bounded QP min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max (the
     "qp" method's) on the same poses in the same run."""
-    from c4drake.geometry import C4Geometry
+    from c4drake.model.geometry import C4Geometry
     from c4drake.paper.statics_report import circle_poses, method_variants
-    from c4drake.statics import PAPER_MASS, required_wrench
-    from c4drake.tensions import min_uniform_null_vector
+    from c4drake.model.wrench import PAPER_MASS, required_wrench
+    from c4drake.model.tensions import min_uniform_null_vector
 
     t_min, t_max = 10.0, 10_000.0
     geometry = C4Geometry()
@@ -904,11 +904,12 @@ def _irvine_residual(x, l, h, L0, w, EA):
 def w7_sag(quick=False) -> Workload:
     """W7: the elastic catenary of the twelve cables and the sagging equilibrium, along the
     paper's circle (8 mm steel rope), each warm-started from the previous point."""
-    from c4drake.catenary import _initial_guess
-    from c4drake.geometry import C4Geometry
-    from c4drake.ropes import ROPES
-    from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
-    from c4drake.tensions import TensionQP
+    from c4drake.model.catenary import _initial_guess
+    from c4drake.model.geometry import C4Geometry
+    from c4drake.model.ropes import ROPES
+    from c4drake.model.sagging import sagging_equilibrium
+    from c4drake.model.wrench import PAPER_MASS, required_wrench
+    from c4drake.model.tensions import TensionQP
 
     geometry = C4Geometry()
     rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
@@ -1025,8 +1026,8 @@ def _scipy_forward_kinematics(geometry):
 def w8_forward_kinematics(quick=False) -> Workload:
     """W8: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
     paper's circle at 1 kHz from the previous sample's pose, against scipy's `least_squares`."""
-    from c4drake.geometry import C4Geometry
-    from c4drake.kinematics import forward_kinematics
+    from c4drake.model.geometry import C4Geometry
+    from c4drake.model.kinematics import forward_kinematics
 
     geometry = C4Geometry()
     poses = tracking_poses(quick)
@@ -1098,9 +1099,9 @@ def _print_row(workload, key, variant, scenario_file, segment, quick_duration, q
     """Simulate the house print of `scenario_file` (all of it, or the first layer with
     `segment` 0; --quick: `quick_duration` s of the first layer) as a row of `workload`; the
     result."""
-    from c4drake.gcode import read_gcode
-    from c4drake.print_simulation import segment_scenario, simulate_print
-    from c4drake.printing import plan_print
+    from c4drake.printing.gcode import read_gcode
+    from c4drake.run.print_simulation import segment_scenario, simulate_print
+    from c4drake.printing.planning import plan_print
     from c4drake.scenario import load_scenario
     from c4drake.simulation import simulate
 

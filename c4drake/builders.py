@@ -6,7 +6,7 @@
 
 `build_closed_loop(scenario)` wires the systems with a `DiagramBuilder` and logs with
 `VectorLogSink`s; each `make_*` builds one system from its part of the scenario, the plant's
-cables by the cable model registered under `plant.model` (`c4drake.cables.CABLE_MODELS`).
+cables by the cable model registered under `plant.model` (`c4drake.model.cables.CABLE_MODELS`).
 """
 
 from __future__ import annotations
@@ -17,13 +17,14 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink, ZeroOrderHold
 
-from c4drake.allocation import Allocator
-from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable, cable_damping
-from c4drake.cascade import elastic_setpoints, joint_reference, sagging_setpoints
+from c4drake.model.allocation import Allocator
+from c4drake.model.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable, cable_damping
+from c4drake.control.cascade import elastic_setpoints, joint_reference, sagging_setpoints
 from c4drake.errors import InputError
-from c4drake.lumped_mass import chain_equilibrium_lengths
+from c4drake.model.lumped_mass import chain_equilibrium_lengths
 from c4drake.scenario import WINCH_PLANTS, Scenario
-from c4drake.statics import required_wrench, sagging_equilibrium
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.wrench import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
@@ -40,7 +41,7 @@ from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
-from c4drake.tensions import limits_text
+from c4drake.model.tensions import limits_text
 
 
 @dataclasses.dataclass
@@ -60,7 +61,7 @@ class ClosedLoop:
 
 def make_plant(scenario: Scenario, reference_position=None):
     """The scenario's `CablePlant`: its end-effector on the cables of `plant.model`
-    (`c4drake.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
+    (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
     end-effector at `reference_position` (default: the start position) where the cable model
     needs one."""
     geometry, config = scenario.geometry, scenario.plant
@@ -130,7 +131,7 @@ def controller_rope(scenario: Scenario):
 
 
 def make_joint_reference(scenario: Scenario, hold=None, progress=None):
-    """The cascade's set-points (`c4drake.cascade.joint_reference`) along the scenario's path,
+    """The cascade's set-points (`c4drake.control.cascade.joint_reference`) along the scenario's path,
     sampled every `controller.cascade.setpoint_spacing` s over the run, or held at the point
     `hold` (a regulator): with sag for the catenary plant, else straight elastic cables with
     the scenario's tension method; the controller's model of the end-effector, ropes and

@@ -1,6 +1,6 @@
 """A scenario's simulation: `simulate(scenario)` builds its closed loop (`c4drake.builders`),
 runs it with Drake's `Simulator` under a progress monitor, and returns a `SimulationResult`
-(`c4drake.results`)."""
+(`c4drake.run.results`)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from pydrake.systems.framework import EventStatus
 from c4drake.builders import ClosedLoop, build_closed_loop, set_start_state
 from c4drake.errors import InputError
 from c4drake.io import Interrupted, held_interrupts, pending_interrupt, take_interrupt
-from c4drake.results import SENSING_SIGNALS, Event, SimulationResult, log_events, slack_events
-from c4drake.rigid_body import ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY
+from c4drake.run.results import SENSING_SIGNALS, Event, SimulationResult, log_events, slack_events
+from c4drake.model.rigid_body import ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY
 from c4drake.scenario import Scenario
-from c4drake.tensions import STATUS_NAMES
+from c4drake.model.tensions import STATUS_NAMES
 
 
 class _ProgressBar:

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import c4drake
-from c4drake.statics import PAPER_MASS, required_wrench
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 
 
 @pytest.fixture

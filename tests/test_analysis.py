@@ -8,8 +8,8 @@ import pytest
 
 from c4drake.studies import executors, gain_sweep as gs, linearization as an
 from c4drake.scenario import load_scenario
-from c4drake.statics import GRAVITY
-from c4drake.control_law import ControllerGains
+from c4drake.model.wrench import GRAVITY
+from c4drake.control.control_law import ControllerGains
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The paper's controller-study layers (section 3.2): scenario file → layer height z.
@@ -324,7 +324,7 @@ DIAGONAL = [(23.0, 23.0, 3.0), (23.9, 23.9, 3.0), (24.0, 24.0, 3.0)]
 def hold_from(s, point, offset, duration=5.0):
     """`simulate` holding `point` (a waypoint path at rest there) from `point` + `offset`."""
     from c4drake.simulation import simulate
-    from c4drake.trajectories import WaypointTrajectory
+    from c4drake.model.trajectories import WaypointTrajectory
 
     path = WaypointTrajectory(times=[0.0, duration], positions=[list(point), list(point)])
     return simulate(dataclasses.replace(s, trajectory=path, duration=duration,
@@ -364,7 +364,7 @@ def test_degenerate_active_set_gives_the_designed_poles_as_the_simulation_shows(
 def test_degenerate_point_of_the_elastic_loop_is_reported_non_smooth():
     """With elastic cables the tensions drive the dynamics: the loop's linearisations on the two
     pieces at (23, 23, 3) (t_min = 50 N) differ, and no poles are claimed."""
-    from c4drake.tensions import NonSmoothAllocation
+    from c4drake.model.tensions import NonSmoothAllocation
 
     s = scenario(t_min=50.0)
     s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, model="elastic"))

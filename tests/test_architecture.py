@@ -9,13 +9,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 
 #: The model layer: pure maths, importing no system, study, scenario or command.
-MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary", "ropes",
-         "cables",
-         "control_law",
-         "tensions", "allocation", "feasibility", "trajectories", "lumped_mass",
-         "robots",
-         "kinematics", "sensing", "gcode", "printing", "time_scaling",
-         "lqr", "composite", "cascade"}
+MODEL = {"errors", "validation", "model", "control", "printing"}
 #: What each layer may import from c4drake (besides itself).
 ALLOWED = {
     "model": MODEL,
@@ -61,7 +55,7 @@ MODULES = sorted(p for p in PACKAGE.rglob("*.py")
 
 
 def test_every_model_module_exists():
-    assert {p.stem for p in PACKAGE.glob("*.py")} >= MODEL
+    assert {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir()} >= MODEL
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p))

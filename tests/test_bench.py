@@ -15,7 +15,7 @@ import pytest
 from c4drake import bench
 from c4drake.commands import bench as command
 from c4drake.errors import InputError
-from c4drake.tensions import TensionQP
+from c4drake.model.tensions import TensionQP
 
 T_MAX = 10_000.0
 

@@ -9,8 +9,8 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlan
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.statics import PAPER_MASS
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.wrench import PAPER_MASS
 from c4drake.systems.cable_plant import C4CablePlant, ElasticCablePlant
 
 GEOMETRY = C4Geometry()
@@ -267,8 +267,8 @@ def test_rigid_body_is_a_context_parameter(rng):
 
 def test_the_state_named_view_matches_the_slices(rng):
     """`EndEffectorState` names the plant's state entries in the order of the slices."""
-    from c4drake.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                    EndEffectorState)
+    from c4drake.model.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
+                                          EndEffectorState)
 
     x = rng.normal(size=12)
     view = EndEffectorState(x)

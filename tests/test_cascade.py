@@ -1,4 +1,4 @@
-"""The cascade controller (`c4drake.cascade`, `CascadeController`, `controller.kind: cascade`):
+"""The cascade controller (`c4drake.control.cascade`, `CascadeController`, `controller.kind: cascade`):
 its laws against their closed forms, the set-points against the independent forward
 kinematics, its certified linear loop against the nonlinear simulation, and short closed-loop
 runs on the elastic and the sagging plants with measured feedback."""
@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c4drake import cascade
+from c4drake.control import cascade
 from c4drake.builders import controller_rope, make_joint_reference, make_plant
 from c4drake.errors import InputError
-from c4drake.kinematics import sagging_forward_kinematics
+from c4drake.model.kinematics import sagging_forward_kinematics
 from c4drake.scenario import load_scenario
 from c4drake.simulation import simulate
-from c4drake.statics import required_wrench
+from c4drake.model.wrench import required_wrench
 from c4drake.studies.cascade_loop import cascade_loop
 from c4drake.studies.certify import certify_point, nonlinear_check, regulate
 
@@ -57,7 +57,7 @@ def test_alpha_beta_observer_follows_a_ramp_without_error_and_refuses_a_fast_ban
 def test_elastic_setpoints_stretch_to_the_chords_and_hold_the_wrench():
     s = _scenario("{plant: {model: elastic}, estimator: {source: true_state}}")
     p, w = np.array([5.0, -3.0, 4.0]), required_wrench(s.plant.mass)
-    from c4drake.allocation import Allocator
+    from c4drake.model.allocation import Allocator
     allocator = Allocator(s.allocator.make_method(12), s.allocator.saturation, s.plant.mass)
     EA = s.plant.cable.axial_stiffness()
     ell, T, ok, _ = cascade.elastic_setpoints(s.geometry, allocator, EA)(p, w, None)

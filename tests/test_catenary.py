@@ -1,4 +1,4 @@
-"""The elastic catenary (`c4drake.catenary`, Irvine 1981) against independent computations: the
+"""The elastic catenary (`c4drake.model.catenary`, Irvine 1981) against independent computations: the
 straight elastic cable (w → 0), the inextensible catenary's closed form (EA → ∞), a static
 lumped-mass chain solved here by shooting, and central finite differences for its derivatives."""
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from c4drake.cables import ElasticCatenary
+from c4drake.model.cables import ElasticCatenary
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
+from c4drake.model.geometry import C4Geometry
 
 EA = 2.92e6
 W = 2.45

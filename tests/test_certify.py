@@ -1,5 +1,5 @@
 """Certification over the workspace (`c4drake.studies.certify`) and the scheduled LQR
-(`c4drake.lqr`, `ScheduledLqrController`): margins against brute force, the paper's computed
+(`c4drake.control.lqr`, `ScheduledLqrController`): margins against brute force, the paper's computed
 torque unstable and the LQR stable on the elastic plant, nonlinear runs agreeing."""
 
 import dataclasses
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from c4drake.errors import InputError
-from c4drake.lqr import GainSchedule
+from c4drake.control.lqr import GainSchedule
 from c4drake.scenario import load_scenario
 from c4drake.studies import certify as cert
 from c4drake.studies.executors import RecyclingProcessPool

@@ -1,4 +1,4 @@
-"""The composite (singular-perturbation) controller (`c4drake.composite`,
+"""The composite (singular-perturbation) controller (`c4drake.control.composite`,
 `CompositeController`, `controller.kind: composite`): the law against finite differences and the
 fast mode's damping, the system on float and AutoDiffXd, the scenario's checks, the certified
 stability where computed torque is unstable, and tracking on the elastic plant."""
@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from c4drake import composite
+from c4drake.control import composite
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.rigid_body import rotation_matrix
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.rigid_body import rotation_matrix
 from c4drake.scenario import load_scenario
 from c4drake.studies import certify as cert
 
@@ -97,7 +97,7 @@ def test_controller_is_computed_torque_plus_the_fast_term_on_float_and_autodiff(
     from pydrake.systems.primitives import Linearize
 
     from c4drake.builders import make_controller
-    from c4drake.control_law import computed_torque
+    from c4drake.control.control_law import computed_torque
 
     scenario = load_scenario(SHIPPED)
     controller = make_controller(scenario)

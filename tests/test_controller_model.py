@@ -14,7 +14,7 @@ from pydrake.systems.framework import LeafSystem
 from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.scenario import load_scenario
 from c4drake.studies.monte_carlo import perturbed
-from c4drake.trajectories import CircleTrajectory
+from c4drake.model.trajectories import CircleTrajectory
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The systems on the controller's side of a loop (the plant, its faults and sensors are not).
@@ -300,7 +300,7 @@ def test_a_catalogue_rope_is_drawn_through_its_EA():
     """`perturbed` of a plant on a catalogue rope (`plant.cable.rope`, sagging_circle.yaml): the
     drawn EA is `plant.cable.EA`, 0.85 × the rope's, its weight the rope's; the controller's
     model keeps the rope's EA and weight."""
-    from c4drake.ropes import rope
+    from c4drake.model.ropes import rope
 
     scenario = load_scenario(DIAGRAMS / "sagging_circle.yaml", check_motion=False)
     catalogue = rope(scenario.plant.cable.rope)

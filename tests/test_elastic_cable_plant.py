@@ -9,12 +9,12 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from c4drake.studies import linearization as an
-from c4drake.geometry import C4Geometry
+from c4drake.model.geometry import C4Geometry
 from c4drake.scenario import CableConfig, load_scenario
-from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.cables import cable_damping, wire_rope_axial_stiffness
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.cables import cable_damping, wire_rope_axial_stiffness
 from c4drake.systems.cable_plant import ElasticCablePlant
-from c4drake.tensions import TensionQP
+from c4drake.model.tensions import TensionQP
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 EA = CableConfig().axial_stiffness()

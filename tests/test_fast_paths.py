@@ -6,12 +6,12 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import RollPitchYaw
 
-from c4drake.geometry import (C4Geometry, cable_wrench_at, cyclic_rows, structure_matrix,
-                              structure_matrix_at, unit_vectors)
-from c4drake.rigid_body import (RigidBodyModel, rigid_body_acceleration, rigid_body_wrench,
-                                rotation_rows, rpy_rates)
+from c4drake.model.geometry import (C4Geometry, cable_wrench_at, cyclic_rows, structure_matrix,
+                                    structure_matrix_at, unit_vectors)
+from c4drake.model.rigid_body import (RigidBodyModel, rigid_body_acceleration, rigid_body_wrench,
+                                      rotation_rows, rpy_rates)
 from c4drake.systems.cable_plant import C4CablePlant
-from c4drake.trajectories import CircleTrajectory
+from c4drake.model.trajectories import CircleTrajectory
 
 GEOMETRY = C4Geometry(lower_pulley_heights=[3.0, 0.0, 7.0, 12.0])
 

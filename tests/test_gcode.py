@@ -10,7 +10,7 @@ import pytest
 
 from c4drake import cli
 from c4drake.errors import InputError
-from c4drake.gcode import format_gcode, parse_gcode, read_gcode
+from c4drake.printing.gcode import format_gcode, parse_gcode, read_gcode
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 SHIPPED = ["house.gcode", "paper_circle.gcode"]
@@ -180,7 +180,7 @@ def test_a_binary_scenario_still_must_be_yaml_text(tmp_path, capsys):
 
 
 def test_a_binary_caspr_file_must_be_xml_text(tmp_path):
-    from c4drake.robots import from_caspr
+    from c4drake.model.robots import from_caspr
 
     bodies, cables = tmp_path / "bodies.xml", tmp_path / "cables.xml"
     bodies.write_bytes(BINARY)

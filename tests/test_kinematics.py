@@ -1,4 +1,4 @@
-"""Forward kinematics (`c4drake.kinematics`): the pose from the twelve cable lengths, the inverse
+"""Forward kinematics (`c4drake.model.kinematics`): the pose from the twelve cable lengths, the inverse
 of the geometry's lengths, with a status wherever the lengths fit no pose."""
 
 import numpy as np
@@ -6,12 +6,12 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import RollPitchYaw
 
-from c4drake.cables import ElasticCatenary
+from c4drake.model.cables import ElasticCatenary
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.kinematics import (INCONSISTENT, OK, SLACK, UNSTABLE, catenary_wrench,
-                                forward_kinematics, length_sensitivity, rotate,
-                                worst_case_position_error)
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.kinematics import (INCONSISTENT, OK, SLACK, UNSTABLE, catenary_wrench,
+                                      forward_kinematics, length_sensitivity, rotate,
+                                      worst_case_position_error)
 from c4drake.studies.sensing import sagging_lengths
 
 GEOMETRY = C4Geometry()

@@ -1,4 +1,4 @@
-"""The lumped-mass cables (`c4drake.lumped_mass`) and `LumpedMassPlant`: the static chain
+"""The lumped-mass cables (`c4drake.model.lumped_mass`) and `LumpedMassPlant`: the static chain
 against the closed-form catenary, the chain's modes against the discrete string and rod, the
 plant at rest, its AutoDiffXd derivatives and its convergence in the number of segments."""
 
@@ -8,11 +8,11 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.systems.primitives import Linearize
 
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.cables import LumpedMassCable
-from c4drake.lumped_mass import (chain_accelerations, chain_modes, chain_points,
-                                 chain_stiffness, static_chain, static_chain_length)
-from c4drake.statics import GRAVITY, PAPER_MASS
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.cables import LumpedMassCable
+from c4drake.model.lumped_mass import (chain_accelerations, chain_modes, chain_points,
+                                       chain_stiffness, static_chain, static_chain_length)
+from c4drake.model.wrench import GRAVITY, PAPER_MASS
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 
 W, EA = 2.45, 2.92e6          # the 8 mm steel rope: N/m, N

@@ -18,7 +18,7 @@ from c4drake.commands.statics import format_path_report
 from c4drake.errors import InputError
 from c4drake.paper.statics_report import path_study
 from c4drake.scenario import load_scenario
-from c4drake.tensions import method_class
+from c4drake.model.tensions import method_class
 from c4drake.studies import robot_workspace as rw
 
 from test_robots import _numbers_text
@@ -197,7 +197,7 @@ def test_c4_limits_as_one_value_or_a_list_of_one_allocate_alike():
 def test_at_t_max_events_name_each_cables_own_limit():
     """A command at each cable's own t_max (300 N upper, 150 N lower) is an at_t_max event for
     all eight, each naming its limit; 149 N on a 150 N cable is not."""
-    from c4drake.results import log_events
+    from c4drake.run.results import log_events
 
     t = np.array([0.0, 0.1, 0.2])
     T = np.tile(np.array(T_MAX), (3, 1))
@@ -265,15 +265,15 @@ import inspect  # noqa: E402
 import pkgutil  # noqa: E402
 
 import c4drake  # noqa: E402
-from c4drake.feasibility import wrench_feasible  # noqa: E402
-from c4drake.geometry import C4Geometry  # noqa: E402
-from c4drake.ropes import ROPES  # noqa: E402
-from c4drake.robots import make_robot  # noqa: E402
-from c4drake.statics import PAPER_MASS, required_wrench  # noqa: E402
+from c4drake.model.feasibility import wrench_feasible  # noqa: E402
+from c4drake.model.geometry import C4Geometry  # noqa: E402
+from c4drake.model.ropes import ROPES  # noqa: E402
+from c4drake.model.robots import make_robot  # noqa: E402
+from c4drake.model.wrench import PAPER_MASS, required_wrench  # noqa: E402
 from c4drake.studies import workspace as ws  # noqa: E402
 from c4drake.studies.cable_loss import single_cable_loss  # noqa: E402
-from c4drake.tensions import METHODS  # noqa: E402
-from c4drake.time_scaling import travel_bounds  # noqa: E402
+from c4drake.model.tensions import METHODS  # noqa: E402
+from c4drake.printing.time_scaling import travel_bounds  # noqa: E402
 
 from test_robots import ANCHORS, COM, INERTIA, LOWER, MASS, UPPER  # noqa: E402
 
@@ -375,7 +375,7 @@ def _reach(J, w, W, lower, upper, cap=1e6):
 
 
 def _check_capacity_margin():
-    from c4drake.feasibility import capacity_margin
+    from c4drake.model.feasibility import capacity_margin
 
     W = np.array([30.0, -10.0, 5.0, 0.0, 2.0, 0.0])
     for p in POSES8[::3]:
@@ -390,7 +390,7 @@ def _check_capacity_margin():
 
 
 def _check_box_support():
-    from c4drake.feasibility import box_support
+    from c4drake.model.feasibility import box_support
 
     c = np.random.default_rng(5).normal(size=(4, 8))
     upper = np.r_[HI8[:7], np.inf]
@@ -401,7 +401,7 @@ def _check_box_support():
 
 
 def _check_feasibility_lp():
-    from c4drake.feasibility import FeasibilityLP
+    from c4drake.model.feasibility import FeasibilityLP
 
     lp, equal, one = FeasibilityLP(8, T_MIN, T_MAX), FeasibilityLP(8, *EQUAL8), \
         FeasibilityLP(8, *SCALAR8)
@@ -413,7 +413,7 @@ def _check_feasibility_lp():
 
 
 def _check_shared_lp():
-    from c4drake.feasibility import shared_lp
+    from c4drake.model.feasibility import shared_lp
 
     lp = shared_lp(8, LO8, HI8, 10_000.0)
     assert shared_lp(8, tuple(T_MIN), T_MAX, 10_000) is lp
@@ -433,7 +433,7 @@ def _check_tension_margins():
 
 
 def _check_workspace_feasible_map():
-    from c4drake.feasibility import capacity_margin
+    from c4drake.model.feasibility import capacity_margin
 
     grid = ws.horizontal_grid(C4G, 5.0, n=4)
     ours = ws.feasible_map(C4G, grid, None, C4_W, C4_LO, C4_HI, capacity=True)
@@ -498,7 +498,7 @@ NV_LO = np.r_[np.zeros(8), np.full(4, 100.0)]
 
 
 def _check_min_uniform_null_vector():
-    from c4drake.tensions import min_uniform_null_vector
+    from c4drake.model.tensions import min_uniform_null_vector
 
     poses = [[15.0, 0.0, 5.0], [0.0, 15.0, 5.0], [-15.0, 0.0, 5.0]]
     ours = min_uniform_null_vector(C4G, poses, C4_W, NV_LO, C4_HI)
@@ -557,7 +557,7 @@ def _acceleration_range(J, w0, b, lower, upper, a_max):
 
 
 def _travel(function, limits):
-    from c4drake.time_scaling import TravelBoundsLP, travel_bounds
+    from c4drake.printing.time_scaling import TravelBoundsLP, travel_bounds
 
     points = np.array([[x, 0.0, 6.0] for x in np.linspace(-20.0, 20.0, 5)])
     e, cg, margin = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -0.2]), 50.0
@@ -604,9 +604,9 @@ SAG_SCALAR, SAG_EQUAL = (200.0, 10_000.0), ([200.0] * 12, [10_000.0] * 12)
 
 def _sagging_lengths(name, lower, upper):
     """The unstretched lengths of `name` at P_SAG for the C4_W load."""
-    from c4drake.cascade import sagging_setpoints
-    from c4drake.kinematics import sagging_inverse_kinematics
-    from c4drake.statics import sagging_equilibrium
+    from c4drake.control.cascade import sagging_setpoints
+    from c4drake.model.kinematics import sagging_inverse_kinematics
+    from c4drake.model.sagging import sagging_equilibrium
     from c4drake.studies import sag
     from c4drake.studies.sensing import sagging_lengths
 
@@ -636,7 +636,7 @@ def _check_sagging_solver(name):
 
 def _check_set_sagging_rest_state():
     from c4drake.builders import make_plant, set_sagging_rest_state
-    from c4drake.catenary import ElasticCatenary
+    from c4drake.model.catenary import ElasticCatenary
 
     plant = make_plant(load_scenario(C4, "{plant: {model: catenary}}"))
     rope = ElasticCatenary(plant.cable.weight_per_length, plant.cable.axial_stiffness)
@@ -655,7 +655,7 @@ def _check_set_sagging_rest_state():
 
 
 def _check_sag_height_limit():
-    from c4drake.statics import sagging_equilibrium
+    from c4drake.model.sagging import sagging_equilibrium
     from c4drake.studies.sag import sag_height_limit
 
     def limit(lower, upper):
@@ -674,7 +674,7 @@ def _check_sag_height_limit():
 
 
 def _check_position_errors():
-    from c4drake.statics import sagging_equilibrium
+    from c4drake.model.sagging import sagging_equilibrium
     from c4drake.studies.sag import position_errors, static_pose
 
     ours = position_errors(C4G, ROPE, P_SAG, SAG_LO, 1e4)
@@ -722,8 +722,8 @@ def _check_sag_study():
 
 
 def _house_boxes():
-    from c4drake.gcode import parse_gcode
-    from c4drake.printing import bead_boxes, split_segments
+    from c4drake.printing.gcode import parse_gcode
+    from c4drake.printing.planning import bead_boxes, split_segments
 
     toolpath = parse_gcode("G21\nG90\nM83\nG0 X3000 Y-4000 Z0\nG1 X6000 E3000 F15000\n"
                            "G1 Y-2000 E3000\n", "wall.gcode")
@@ -731,7 +731,7 @@ def _house_boxes():
 
 
 def _check_catenary_clearance():
-    from c4drake.printing import catenary_clearance
+    from c4drake.printing.planning import catenary_clearance
 
     boxes = _house_boxes()
     positions = np.array([P_SAG, [2.0, -1.0, 6.0]])
@@ -753,8 +753,8 @@ def _check_catenary_clearance():
 
 
 def _one_layer_plan(lower, upper, text=None):
-    from c4drake.gcode import parse_gcode
-    from c4drake.printing import plan_print
+    from c4drake.printing.gcode import parse_gcode
+    from c4drake.printing.planning import plan_print
 
     s = load_scenario(DIAGRAMS_DIR / "house_print.yaml", check_motion=False)
     text = text or ("G21\nG90\nM83\nG0 X-500 Y-500 Z50\nG1 X500 E1000 F15000\nG1 Y500 E1000\n"
@@ -790,7 +790,7 @@ def _check_plan_print():
 
 
 def _check_sagging_cable_lengths():
-    from c4drake.printing import sagging_cable_lengths
+    from c4drake.printing.planning import sagging_cable_lengths
 
     s, plan = _one_layer_plan(200.0, 10_000.0)
     t = np.array([0.0, 0.5 * plan.trajectory.duration()])
@@ -945,7 +945,7 @@ def _check_quadprog():
 
 
 def _check_wrench_scaling():
-    from c4drake.allocation import WrenchScaling
+    from c4drake.model.allocation import WrenchScaling
 
     def scale_lp(J, w0, w, lower, upper):
         """max s ∈ [0, 1] with J T = w0 + s (w − w0), lower ≤ T ≤ upper (HiGHS)."""
@@ -1005,7 +1005,7 @@ def _check_make_robot():
 
 
 def _check_log_events():
-    from c4drake.results import log_events
+    from c4drake.run.results import log_events
 
     t = np.array([0.0, 0.1])
     T = np.tile(HI8 - 0.5, (2, 1))
@@ -1033,34 +1033,34 @@ def _check_circle_scenario():
 
 
 CHECKS = {
-    "c4drake.feasibility.wrench_feasible": _check_wrench_feasible,
-    "c4drake.feasibility.capacity_margin": _check_capacity_margin,
-    "c4drake.feasibility.box_support": _check_box_support,
-    "c4drake.feasibility.FeasibilityLP": _check_feasibility_lp,
-    "c4drake.feasibility.shared_lp": _check_shared_lp,
+    "c4drake.model.feasibility.wrench_feasible": _check_wrench_feasible,
+    "c4drake.model.feasibility.capacity_margin": _check_capacity_margin,
+    "c4drake.model.feasibility.box_support": _check_box_support,
+    "c4drake.model.feasibility.FeasibilityLP": _check_feasibility_lp,
+    "c4drake.model.feasibility.shared_lp": _check_shared_lp,
     "c4drake.studies.workspace.tension_margins": _check_tension_margins,
     "c4drake.studies.workspace.feasible_map": _check_workspace_feasible_map,
     "c4drake.studies.workspace.height_limit": _check_height_limit,
     "c4drake.studies.workspace.pulley_height_range": _check_pulley_height_range,
     "c4drake.studies.workspace.uniform_null_vector_study": _check_uniform_null_vector_study,
-    "c4drake.tensions.min_uniform_null_vector": _check_min_uniform_null_vector,
+    "c4drake.model.tensions.min_uniform_null_vector": _check_min_uniform_null_vector,
     "c4drake.studies.cable_loss.single_cable_loss": _check_single_cable_loss,
-    "c4drake.time_scaling.travel_bounds": lambda: _check_travel("travel_bounds"),
-    "c4drake.time_scaling.TravelBoundsLP": lambda: _check_travel("TravelBoundsLP"),
-    "c4drake.statics.sagging_equilibrium": lambda: _check_sagging_solver("sagging_equilibrium"),
-    "c4drake.kinematics.sagging_inverse_kinematics":
+    "c4drake.printing.time_scaling.travel_bounds": lambda: _check_travel("travel_bounds"),
+    "c4drake.printing.time_scaling.TravelBoundsLP": lambda: _check_travel("TravelBoundsLP"),
+    "c4drake.model.sagging.sagging_equilibrium": lambda: _check_sagging_solver("sagging_equilibrium"),
+    "c4drake.model.kinematics.sagging_inverse_kinematics":
         lambda: _check_sagging_solver("sagging_inverse_kinematics"),
     "c4drake.studies.sensing.sagging_lengths": lambda: _check_sagging_solver("sagging_lengths"),
     "c4drake.studies.sag.compare_at": lambda: _check_sagging_solver("compare_at"),
-    "c4drake.cascade.sagging_setpoints": lambda: _check_sagging_solver("sagging_setpoints"),
+    "c4drake.control.cascade.sagging_setpoints": lambda: _check_sagging_solver("sagging_setpoints"),
     "c4drake.builders.set_sagging_rest_state": _check_set_sagging_rest_state,
     "c4drake.studies.sag.sag_height_limit": _check_sag_height_limit,
     "c4drake.studies.sag.position_errors": _check_position_errors,
     "c4drake.studies.sag.feasible_map": _check_sag_feasible_map,
     "c4drake.studies.sensing.sag_study": _check_sag_study,
-    "c4drake.printing.catenary_clearance": _check_catenary_clearance,
-    "c4drake.printing.plan_print": _check_plan_print,
-    "c4drake.printing.sagging_cable_lengths": _check_sagging_cable_lengths,
+    "c4drake.printing.planning.catenary_clearance": _check_catenary_clearance,
+    "c4drake.printing.planning.plan_print": _check_plan_print,
+    "c4drake.printing.planning.sagging_cable_lengths": _check_sagging_cable_lengths,
     "c4drake.paper.statics_report.circle_study": _check_circle_study,
     "c4drake.paper.statics_report.path_study": _check_path_study,
     "c4drake.paper.statics_report.height_study": _check_height_study,
@@ -1069,24 +1069,24 @@ CHECKS = {
     "c4drake.paper.claims.circle_scenario": _check_circle_scenario,
     "c4drake.systems.sagging_allocator.SaggingAllocator": _check_sagging_allocator,
     "c4drake.bench.QuadprogAllocation": _check_quadprog,
-    "c4drake.allocation.WrenchScaling": _check_wrench_scaling,
-    "c4drake.robots.make_robot": _check_make_robot,
-    "c4drake.results.log_events": _check_log_events,
+    "c4drake.model.allocation.WrenchScaling": _check_wrench_scaling,
+    "c4drake.model.robots.make_robot": _check_make_robot,
+    "c4drake.run.results.log_events": _check_log_events,
 }
-CHECKS.update({f"c4drake.tensions.{cls.__name__}": (lambda cls=cls: _check_tension_method(cls))
+CHECKS.update({f"c4drake.model.tensions.{cls.__name__}": (lambda cls=cls: _check_tension_method(cls))
                for cls in [method_class(name) for name in METHODS]})
 
 #: What takes t_min or t_max and is not a function of them: why it has no check here.
 NOT_CHECKED = {
-    "c4drake.feasibility.check_tension_limits": "the checker (test_wrong_length_limits_...)",
-    "c4drake.tensions.check_bounds": "the checker the others call",
-    "c4drake.tensions.TensionMethod": "the base class; every registered method is checked",
-    "c4drake.tensions.limits_text": "writes limits into a message",
+    "c4drake.model.feasibility.check_tension_limits": "the checker (test_wrong_length_limits_...)",
+    "c4drake.model.tensions.check_bounds": "the checker the others call",
+    "c4drake.model.tensions.TensionMethod": "the base class; every registered method is checked",
+    "c4drake.model.tensions.limits_text": "writes limits into a message",
     "c4drake.plots.workspace.plot_margin_panels": "writes limits into a figure's title",
     "c4drake.scenario.AllocatorConfig": "the scenario's fields, checked by its bounds() "
                                         "(test_bad_per_cable_limits_are_one_line)",
-    "c4drake.robots.GenericRobot": "the scenario's fields, checked by make_robot",
-    "c4drake.robots.CableRobot": "a record (make_robot checks its limits)",
+    "c4drake.model.robots.GenericRobot": "the scenario's fields, checked by make_robot",
+    "c4drake.model.robots.CableRobot": "a record (make_robot checks its limits)",
     "c4drake.studies.workspace.WorkspaceMap": "a record of feasible_map's answer",
     "c4drake.paper.statics_report.CircleStudy": "a record of path_study's answer",
     "c4drake.paper.statics_report.HeightStudy": "a record of height_study's answer",

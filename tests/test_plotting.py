@@ -10,7 +10,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.patches import Rectangle, Polygon
 
 from c4drake.plots.simulation import FIGURES, STARTUP_FACTOR, phases, tension_figure
-from c4drake.results import Event, SimulationResult
+from c4drake.run.results import Event, SimulationResult
 from c4drake.scenario import load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from c4drake import cli
-from c4drake.printing import JOINT_AXES
+from c4drake.printing.planning import JOINT_AXES
 from test_visualizer import page_tracks
 
 SCENARIO = Path(__file__).resolve().parent.parent / "diagrams" / "house_print.yaml"

@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c4drake
-from c4drake.tensions import TensionQP
-from c4drake.feasibility import FeasibilityLP
+from c4drake.model.tensions import TensionQP
+from c4drake.model.feasibility import FeasibilityLP
 
 CASES = settings(max_examples=500, deadline=None, derandomize=True,
                  suppress_health_check=[HealthCheck.too_slow])
@@ -95,7 +95,7 @@ def test_qp_status_agrees_with_the_workspace_lp(robot, w, limits):
 @CASES
 @given(robots(), loads())
 def test_particular_solution_balances_the_wrench(robot, w):
-    from c4drake.tensions import particular_solution
+    from c4drake.model.tensions import particular_solution
 
     g, p = robot
     J = g.jacobian(p)

@@ -146,7 +146,7 @@ def test_commands_run_from_the_scenario_files(name, tmp_path, capsys):
 def test_orientation_margins_use_the_rotated_jacobian_and_com(scenario):
     """s* at orientation R is the LP's at J(p, R) for the gravity wrench of the rotated CoM; a
     position feasible for every orientation of a box is feasible level."""
-    from c4drake.feasibility import FeasibilityLP
+    from c4drake.model.feasibility import FeasibilityLP
 
     robot = scenario.geometry.robot()
     p = scenario.trajectory.start_position()
@@ -207,7 +207,7 @@ def test_a_failed_figure_without_events_exits_1_not_index_error(tmp_path, monkey
 
 
 def test_rpy_angular_kinematics_match_drake_and_differences(rng):
-    from c4drake.trajectories import rpy_angular_kinematics
+    from c4drake.model.trajectories import rpy_angular_kinematics
 
     for _ in range(10):
         rpy, rates, accelerations = rng.uniform(-1.0, 1.0, (3, 3))
@@ -250,7 +250,7 @@ def test_orientation_tracking_controller_converts_to_autodiff(rng):
     """With track_orientation the controller still converts (Linearize, AutoDiffXd): its wrench
     on AutoDiffXd equals the float one, and the orientation inputs change it."""
     from pydrake.autodiffutils import ExtractValue
-    from c4drake.control_law import ControllerGains
+    from c4drake.control.control_law import ControllerGains
     from c4drake.systems.computed_torque import ComputedTorqueController
 
     controller = ComputedTorqueController(25.0, [5.2, 0.6, 4.7], [0.01, 0.0, -0.02],

@@ -1,9 +1,9 @@
-"""The rope catalogue (`c4drake.ropes`) and its use in scenario files."""
+"""The rope catalogue (`c4drake.model.ropes`) and its use in scenario files."""
 
 import numpy as np
 import pytest
 
-from c4drake import ropes
+from c4drake.model import ropes
 from c4drake.errors import InputError
 from c4drake.scenario import CableConfig
 

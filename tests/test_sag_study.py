@@ -4,9 +4,9 @@ inverse, the massless model's errors at the paper's pose, and the height limit w
 import numpy as np
 import pytest
 
-from c4drake.geometry import C4Geometry
-from c4drake.ropes import ROPES
-from c4drake.statics import sagging_equilibrium
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.ropes import ROPES
+from c4drake.model.sagging import sagging_equilibrium
 from c4drake.studies import sag
 
 GEOMETRY = C4Geometry()
@@ -48,8 +48,8 @@ def test_every_massless_method_leaves_the_sag_unbalanced():
     """The statics report's sag column: the QP's tensions on 8 mm steel catenaries leave the same
     imbalance as `tension_imbalance` computes for them, hundreds of newtons."""
     from c4drake.paper.statics_report import compare_methods
-    from c4drake.statics import PAPER_MASS, required_wrench
-    from c4drake.tensions import TensionQP
+    from c4drake.model.wrench import PAPER_MASS, required_wrench
+    from c4drake.model.tensions import TensionQP
 
     c = compare_methods(step_deg=30.0, num_random=0, lost=(), sag_step_deg=30.0)
     qp = next(r for r in c.rows if r.label == "qp")
@@ -74,7 +74,7 @@ def test_the_sagging_workspace_lies_inside_the_massless_one_and_balances_where_f
 
 @pytest.mark.parametrize("position", [(15.0, 0.0, 5.0), (-10.0, 8.0, 25.0)])
 def test_sagging_inverse_and_forward_kinematics_are_each_others_inverse(position):
-    from c4drake.kinematics import sagging_forward_kinematics, sagging_inverse_kinematics
+    from c4drake.model.kinematics import sagging_forward_kinematics, sagging_inverse_kinematics
 
     ik = sagging_inverse_kinematics(GEOMETRY, position, STEEL)
     assert ik.ok

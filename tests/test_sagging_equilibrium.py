@@ -1,4 +1,4 @@
-"""`c4drake.statics.sagging_equilibrium`: eq. 3 with elastic catenaries, along the paper's circle,
+"""`c4drake.model.sagging.sagging_equilibrium`: eq. 3 with elastic catenaries, along the paper's circle,
 checked by recomputing every cable's force from its returned unstretched length (Irvine's solve
 and an independent lumped-mass chain), against the massless QP as w → 0, against an independent
 optimiser (scipy SLSQP) on the same objective, and on infeasible requests."""
@@ -6,10 +6,11 @@ optimiser (scipy SLSQP) on the same objective, and on infeasible requests."""
 import numpy as np
 import pytest
 
-from c4drake.cables import ElasticCatenary
-from c4drake.geometry import C4Geometry
-from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
-from c4drake.tensions import TensionQP
+from c4drake.model.cables import ElasticCatenary
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.tensions import TensionQP
 from test_catenary import chain
 
 ROPE = ElasticCatenary(weight_per_length=2.45, axial_stiffness=2.92e6)

@@ -10,8 +10,8 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario, load_scenario
-from c4drake.statics import PAPER_MASS
-from c4drake.trajectories import CircleTrajectory, ContourWallTrajectory
+from c4drake.model.wrench import PAPER_MASS
+from c4drake.model.trajectories import CircleTrajectory, ContourWallTrajectory
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 SHIPPED = sorted(DIAGRAMS.glob("*.yaml"))
@@ -153,7 +153,7 @@ def test_simulator_config_is_pydrakes():
 def test_allocator_options_reach_the_method(tmp_path):
     """`allocator.options` carries a method's own options from the file to the method object
     the builder gives the allocator system; a wrong one is one line naming it."""
-    from c4drake import tensions
+    from c4drake.model import tensions
     from c4drake.builders import make_allocator
     from c4drake.errors import InputError
 

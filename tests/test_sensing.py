@@ -1,4 +1,4 @@
-"""Sensors and the state estimator (`c4drake.sensing`, `c4drake.systems.winch_encoders`,
+"""Sensors and the state estimator (`c4drake.model.sensing`, `c4drake.systems.winch_encoders`,
 `load_cells`, `pose_sensor`, `state_estimator`) and the loop they drive."""
 
 import dataclasses
@@ -12,10 +12,10 @@ from pydrake.systems.analysis import Simulator
 from c4drake import load_scenario, simulate
 from c4drake.builders import build_closed_loop
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
+from c4drake.model.geometry import C4Geometry
 from c4drake.scenario import FaultConfig
-from c4drake.sensing import (encoder_resolution, observer_covariance, observer_poles,
-                             quantized_lengths, sample_noise)
+from c4drake.model.sensing import (encoder_resolution, observer_covariance, observer_poles,
+                                   quantized_lengths, sample_noise)
 from c4drake.studies.sensing import estimator_poles, with_estimator
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.pose_sensor import PoseSensor
@@ -206,7 +206,7 @@ def test_load_cells_see_the_drifting_cell_fault():
 def test_quantisation_deviation_is_the_observer_covariance_of_white_quantisation_noise():
     from scipy.linalg import solve_continuous_lyapunov
 
-    from c4drake.kinematics import length_sensitivity
+    from c4drake.model.kinematics import length_sensitivity
     from c4drake.studies.sensing import quantisation_deviation
 
     scenario = with_estimator(load_scenario(DIAGRAMS / "paper_circle_ramp_in.yaml"),

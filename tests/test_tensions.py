@@ -7,9 +7,9 @@ from scipy.optimize import nnls as scipy_nnls
 
 import c4drake
 from c4drake.errors import InputError
-from c4drake.tensions import (TensionQP, homogeneous_solution, min_uniform_null_vector,
-                              nnls_solution, null_space_projector, particular_solution,
-                              pseudoinverse, specified_values_solution)
+from c4drake.model.tensions import (TensionQP, homogeneous_solution, min_uniform_null_vector,
+                                    nnls_solution, null_space_projector, particular_solution,
+                                    pseudoinverse, specified_values_solution)
 from conftest import circle_positions, random_positions, random_rotation
 
 LOWER = slice(8, 12)

@@ -13,8 +13,8 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from c4drake.errors import InputError
 from c4drake.systems.trajectory_source import OUTPUT_PORTS, make_trajectory_source
-from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, WaypointTrajectory,
-                                  ramp_progress, start_stop_progress)
+from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, WaypointTrajectory,
+                                        ramp_progress, start_stop_progress)
 
 H = 1e-4  # finite-difference step (s)
 

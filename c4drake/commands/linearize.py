@@ -36,7 +36,7 @@ def _refuse_outside(scenario, at) -> None:
 def run(args) -> int:
     from c4drake.studies import linearization as an
     from c4drake.scenario import load_scenario
-    from c4drake.tensions import NonSmoothAllocation
+    from c4drake.model.tensions import NonSmoothAllocation
 
     scenario = load_scenario(args.scenario, args.overrides)
     _refuse_outside(scenario, args.at)

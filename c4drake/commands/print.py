@@ -96,7 +96,7 @@ def _write_plan(plan, scenario, folder, rate, rope=None):
     import numpy as np
 
     from c4drake.io import write_text
-    from c4drake.printing import cable_lengths, joint_gcode, sagging_cable_lengths
+    from c4drake.printing.planning import cable_lengths, joint_gcode, sagging_cable_lengths
 
     trajectory = plan.trajectory
     t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
@@ -128,12 +128,12 @@ def _write_plan(plan, scenario, folder, rate, rope=None):
 
 def run(args) -> int:
     from c4drake.errors import InputError
-    from c4drake.gcode import read_gcode
+    from c4drake.printing.gcode import read_gcode
     from c4drake.io import (OutputFolder, check_destination, held_interrupts,
                             pending_interrupt, write_text)
-    from c4drake.print_simulation import layer_errors, replay_print, simulate_print
-    from c4drake.printing import plan_print
-    from c4drake.results import write_result
+    from c4drake.run.print_simulation import layer_errors, replay_print, simulate_print
+    from c4drake.printing.planning import plan_print
+    from c4drake.run.results import write_result
     from c4drake.scenario import load_scenario
 
     if not (args.rate > 0 and args.rate < 1e4):
@@ -141,7 +141,7 @@ def run(args) -> int:
     if args.layers is not None and args.layers < 1:
         raise InputError(f"--layers = {args.layers!r}: must be at least 1")
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
-    from c4drake.geometry import C4Geometry
+    from c4drake.model.geometry import C4Geometry
 
     if not isinstance(scenario.geometry, C4Geometry):
         raise InputError(f"geometry = {type(scenario.geometry).__name__}: printing needs the C4 "

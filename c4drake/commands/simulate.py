@@ -49,7 +49,7 @@ def _write_set(result, folder, plots: bool):
     Returns (summary, why the set is incomplete or "")."""
     from c4drake.io import pending_interrupt, save_figure, write_text
     from c4drake.plots.simulation import FIGURES
-    from c4drake.results import write_result
+    from c4drake.run.results import write_result
 
     staging = folder.staging
     write_result(result, staging)
@@ -95,7 +95,7 @@ def _hold_meshcat():
 
 def run(args) -> int:
     from c4drake.errors import InputError
-    from c4drake.geometry import C4Geometry
+    from c4drake.model.geometry import C4Geometry
     from c4drake.io import OutputFolder, check_destination, held_interrupts, take_interrupt
     from c4drake.scenario import TensionLimitWarning, load_scenario
     from c4drake.simulation import simulate

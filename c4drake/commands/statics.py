@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.geometry import C4_CABLE_NAMES
+from c4drake.model.geometry import C4_CABLE_NAMES
 
 HELP = ("Evaluate every tension-distribution method along the paper's circle (centre (0,0,5), "
         "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; compare "
@@ -156,7 +156,7 @@ def run(args) -> int:
 def format_path_report(study, names, where: str) -> str:
     """The tension report of a `path_study` along a scenario's trajectory (per-cable limits as
     their ranges, and rows of the table)."""
-    from c4drake.tensions import limit_text
+    from c4drake.model.tensions import limit_text
 
     per_cable = bool(np.ptp(study.t_min) > 0 or np.ptp(study.t_max) > 0)
     lines = [f"Tension study along the trajectory of {where}: {len(study.theta)} level poses, "
@@ -190,7 +190,7 @@ def _run_scenario(args) -> int:
     from c4drake.io import save_figure
     from c4drake.paper.statics_report import path_study, plot_circle_tensions
     from c4drake.scenario import load_scenario
-    from c4drake.statics import required_wrench
+    from c4drake.model.wrench import required_wrench
 
     scenario = load_scenario(args.scenario)
     geometry, plant, allocator = scenario.geometry, scenario.plant, scenario.allocator

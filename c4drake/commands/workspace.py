@@ -251,9 +251,9 @@ def _run_robot(args, scenario) -> int:
 
 
 def _run(args) -> int:
-    from c4drake.robots import GenericRobot
+    from c4drake.model.robots import GenericRobot
     from c4drake.scenario import load_scenario
-    from c4drake.statics import required_wrench
+    from c4drake.model.wrench import required_wrench
 
     if args.n < 2:
         raise InputError(f"--n = {args.n!r}: must be at least 2 grid points")

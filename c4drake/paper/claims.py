@@ -6,7 +6,7 @@ limit) and `controller_study` (section 3.2: figures 9–13) run the library on t
 numbers; `statics_claims` and `controller_claims` turn them into `Claim` rows, each verdict
 decided from the measured numbers; `markdown_table` prints the rows.
 
-Nothing here is a new model: it calls `c4drake.tensions`, `c4drake.paper.statics_report`,
+Nothing here is a new model: it calls `c4drake.model.tensions`, `c4drake.paper.statics_report`,
 `c4drake.studies.workspace` and `c4drake.simulation`. `short_mode()` reads the environment variable
 `C4DRAKE_NOTEBOOK_SHORT` (CI sets it: fewer points, shorter runs); `figure_dir()` says where the
 figures go (`C4DRAKE_FIGURE_DIR`, else never over the committed full-mode figures in short mode).
@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from c4drake.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
+from c4drake.model.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
 from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
 from c4drake.simulation import simulate
-from c4drake.statics import PAPER_MASS, required_wrench
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.paper.statics_report import circle_study, height_study
-from c4drake.control_law import ControllerGains
-from c4drake.tensions import (min_uniform_null_vector, particular_solution,
-                              specified_values_solution)
-from c4drake.trajectories import CircleTrajectory
-from c4drake.feasibility import FeasibilityLP
+from c4drake.control.control_law import ControllerGains
+from c4drake.model.tensions import (min_uniform_null_vector, particular_solution,
+                                    specified_values_solution)
+from c4drake.model.trajectories import CircleTrajectory
+from c4drake.model.feasibility import FeasibilityLP
 from c4drake.studies.workspace import height_limit
 
 #: The environment variable that switches the notebooks to their short (CI) mode.

@@ -9,11 +9,11 @@ import time
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.feasibility import FeasibilityLP, check_tension_limits
-from c4drake.geometry import C4Geometry
-from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.tensions import (METHODS, SpecifiedValues, get_method, method_class,
-                              min_uniform_null_vector)
+from c4drake.model.feasibility import FeasibilityLP, check_tension_limits
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.tensions import (METHODS, SpecifiedValues, get_method, method_class,
+                                    min_uniform_null_vector)
 
 #: Figure titles (a method without one is titled by its name).
 TITLES = {
@@ -53,7 +53,7 @@ class CircleStudy:
 
 def circle_study(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radius=15.0,
                  step_deg=1.0, t_min=10.0, t_max=10_000.0, lower_tension=100.0) -> CircleStudy:
-    """Every registered tension-distribution method (`c4drake.tensions.METHODS`) along the
+    """Every registered tension-distribution method (`c4drake.model.tensions.METHODS`) along the
     paper's circle (section 2.2).
 
     The homogeneous solution uses the smallest uniform null vector c·1 that keeps every tension
@@ -194,7 +194,7 @@ class MethodRow:
     ≤ `JUMP_TOL`, `jump_angle` where it is (deg); `time` the median wall-clock time of one `solve` on the circle (s);
     `cable_loss` the successes (of `loss_poses`) per lost cable; `sag_imbalance` the largest
     force its tensions leave unbalanced (N) at `sag_poses` circle poses when the cables are 8 mm
-    steel catenaries instead of straight (`c4drake.statics.tension_imbalance`; NaN where it
+    steel catenaries instead of straight (`c4drake.model.sagging.tension_imbalance`; NaN where it
     returns a negative tension).
     """
 
@@ -338,8 +338,8 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         lp = FeasibilityLP(num_cables, *bounds)
         return int(sum(lp.solve(J, w).margin >= 0.0 for J in Jset))
 
-    from c4drake.ropes import ROPES
-    from c4drake.statics import tension_imbalance
+    from c4drake.model.ropes import ROPES
+    from c4drake.model.sagging import tension_imbalance
 
     rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
     every = max(1, int(round(sag_step_deg / step_deg))) if sag_step_deg else 0

@@ -27,7 +27,7 @@ def conventions_figure(geometry=None, position=CONVENTIONS_POSITION):
     anchors, attachments): the pulleys a_k and the attachment points P + b_k (at `position`) it
     drew, as {cable name: xyz}.
     """
-    from c4drake.geometry import CORNER_DIAGONALS, CORNER_TANGENTS, C4Geometry
+    from c4drake.model.geometry import CORNER_DIAGONALS, CORNER_TANGENTS, C4Geometry
 
     g = geometry or C4Geometry()
     P = np.asarray(position, dtype=float)

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from c4drake.io import atomic_path
-from c4drake.tensions import limit_text
+from c4drake.model.tensions import limit_text
 
 #: The start-up from a start off the path ends at the first log sample where ‖e‖ is within
 #: this factor of the steady-state error (the peak ‖e‖ over the run's last half, as

@@ -10,7 +10,7 @@ from matplotlib.colors import SymLogNorm  # noqa: E402
 import numpy as np  # noqa: E402
 
 from c4drake.io import save_figure as _save  # noqa: E402
-from c4drake.tensions import limit_text  # noqa: E402
+from c4drake.model.tensions import limit_text  # noqa: E402
 
 
 def save_figure(fig, path):

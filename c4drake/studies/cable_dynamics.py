@@ -8,8 +8,8 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.lumped_mass import chain_modes, chain_points, static_chain, static_chain_length
-from c4drake.statics import GRAVITY
+from c4drake.model.lumped_mass import chain_modes, chain_points, static_chain, static_chain_length
+from c4drake.model.wrench import GRAVITY
 
 
 @dataclasses.dataclass

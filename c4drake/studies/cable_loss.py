@@ -2,15 +2,15 @@
 
 With a cable broken, its tension is zero and its column leaves the structure matrix (eq. 4): the
 remaining m − 1 cables must balance the wrench of eq. 3 on their own. The verdict at each pose is
-the workspace LP's (`c4drake.feasibility.FeasibilityLP`), so it comes with tensions or a certificate.
+the workspace LP's (`c4drake.model.feasibility.FeasibilityLP`), so it comes with tensions or a certificate.
 """
 
 import dataclasses
 
 import numpy as np
 
-from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.feasibility import FeasibilityLP, check_tension_limits
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.feasibility import FeasibilityLP, check_tension_limits
 
 
 @dataclasses.dataclass

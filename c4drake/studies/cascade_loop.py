@@ -4,7 +4,7 @@ the sagging allocation (`computed_torque_on_sag`).
 
 At rest at p the plant (Drake's `Linearize` of the scenario's plant at the set-point's
 equilibrium, zero-order hold over the period: Φ, Γ) is closed by the cascade's law
-(`c4drake.cascade`), linear in its state: with the inner loops on the reel state,
+(`c4drake.control.cascade`), linear in its state: with the inner loops on the reel state,
 
     τ_k = τ* − J_r k_p (θ − θ*) − J_r k_d θ̇ + (J_r k_p / r) L̂ δq,
     δq = −k_p,o (q − p) − k_v,o q̇ + k_i,o z_{k+1},   z_{k+1} = z_k + Δt (p − q_k)
@@ -27,10 +27,10 @@ from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
 from c4drake.builders import make_cascade, make_plant, set_rest_state
-from c4drake.cascade import observer_gains
-from c4drake.rigid_body import NUM_EE_STATES, POSITION, VELOCITY
+from c4drake.control.cascade import observer_gains
+from c4drake.model.rigid_body import NUM_EE_STATES, POSITION, VELOCITY
 from c4drake.scenario import Scenario
-from c4drake.statics import required_wrench
+from c4drake.model.wrench import required_wrench
 from c4drake.studies.linearization import SaturatedPoint
 
 
@@ -111,7 +111,7 @@ def computed_torque_on_sag(scenario: Scenario, position, step=1e-6):
     rest (`plant_at_rest`, the allocator's tension bounds) and K = r ∂T/∂x_ee by central
     differences of `step` (m, rad, m/s, rad/s) of the law and the allocation (float only)."""
     from c4drake.builders import make_allocator
-    from c4drake.control_law import computed_torque
+    from c4drake.control.control_law import computed_torque
 
     p = np.asarray(position, dtype=float)
     Phi, Gamma, _, plant = plant_at_rest(scenario, p)

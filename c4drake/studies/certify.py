@@ -29,9 +29,9 @@ from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
 from c4drake.errors import InputError, SaturatedAllocation
-from c4drake.feasibility import shared_lp
+from c4drake.model.feasibility import shared_lp
 from c4drake.scenario import Scenario
-from c4drake.statics import required_wrench
+from c4drake.model.wrench import required_wrench
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
                                        recorded)
 from c4drake.studies.linearization import OperatingPoint

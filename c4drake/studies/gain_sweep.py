@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from c4drake.control_law import ControllerGains
+from c4drake.control.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,

@@ -35,8 +35,8 @@ from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplex
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.scenario import Scenario
 from c4drake.builders import add_control_loop, make_controller, make_plant, set_rest_state
-from c4drake.control_law import ControllerGains
-from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
+from c4drake.control.control_law import ControllerGains
+from c4drake.model.tensions import STATUS_NAMES, NonSmoothAllocation
 from c4drake.validation import finite_number, vector3
 
 #: The cable models whose closed loop `build_regulator` refuses.

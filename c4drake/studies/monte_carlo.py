@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.results import ramp_in_time
+from c4drake.run.results import ramp_in_time
 from c4drake.scenario import Scenario
 from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 from c4drake.validation import finite_number

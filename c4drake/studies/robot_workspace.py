@@ -1,4 +1,4 @@
-"""The wrench-feasible workspace of any cable robot (`c4drake.robots.CableRobot`), orientation
+"""The wrench-feasible workspace of any cable robot (`c4drake.model.robots.CableRobot`), orientation
 included: tension margins at a pose (p, R) (`FeasibilityLP`, eq. 3 with J(p, R) of eq. 4 and
 the gravity wrench of the rotated CoM), the total-orientation workspace (the positions feasible
 for every orientation of a set, `orientation_box`) and maps of the largest feasible tilt.
@@ -17,8 +17,8 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from c4drake.errors import InputError
-from c4drake.feasibility import DEFAULT_MARGIN_CAP, shared_lp
-from c4drake.geometry import structure_matrix, unit_vectors
+from c4drake.model.feasibility import DEFAULT_MARGIN_CAP, shared_lp
+from c4drake.model.geometry import structure_matrix, unit_vectors
 from c4drake.studies.workspace import Grid, _check_count, _feasible_intervals, _scan
 
 

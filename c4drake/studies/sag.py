@@ -1,6 +1,6 @@
 """How wrong the massless cable is for a 50 m C4: the paper's straight cables (eq. 4) against
-elastic catenaries (`c4drake.catenary`), at a pose and along the paper's circle, for the ropes of
-`c4drake.ropes`.
+elastic catenaries (`c4drake.model.catenary`), at a pose and along the paper's circle, for the ropes of
+`c4drake.model.ropes`.
 
 Static throughout: the cables' inertia is neglected (the catenary is quasi-static).
 """
@@ -11,9 +11,9 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.statics import (PAPER_MASS, required_wrench, sagging_equilibrium,
-                              tension_imbalance)
-from c4drake.tensions import TensionQP
+from c4drake.model.sagging import sagging_equilibrium, tension_imbalance
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.tensions import TensionQP
 
 
 @dataclasses.dataclass

@@ -10,11 +10,11 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.kinematics import (forward_kinematics, length_sensitivity,
-                                sagging_forward_kinematics, sagging_inverse_kinematics,
-                                worst_case_position_error)
+from c4drake.model.kinematics import (forward_kinematics, length_sensitivity,
+                                      sagging_forward_kinematics, sagging_inverse_kinematics,
+                                      worst_case_position_error)
 from c4drake.scenario import Scenario
-from c4drake.sensing import observer_covariance
+from c4drake.model.sensing import observer_covariance
 from c4drake.simulation import simulate
 from c4drake.studies.linearization import linearize_closed_loop
 
@@ -130,7 +130,7 @@ def sagging_lengths(geometry, rope, position, rotation=None, wrench=None, t_min=
                     t_max=10_000.0):
     """Unstretched lengths L0 (m) for which catenary cables of `rope` hold the end-effector in
     equilibrium at the pose (`position`, `rotation`) against `wrench` (default the paper's
-    1000 N), with pulley tensions in [t_min, t_max] (`c4drake.kinematics.
+    1000 N), with pulley tensions in [t_min, t_max] (`c4drake.model.kinematics.
     sagging_inverse_kinematics`). Returns (L0, the catenary solution)."""
     e = sagging_inverse_kinematics(geometry, position, rope, wrench, t_min, t_max,
                                    rotation=rotation)

@@ -1,10 +1,10 @@
-"""The wrench-feasible workspace of a robot (`c4drake.feasibility` at many poses): maps over
+"""The wrench-feasible workspace of a robot (`c4drake.model.feasibility` at many poses): maps over
 grids of positions (`feasible_map`), height limits by bisection (`height_limit`), the paper's
 uniform null-space vector (eq. 6, `uniform_null_vector_study`) and the lower-pulley heights that
 keep a layer outline feasible (`pulley_height_range`).
 
 Every `t_min`, `t_max` here is one value for every cable or one per cable of the geometry
-(`c4drake.feasibility.check_tension_limits`).
+(`c4drake.model.feasibility.check_tension_limits`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.feasibility import (DEFAULT_MARGIN_CAP, capacity_margin, check_positions,
-                                 check_tension_limits, check_wrench, shared_lp)
+from c4drake.model.feasibility import (DEFAULT_MARGIN_CAP, capacity_margin, check_positions,
+                                       check_tension_limits, check_wrench, shared_lp)
 
 
 def tension_margins(geometry, positions, wrench=None, t_min=0.0, t_max=10_000.0,
@@ -245,9 +245,9 @@ def uniform_null_vector_study(geometry, z_values, paths: Sequence, wrench=None, 
     """For each path (list of (x, y) points) and height z: the uniform vectors c·1 of eq. 6.
 
     One c must serve the whole path, as in the paper's trajectories. Uses
-    `c4drake.tensions.min_uniform_null_vector`; t_max None means no upper limit.
+    `c4drake.model.tensions.min_uniform_null_vector`; t_max None means no upper limit.
     """
-    from c4drake.tensions import min_uniform_null_vector
+    from c4drake.model.tensions import min_uniform_null_vector
 
     z = np.asarray(z_values, dtype=float).reshape(-1)
     w = check_wrench(wrench)

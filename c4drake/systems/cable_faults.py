@@ -12,10 +12,10 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.cables import CABLE_BREAK, SENSOR_DRIFT, WINCH_STICK, cable_damping
-from c4drake.geometry import unit_vectors
-from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
-                                VELOCITY, cross_rows, rotation_matrix)
+from c4drake.model.cables import CABLE_BREAK, SENSOR_DRIFT, WINCH_STICK, cable_damping
+from c4drake.model.geometry import unit_vectors
+from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
+                                      VELOCITY, cross_rows, rotation_matrix)
 
 
 #: A period longer than any run: Drake has no one-shot timed event, so a periodic update with

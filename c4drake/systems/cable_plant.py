@@ -2,8 +2,8 @@
 
 The end-effector keeps all six degrees of freedom, so that translation-only motion is a result of
 the simulation (of the parallelogram cables and the controller), not an assumption. The state is
-the end-effector's x = [p, θ, v, ω] (`c4drake.rigid_body`) followed by the cable model's state
-(`c4drake.cables`: none for ideal cables, reel angles and rates for cables on winches).
+the end-effector's x = [p, θ, v, ω] (`c4drake.model.rigid_body`) followed by the cable model's state
+(`c4drake.model.cables`: none for ideal cables, reel angles and rates for cables on winches).
 """
 
 from __future__ import annotations
@@ -17,14 +17,13 @@ from pydrake.math import RollPitchYaw_, inv
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
+from c4drake.model.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
 from c4drake.errors import InputError
-from c4drake.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
-                              cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
-from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
-                                VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
-                                rigid_body_acceleration, rotation_rows,
-                                rpy_rates)
+from c4drake.model.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
+                                    cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
+from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
+                                      VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
+                                      rigid_body_acceleration, rotation_rows, rpy_rates)
 from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
                                         rigid_body_vector)
 from c4drake.validation import positive_number, vector3
@@ -78,10 +77,10 @@ def CablePlant_(T):
             LeafSystem_[T].__init__(self, converter)
             if not isinstance(geometry, CableRobotGeometry):
                 raise InputError(f"geometry = {geometry!r}: must be a CableRobotGeometry "
-                                 "(e.g. c4drake.geometry.C4Geometry)")
+                                 "(e.g. c4drake.model.geometry.C4Geometry)")
             cable = IdealCable() if cable is None else cable
             if not isinstance(cable, CableModel):
-                raise InputError(f"cable = {cable!r}: must be a c4drake.cables.CableModel")
+                raise InputError(f"cable = {cable!r}: must be a c4drake.model.cables.CableModel")
             m = geometry.num_cables
             cable.check(m)
             if pulley_heights_port and not (isinstance(geometry, C4Geometry) and m == 12):
@@ -352,7 +351,7 @@ def C4CablePlant(geometry, mass, inertia, cg_offset=(0.0, 0.0, 0.0), reel_radius
 def ElasticCablePlant(geometry, mass, inertia, unstretched_lengths, cg_offset=(0.0, 0.0, 0.0),
                       reel_radius=0.1, axial_stiffness=1.45e6, damping=0.0, reel_inertia=0.2):
     """`CablePlant` on elastic cables wound on reels driven by motor torques
-    (`c4drake.cables.ElasticWinchCable`); state [p, θ, v, ω, reel angles, reel rates]."""
+    (`c4drake.model.cables.ElasticWinchCable`); state [p, θ, v, ω, reel angles, reel rates]."""
     return CablePlant(geometry, mass, inertia,
                       ElasticWinchCable(unstretched_lengths, axial_stiffness, damping,
                                         reel_radius, reel_inertia), cg_offset)

@@ -1,17 +1,17 @@
 """CascadeController: per-winch inner loops on the joint-space set-points under an outer
-task-space loop, sampled (the law is `c4drake.cascade`)."""
+task-space loop, sampled (the law is `c4drake.control.cascade`)."""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from c4drake.cascade import (CascadeGains, JointReference, feedforward_wrench,
-                             length_jacobian, observer_gains, observer_step, outer_correction,
-                             winch_torques)
+from c4drake.control.cascade import (CascadeGains, JointReference, feedforward_wrench,
+                                     length_jacobian, observer_gains, observer_step,
+                                     outer_correction, winch_torques)
 from c4drake.errors import InputError
-from c4drake.rigid_body import POSITION, VELOCITY
-from c4drake.statics import tension_imbalance
+from c4drake.model.rigid_body import POSITION, VELOCITY
+from c4drake.model.sagging import tension_imbalance
 from c4drake.validation import positive_number
 
 

@@ -1,5 +1,5 @@
 """The composite (singular-perturbation) controller as a Drake system (the law is
-`c4drake.composite`)."""
+`c4drake.control.composite`)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.composite import composite_reel_torques
-from c4drake.control_law import ControllerGains, commanded_acceleration, computed_torque
+from c4drake.control.composite import composite_reel_torques
+from c4drake.control.control_law import ControllerGains, commanded_acceleration, computed_torque
 from c4drake.errors import InputError
-from c4drake.rigid_body import ORIENTATION, inertia_matrix, rotation_matrix
+from c4drake.model.rigid_body import ORIENTATION, inertia_matrix, rotation_matrix
 from c4drake.validation import finite_number, positive_number, vector3
 
 
@@ -22,7 +22,7 @@ def CompositeController_(T):
 
     class Impl(LeafSystem_[T]):
         """Computed torque on the slow (rigid) model plus a fast term damping the cables'
-        stretch (`c4drake.composite`).
+        stretch (`c4drake.control.composite`).
 
         @system
         name: CompositeController

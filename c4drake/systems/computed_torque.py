@@ -1,5 +1,5 @@
 """The computed-torque controller as a Drake system (the law of eq. 18–27 is
-`c4drake.control_law`)."""
+`c4drake.control.control_law`)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.control_law import (ControllerGains, computed_torque, computed_torque_floats,
-                                 computed_torque_tracking_orientation)
+from c4drake.control.control_law import (ControllerGains, computed_torque, computed_torque_floats,
+                                         computed_torque_tracking_orientation)
 from c4drake.errors import InputError
-from c4drake.rigid_body import RigidBodyModel, inertia_matrix
+from c4drake.model.rigid_body import RigidBodyModel, inertia_matrix
 from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
                                         rigid_body_vector)
 from c4drake.validation import positive_number, vector3

@@ -1,6 +1,6 @@
 """A Drake source of the environment's wrench on the end-effector, W_R = [F_R ; M_R] about P in
 {B} (paper eq. 3), from a trajectory config that has `external_wrench(t)` (a planned print: the
-nozzle's reaction while extruding and the hose's weight, `c4drake.time_scaling`)."""
+nozzle's reaction while extruding and the hose's weight, `c4drake.printing.time_scaling`)."""
 
 from __future__ import annotations
 

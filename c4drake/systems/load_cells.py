@@ -7,7 +7,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.sensing import sample_noise
+from c4drake.model.sensing import sample_noise
 from c4drake.validation import finite_number, vector
 
 

@@ -1,5 +1,5 @@
 """The end-effector on m cables with mass, each a chain of N point masses and axial
-spring-dampers (`c4drake.lumped_mass`), on the winches of `c4drake.cables.ElasticWinchCable`:
+spring-dampers (`c4drake.model.lumped_mass`), on the winches of `c4drake.model.cables.ElasticWinchCable`:
 the dynamic reference plant of issue 15 (item 5)."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import CableRobotGeometry, unit_vectors
-from c4drake.cables import LumpedMassCable
-from c4drake.lumped_mass import chain_accelerations, static_chain, static_chain_length
-from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
-                                VELOCITY, cross_rows, inertia_matrix, rigid_body_acceleration)
+from c4drake.model.geometry import CableRobotGeometry, unit_vectors
+from c4drake.model.cables import LumpedMassCable
+from c4drake.model.lumped_mass import chain_accelerations, static_chain, static_chain_length
+from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
+                                      VELOCITY, cross_rows, inertia_matrix, rigid_body_acceleration)
 from c4drake.systems.cable_plant import external_wrench
 from c4drake.validation import positive_number, vector, vector3
 
@@ -26,7 +26,7 @@ from c4drake.validation import positive_number, vector, vector3
 def LumpedMassPlant_(T):
 
     class Impl(LeafSystem_[T]):
-        """The end-effector (6 DoF, `c4drake.rigid_body`) on m lumped-mass cables on winches.
+        """The end-effector (6 DoF, `c4drake.model.rigid_body`) on m lumped-mass cables on winches.
 
         @system
         name: LumpedMassPlant
@@ -45,7 +45,7 @@ def LumpedMassPlant_(T):
         State: [p, θ, v, ω (12), reel angles θ_k (m), reel rates (m), node positions
         (m (N−1) 3, cable by cable, from the attachment), node velocities (same)]. Reels:
         J_r θ̈_k = τ_k − r |F_N,k| (θ_k > 0 winds cable in, ℓ_k = ℓ0_k − r θ_k). The cables pull
-        the end-effector with F_0,k at its attachment points (`c4drake.lumped_mass`).
+        the end-effector with F_0,k at its attachment points (`c4drake.model.lumped_mass`).
         `cable_lengths` are the straight pulley-to-attachment lengths, `applied_tensions` the
         tensions at the pulleys |F_N,k| (what the winches and t_max see), `slack` 1.0 where the
         segment at the end-effector pulls nothing. `inertia` is about the CG (at P + R c).
@@ -137,7 +137,7 @@ def LumpedMassPlant_(T):
             (`static_chain`) with the given `unstretched_lengths` L0_k, or else with the lengths
             that carry `tensions` at the pulleys (`static_chain_length`). The end-effector is
             in equilibrium only if the chains' forces balance its load (e.g. L0 from
-            `c4drake.statics.sagging_equilibrium`)."""
+            `c4drake.model.sagging.sagging_equilibrium`)."""
             p = vector3(p, "position")
             cable, m = self._cable, self._m
             attachments = p[None, :] + self._body_points

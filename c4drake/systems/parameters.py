@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from c4drake.rigid_body import inertia_matrix
+from c4drake.model.rigid_body import inertia_matrix
 from c4drake.validation import positive_number, vector3
 
 

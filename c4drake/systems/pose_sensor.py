@@ -7,8 +7,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.rigid_body import NUM_EE_STATES
-from c4drake.sensing import sample_noise
+from c4drake.model.rigid_body import NUM_EE_STATES
+from c4drake.model.sensing import sample_noise
 from c4drake.validation import finite_number
 
 

@@ -1,6 +1,6 @@
 """SaggingAllocator: the closed loop's tension allocation with cables that sag (issue 15, item
 4): the pulley tensions for which m elastic catenaries supply the desired wrench
-(`c4drake.statics.sagging_equilibrium`), and the torques τ = r T that hold them."""
+(`c4drake.model.sagging.sagging_equilibrium`), and the torques τ = r T that hold them."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from c4drake.geometry import CableRobotGeometry
+from c4drake.model.geometry import CableRobotGeometry
 from c4drake.errors import InputError
-from c4drake.rigid_body import ORIENTATION, POSITION, rotation_rows
-from c4drake.statics import sagging_equilibrium, tension_imbalance
-from c4drake.tensions import STATUS_CODES, check_bounds
+from c4drake.model.rigid_body import ORIENTATION, POSITION, rotation_rows
+from c4drake.model.sagging import sagging_equilibrium, tension_imbalance
+from c4drake.model.tensions import STATUS_CODES, check_bounds
 from c4drake.validation import positive_number
 
 
@@ -111,7 +111,7 @@ class SaggingAllocator(LeafSystem):
 
     def wrench_shortfall(self, ee_state, tensions, desired_wrench) -> float:
         """What `tensions` at the pulleys leave of w on the sagging cables (N, N·m mixed) at the
-        pose in `ee_state` (`c4drake.statics.tension_imbalance`)."""
+        pose in `ee_state` (`c4drake.model.sagging.tension_imbalance`)."""
         x = np.asarray(ee_state, dtype=float)
         R = np.array(rotation_rows(*x[ORIENTATION].tolist())).reshape(3, 3)
         return float(np.linalg.norm(tension_imbalance(

@@ -1,4 +1,4 @@
-"""The gain-scheduled LQR as a Drake system (the law is `c4drake.lqr`)."""
+"""The gain-scheduled LQR as a Drake system (the law is `c4drake.control.lqr`)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.allocation import Allocator
-from c4drake.control_law import computed_torque
+from c4drake.model.allocation import Allocator
+from c4drake.control.control_law import computed_torque
 from c4drake.errors import InputError
-from c4drake.lqr import (GainSchedule, desired_cable_state, desired_ee_state, length_rates,
-                         lqr_wrench)
+from c4drake.control.lqr import (GainSchedule, desired_cable_state, desired_ee_state, length_rates,
+                                 lqr_wrench)
 from c4drake.validation import positive_number, vector3
 
 _NO_GAINS = np.zeros(6)
@@ -27,7 +27,7 @@ def _values(x):
 def ScheduledLqrController_(T):
 
     class Impl(LeafSystem_[T]):
-        """w = w_ff − K(p_d) (x − x_d) (`c4drake.lqr`), the gains interpolated at p_d.
+        """w = w_ff − K(p_d) (x − x_d) (`c4drake.control.lqr`), the gains interpolated at p_d.
 
         @system
         name: ScheduledLqrController
@@ -53,7 +53,7 @@ def ScheduledLqrController_(T):
                        inertia, cg_offset=(0.0, 0.0, 0.0), converter=None):
             LeafSystem_[T].__init__(self, converter)
             if not isinstance(schedule, GainSchedule):
-                raise InputError(f"schedule = {schedule!r}: must be a c4drake.lqr.GainSchedule")
+                raise InputError(f"schedule = {schedule!r}: must be a c4drake.control.lqr.GainSchedule")
             n = 12 + cable.num_states(geometry.num_cables)
             if schedule.num_states != n:
                 raise InputError(f"schedule: gains on {schedule.num_states} states, the plant "

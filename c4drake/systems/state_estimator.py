@@ -1,5 +1,5 @@
 """StateEstimator: the end-effector's state from the winch encoders, for the controller
-(forward kinematics, `c4drake.kinematics`, and the observer of `c4drake.sensing`)."""
+(forward kinematics, `c4drake.model.kinematics`, and the observer of `c4drake.model.sensing`)."""
 
 from __future__ import annotations
 
@@ -12,12 +12,12 @@ from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.kinematics import (INCONSISTENT, NOT_CONVERGED, OK, SLACK, UNSTABLE,
-                                forward_kinematics, sagging_forward_kinematics)
-from c4drake.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
-                                VELOCITY, RigidBodyModel, inertia_matrix,
-                                rigid_body_acceleration, rotation_rows, rpy_rates)
-from c4drake.sensing import observer_gains
+from c4drake.model.kinematics import (INCONSISTENT, NOT_CONVERGED, OK, SLACK, UNSTABLE,
+                                      forward_kinematics, sagging_forward_kinematics)
+from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
+                                      VELOCITY, RigidBodyModel, inertia_matrix,
+                                      rigid_body_acceleration, rotation_rows, rpy_rates)
+from c4drake.model.sensing import observer_gains
 from c4drake.validation import finite_number, positive_number, vector3
 
 #: The `kinematics_status` output's codes.
@@ -49,7 +49,7 @@ def StateEstimator_(T):
         y = forward kinematics of `measured_lengths` (warm-started from x̂; `tolerance` m on the
         lengths' residual), compared with the estimate at the reading's time, q̂ − τ q̂_v, for
         encoders read every `sample_period` s (τ = t − t_k, the reading's age; the observer's
-        innovation is then free of the hold's lag); the observer of `c4drake.sensing` with
+        innovation is then free of the hold's lag); the observer of `c4drake.model.sensing` with
         bandwidth ω_f (rad/s) and damping ζ_f, whose model acceleration comes from
         `desired_wrench` and the controller's model (`mass`, `inertia` about the CG,
         `cg_offset`; `rigid_body_acceleration`, eq. 9). With a `rope` (`ElasticCatenary`) the

@@ -1,8 +1,8 @@
 """TensionAllocator: cable tensions and actuator torques for a desired wrench (paper eq. 3–8).
 
 The controller asks for the wrench w that the cables must supply (J T = w, eq. 3); this system
-distributes it over the cables with one `TensionMethod` of `c4drake.tensions`, saturated by
-`c4drake.allocation.Allocator`, and outputs the tensions T, the actuator torques τ = r T (eq. 5)
+distributes it over the cables with one `TensionMethod` of `c4drake.model.tensions`, saturated by
+`c4drake.model.allocation.Allocator`, and outputs the tensions T, the actuator torques τ = r T (eq. 5)
 and an integer allocation status.
 """
 
@@ -16,12 +16,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.allocation import DEFAULT_SATURATION, Allocator
+from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.errors import InputError, SaturatedAllocation
-from c4drake.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
-from c4drake.rigid_body import ORIENTATION, POSITION, rotation_matrix, rotation_rows
-from c4drake.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,
-                              method_options)
+from c4drake.model.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
+from c4drake.model.rigid_body import ORIENTATION, POSITION, rotation_matrix, rotation_rows
+from c4drake.model.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,
+                                    method_options)
 from c4drake.validation import positive_number
 
 _INFEASIBLE = float(STATUS_CODES["infeasible"])
@@ -60,7 +60,7 @@ def TensionAllocator_(T):
         end-effector `mass` and its `cg_offset` in its frame), with "closest" the least-squares
         closest wrench (`TensionQP`'s phase 2, also the fallback when w_0 itself is infeasible).
 
-        `method`: a name registered in `c4drake.tensions.METHODS` — "qp" (`TensionQP`,
+        `method`: a name registered in `c4drake.model.tensions.METHODS` — "qp" (`TensionQP`,
         min ‖T − T_ref‖² s.t. J T = w, t_min ≤ T ≤ t_max), "particular" (eq. 6 first term,
         eq. 7), "homogeneous" (eq. 6 with `null_vector`), "nnls" (section 2.2.2) or
         "specified_values" (eq. 8 with `lower_tensions`) —, configured with `t_min`, `t_max`,
@@ -224,7 +224,7 @@ def TensionAllocator_(T):
 
         def allocate(self, J, w, active_set=None, R=None, infeasible_before=False):
             """The `TensionResult` of the method for J T = w, status against its bounds,
-            saturated (`c4drake.allocation.Allocator.allocate`)."""
+            saturated (`c4drake.model.allocation.Allocator.allocate`)."""
             return self._allocator.allocate(J, w, active_set, R, infeasible_before)
 
         def differentiable_tensions(self, J, w, result):

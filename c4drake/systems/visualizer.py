@@ -36,9 +36,10 @@ from pydrake.systems.framework import EventStatus, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS, c4_lower_anchor_points
-from c4drake.rigid_body import ORIENTATION, POSITION, cross_rows
-from c4drake.trajectories import ContourWallTrajectory
+from c4drake.model.geometry import (C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS,
+                                    c4_lower_anchor_points)
+from c4drake.model.rigid_body import ORIENTATION, POSITION, cross_rows
+from c4drake.model.trajectories import ContourWallTrajectory
 from c4drake.validation import positive_number, vector3
 
 _LOG = logging.getLogger(__name__)
@@ -257,7 +258,7 @@ def C4Visualizer_(T):
             if not isinstance(meshcat, Meshcat):
                 raise InputError(f"meshcat = {meshcat!r}: must be a pydrake.geometry.Meshcat")
             if not isinstance(geometry, C4Geometry):
-                raise InputError(f"geometry = {geometry!r}: must be a c4drake.geometry."
+                raise InputError(f"geometry = {geometry!r}: must be a c4drake.model.geometry."
                                  "C4Geometry (the visualiser draws the C4 frame)")
             config = VisualizerConfig() if config is None else dataclasses.replace(config)
             config.validate()
@@ -656,7 +657,7 @@ def add_visualizer(builder, plant, geometry=None, meshcat=None, trajectory=None,
 
 
 def replay_result(result, meshcat=None, config=None):
-    """Records a finished simulation (a `c4drake.results.SimulationResult`) into Meshcat from
+    """Records a finished simulation (a `c4drake.run.results.SimulationResult`) into Meshcat from
     its logs, without simulating again, and returns the visualiser (e.g. for `static_html()`).
 
     A frame per log sample, at most 60 per second: `config.publish_period` is set to the log

@@ -1,4 +1,4 @@
-"""WinchEncoders: the twelve winch encoders, read as cable lengths (`c4drake.sensing`)."""
+"""WinchEncoders: the twelve winch encoders, read as cable lengths (`c4drake.model.sensing`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.sensing import encoder_counts, encoder_resolution, quantized_lengths, sample_noise
+from c4drake.model.sensing import (encoder_counts, encoder_resolution, quantized_lengths,
+                                   sample_noise)
 from c4drake.validation import finite_number
 
 

@@ -1,4 +1,4 @@
-"""The closed-loop simulation of a planned print (`c4drake.printing.plan_print`).
+"""The closed-loop simulation of a planned print (`c4drake.printing.planning.plan_print`).
 
 The lower pulleys stay put while a layer is printed and move between layers, while the
 end-effector rests at the end of the previous segment. So the print runs as one `simulate` per
@@ -15,9 +15,9 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.printing import PrintPlan, clearance_segment
-from c4drake.results import SimulationResult, SlackEvent
-from c4drake.rigid_body import rotation_matrix
+from c4drake.printing.planning import PrintPlan, clearance_segment
+from c4drake.run.results import SimulationResult, SlackEvent
+from c4drake.model.rigid_body import rotation_matrix
 from c4drake.scenario import Scenario
 from c4drake.simulation import simulate
 

@@ -30,8 +30,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.catenary import (CatenaryError, CatenarySolution,  # noqa: F401 (the rope models)
-                              ElasticCatenary)
+from c4drake.model.catenary import (CatenaryError, CatenarySolution,  # noqa: F401 (the rope models)
+                                    ElasticCatenary)
 from c4drake.errors import InputError
 from c4drake.validation import one_of, positive_number, vector
 
@@ -299,7 +299,7 @@ class CatenaryWinchCable(ElasticWinchCable):
     damps no change of shape at constant chord (the sag's and the transverse swing's). A cable
     never pushes: an end whose damped tension would be ≤ 0 is slack (0 N) while the catenary
     keeps its static shape. It neglects the cable's inertia and so its transverse and axial
-    waves (`c4drake.lumped_mass` is the dynamic reference), bending stiffness, aerodynamic drag
+    waves (`c4drake.model.lumped_mass` is the dynamic reference), bending stiffness, aerodynamic drag
     and the pulley's geometry. Parameters as `ElasticWinchCable`, plus `weight_per_length` w
     (N per unstretched metre). The last solution warm-starts the next solve (it changes Newton's
     iterations, not the converged answer, to 1e-13 relative); a warm start that fails falls back
@@ -382,7 +382,7 @@ class LumpedMassCable(CableModel):
     `num_segments` N, `weight_per_length` w (N per unstretched m), `axial_stiffness` EA (N),
     `damping` c_k of the massless cable (N·s/m, 1 or m values; each segment gets N c_k),
     `reel_radius` r (m), `reel_inertia` J_r (kg·m²). The chains' dynamics are
-    `c4drake.lumped_mass`; they drive their own plant
+    `c4drake.model.lumped_mass`; they drive their own plant
     (`c4drake.systems.lumped_mass_plant.LumpedMassPlant`), not `CablePlant`."""
 
     state_names = ("reel_angle", "reel_rate")

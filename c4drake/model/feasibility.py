@@ -1,7 +1,7 @@
 """Wrench feasibility of one pose: whether tensions within t_min ≤ T ≤ t_max balance a wrench.
 
 A pose is wrench-feasible for the wrench w the cables must supply (eq. 3, J T = w,
-`c4drake.statics.required_wrench`) when tensions in the box [t_min, t_max] balance it. The
+`c4drake.model.wrench.required_wrench`) when tensions in the box [t_min, t_max] balance it. The
 verdict comes from one Drake `MathematicalProgram` LP (`FeasibilityLP`), built once and updated
 per pose; its optimum is a tension margin, its dual a Farkas certificate. The capacity margin, the
 largest disturbance that can still be resisted, comes from the facets of the available-wrench
@@ -21,8 +21,8 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
-from c4drake.statics import PAPER_MASS, required_wrench
-from c4drake.tensions import check_bounds
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.tensions import check_bounds
 from c4drake.validation import positive_number, vector
 
 #: The tension margin s* is reported up to this value (N); it bounds the LP when t_max = ∞.
@@ -34,7 +34,7 @@ _COFACTOR_SIGNS = np.array([(-1.0) ** i for i in range(6)])
 
 
 def check_tension_limits(t_min, t_max, num_cables=1):
-    """(t_min, t_max) from 1 or `num_cables` values each (`c4drake.tensions.check_bounds`, the
+    """(t_min, t_max) from 1 or `num_cables` values each (`c4drake.model.tensions.check_bounds`, the
     package's one rule for tension limits): two floats when every cable has the same limits,
     else two read-only (m,) arrays (per-cable limits, e.g. a `CableRobot`'s t_min, t_max)."""
     lower, upper = check_bounds(t_min, t_max, num_cables)
@@ -114,7 +114,7 @@ class FeasibilityLP:
     Each `solve` only updates the equality's coefficients (`UpdateCoefficients`); Clp (simplex)
     solves it, which gives tensions on a vertex to round-off and the dual values. `t_min`,
     `t_max`: one bound for every cable, or a sequence of m (per-cable limits, e.g. a CASPR
-    model's force_min, force_max; `c4drake.tensions.check_bounds`).
+    model's force_min, force_max; `c4drake.model.tensions.check_bounds`).
     """
 
     def __init__(self, num_cables=12, t_min=0.0, t_max=10_000.0,

@@ -19,7 +19,7 @@ from pydrake.systems.controllers import (DiscreteTimeLinearQuadraticRegulator,
                                          LinearQuadraticRegulator)
 
 from c4drake.errors import InputError
-from c4drake.rigid_body import NUM_EE_STATES, VELOCITY
+from c4drake.model.rigid_body import NUM_EE_STATES, VELOCITY
 
 
 def lqr_weights(mass, inertia_moments, omega_n, zeta, num_states) -> tuple:

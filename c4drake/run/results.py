@@ -10,7 +10,7 @@ import numpy as np
 
 from c4drake.io import atomic_path, write_npz
 from c4drake.scenario import Scenario
-from c4drake.tensions import STATUS_NAMES
+from c4drake.model.tensions import STATUS_NAMES
 
 
 @dataclasses.dataclass

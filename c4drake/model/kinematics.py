@@ -23,8 +23,8 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMatrix_
 
 from c4drake.errors import InputError
-from c4drake.geometry import cyclic_rows
-from c4drake.statics import PAPER_MASS, required_wrench
+from c4drake.model.geometry import cyclic_rows
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 
 #: Statuses of `forward_kinematics` (`UNSTABLE`: sagging cables only).
 OK, SLACK, INCONSISTENT, NOT_CONVERGED, UNSTABLE = ("ok", "slack", "inconsistent", "not_converged",
@@ -452,10 +452,10 @@ def sagging_inverse_kinematics(geometry, position, rope, wrench=None, t_min=0.0,
                                rotation=None, warm_start=None, t_ref=None):
     """The inverse of `sagging_forward_kinematics`: the unstretched lengths (m,) each winch must
     pay out so that elastic catenaries of `rope` hold the end-effector at `position` (and
-    `rotation`) against `wrench`, with the pulley tensions `c4drake.statics.sagging_equilibrium`
+    `rotation`) against `wrench`, with the pulley tensions `c4drake.model.sagging.sagging_equilibrium`
     chooses within [t_min, t_max] (nearest `t_ref`, default t_min); returns that `SaggingEquilibrium` (`unstretched_lengths`,
     `status`, …). Straight cables need no such choice: their lengths are the chords."""
-    from c4drake.statics import sagging_equilibrium
+    from c4drake.model.sagging import sagging_equilibrium
 
     return sagging_equilibrium(geometry, position, rope, wrench, t_min, t_max, rotation=rotation,
                                warm_start=warm_start, t_ref=t_ref)

@@ -8,7 +8,7 @@ minute, modal), N (line numbers), comments after `;` and in parentheses, and a l
 alone repeating the last motion command. Anything else is one `InputError` naming the file and the
 line: `house.gcode:12: G28: not supported (...)`.
 
-The coordinates are those of the file (the nozzle tip); `c4drake.printing` places them in the
+The coordinates are those of the file (the nozzle tip); `c4drake.printing.planning` places them in the
 frame. Every length is converted to m, feeds to m/s; E is a length in the file's unit (→ m).
 """
 

@@ -19,10 +19,10 @@ trajectory with the lower-pulley height of each layer.
   catenaries of each sample's sagging equilibrium (`catenary_clearance`).
 - **Pulley heights.** Per segment, the lowest height h of the four lower pulleys (not below the
   previous layer's, within `pulley_height_range`, below the end-effector) at which every sample
-  is wrench-feasible with `tension_margin` (the LP of `c4drake.feasibility`, the planned
+  is wrench-feasible with `tension_margin` (the LP of `c4drake.model.feasibility`, the planned
   acceleration and the external wrench included) and every cable clears the part by at least
   `clearance`. A segment without one is reported (`PrintPlan.failure`) and the plan stops.
-- **Time scaling.** `c4drake.time_scaling`: print chains at the feed rate with blended corners,
+- **Time scaling.** `c4drake.printing.time_scaling`: print chains at the feed rate with blended corners,
   travel time-optimal under the tension limits.
 """
 
@@ -33,11 +33,12 @@ from typing import List, Optional
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.feasibility import FeasibilityLP
-from c4drake.statics import required_wrench, sagging_equilibrium
-from c4drake.time_scaling import (ACCELERATION_CAP, PrintTrajectory, TravelPiece, chain_piece,
-                                  constant_speed_duration, reachability_profile, split_chains,
-                                  travel_bounds)
+from c4drake.model.feasibility import FeasibilityLP
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.wrench import required_wrench
+from c4drake.printing.time_scaling import (ACCELERATION_CAP, PrintTrajectory, TravelPiece,
+                                           chain_piece, constant_speed_duration,
+                                           reachability_profile, split_chains, travel_bounds)
 from c4drake.validation import finite_number, positive_number, vector, vector3
 
 #: Golden-section iterations of the segment–box distance: the minimiser to 0.618⁶⁰ ≈ 3e-13 of
@@ -334,7 +335,7 @@ def catenary_clearance(geometry, positions, wrenches, rope, boxes: Boxes, t_min,
                        reach=5.0):
     """(S, m) clearance of the sagging cables to the boxes at the S end-effector positions
     (orientation zero): each sample's sagging equilibrium against its wrench
-    (`c4drake.statics.sagging_equilibrium`, warm-started along the samples) and its catenaries
+    (`c4drake.model.sagging.sagging_equilibrium`, warm-started along the samples) and its catenaries
     (`CATENARY_POINTS` points each); distances of `reach` (m) or more are reported as `reach`.
     Also (S,) whether each equilibrium was found ("ok")."""
     out = np.full((len(positions), geometry.num_cables), float(reach))
@@ -636,7 +637,7 @@ def cable_lengths(plan: PrintPlan, geometry, t) -> np.ndarray:
 def sagging_cable_lengths(plan: PrintPlan, geometry, t, rope, mass, cg_offset, t_min,
                           t_max) -> np.ndarray:
     """(N, m) unstretched cable lengths L0 the winches pay out along the plan with sagging
-    cables: the sagging equilibrium (`c4drake.statics.sagging_equilibrium`) at each time against
+    cables: the sagging equilibrium (`c4drake.model.sagging.sagging_equilibrium`) at each time against
     the planned wrench (eq. 3 with m a and the external wrench), warm-started along the path;
     NaN rows where none is found within [t_min, t_max]."""
     t = np.asarray(t, dtype=float)

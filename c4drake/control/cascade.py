@@ -34,8 +34,9 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from c4drake.errors import InputError
-from c4drake.statics import GRAVITY, sagging_equilibrium
-from c4drake.tensions import STATUS_CODES
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.wrench import GRAVITY
+from c4drake.model.tensions import STATUS_CODES
 
 #: Status codes of the set-points (the `allocation_status` output): the allocator's.
 OK, INFEASIBLE = float(STATUS_CODES["ok"]), float(STATUS_CODES["infeasible"])
@@ -160,7 +161,7 @@ def sagging_setpoints(geometry, rope, t_min=0.0, t_max=10_000.0, t_ref=None):
 
 def elastic_setpoints(geometry, allocator, axial_stiffness):
     """The set-point solver for straight elastic cables: T from `allocator`
-    (`c4drake.allocation.Allocator`, J T = w, eq. 3) and ℓ_k = L_k EA / (EA + T_k)."""
+    (`c4drake.model.allocation.Allocator`, J T = w, eq. 3) and ℓ_k = L_k EA / (EA + T_k)."""
 
     def solve(position, wrench, warm):
         allocation = allocator.allocate(geometry.jacobian(position), wrench)

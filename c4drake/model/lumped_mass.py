@@ -2,13 +2,13 @@
 quasi-static catenary, as pure functions for all m cables at once.
 
 Cable k, of unstretched free length ℓ_k (the winch's paid-out length, ℓ_k = ℓ0_k − r θ_k as in
-`c4drake.cables.ElasticWinchCable`), is cut into N segments of unstretched length ℓ_k / N. Its
+`c4drake.model.cables.ElasticWinchCable`), is cut into N segments of unstretched length ℓ_k / N. Its
 points, from the end-effector attachment (point 0) to the pulley (point N), are
 
     x_0 = attachment,  x_1 … x_{N−1} = the nodes (point masses μ ℓ_k / N),  x_N = pulley,
 
 Lagrangian coordinate s_j = j ℓ_k / N. Segment j joins x_j and x_{j+1} and pulls both towards each
-other with T_j = EA δ_j / (ℓ_k/N) + N c_k δ̇_j ≥ 0 (`c4drake.cables.elastic_tensions`: no push),
+other with T_j = EA δ_j / (ℓ_k/N) + N c_k δ̇_j ≥ 0 (`c4drake.model.cables.elastic_tensions`: no push),
 δ_j = |x_{j+1} − x_j| − ℓ_k / N; N dashpots N c_k in series give the massless cable's c_k. Each
 node carries the weight of the cable from s_j − ℓ_k/2N to s_j + ℓ_k/2N; the two end half-segments'
 weights w ℓ_k / 2N act on the attachment and the pulley (their inertia is neglected), so that the
@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.cables import SLACK_TENSION, unilateral
+from c4drake.model.cables import SLACK_TENSION, unilateral
 from c4drake.errors import InputError
-from c4drake.statics import GRAVITY
+from c4drake.model.wrench import GRAVITY
 
 _E_Z = np.array([0.0, 0.0, 1.0])
 

@@ -1,4 +1,4 @@
-"""Allocation: a tension method (`c4drake.tensions`) and what it does with a wrench that no
+"""Allocation: a tension method (`c4drake.model.tensions`) and what it does with a wrench that no
 tensions within its bounds supply (saturation), for J T = w (eq. 3).
 
 A method that enforces its bounds (`TensionMethod.enforces_bounds`, e.g. the QP) reports such a
@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
-from c4drake.rigid_body import cross3
-from c4drake.statics import gravity_vector
-from c4drake.tensions import TensionMethod, TensionResult
+from c4drake.model.rigid_body import cross3
+from c4drake.model.wrench import gravity_vector
+from c4drake.model.tensions import TensionMethod, TensionResult
 from c4drake.validation import one_of, positive_number, vector3
 
 #: What a bounded method does with a wrench it cannot supply within its bounds.

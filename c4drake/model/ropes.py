@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.catenary import ElasticCatenary
+from c4drake.model.catenary import ElasticCatenary
 from c4drake.errors import InputError
 
 GRAVITY = 9.81

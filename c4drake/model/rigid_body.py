@@ -15,7 +15,7 @@ from pydrake.common.containers import namedview
 from pydrake.math import RollPitchYaw_
 
 from c4drake.errors import InputError
-from c4drake.statics import GRAVITY, gravity_vector
+from c4drake.model.wrench import GRAVITY, gravity_vector
 
 #: Slices of the end-effector state x = [p, θ (roll-pitch-yaw), v, ω].
 POSITION, ORIENTATION, VELOCITY, ANGULAR_VELOCITY = (slice(0, 3), slice(3, 6), slice(6, 9),

@@ -10,7 +10,7 @@ from typing import List, Sequence
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.rigid_body import cross_rows
+from c4drake.model.rigid_body import cross_rows
 from c4drake.validation import positive_number
 
 #: Rows x, y, z, x, y: the cyclic shifts (y, z, x) and (z, x, y) of a cross product are slices.

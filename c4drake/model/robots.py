@@ -2,7 +2,7 @@
 numbers (`GenericRobot`, the scenario files' `geometry: !GenericRobot {…}`) or from CASPR's model
 files (`from_caspr`).
 
-A robot of m cables is the geometry of `c4drake.geometry.CableRobotGeometry` (frame anchors a_k,
+A robot of m cables is the geometry of `c4drake.model.geometry.CableRobotGeometry` (frame anchors a_k,
 platform points b_k relative to the reference point P) with the platform's mass m, centre of
 mass c (platform frame, relative to P), inertia I about the CoM (platform frame) and the
 tension limits t_min,k ≤ T_k ≤ t_max,k. Statics (paper eq. 3 about P): J T = w with
@@ -19,10 +19,10 @@ from typing import Optional
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.geometry import CableRobotGeometry
-from c4drake.rigid_body import inertia_matrix
-from c4drake.statics import GRAVITY, required_wrench
-from c4drake.tensions import check_bounds
+from c4drake.model.geometry import CableRobotGeometry
+from c4drake.model.rigid_body import inertia_matrix
+from c4drake.model.wrench import GRAVITY, required_wrench
+from c4drake.model.tensions import check_bounds
 from c4drake.validation import positive_number, read_text, vector3
 
 

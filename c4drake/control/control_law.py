@@ -12,9 +12,9 @@ from typing import List
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
-                                rigid_body_wrench, rotation_matrix, rotation_rows)
-from c4drake.statics import GRAVITY
+from c4drake.model.rigid_body import (ANGULAR_VELOCITY, ORIENTATION, POSITION, VELOCITY,
+                                      rigid_body_wrench, rotation_matrix, rotation_rows)
+from c4drake.model.wrench import GRAVITY
 from c4drake.validation import vector
 
 

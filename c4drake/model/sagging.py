@@ -1,8 +1,7 @@
-"""Wrenches on the end-effector (paper eq. 1–3 and 5).
+"""The static equilibrium of the end-effector on sagging cables (elastic catenaries).
 
-Sign convention (`diagrams/conventions.md`): J T is the wrench the cables exert on the end-effector
-about its centre P, so static equilibrium (eq. 3) reads J T = w with
-w = −[F_R + m g ; M_R + r_CG × m g].
+The wrench the cables must supply is `c4drake.model.wrench.required_wrench` (paper eq. 3); here it
+is met by catenary end forces instead of straight-cable tensions (J T = w with sag).
 """
 
 from __future__ import annotations
@@ -11,38 +10,11 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.catenary import family_derivatives
-from c4drake.validation import positive_number, vector, vector3
-
-GRAVITY = 9.81
-#: The paper's end-effector: weight 1000 N.
-PAPER_MASS = 1000.0 / GRAVITY
-
-
-def gravity_vector(g: float = GRAVITY) -> np.ndarray:
-    """g = (0, 0, −g) (paper, after eq. 2)."""
-    return np.array([0.0, 0.0, -g])
-
-
-def gravity_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), g: float = GRAVITY) -> np.ndarray:
-    """The wrench of gravity about P, [m g ; r_CG × m g] (the weight terms of eq. 1–2)."""
-    force = positive_number(mass, "mass", "kg") * gravity_vector(g)
-    return np.concatenate([force, np.cross(vector3(cg_offset, "cg_offset"), force)])
-
-
-def required_wrench(mass: float, cg_offset=(0.0, 0.0, 0.0), external_wrench=None,
-                    g: float = GRAVITY) -> np.ndarray:
-    """The right-hand side of eq. 3: w = −[F_R + m g ; M_R + r_CG × m g], so that J T = w.
-
-    `external_wrench` is W_R = [F_R ; M_R], the environment's wrench on the end-effector about P.
-    """
-    w = -gravity_wrench(mass, cg_offset, g)
-    if external_wrench is not None:
-        w = w - vector(external_wrench, "external_wrench", 6, "[F_R; M_R], N and N·m",
-                       broadcast=False)
-    return w
-
-
+from c4drake.model.catenary import family_derivatives
+from c4drake.model.rigid_body import cross_rows
+from c4drake.model.tensions import TensionQP, check_bounds
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.validation import vector, vector3
 
 @dataclasses.dataclass
 class SaggingEquilibrium:
@@ -80,7 +52,7 @@ class SaggingEquilibrium:
 class _BoxLeastSquares:
     """min Σ q_k (x_k − r_k)² s.t. A x = b, lo ≤ x ≤ hi (A 6 × m), with q, r, lo, hi new at each
     call: primal-dual active-set iterations from the previous call's active set (as
-    `c4drake.tensions.TensionQP` does with fixed bounds), else a Drake MathematicalProgram solved
+    `c4drake.model.tensions.TensionQP` does with fixed bounds), else a Drake MathematicalProgram solved
     by Clarabel and refined on its active set. Returns (x, side) or None if infeasible."""
 
     def __init__(self, m):
@@ -261,7 +233,6 @@ def tension_imbalance(geometry, position, rope, tensions, wrench=None, rotation=
     """Σ [F_k ; r_k × F_k] − w (6,) when the cables are catenaries of `rope` carrying `tensions`
     (N, e.g. a massless method's) at their pulleys, on the taut branch; a cable cannot pull less
     than at its taut limit (`taut_limit`, floor at z = 0), where a lower tension is held."""
-    from c4drake.rigid_body import cross_rows
 
     p = vector3(position, "position")
     R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
@@ -278,7 +249,6 @@ _PROGRAMS: dict = {}
 
 def _programs(m, t_min, t_max):
     """The massless QP and the Newton step's QP for m cables and these bounds, built once."""
-    from c4drake.tensions import TensionQP
 
     key = (m, t_min.tobytes(), t_max.tobytes())
     if key not in _PROGRAMS:
@@ -292,12 +262,12 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
                         rotation=None, warm_start=None, floor=0.0, tolerance=1e-10,
                         max_iterations=50, t_ref=None):
     """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
-    (`rope`, a `c4drake.catenary.ElasticCatenary`) hold the end-effector at `position` (and
+    (`rope`, a `c4drake.model.catenary.ElasticCatenary`) hold the end-effector at `position` (and
     `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
     `required_wrench(PAPER_MASS)`), Σ_k [F_k ; r_k × F_k] = w about P, with every pulley tension
     T_k in [t_min, t_max].
 
-    Objective: as the QP for straight cables (`c4drake.tensions.TensionQP`), the least
+    Objective: as the QP for straight cables (`c4drake.model.tensions.TensionQP`), the least
     Σ_k (T_k − T_ref,k)² of the pulley tensions (`t_ref`, N, 1 or m values; default t_min),
     over taut cables: a cable may not hang so slack that
     its pulley tension rises with its pull less than half as fast as a straight cable's
@@ -316,8 +286,6 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     w = required_wrench(PAPER_MASS) if wrench is None else vector(
         wrench, "wrench", 6, "N and N·m", broadcast=False)
     m = geometry.num_cables
-    from c4drake.rigid_body import cross_rows
-    from c4drake.tensions import check_bounds
     t_min, t_max = check_bounds(t_min, t_max, m)
     reference = t_min if t_ref is None else vector(t_ref, "t_ref", m, "N")
     straight_qp, subproblem = _programs(m, t_min, t_max)

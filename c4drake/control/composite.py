@@ -3,11 +3,11 @@ functions (after Khosravi & Taghirad, "Dynamic modeling and control of parallel 
 elastic cables: singular perturbation approach", IEEE T-RO 30(3), 2014: a rigid controller on
 the slow model plus a corrective term that makes the fast dynamics asymptotically stable).
 
-The plant (`c4drake.cables.ElasticWinchCable`): reel J_r θ̈_k = τ_k − r T_k, tension
+The plant (`c4drake.model.cables.ElasticWinchCable`): reel J_r θ̈_k = τ_k − r T_k, tension
 T_k = EA δ_k / ℓ_k + c_k δ̇_k on the stretch δ_k = L_k − (ℓ0_k − r θ_k). Split by time scale:
 
 - slow: the end-effector on rigid cables (δ constant) with its reels, θ̈_k = −L̈_k / r. The
-  computed torque of eq. 24–27 (`c4drake.control_law.computed_torque`) gives the wrench
+  computed torque of eq. 24–27 (`c4drake.control.control_law.computed_torque`) gives the wrench
   w = M Ẍ_cmd + V − G, allocated to T with J T = w (eq. 3); the reel torques that drive the
   rigid model along Ẍ_cmd are then τ_s,k = r T_k − (J_r / r) L̈_k(Ẍ_cmd) (eq. 5 plus the reels'
   inertia the paper's rigid model lacks, `reel_feedforward_torques`);
@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.geometry import unit_vectors
-from c4drake.rigid_body import ANGULAR_VELOCITY, POSITION, VELOCITY, cross_rows
+from c4drake.model.geometry import unit_vectors
+from c4drake.model.rigid_body import ANGULAR_VELOCITY, POSITION, VELOCITY, cross_rows
 
 
 def _values(x):
@@ -88,7 +88,7 @@ def composite_reel_torques(anchors, body_points, ee_state, R, commanded_accelera
                            fast_damping=1.0, reel_feedforward=True):
     """τ − r T = −(J_r / r) L̈_k(Ẍ_cmd) − k_f,k δ̇_k (m,): what the composite law adds to the
     allocator's reel torques r T (module docstring). `commanded_acceleration` [a ; α] (6,) is
-    computed torque's Ẍ_cmd (`c4drake.control_law.commanded_acceleration`), `reel_rates` θ̇_k;
+    computed torque's Ẍ_cmd (`c4drake.control.control_law.commanded_acceleration`), `reel_rates` θ̇_k;
     ζ_f = `fast_damping` (0: no corrective term); `reel_feedforward` False drops the reels'
     inertia from the slow command."""
     unit, lengths, arms, velocity = attachment_kinematics(anchors, body_points, ee_state, R)

@@ -27,9 +27,9 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
-from c4drake.tensions import check_bounds
-from c4drake.trajectories import (PlanarPath, evaluate_planar_path, ramp_progress_scalar,
-                                  start_stop_progress)
+from c4drake.model.tensions import check_bounds
+from c4drake.model.trajectories import (PlanarPath, evaluate_planar_path, ramp_progress_scalar,
+                                        start_stop_progress)
 
 #: Peaks of the quintic smoothstep σ(x) = 10x³ − 15x⁴ + 6x⁵: max σ' = 15/8, max |σ''| = 10/√3.
 SMOOTHSTEP_PEAK_RATE = 15.0 / 8.0
@@ -307,7 +307,7 @@ class TravelBoundsLP:
     """max / min s̈ such that J T = w₀ + s̈ b with t_min + δ ≤ T ≤ t_max − δ (eq. 3 along a
     line: w = m [s̈ e − g ; r_CG × (s̈ e − g)] − W_R, so b = m [e ; r_CG × e]); a Drake LP built
     once (Clp), its equality and cost updated per point. `t_min`, `t_max`: one value each or
-    one per cable (`c4drake.tensions.check_bounds`); `margin` δ (N, a box it empties gives no
+    one per cable (`c4drake.model.tensions.check_bounds`); `margin` δ (N, a box it empties gives no
     s̈: nan)."""
 
     def __init__(self, num_cables, t_min, t_max, max_acceleration=ACCELERATION_CAP,
@@ -341,7 +341,7 @@ def travel_bounds(geometry, points, direction, mass, cg_offset, base_wrench, t_m
     """(a_low, a_high) (N,) at each point of a straight travel: the s̈ range the tensions in
     [t_min + margin, t_max − margin] can give (`TravelBoundsLP`), within ±`max_acceleration`;
     `base_wrench` (6,) w₀, the wrench at rest (eq. 3 with the external wrench); `t_min`,
-    `t_max` one value each or one per cable (`c4drake.tensions.check_bounds`)."""
+    `t_max` one value each or one per cable (`c4drake.model.tensions.check_bounds`)."""
     lp = TravelBoundsLP(geometry.num_cables, t_min, t_max, max_acceleration, margin)
     e = np.asarray(direction, dtype=float)
     b = mass * np.concatenate([e, np.cross(cg_offset, e)])
@@ -407,7 +407,7 @@ def constant_speed_duration(length, a_low, a_high, speed_cap, speeds=24, tol=1e-
 
 @dataclasses.dataclass
 class PrintTrajectory:
-    """A planned print (`c4drake.printing.plan_print`) as a trajectory config: its pieces from
+    """A planned print (`c4drake.printing.planning.plan_print`) as a trajectory config: its pieces from
     rest to rest, one after the other, the desired end-effector centre at time t. Before the
     start and after the end it rests at the first and last points. Made from a G-code toolpath
     by `c4drake print` (`toolpath` names the file); it cannot be written in a scenario file.

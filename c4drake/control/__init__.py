@@ -1,0 +1,2 @@
+"""Control laws, pure functions of state and reference: computed torque (paper eq. 18–27), LQR,
+the cascade (outer pose loop, inner winch loop) and the composite (sag-aware) law."""
