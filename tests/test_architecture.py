@@ -1,5 +1,7 @@
-"""The layers of the package (README, Architecture): what may import what, read from the source
-of every module (module-level and function-level imports alike)."""
+"""The layers of the package (README, Architecture), read from the source of every module: a module
+imports only from its own layer and the layers below it, module-level and function-level imports
+alike; no two modules import each other, directly or round a loop; and c4drake modules are imported
+at module level, except where a heavy optional package makes an import inside a function pay."""
 
 import ast
 from pathlib import Path
@@ -8,65 +10,143 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 
-#: The model layer: pure maths, importing no system, study, scenario or command.
-MODEL = {"errors", "validation", "model", "control", "printing"}
-#: What each layer may import from c4drake (besides itself).
-ALLOWED = {
-    "model": MODEL,
-    "systems": MODEL | {"systems"},
-    "scenario": MODEL,
+#: The layers, bottom first; a module may import its own layer and those before it. A layer is
+#: named by the folder (or module) its modules sit in; `placed` below gives the modules that sit
+#: elsewhere today (the flat builders, scenario and simulation modules and the controller design
+#: in studies/ move into their folders with the resolution step of issue 27).
+LAYERS = ["errors", "validation", "io",            # ground: each imports only those before it
+          "model", "control", "printing", "plots", "systems", "scenario", "build", "design",
+          "run", "studies", "paper", "bench", "commands", "face"]
+PLACED = {"builders": "build", "simulation": "run", "cli": "commands",
+          "studies.lqr_schedule": "design", "studies.linearization": "design",
+          "": "face"}  # "" is c4drake/__init__.py, the package's face
+RANK = {name: i for i, name in enumerate(LAYERS)}
+
+#: Imports inside a function that stay there, with the reason: each loads a heavy optional
+#: package (the visualiser's Meshcat, matplotlib's pyplot) only when it is used. (Dask is
+#: imported late inside `studies.executors` itself.)
+LATE_IMPORTS = {
+    ("commands.simulate", "plots.simulation"): "matplotlib, only when plots are written",
+    ("commands.workspace", "plots.workspace"): "matplotlib.pyplot, only when plots are written",
+    ("run.print_simulation", "systems.visualizer"): "Meshcat, only with --meshcat/--html",
+    ("builders", "systems.visualizer"): "Meshcat, only with a visualizer",
 }
+
+#: Imports that break the rules today in the modules that issue 27's other half rewrites (the
+#: resolution step moves the controller design out of the builder: builders -> lqr_schedule ->
+#: linearization -> builders is a loop), as (importer, imported) pairs; that change empties it.
+PENDING = {("builders", "studies.lqr_schedule"), ("scenario", "model.feasibility"),
+           *(("studies.certify", m) for m in ("builders", "io", "studies.cascade_loop",
+                                               "studies.linearization", "studies.monte_carlo"))}
 
 
 def module_name(path: Path) -> str:
-    return ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(
-        ".__init__")
+    return ".".join(path.relative_to(PACKAGE).with_suffix("").parts).removesuffix(
+        "__init__").removesuffix(".")
 
 
-def c4drake_imports(path: Path) -> set[str]:
-    """The c4drake modules that `path` imports, as names below c4drake ("systems.cable_plant").
-    The package uses absolute imports only (checked here)."""
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            names.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, f"{path}: relative import of {node.module}"
-            names.add(node.module)
-            names.update(f"{node.module}.{a.name}" for a in node.names)
-    return {n.removeprefix("c4drake.") for n in names if n.startswith("c4drake.")}
+MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
-def top(name: str) -> str:
-    return name.split(".")[0]
+def layer(name: str) -> str:
+    for prefix in sorted(PLACED, key=len, reverse=True):
+        if prefix and (name == prefix or name.startswith(prefix + ".")):
+            return PLACED[prefix]
+    return PLACED[name] if name in PLACED else name.split(".")[0]
 
 
-def layer(name: str):
-    first = top(name)
-    if first in MODEL:
-        return "model"
-    return first if first in ALLOWED else None
+def resolve(name: str) -> str:
+    """The c4drake module that an imported name ("model.tensions.TensionQP") lives in."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name
 
 
-#: The modules with a rule; the layers above (builders, simulation, studies, paper, plots,
-#: commands) may import every layer below them.
-MODULES = sorted(p for p in PACKAGE.rglob("*.py")
-                 if layer(module_name(p).removeprefix("c4drake.")) is not None)
+def imports(path: Path):
+    """(module, inside a function) for every c4drake module `path` imports. The package uses
+    absolute imports only (checked here)."""
+    found = set()
+
+    def visit(node, late):
+        for child in ast.iter_child_nodes(node):
+            inner = late or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            names = []
+            if isinstance(child, ast.Import):
+                names = [a.name for a in child.names]
+            elif isinstance(child, ast.ImportFrom):
+                assert child.level == 0, f"{path}: relative import of {child.module}"
+                names = [f"{child.module}.{a.name}" for a in child.names]
+            for n in names:
+                if n == "c4drake" or n.startswith("c4drake."):
+                    found.add((resolve(n.removeprefix("c4drake").removeprefix(".")), inner))
+            visit(child, inner)
+
+    visit(ast.parse(path.read_text(), str(path)), False)
+    return found
 
 
-def test_every_model_module_exists():
-    assert {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir()} >= MODEL
+GRAPH = {name: imports(path) for name, path in MODULES.items()}
 
 
-@pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p))
-def test_imports_respect_the_layers(path):
-    own = layer(module_name(path).removeprefix("c4drake."))
-    allowed = ALLOWED[own]
-    wrong = sorted(n for n in c4drake_imports(path) if top(n) not in allowed | {own})
-    assert not wrong, f"{module_name(path)} ({own} layer) imports {wrong}"
+def test_every_module_has_a_layer():
+    assert not sorted(n for n in MODULES if layer(n) not in RANK)
 
 
-def test_the_checker_sees_function_level_imports(tmp_path):
+@pytest.mark.parametrize("name", sorted(MODULES), ids=lambda n: n or "c4drake")
+def test_imports_respect_the_layers(name):
+    own = RANK[layer(name)]
+    wrong = sorted(m for m, _ in GRAPH[name]
+                   if RANK[layer(m)] > own and (name, m) not in PENDING)
+    assert not wrong, f"{name} ({layer(name)} layer) imports {wrong} from above"
+
+
+@pytest.mark.parametrize("name", sorted(MODULES), ids=lambda n: n or "c4drake")
+def test_c4drake_imports_are_at_module_level(name):
+    late = sorted(m for m, inner in GRAPH[name]
+                  if inner and (name, m) not in LATE_IMPORTS and (name, m) not in PENDING)
+    assert not late, f"{name} imports {late} inside a function"
+
+
+def loops(graph):
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def strong(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    return found
+
+
+def test_no_import_loops():
+    graph = {name: {m for m, _ in edges if m != name and (name, m) not in PENDING}
+             for name, edges in GRAPH.items()}
+    assert loops(graph) == []
+
+
+def test_the_checker_sees_loops_and_function_level_imports(tmp_path):
     late = tmp_path / "late.py"
     late.write_text("import numpy\n\ndef f():\n    from c4drake.systems import cable_plant\n")
-    assert c4drake_imports(late) == {"systems", "systems.cable_plant"}
+    assert imports(late) == {("systems.cable_plant", True)}
+    assert loops({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert layer("studies.lqr_schedule") == "design" and layer("model.tensions.qp") == "model"

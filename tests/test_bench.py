@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from c4drake import bench
+from c4drake.bench import peers, workloads
 from c4drake.commands import bench as command
 from c4drake.errors import InputError
 from c4drake.model.tensions import TensionQP
@@ -83,8 +84,8 @@ def test_w1_allocator_agrees_with_quadprog_on_every_set(quick_run):
 def test_quadprog_formulation_matches_tension_qp(rng):
     """The peer solves the same QP: an independent check on random feasible problems."""
     pytest.importorskip("quadprog", reason="the bench extra is not installed")
-    *_, (name, t_min, Js, ws, warm) = bench.allocation_sets(quick=True)
-    peer, qp = bench.QuadprogAllocation(50.0, T_MAX), TensionQP(50.0, T_MAX)
+    *_, (name, t_min, Js, ws, warm) = workloads.allocation_sets(quick=True)
+    peer, qp = peers.QuadprogAllocation(50.0, T_MAX), TensionQP(50.0, T_MAX)
     for J, w in list(zip(Js, ws))[:20]:
         T = peer(J, w)
         np.testing.assert_allclose(J @ T, w, atol=1e-8)
@@ -105,7 +106,7 @@ def test_closed_loop_ode_matches_the_diagram_derivatives():
     """The scipy baseline's right-hand side is the Diagram's ẋ at the same state and time."""
     from c4drake.builders import build_closed_loop
 
-    scenario = bench._circle_scenario(0.0, 1.0)
+    scenario = workloads._circle_scenario(0.0, 1.0)
     loop = build_closed_loop(scenario)
     context = loop.diagram.CreateDefaultContext()
     plant_context = loop.plant.GetMyMutableContextFromRoot(context)
@@ -113,7 +114,7 @@ def test_closed_loop_ode_matches_the_diagram_derivatives():
     context.SetTime(2.0)
     plant_context.get_mutable_continuous_state_vector().SetFromVector(x)
     expected = loop.plant.EvalTimeDerivatives(plant_context).CopyToVector()
-    np.testing.assert_allclose(bench.ClosedLoopODE(scenario)(2.0, x), expected, rtol=1e-9,
+    np.testing.assert_allclose(peers.ClosedLoopODE(scenario)(2.0, x), expected, rtol=1e-9,
                                atol=1e-9)
 
 
@@ -155,7 +156,7 @@ def test_w9_simulates_the_house_print(quick_run):
 
 
 def test_wall_build_lasts_about_an_hour():
-    scenario = bench.wall_build(3600.0)
+    scenario = workloads.wall_build(3600.0)
     per_layer = scenario.simulation_duration() / scenario.trajectory.num_layers
     assert abs(scenario.simulation_duration() - 3600.0) <= per_layer
 
@@ -205,3 +206,22 @@ def test_w8_forward_kinematics_agrees_with_scipy(quick_run):
     peer = w8["checks"].get("scipy least_squares (LM), warm")
     if peer is not None:
         assert peer["max_position_difference"] < 1e-9
+
+
+def test_the_scenarios_are_package_data_equal_to_diagrams():
+    """The bench reads its scenarios beside its code (so that it runs installed, without the
+    checkout's diagrams/), declared as package data; they are the shipped files, byte for byte."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(p.name for p in bench.SCENARIOS.iterdir())
+    used = sorted(set(re.findall(r'"(\w+\.(?:yaml|gcode))"',
+                                 Path(workloads.__file__).read_text())))
+    assert set(used) <= set(files)
+    assert all((bench.SCENARIOS / n).read_bytes() == (root / "diagrams" / n).read_bytes()
+               for n in files)
+    declared = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]["c4drake.bench"]
+    assert all(any(Path(n).match(Path(g).name) for g in declared) for n in files)

@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+from c4drake import bench
 from c4drake.errors import InputError
 
 HELP = ("Benchmark allocation (W1, against quadprog, a MathematicalProgram per call and OSQP), "
@@ -23,8 +24,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from c4drake import bench
-
     workloads = bench.WORKLOADS
     if args.only:
         workloads = tuple(w.strip().upper() for w in args.only.split(",") if w.strip())

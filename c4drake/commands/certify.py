@@ -4,13 +4,20 @@ workspace (`c4drake.studies.certify`): spectral radius, gain and delay margins, 
 from __future__ import annotations
 
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
+                                      count_progress, in_output_folder, out_path)
 from c4drake.errors import InputError
+from c4drake.io import atomic_path, csv_text
+from c4drake.plots.certify import plot_certification_maps
+from c4drake.scenario import load_scenario
+from c4drake.studies import certify as cert, executors
+from c4drake.studies.certify import PAPER_LAYERS
+from c4drake.studies.monte_carlo import COLUMNS
 
 HELP = ("Certify the scenario's controller on its plant over the workspace: linearise the "
         "sampled closed loop at ≥ N wrench-feasible points of each layer (lower-pulley height, "
@@ -27,10 +34,8 @@ SHOWN_FAILURES = 5
 
 def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: results/certify_<scenario name>)")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides, e.g. '{controller: {kind: lqr_scheduled}}'")
+    add_out(parser, "output folder (default: results/certify_<scenario name>)")
+    add_set(parser, "YAML overrides, e.g. '{controller: {kind: lqr_scheduled}}'")
     parser.add_argument("--layers", nargs="+", default=None, metavar="H,Z",
                         help="layers as lower-pulley height,layer height in m (e.g. 0,3 15,18), "
                              "or 'paper' for the paper's (0,3) (15,18) (30,33) (default: the "
@@ -42,10 +47,7 @@ def add_arguments(parser):
                              "wrench-feasible set less a reserve (default: %(default)s)")
     parser.add_argument("--extent", type=float, default=None,
                         help="half-side of the square grid, m (default: a/2 − s, the frame)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="processes of the local pool (default: the machine's cores)")
-    parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
+    add_executor(parser)
     parser.add_argument("--nonlinear", type=int, default=0, metavar="N",
                         help="also simulate the nonlinear loop at the N least stable points "
                              "and compare with the linear verdict (nonlinear.csv)")
@@ -53,12 +55,11 @@ def add_arguments(parser):
                         help="also certify the N least stable points at the 16 corners of the "
                              "model-error box: the plant's mass ±10 %%, EA ±20 %%, reel inertia "
                              "±20 %%, CG ±5 cm, the controller nominal (model_error.csv)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
+    add_no_plots(parser, "skip the PNG maps")
 
 
 def parse_layers(values):
     """[(h, z), …] from `--layers` (None: the scenario's own)."""
-    from c4drake.studies.certify import PAPER_LAYERS
 
     if values is None:
         return None
@@ -75,33 +76,20 @@ def parse_layers(values):
     return layers
 
 
-def _progress(done, total):
-    if done == total or done % max(1, total // 20) == 0:
-        print(f"  {done} of {total} points", file=sys.stderr, flush=True)
+
+_progress = count_progress("points")
 
 
 def run(args) -> int:
-    from c4drake.io import OutputFolder
-
-    out = args.out if args.out is not None else Path("results") / f"certify_{args.scenario.stem}"
-    with OutputFolder(out, "--out", FILES + ("summary.json",)) as folder:  # before any work
-        code = _run(args, out, folder)
-        folder.commit()
-    return code
+    out = out_path(args, f"certify_{args.scenario.stem}")
+    return in_output_folder(out, FILES + ("summary.json",), lambda folder: _run(args, out, folder))
 
 
 def _run(args, out, folder) -> int:
-    from c4drake.scenario import load_scenario
-    from c4drake.studies import certify as cert, executors
-
-    if args.points < 1:
-        raise InputError(f"--points {args.points}: must be ≥ 1")
-    if args.nonlinear < 0:
-        raise InputError(f"--nonlinear {args.nonlinear}: must be ≥ 0")
-    if args.model_error < 0:
-        raise InputError(f"--model-error {args.model_error}: must be ≥ 0")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    at_least(args.points, "--points")
+    at_least(args.nonlinear, "--nonlinear", 0)
+    at_least(args.model_error, "--model-error", 0)
+    at_least(args.workers, "--workers")
     if not args.min_margin >= 0.0 or args.min_margin == float("inf"):
         raise InputError(f"--min-margin {args.min_margin!r}: must be a finite number ≥ 0 (N)")
     if args.extent is not None and not 0.0 < args.extent < float("inf"):
@@ -119,7 +107,6 @@ def _run(args, out, folder) -> int:
     wall = time.perf_counter() - start
     files = [result.write_csv(folder.place(out / "certification.csv"))]
     if not args.no_plots:
-        from c4drake.plots.certify import plot_certification_maps
 
         files += plot_certification_maps(result, folder.staging)
     summary = result.summary()
@@ -194,9 +181,6 @@ def _print_failures(what, failures):
 
 
 def _write_model_error(path, result, rows, corners):
-    from c4drake.io import atomic_path, csv_text
-    from c4drake.studies.monte_carlo import COLUMNS
-
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(",".join(("h", "z_layer", "x", "y", "z") + COLUMNS[:6]
                          + ("saturated", "spectral_radius", "gain_margin",
@@ -212,8 +196,6 @@ def _write_model_error(path, result, rows, corners):
 
 
 def _write_nonlinear(path, result, rows):
-    from c4drake.io import atomic_path, csv_text
-
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write("h,z_layer,x,y,z,spectral_radius,linear,nonlinear,duration_s,initial_error_m,"
                 "final_peak_error_m,message\n")

@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
+from c4drake.commands.harness import (add_executor, add_no_plots, add_out, at_least, count_progress,
+                                      in_output_folder)
 from c4drake.errors import InputError
+from c4drake.plots.comparison import plot_comparison
+from c4drake.studies import executors
+from c4drake.studies.comparison import CONTROLLERS, PLANTS, compare
 
 HELP = ("Compare the controllers (computed torque, scheduled LQR, composite, cascade) on the "
         "elastic and the sagging plant, on the paper's circle at its three layers and the "
@@ -20,8 +24,6 @@ FILES = ("comparison.csv", "comparison.png")
 
 
 def add_arguments(parser):
-    from c4drake.studies.comparison import CONTROLLERS, PLANTS
-
     parser.add_argument("paths", type=Path, nargs="*",
                         help="scenario files (default: the shipped realistic_*.yaml)")
     parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS),
@@ -33,34 +35,21 @@ def add_arguments(parser):
     parser.add_argument("--max-error", type=float, default=0.1,
                         help="stop a run whose position error exceeds this, m "
                              "(default: %(default)s)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "compare",
-                        help="output folder (default: %(default)s)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="processes of the local pool (default: the machine's cores)")
-    parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
-    parser.add_argument("--no-plots", action="store_true", help="skip the figure")
+    add_out(parser, "output folder (default: %(default)s)", default=Path("results") / "compare")
+    add_executor(parser)
+    add_no_plots(parser, "skip the figure")
 
 
-def _progress(done, total):
-    print(f"  {done} of {total} cases", file=sys.stderr, flush=True)
+
+_progress = count_progress("cases", every_twentieth=False)
 
 
 def run(args) -> int:
-    from c4drake.io import OutputFolder
-
-    with OutputFolder(args.out, "--out", FILES + ("summary.json",)) as folder:
-        code = _run(args, folder)
-        folder.commit()
-    return code
+    return in_output_folder(args.out, FILES + ("summary.json",), lambda folder: _run(args, folder))
 
 
 def _run(args, folder) -> int:
-    from c4drake.studies import executors
-    from c4drake.studies.comparison import compare
-
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    at_least(args.workers, "--workers")
     if not (args.max_error > 0.0 and math.isfinite(args.max_error)):
         raise InputError(f"--max-error {args.max_error!r}: must be a positive number (m)")
     start = time.perf_counter()
@@ -70,7 +59,6 @@ def _run(args, folder) -> int:
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(args.out / "comparison.csv"))]
     if not args.no_plots:
-        from c4drake.plots.comparison import plot_comparison
 
         files.append(plot_comparison(study, folder.staging / "comparison.png"))
     causes = study.failure_counts()

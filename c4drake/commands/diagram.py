@@ -4,7 +4,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from c4drake.commands.harness import at_least
+from c4drake.builders import build_closed_loop
 from c4drake.errors import InputError
+from c4drake.io import atomic_path, output_lock
+from c4drake.scenario import load_scenario
 
 HELP = ("Render the closed-loop Diagram of a scenario (GetGraphvizString) to SVG, PNG or PDF "
         "with Graphviz's dot, or write the .dot text itself.")
@@ -49,17 +53,12 @@ def render(dot_text: str, fmt: str) -> bytes:
 
 
 def run(args) -> int:
-    from c4drake.io import atomic_path, output_lock
-    from c4drake.scenario import load_scenario
-    from c4drake.builders import build_closed_loop
-
     output = args.output if args.output is not None else args.scenario.with_suffix(".svg")
     fmt = output.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise InputError(f"-o {str(output)!r}: the suffix must be one of "
                          f"{', '.join('.' + f for f in FORMATS)}")
-    if args.max_depth < 0:
-        raise InputError(f"--max-depth {args.max_depth}: must be ≥ 0")
+    at_least(args.max_depth, "--max-depth", 0)
     with output_lock(output, "-o", folder=False):
         loop = build_closed_loop(load_scenario(args.scenario))
         text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))

@@ -7,7 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
+                                      locked, out_path)
 from c4drake.errors import InputError
+from c4drake.io import write_text
+from c4drake.plots import analysis as plots
+from c4drake.scenario import load_scenario
+from c4drake.studies import executors, gain_sweep as gs, linearization as an
 
 #: ω_n (rad/s) up to which the largest stable ω_n is searched (`largest_stable_omega_n`).
 LIMIT_SEARCH_MAX = 1.0e5
@@ -22,10 +28,8 @@ HELP = ("Sweep ω_n and ζ over a grid of workspace points: closed-loop poles, d
 
 def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: results/gains_<scenario name>)")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides, e.g. '{plant: {model: elastic}}'")
+    add_out(parser, "output folder (default: results/gains_<scenario name>)")
+    add_set(parser, "YAML overrides, e.g. '{plant: {model: elastic}}'")
     parser.add_argument("--grid", nargs=2, type=int, default=[3, 4],
                         metavar=("RADII", "ANGLES"),
                         help="points on RADII circles (radius 0 … the trajectory's; without a "
@@ -40,11 +44,8 @@ def add_arguments(parser):
                         help="damping ratios (default: %(default)s)")
     parser.add_argument("--period", type=float, default=None,
                         help="sample period, s (default: the scenario's controller.period)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="processes of the local pool (default: the machine's cores)")
-    parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    add_executor(parser)
+    add_no_plots(parser, "skip the PNG plots")
 
 
 def _layer(scenario):
@@ -63,22 +64,14 @@ def _layer(scenario):
 
 
 def run(args) -> int:
-    from c4drake.io import output_lock
-
-    out = args.out if args.out is not None else Path("results") / f"gains_{args.scenario.stem}"
-    with output_lock(out, "--out"):  # checked and locked before any work
-        return _run(args, out)
+    out = out_path(args, f"gains_{args.scenario.stem}")
+    return locked(out, lambda: _run(args, out))  # checked and locked before any work
 
 
 def _run(args, out) -> int:
-    from c4drake.studies import executors, gain_sweep as gs, linearization as an
-    from c4drake.io import write_text
-    from c4drake.scenario import load_scenario
-
     if args.grid[0] < 1 or args.grid[1] < 1:
         raise InputError(f"--grid {args.grid[0]} {args.grid[1]}: both counts must be ≥ 1")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    at_least(args.workers, "--workers")
     scenario = load_scenario(args.scenario, args.overrides)
     centre, radius = _layer(scenario)
     positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
@@ -103,7 +96,6 @@ def _run(args, out) -> int:
                             for p, cause in zip(positions, sweep.failures) if cause]}
     notes = []
     if not args.no_plots:
-        from c4drake.plots import analysis as plots
 
         for i, omega in enumerate(sweep.omega_n):
             files.append(plots.plot_pole_map(sweep, out / f"poles_wn{omega:g}.png", i))

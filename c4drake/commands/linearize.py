@@ -7,6 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from c4drake.commands.harness import add_set
+from c4drake.errors import InputError
+from c4drake.model.tensions import NonSmoothAllocation
+from c4drake.scenario import load_scenario
+from c4drake.studies import linearization as an
+
 HELP = ("Linearise the scenario's closed loop regulating to a fixed point (Drake's Linearize "
         "through plant, computed torque and tension allocator; the zero-order-hold map for "
         "sampled control) and print its poles, damping ratios and stability margin, or why "
@@ -17,14 +23,11 @@ def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
     parser.add_argument("--at", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
                         help="desired position of the end-effector centre, m")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides, e.g. '{plant: {model: elastic}, controller: "
-                             "{period: 0.001}}'")
+    add_set(parser, "YAML overrides, e.g. '{plant: {model: elastic}, controller: {period: 0.001}}'")
 
 
 def _refuse_outside(scenario, at) -> None:
     """InputError for a point `simulate` would refuse as a start (`Scenario.validate_motion`)."""
-    from c4drake.errors import InputError
 
     try:
         dataclasses.replace(scenario, initial_position=list(at)).validate_motion()
@@ -34,10 +37,6 @@ def _refuse_outside(scenario, at) -> None:
 
 
 def run(args) -> int:
-    from c4drake.studies import linearization as an
-    from c4drake.scenario import load_scenario
-    from c4drake.model.tensions import NonSmoothAllocation
-
     scenario = load_scenario(args.scenario, args.overrides)
     _refuse_outside(scenario, args.at)
     period = scenario.controller.period

@@ -4,11 +4,16 @@
 from __future__ import annotations
 
 import json
-import sys
 import time
 from pathlib import Path
 
+from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
+                                      count_progress, in_output_folder, out_path)
 from c4drake.errors import InputError
+from c4drake.plots.monte_carlo import plot_peak_error_histogram
+from c4drake.scenario import load_scenario
+from c4drake.studies import executors
+from c4drake.studies.monte_carlo import ModelErrorSpread, check_outlasts_ramp_in, monte_carlo
 
 HELP = ("Monte-Carlo of the closed loop under model error: the plant's end-effector mass (±10 %), "
         "rope EA (±20 %), reel inertia (±20 %) and CG (±5 cm) drawn about the controller's "
@@ -22,48 +27,30 @@ SHOWN_FAILURES = 5
 
 def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: results/montecarlo_<scenario name>)")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides of the scenario")
+    add_out(parser, "output folder (default: results/montecarlo_<scenario name>)")
+    add_set(parser, "YAML overrides of the scenario")
     parser.add_argument("--duration", type=float, default=None,
                         help="each run's duration, s (default: the scenario's)")
     parser.add_argument("--runs", type=int, default=200, help="runs (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="the draws' seed (default: 0)")
     parser.add_argument("--encoder-noise", type=float, default=1.0e-6,
                         help="encoder length noise, m (default: %(default)s)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="processes of the local pool (default: the machine's cores)")
-    parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="run on the Dask scheduler at ADDRESS (needs dask[distributed])")
-    parser.add_argument("--no-plots", action="store_true", help="skip the histogram")
+    add_executor(parser)
+    add_no_plots(parser, "skip the histogram")
 
 
-def _progress(done, total):
-    if done == total or done % max(1, total // 20) == 0:
-        print(f"  {done} of {total} runs", file=sys.stderr, flush=True)
+
+_progress = count_progress("runs")
 
 
 def run(args) -> int:
-    from c4drake.io import OutputFolder
-
-    out = (args.out if args.out is not None
-           else Path("results") / f"montecarlo_{args.scenario.stem}")
-    with OutputFolder(out, "--out", FILES + ("summary.json",)) as folder:
-        code = _run(args, out, folder)
-        folder.commit()
-    return code
+    out = out_path(args, f"montecarlo_{args.scenario.stem}")
+    return in_output_folder(out, FILES + ("summary.json",), lambda folder: _run(args, out, folder))
 
 
 def _run(args, out, folder) -> int:
-    from c4drake.scenario import load_scenario
-    from c4drake.studies import executors
-    from c4drake.studies.monte_carlo import ModelErrorSpread, check_outlasts_ramp_in, monte_carlo
-
-    if args.runs < 1:
-        raise InputError(f"--runs {args.runs}: must be ≥ 1")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be ≥ 1")
+    at_least(args.runs, "--runs")
+    at_least(args.workers, "--workers")
     if not 0.0 <= args.encoder_noise < float("inf"):
         raise InputError(f"--encoder-noise {args.encoder_noise!r}: must be a finite number ≥ 0 "
                          "(m)")
@@ -81,7 +68,6 @@ def _run(args, out, folder) -> int:
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(out / "runs.csv"))]
     if not args.no_plots:
-        from c4drake.plots.monte_carlo import plot_peak_error_histogram
 
         files.append(plot_peak_error_histogram(study, folder.staging / "histogram.png"))
     summary = study.summary()

@@ -5,6 +5,17 @@ import json
 import sys
 from pathlib import Path
 
+from c4drake.commands.harness import add_no_progress, add_out, add_set
+from c4drake.errors import InputError
+from c4drake.io import (OutputFolder, check_destination, held_interrupts, pending_interrupt,
+                        write_text)
+from c4drake.model.geometry import C4Geometry
+from c4drake.printing.gcode import read_gcode
+from c4drake.printing.planning import cable_lengths, joint_gcode, plan_print, sagging_cable_lengths
+from c4drake.run.print_simulation import layer_errors, replay_print, simulate_print
+from c4drake.run.results import write_result
+from c4drake.scenario import load_scenario
+
 HELP = ("Print a G-code toolpath: plan the lower-pulley height of each layer (every cable clear "
         "of the part printed so far), time-scale it (feed rate with blended corners, travel "
         "time-optimal under the tension limits), simulate it in the closed loop with the "
@@ -26,11 +37,9 @@ def add_arguments(parser):
                         help="scenario YAML (robot, plant, controller, allocator, `printing`), "
                              "e.g. diagrams/house_print.yaml (rigid cables) or "
                              "diagrams/house_print_realistic.yaml (elastic cables, scheduled LQR)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: results/<toolpath name>)")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides merged into the scenario, e.g. "
-                             "'{printing: {travel_speed: 5.0}}'")
+    add_out(parser, "output folder (default: results/<toolpath name>)")
+    add_set(parser, "YAML overrides merged into the scenario, e.g. '{printing: {travel_speed: "
+                    "5.0}}'")
     parser.add_argument("--rate", type=float, default=10.0,
                         help="samples per second of trajectory.csv, cable_lengths.csv and "
                              "joint.gcode (default 10)")
@@ -43,7 +52,7 @@ def add_arguments(parser):
                              "part growing as it is laid, the cables coloured by tension, their "
                              "shortest link to the part (the clearance), the lower pulleys "
                              "moving between layers")
-    parser.add_argument("--no-progress", action="store_true", help="no progress report on stderr")
+    add_no_progress(parser)
 
 
 def _csv(header, table) -> str:
@@ -95,8 +104,6 @@ def report(plan, toolpath, errors=None, result=None) -> dict:
 def _write_plan(plan, scenario, folder, rate, rope=None):
     import numpy as np
 
-    from c4drake.io import write_text
-    from c4drake.printing.planning import cable_lengths, joint_gcode, sagging_cable_lengths
 
     trajectory = plan.trajectory
     t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
@@ -127,21 +134,11 @@ def _write_plan(plan, scenario, folder, rate, rope=None):
 
 
 def run(args) -> int:
-    from c4drake.errors import InputError
-    from c4drake.printing.gcode import read_gcode
-    from c4drake.io import (OutputFolder, check_destination, held_interrupts,
-                            pending_interrupt, write_text)
-    from c4drake.run.print_simulation import layer_errors, replay_print, simulate_print
-    from c4drake.printing.planning import plan_print
-    from c4drake.run.results import write_result
-    from c4drake.scenario import load_scenario
-
     if not (args.rate > 0 and args.rate < 1e4):
         raise InputError(f"--rate = {args.rate!r}: must be a number in (0, 10000) samples/s")
     if args.layers is not None and args.layers < 1:
         raise InputError(f"--layers = {args.layers!r}: must be at least 1")
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
-    from c4drake.model.geometry import C4Geometry
 
     if not isinstance(scenario.geometry, C4Geometry):
         raise InputError(f"geometry = {type(scenario.geometry).__name__}: printing needs the C4 "

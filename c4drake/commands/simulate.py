@@ -7,6 +7,14 @@ import sys
 import warnings
 from pathlib import Path
 
+from c4drake.commands.harness import add_no_plots, add_no_progress, add_out, add_set
+from c4drake import simulation  # `simulation.simulate`, so that a test can replace it
+from c4drake.errors import InputError
+from c4drake.io import (OutputFolder, check_destination, held_interrupts, pending_interrupt,
+                        save_figure, take_interrupt, write_text)
+from c4drake.model.geometry import C4Geometry
+from c4drake.run.results import write_result
+from c4drake.scenario import TensionLimitWarning, load_scenario
 
 HELP = ("Simulate a closed-loop scenario (computed-torque control, tension allocation, cable "
         "plant, injected faults): writes result.npz, result.csv, result_events.csv, the slack "
@@ -25,21 +33,18 @@ FILES = ("result.npz", "result.csv", "result_events.csv", "result_slack_events.c
 def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file, e.g. "
                         "diagrams/paper_circle.yaml")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default: results/<scenario name>)")
+    add_out(parser, "output folder (default: results/<scenario name>)")
     parser.add_argument("--duration", type=float, default=None,
                         help="override the scenario's duration, s")
-    parser.add_argument("--set", dest="overrides", default=None, metavar="YAML",
-                        help="YAML overrides merged into the scenario, e.g. "
-                             "'{controller: {omega_n: 250}}'")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    add_set(parser, "YAML overrides merged into the scenario, e.g. '{controller: {omega_n: 250}}'")
+    add_no_plots(parser, "skip the PNG plots")
     parser.add_argument("--html", type=Path, default=None, metavar="FILE.html",
                         help="write the recorded 3-D animation as a self-contained Meshcat page")
     parser.add_argument("--meshcat", action="store_true",
                         help="watch live in Meshcat on localhost (the URL is printed), at real "
                              "time; after the run the page stays open for playback until Enter "
                              "(on a terminal), Ctrl-C or SIGTERM")
-    parser.add_argument("--no-progress", action="store_true", help="no progress report on stderr")
+    add_no_progress(parser)
 
 
 def _write_set(result, folder, plots: bool):
@@ -47,9 +52,7 @@ def _write_set(result, folder, plots: bool):
     The data files are always written; a Ctrl-C or SIGTERM (held meanwhile) or an error while
     writing a plot stops before the next plot, and the set is then marked partial.
     Returns (summary, why the set is incomplete or "")."""
-    from c4drake.io import pending_interrupt, save_figure, write_text
     from c4drake.plots.simulation import FIGURES
-    from c4drake.run.results import write_result
 
     staging = folder.staging
     write_result(result, staging)
@@ -94,12 +97,6 @@ def _hold_meshcat():
 
 
 def run(args) -> int:
-    from c4drake.errors import InputError
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.io import OutputFolder, check_destination, held_interrupts, take_interrupt
-    from c4drake.scenario import TensionLimitWarning, load_scenario
-    from c4drake.simulation import simulate
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TensionLimitWarning)
         scenario = load_scenario(args.scenario, args.overrides, for_simulation=True,
@@ -123,7 +120,8 @@ def run(args) -> int:
             realtime.target_realtime_rate = 1.0
             scenario = dataclasses.replace(scenario, simulator=realtime)
         html = None if args.html is None else folder.place(args.html)
-        result = simulate(scenario, progress=not args.no_progress, meshcat=meshcat, html=html)
+        result = simulation.simulate(scenario, progress=not args.no_progress, meshcat=meshcat,
+                                     html=html)
         result.name = args.scenario.stem          # the plots' titles name the scenario
         summary, stopped = _write_set(result, folder, not args.no_plots and len(result.t) >= 2)
         folder.commit()

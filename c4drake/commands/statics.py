@@ -7,8 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from c4drake.commands.harness import add_out, locked
 from c4drake.errors import InputError
+from c4drake.io import save_figure
 from c4drake.model.geometry import C4_CABLE_NAMES
+from c4drake.model.tensions import limit_text
+from c4drake.model.wrench import required_wrench
+from c4drake.paper.statics_report import (circle_study, compare_methods, height_study, path_study,
+                                          plot_circle_tensions, plot_height_study)
+from c4drake.scenario import load_scenario
 
 HELP = ("Evaluate every tension-distribution method along the paper's circle (centre (0,0,5), "
         "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; compare "
@@ -17,8 +24,7 @@ HELP = ("Evaluate every tension-distribution method along the paper's circle (ce
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", default="results/statics", type=Path,
-                        help="folder for the PNG figures (default: %(default)s)")
+    add_out(parser, "folder for the PNG figures (default: %(default)s)", default="results/statics")
     parser.add_argument("--step", default=1.0, type=float,
                         help="angle step along the circle in degrees (default: %(default)s)")
     parser.add_argument("--t-min", default=10.0, type=float,
@@ -147,16 +153,12 @@ def format_height_report(study) -> str:
 
 
 def run(args) -> int:
-    from c4drake.io import output_lock
-
-    with output_lock(args.out, "--out"):  # checked and locked before any work
-        return _run(args)
+    return locked(args.out, lambda: _run(args))  # checked and locked before any work
 
 
 def format_path_report(study, names, where: str) -> str:
     """The tension report of a `path_study` along a scenario's trajectory (per-cable limits as
     their ranges, and rows of the table)."""
-    from c4drake.model.tensions import limit_text
 
     per_cable = bool(np.ptp(study.t_min) > 0 or np.ptp(study.t_max) > 0)
     lines = [f"Tension study along the trajectory of {where}: {len(study.theta)} level poses, "
@@ -187,11 +189,6 @@ def format_path_report(study, names, where: str) -> str:
 
 
 def _run_scenario(args) -> int:
-    from c4drake.io import save_figure
-    from c4drake.paper.statics_report import path_study, plot_circle_tensions
-    from c4drake.scenario import load_scenario
-    from c4drake.model.wrench import required_wrench
-
     scenario = load_scenario(args.scenario)
     geometry, plant, allocator = scenario.geometry, scenario.plant, scenario.allocator
     duration = scenario.simulation_duration()
@@ -215,10 +212,6 @@ def _run_scenario(args) -> int:
 
 
 def _run(args) -> int:
-    from c4drake.io import save_figure
-    from c4drake.paper.statics_report import (circle_study, compare_methods, height_study,
-                                              plot_circle_tensions, plot_height_study)
-
     _check(args)
     if args.scenario is not None:
         return _run_scenario(args)

@@ -7,7 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from c4drake.commands.harness import add_out, locked
 from c4drake.errors import InputError
+from c4drake.io import write_text
+from c4drake.model.robots import GenericRobot
+from c4drake.model.wrench import required_wrench
+from c4drake.scenario import load_scenario
+from c4drake.studies import robot_workspace as rw, workspace as ws
 
 HELP = ("Wrench-feasible workspace of a scenario's robot and load: horizontal and vertical maps "
         "for several lower-pulley heights, feasible height limits, the paper's uniform null vector "
@@ -21,8 +27,8 @@ C4_DEFAULTS = {"z": [5.0, 25.0, 46.0], "azimuth": [0.0, 45.0], "heights": [3.0, 
 
 def add_arguments(parser):
     parser.add_argument("scenario", type=Path, help="scenario YAML file (c4drake.scenario)")
-    parser.add_argument("--out", default=Path("results/workspace"), type=Path,
-                        help="folder for the figures and workspace.json (default: %(default)s)")
+    add_out(parser, "folder for the figures and workspace.json (default: %(default)s)",
+            default=Path("results/workspace"))
     parser.add_argument("--n", default=50, type=int,
                         help="grid points per side of each map (default: %(default)s)")
     parser.add_argument("--z", default=None, type=float, nargs="+",
@@ -79,9 +85,7 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
 
     `outline` (N, 3): the layer the pulley-height range is computed for (None: skipped).
     """
-    from c4drake.studies import workspace as ws
     from c4drake.plots import workspace as plots
-    from c4drake.io import write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -147,10 +151,7 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
 
 
 def run(args) -> int:
-    from c4drake.io import output_lock
-
-    with output_lock(args.out, "--out"):  # checked and locked before any work
-        return _run(args)
+    return locked(args.out, lambda: _run(args))  # checked and locked before any work
 
 
 def _limits(values):
@@ -167,9 +168,7 @@ def write_robot_report(robot, box, out, n=40, z_slices=(1.0,), y_sections=(0.0,)
     `tilt_deg`, 3 samples per angle), the largest feasible tilt over the first slice, the
     vertical x–z sections at `y_sections` and the height limits above `xy_points`; figures and
     `workspace.json` into `out`; returns the summary."""
-    from c4drake.io import write_text
     from c4drake.plots import workspace as plots
-    from c4drake.studies import robot_workspace as rw
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -251,10 +250,6 @@ def _run_robot(args, scenario) -> int:
 
 
 def _run(args) -> int:
-    from c4drake.model.robots import GenericRobot
-    from c4drake.scenario import load_scenario
-    from c4drake.model.wrench import required_wrench
-
     if args.n < 2:
         raise InputError(f"--n = {args.n!r}: must be at least 2 grid points")
     if args.outline_samples < 2:

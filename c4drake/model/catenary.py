@@ -84,7 +84,7 @@ def spans(H, V, L0, w, compliance, jacobian=True):
     return l, h, (l_H, cross, l_L, cross, h_V, h_L)
 
 
-def _initial_guess(l, h, L0, w, compliance):
+def initial_guess(l, h, L0, w, compliance):
     """(H, V) to start Newton from: Peyrot & Goulois (1979)'s λ for a slack cable, the straight
     stretched cable for a taut one; V from the parabola, V ≈ H h / l − w L0 / 2."""
     chord = np.hypot(l, h)
@@ -442,7 +442,7 @@ class ElasticCatenary:
         elif guess is not None and np.shape(guess) == (2, p.shape[0]) and guess[0].min() > 0.0:
             H, V = guess[0], guess[1]
         else:
-            H, V = _initial_guess(l, h, L0, w, c)
+            H, V = initial_guess(l, h, L0, w, c)
         H, V, jac = _newton(l, h, L0, w, c, H, V)
         return self._solution(start, end, unstretched_length, p, q, L0, l, H, V, jac)
 

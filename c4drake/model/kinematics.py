@@ -24,6 +24,7 @@ from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMa
 
 from c4drake.errors import InputError
 from c4drake.model.geometry import cyclic_rows
+from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import PAPER_MASS, required_wrench
 
 #: Statuses of `forward_kinematics` (`UNSTABLE`: sagging cables only).
@@ -455,7 +456,6 @@ def sagging_inverse_kinematics(geometry, position, rope, wrench=None, t_min=0.0,
     `rotation`) against `wrench`, with the pulley tensions `c4drake.model.sagging.sagging_equilibrium`
     chooses within [t_min, t_max] (nearest `t_ref`, default t_min); returns that `SaggingEquilibrium` (`unstretched_lengths`,
     `status`, …). Straight cables need no such choice: their lengths are the chords."""
-    from c4drake.model.sagging import sagging_equilibrium
 
     return sagging_equilibrium(geometry, position, rope, wrench, t_min, t_max, rotation=rotation,
                                warm_start=warm_start, t_ref=t_ref)

@@ -11,9 +11,11 @@ import numpy as np
 from c4drake.errors import InputError
 from c4drake.model.feasibility import FeasibilityLP, check_tension_limits
 from c4drake.model.geometry import C4Geometry
-from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.model.ropes import ROPES
+from c4drake.model.sagging import tension_imbalance
 from c4drake.model.tensions import (METHODS, SpecifiedValues, get_method, method_class,
                                     min_uniform_null_vector)
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 
 #: Figure titles (a method without one is titled by its name).
 TITLES = {
@@ -338,8 +340,6 @@ def compare_methods(geometry=None, mass=PAPER_MASS, centre=(0.0, 0.0, 5.0), radi
         lp = FeasibilityLP(num_cables, *bounds)
         return int(sum(lp.solve(J, w).margin >= 0.0 for J in Jset))
 
-    from c4drake.model.ropes import ROPES
-    from c4drake.model.sagging import tension_imbalance
 
     rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
     every = max(1, int(round(sag_step_deg / step_deg))) if sag_step_deg else 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from c4drake.model.geometry import C4Geometry, CORNER_DIAGONALS, CORNER_TANGENTS
+
 #: The end-effector position drawn in `conventions_figure`: the paper's circle at θ = 30°, m.
 CONVENTIONS_POSITION = (15.0 * np.cos(np.pi / 6), 15.0 * np.sin(np.pi / 6), 5.0)
 
@@ -27,7 +29,6 @@ def conventions_figure(geometry=None, position=CONVENTIONS_POSITION):
     anchors, attachments): the pulleys a_k and the attachment points P + b_k (at `position`) it
     drew, as {cable name: xyz}.
     """
-    from c4drake.model.geometry import CORNER_DIAGONALS, CORNER_TANGENTS, C4Geometry
 
     g = geometry or C4Geometry()
     P = np.asarray(position, dtype=float)

@@ -8,8 +8,11 @@ import dataclasses
 
 import numpy as np
 
+from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.errors import InputError
 from c4drake.model.lumped_mass import chain_modes, chain_points, static_chain, static_chain_length
 from c4drake.model.wrench import GRAVITY
+from c4drake.simulation import simulate
 
 
 @dataclasses.dataclass
@@ -118,7 +121,6 @@ def compare_plants(scenario, lumped_simulator=None, num_segments=None) -> PlantC
     """Simulate `scenario` (from rest in the sagging equilibrium) with `plant.model` catenary
     and lumped_mass (`num_segments`, default the scenario's; `lumped_simulator`, a
     `SimulatorConfig` for the stiffer lumped-mass run, default the scenario's)."""
-    from c4drake.simulation import simulate
 
     plant = scenario.plant
     catenary = simulate(dataclasses.replace(
@@ -141,8 +143,6 @@ def closed_loop_eigenvalues(scenario, step=1e-7) -> np.ndarray:
     equilibrium), by central differences of `step` of the whole diagram's derivatives: the
     route for the plants and allocators Drake's `Linearize` cannot take (the lumped-mass
     plant's hundreds of states, the float-only `SaggingAllocator`). Continuous control only."""
-    from c4drake.builders import build_closed_loop, set_start_state
-    from c4drake.errors import InputError
 
     if scenario.controller.period != 0.0:
         raise InputError(f"controller.period = {scenario.controller.period!r}: the eigenvalues "

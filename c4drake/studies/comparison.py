@@ -30,6 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from c4drake.errors import InputError
+from c4drake.io import atomic_path, csv_text
+from c4drake.scenario import load_scenario
+from c4drake.simulation import simulate
+from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 
 #: The controllers compared, by `controller.kind`: their overrides.
 CONTROLLERS = {
@@ -95,7 +99,6 @@ def case_overrides(controller: str, plant: str) -> str:
 
 def case_scenario(path, controller: str, plant: str, duration=None):
     """The scenario of a case: the file `path` with `case_overrides`."""
-    from c4drake.scenario import load_scenario
 
     return load_scenario(path, text=case_overrides(controller, plant), duration=duration)
 
@@ -104,7 +107,6 @@ def run_case(path, controller: str, plant: str, duration=None, max_error=0.1) ->
     """One case (runs in a worker): its row (`COLUMNS`)."""
     import warnings
 
-    from c4drake.simulation import simulate
 
     start = time.perf_counter()
     with warnings.catch_warnings():
@@ -144,13 +146,10 @@ class Comparison:
 
     def failure_counts(self) -> dict:
         """The failed cases counted by cause (`failure`)."""
-        from c4drake.studies.executors import failure_counts
 
         return failure_counts(row["failure"] for row in self.rows)
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path, csv_text
-
         keys = ("controller", "plant", "path") + COLUMNS
         with atomic_path(path) as tmp, open(tmp, "w") as f:
             f.write(",".join(keys) + "\n")
@@ -169,7 +168,6 @@ def compare(controllers=tuple(CONTROLLERS), plants=tuple(PLANTS), paths=None, du
     `progress(done, total)`. Every case's scenario is loaded first (a bad one: InputError
     before any run); a case that raises is a row with its cause (`failed_case`) and the others
     go on."""
-    from c4drake.studies.executors import Failed, default_executor, recorded
 
     if paths is None:
         folder = Path(__file__).resolve().parents[2] / "diagrams"

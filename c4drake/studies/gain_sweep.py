@@ -10,9 +10,9 @@ import numpy as np
 
 from c4drake.control.control_law import ControllerGains
 from c4drake.errors import InputError
+from c4drake.io import atomic_path, csv_text
 from c4drake.scenario import Scenario
-from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
-                                       recorded)
+from c4drake.studies.executors import Failed, cause_kind, default_executor, failure_counts, recorded
 from c4drake.studies.linearization import (OperatingPoint, damping_ratios, is_stable,
                                            stability_margin)
 from c4drake.validation import vector3
@@ -159,8 +159,6 @@ class GainSweep:
                            "failure": failures[k]}
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path, csv_text
-
         rows = list(self.rows())
         columns = list(rows[0])
         with atomic_path(path) as tmp, open(tmp, "w") as f:

@@ -24,8 +24,10 @@ import time
 import numpy as np
 
 from c4drake.errors import InputError
+from c4drake.io import atomic_path, csv_text
 from c4drake.run.results import ramp_in_time
 from c4drake.scenario import Scenario
+from c4drake.simulation import simulate
 from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 from c4drake.validation import finite_number
 
@@ -113,7 +115,6 @@ def run_drawn(scenario: Scenario, simulator_yaml: str, draw, seed: int) -> dict:
     from pydrake.common.yaml import yaml_load_typed
     from pydrake.systems.analysis import SimulatorConfig
 
-    from c4drake.simulation import simulate
 
     simulator = yaml_load_typed(schema=SimulatorConfig, data=simulator_yaml)
     result = simulate(perturbed(dataclasses.replace(scenario, simulator=simulator), draw, seed))
@@ -173,7 +174,6 @@ class MonteCarlo:
 
     def write_csv(self, path):
         """runs.csv: per run its draws, its figures and, last, why it failed ("" if not)."""
-        from c4drake.io import atomic_path, csv_text
 
         keys = ("peak_error_tracking", "peak_error", "min_tension", "max_tension", "partial")
         with atomic_path(path) as tmp, open(tmp, "w") as f:

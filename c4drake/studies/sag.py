@@ -12,8 +12,9 @@ import dataclasses
 import numpy as np
 
 from c4drake.model.sagging import sagging_equilibrium, tension_imbalance
-from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.model.tensions import TensionQP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.studies.workspace import height_limit
 
 
 @dataclasses.dataclass
@@ -84,7 +85,6 @@ def sag_height_limit(geometry, rope, xy=(0.0, 0.0), wrench=None, t_min=0.0, t_ma
                      tol=1e-3, z_range=None):
     """The highest centre height above `xy` where the sagging cables hold the end-effector within
     [t_min, t_max] (`sagging_equilibrium` ok), by bisection from the massless limit downwards."""
-    from c4drake.studies.workspace import height_limit
 
     massless = height_limit(geometry, xy, wrench, t_min, t_max, tol=tol, z_range=z_range)
     x, y = float(xy[0]), float(xy[1])

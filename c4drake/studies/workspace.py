@@ -17,6 +17,7 @@ import numpy as np
 from c4drake.errors import InputError
 from c4drake.model.feasibility import (DEFAULT_MARGIN_CAP, capacity_margin, check_positions,
                                        check_tension_limits, check_wrench, shared_lp)
+from c4drake.model.tensions import min_uniform_null_vector
 
 
 def tension_margins(geometry, positions, wrench=None, t_min=0.0, t_max=10_000.0,
@@ -247,7 +248,6 @@ def uniform_null_vector_study(geometry, z_values, paths: Sequence, wrench=None, 
     One c must serve the whole path, as in the paper's trajectories. Uses
     `c4drake.model.tensions.min_uniform_null_vector`; t_max None means no upper limit.
     """
-    from c4drake.model.tensions import min_uniform_null_vector
 
     z = np.asarray(z_values, dtype=float).reshape(-1)
     w = check_wrench(wrench)

@@ -13,19 +13,18 @@ and the statics report take it from the registry.
 """
 
 # Imported in the registry's order: the QP, the paper's methods, the literature's.
-from c4drake.model.tensions.base import (ActiveSetStructure, check_bounds, check_num_cables,
-                                         get_method, limit_text, limits_text, method_class,
-                                         method_options, METHODS, NonSmoothAllocation, register,
-                                         _REGISTRY, STATUS_CODES, STATUS_NAMES, TensionMethod,
-                                         TensionResult)
+from c4drake.model.tensions.base import (ActiveSetStructure, METHODS, NonSmoothAllocation,
+                                         STATUS_CODES, STATUS_NAMES, TensionMethod, TensionResult,
+                                         _REGISTRY, check_bounds, check_num_cables, get_method,
+                                         limit_text, limits_text, method_class, method_options,
+                                         register)
 from c4drake.model.tensions.kernels import kkt_tensions, nnls_solution, solve_any
 from c4drake.model.tensions.qp import TensionQP
-from c4drake.model.tensions.paper import (homogeneous_solution, HomogeneousSolution,
-                                          min_uniform_null_vector, NonNegativeLeastSquares,
-                                          null_space_projector, particular_solution,
-                                          ParticularSolution, pseudoinverse,
-                                          specified_values_solution, SpecifiedValues,
-                                          UniformNullVector)
+from c4drake.model.tensions.paper import (HomogeneousSolution, NonNegativeLeastSquares,
+                                          ParticularSolution, SpecifiedValues, UniformNullVector,
+                                          homogeneous_solution, min_uniform_null_vector,
+                                          null_space_projector, particular_solution, pseudoinverse,
+                                          specified_values_solution)
 from c4drake.model.tensions.literature import (AnalyticCentre, ClosedForm, Dykstra,
                                                ImprovedClosedForm, MaxMargin, MinMaxTension, PNorm,
                                                Puncture)

@@ -15,7 +15,7 @@ against scipy's fsolve per cable, and the sagging equilibrium against the massle
 Peers: `quadprog` (Goldfarb–Idnani) and `scipy` (solve_ivp, linprog/HiGHS) come with the
 `bench` extra; a variant whose peer is missing is reported as skipped, never as zero.
 
-One run's results, and what limits each workload against its target: `BENCHMARK.md` beside this file.
+One run's results, and what limits each workload against its target: `c4drake/BENCHMARK.md`.
 """
 
 from __future__ import annotations
@@ -26,172 +26,38 @@ import json
 import math
 import multiprocessing
 import os
-import platform
 import subprocess
 import sys
 import time
 import warnings
-from importlib import metadata
-from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
+from c4drake.bench.harness import (SCENARIOS, WORKLOADS, Row, Target, Workload, _as_dict, _CpuClock,
+                                   _have, _measure, _missing, _pool_ceiling, _reset_peak_memory,
+                                   _row, _SEED, machine_info, peak_memory_mb)
+from c4drake.bench.peers import (QuadprogAllocation, _highs_margin, _irvine_residual,
+                                 _osqp_built_once, _program_per_call, _scipy_forward_kinematics,
+                                 _scipy_lap)
+from c4drake.builders import build_closed_loop
 from c4drake.errors import InputError
+from c4drake.model.catenary import initial_guess
+from c4drake.model.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.kinematics import forward_kinematics
+from c4drake.model.ropes import ROPES
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.tensions import TensionQP, min_uniform_null_vector
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.paper.statics_report import circle_poses, method_variants
+from c4drake.printing.gcode import read_gcode
+from c4drake.printing.planning import plan_print
+from c4drake.run.print_simulation import segment_scenario, simulate_print
+from c4drake.scenario import load_scenario
+from c4drake.simulation import simulate
+from c4drake.studies.linearization import ClosedLoopLinearizer, closed_loop_poles
+from c4drake.studies.workspace import tension_margins
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9")
-_SEED = 20260808
-
-
-@dataclasses.dataclass
-class Row:
-    """One variant of a workload: per-item times (s), throughput and peak memory (MB)."""
-
-    variant: str
-    item: str
-    count: int
-    median: float
-    p95: float
-    total: float
-    peak_memory_mb: float
-    baseline: bool = False
-    ratios: dict = dataclasses.field(default_factory=dict)   # baseline variant → ratio
-    notes: str = ""
-
-    @property
-    def per_second(self) -> float:
-        return self.count / self.total if self.total > 0 else math.inf
-
-
-@dataclasses.dataclass
-class Target:
-    text: str
-    met: bool
-    detail: str
-
-
-@dataclasses.dataclass
-class Workload:
-    key: str
-    title: str
-    rows: list = dataclasses.field(default_factory=list)
-    targets: list = dataclasses.field(default_factory=list)
-    notes: list = dataclasses.field(default_factory=list)
-    checks: dict = dataclasses.field(default_factory=dict)
-    skipped: str = ""
-
-    def row(self, variant) -> Optional[Row]:
-        return next((r for r in self.rows if r.variant == variant), None)
-
-    def compare(self, variant, baselines) -> None:
-        """Set `variant`'s ratio to each baseline row that ran."""
-        mine = self.row(variant)
-        for name in baselines:
-            other = self.row(name)
-            if mine is not None and other is not None and other.median > 0:
-                mine.ratios[name] = mine.median / other.median
-
-
-# ---------------------------------------------------------------------------------------------
-# Measuring
-# ---------------------------------------------------------------------------------------------
-
-def _reset_peak_memory() -> None:
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-    except OSError:
-        pass
-
-
-def peak_memory_mb() -> float:
-    """Peak resident set size of this process since the last reset (VmHWM), MB."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def time_items(fn: Callable, items, warmup: int = 5):
-    """Call fn(item) for every item; returns (results, per-item seconds, total seconds)."""
-    items = list(items)
-    for item in items[:warmup]:
-        fn(item)
-    results, times = [], np.empty(len(items))
-    clock = time.perf_counter
-    start = clock()
-    for k, item in enumerate(items):
-        t0 = clock()
-        results.append(fn(item))
-        times[k] = clock() - t0
-    return results, times, clock() - start
-
-
-def _row(variant, item, times, total, baseline=False, notes="", count=None) -> Row:
-    times = np.asarray(times, dtype=float)
-    return Row(variant, item, len(times) if count is None else count,
-               float(np.median(times)), float(np.percentile(times, 95)), float(total),
-               peak_memory_mb(), baseline, notes=notes)
-
-
-def _measure(workload, variant, item, fn, items, baseline=False, warmup=5):
-    """Time `fn` over `items` as a row of `workload`; returns the results."""
-    _reset_peak_memory()
-    results, times, total = time_items(fn, items, warmup)
-    workload.rows.append(_row(variant, item, times, total, baseline))
-    return results
-
-
-def _have(module) -> bool:
-    try:
-        __import__(module)
-    except ImportError:
-        return False
-    return True
-
-
-def _missing(workload, variant, module) -> None:
-    workload.notes.append(f"{variant}: skipped, `{module}` is not installed (pip install "
-                          "'c4drake[bench]')")
-
-
-def _version(package) -> str:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return "not installed"
-
-
-def machine_info() -> dict:
-    """CPU model, cores, memory, OS and the versions the numbers depend on."""
-    cpu = platform.processor() or platform.machine()
-    memory_gb = float("nan")
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f
-                        if line.startswith("model name")), cpu)
-        with open("/proc/meminfo") as f:
-            memory_gb = next(int(line.split()[1]) for line in f
-                             if line.startswith("MemTotal")) / 1024.0**2
-    except (OSError, StopIteration):
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gb": round(memory_gb, 1),
-            "os": f"{platform.system()} {platform.release()}",
-            "python": platform.python_version(), "numpy": np.__version__,
-            "drake": _version("drake"), "scipy": _version("scipy"),
-            "quadprog": _version("quadprog"),
-            "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE", "not set")}
-
-
-# ---------------------------------------------------------------------------------------------
-# W1 allocation
-# ---------------------------------------------------------------------------------------------
 
 def _random_rotation(rng, max_angle=0.3):
     """Rotation by at most `max_angle` rad about a random axis (Rodrigues' formula)."""
@@ -211,8 +77,6 @@ def allocation_sets(quick=False, t_max=10_000.0):
     to 0.3 rad) with wrenches w = J T_rand, T_rand uniform in [0, 3000] N — feasible by
     construction, no correlation between items, solved cold.
     """
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.model.wrench import PAPER_MASS, required_wrench
 
     geometry = C4Geometry()
     theta = np.deg2rad(np.arange(0.0, 360.0, 3.0 if quick else 0.1))
@@ -231,71 +95,11 @@ def allocation_sets(quick=False, t_max=10_000.0):
             ("random wrenches and poses", 0.0, random_J, random_w, False)]
 
 
-class QuadprogAllocation:
-    """quadprog's min ½ xᵀG x − aᵀx s.t. Cᵀx ≥ b (first meq rows equalities) for
-    min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max: G = 2 I, a = 2 t_min, C = [Jᵀ, I, −I],
-    b = [w, t_min, −t_max] (`t_min`, `t_max` one value each or one per cable). C and b are
-    allocated once and J, w copied in per call."""
-
-    def __init__(self, t_min, t_max, m=12):
-        import quadprog
-
-        from c4drake.model.tensions import check_bounds
-
-        t_min, t_max = check_bounds(t_min, t_max, m)
-        self._solve = quadprog.solve_qp
-        self._G = 2.0 * np.eye(m)
-        self._a = 2.0 * t_min
-        self._C = np.hstack([np.zeros((m, 6)), np.eye(m), -np.eye(m)])
-        self._b = np.concatenate([np.zeros(6), t_min, -t_max])
-
-    def __call__(self, J, w):
-        self._C[:, :6] = J.T
-        self._b[:6] = w
-        return self._solve(self._G, self._a, self._C, self._b, 6)[0]
-
-
-def _program_per_call(t_min, t_max):
-    """A new MathematicalProgram and Solve() per call: what a straightforward pydrake user
-    writes."""
-    from pydrake.solvers import MathematicalProgram, Solve
-
-    def solve(J, w):
-        prog = MathematicalProgram()
-        T = prog.NewContinuousVariables(J.shape[1], "T")
-        prog.AddQuadraticCost(2 * np.eye(J.shape[1]), np.full(J.shape[1], -2 * t_min), T,
-                              is_convex=True)
-        prog.AddLinearEqualityConstraint(J, w, T)
-        prog.AddBoundingBoxConstraint(t_min, t_max, T)
-        result = Solve(prog)
-        return result.GetSolution(T) if result.is_success() else np.full(J.shape[1], np.nan)
-    return solve
-
-
-def _osqp_built_once(t_min, t_max, m=12):
-    """One MathematicalProgram, its coefficients updated per call, solved with OSQP."""
-    from pydrake.solvers import MathematicalProgram, OsqpSolver
-
-    prog = MathematicalProgram()
-    T = prog.NewContinuousVariables(m, "T")
-    prog.AddQuadraticCost(2 * np.eye(m), np.full(m, -2 * t_min), T, is_convex=True)
-    eq = prog.AddLinearEqualityConstraint(np.zeros((6, m)), np.zeros(6), T)
-    prog.AddBoundingBoxConstraint(t_min, t_max, T)
-    solver = OsqpSolver()
-
-    def solve(J, w):
-        eq.evaluator().UpdateCoefficients(J, w)
-        result = solver.Solve(prog)
-        return result.GetSolution(T) if result.is_success() else np.full(m, np.nan)
-    return solve
-
-
 W1_BASELINES = ("quadprog", "MathematicalProgram + Solve() per call", "OSQP, program built once")
 
 
 def w1_allocation(quick=False) -> Workload:
     """W1: the same QP sequences solved by c4drake's TensionQP and by three peers."""
-    from c4drake.model.tensions import TensionQP
 
     t_max = 10_000.0
     workload = Workload("W1", "allocation (one QP per item)")
@@ -348,16 +152,11 @@ def w1_allocation(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W2 simulation
-# ---------------------------------------------------------------------------------------------
-
 def _circle_scenario(period, duration):
     import copy
 
-    from c4drake.scenario import load_scenario
 
-    scenario = load_scenario(DIAGRAMS / "paper_circle.yaml")
+    scenario = load_scenario(SCENARIOS / "paper_circle.yaml")
     controller = copy.copy(scenario.controller)
     controller.period = period
     scenario = dataclasses.replace(scenario, controller=controller, duration=duration)
@@ -371,7 +170,6 @@ def _drake_lap(scenario, chunk=1.0):
     evaluations, final state)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-    from c4drake.builders import build_closed_loop
 
     loop = build_closed_loop(scenario)
     simulator = Simulator(loop.diagram)
@@ -392,114 +190,6 @@ def _drake_lap(scenario, chunk=1.0):
     x = plant_context.get_continuous_state_vector().CopyToVector()
     return (times, total, simulator.get_num_steps_taken(),
             simulator.get_integrator().get_num_derivative_evaluations(), x)
-
-
-class ClosedLoopODE:
-    """The closed loop of `build_closed_loop` as one Python right-hand side, for scipy.
-
-    The same computations as the Drake systems: the trajectory's (p_d, v_d, a_d), computed
-    torque (eq. 18–24, `computed_torque`), the same `TensionAllocator`'s `allocate` (eq. 3–8 or
-    the QP, warm-started with the previous active set, saturation included) and the rigid
-    plant (eq. 9 / 12, `rigid_body_acceleration` with the cables' J max(T, 0)).
-    """
-
-    def __init__(self, scenario):
-        from c4drake.systems.tension_allocator import TensionAllocator
-
-        geometry, plant = scenario.geometry, scenario.plant
-        allocation = scenario.allocator
-        self.trajectory = scenario.trajectory
-        self.mass = plant.mass
-        self.inertia = np.diag(plant.inertia_moments(geometry.ee_side))
-        self.inertia_inverse = np.linalg.inv(self.inertia)
-        self.cg_offset = np.asarray(plant.cg_offset, dtype=float)
-        self.kp, self.kv = scenario.controller.gains().diagonals()
-        self.allocator = TensionAllocator(
-            geometry, allocation.method, allocation.t_min, allocation.t_max, plant.reel_radius,
-            0.0, t_ref=allocation.vector("t_ref", 12), weights=allocation.vector("weights", 12),
-            null_vector=allocation.vector("null_vector", 12),
-            lower_tensions=allocation.vector("lower_tensions", 4),
-            saturation=allocation.saturation, mass=plant.mass, cg_offset=plant.cg_offset)
-        self.anchors = np.array(geometry.anchor_points(), dtype=float)
-        self.body = np.array(geometry.body_points(), dtype=float)
-        self._active_set, self._infeasible = None, False
-        self.evaluations = 0
-
-    def tensions(self, t, x):
-        """The controller and the allocator at (t, x): the commanded tensions T."""
-        from c4drake.control.control_law import computed_torque
-        from c4drake.model.rigid_body import rotation_matrix
-
-        p_d, v_d, a_d = self.trajectory.evaluate(t)
-        w = computed_torque(x, p_d, v_d, a_d, self.kp, self.kv, self.mass, self.inertia,
-                            self.cg_offset)
-        R = rotation_matrix(x[3:6])
-        result = self.allocator.allocate(self.allocator.jacobian(x, R), w, self._active_set, R,
-                                         self._infeasible)
-        self._active_set, self._infeasible = result.active_set, result.status == "infeasible"
-        return result.tensions
-
-    def plant(self, x, T):
-        """ẋ of the rigid plant (eq. 9) pulled with max(T, 0)."""
-        from pydrake.math import RollPitchYaw
-
-        from c4drake.model.geometry import structure_matrix, unit_vectors
-        from c4drake.model.rigid_body import rigid_body_acceleration
-
-        rpy = RollPitchYaw(x[3:6])
-        R = rpy.ToRotationMatrix().matrix()
-        arms = self.body @ R.T
-        unit, _ = unit_vectors(self.anchors, x[:3][None, :] + arms)
-        wrench = structure_matrix(unit, arms) @ np.maximum(T, 0.0)
-        a, alpha = rigid_body_acceleration(R, x[9:12], wrench, self.mass, self.inertia,
-                                           self.cg_offset, inertia_inverse=self.inertia_inverse)
-        return np.concatenate([x[6:9], rpy.CalcRpyDtFromAngularVelocityInParent(x[9:12]), a,
-                               alpha])
-
-    def __call__(self, t, x):
-        self.evaluations += 1
-        return self.plant(x, self.tensions(t, x))
-
-
-def _scipy_lap(scenario, chunk=1.0, tolerance_scale=1.0):
-    """The same closed loop integrated by scipy's solve_ivp (RK23, the Bogacki–Shampine 3(2)
-    pair; Drake's runge_kutta3 is another 3(2) pair) with rtol = atol = the scenario's accuracy
-    × `tolerance_scale` and its max step; sampled control holds T over each period and
-    integrates the plant between samples.
-    Returns (per-chunk seconds, total, steps, right-hand-side evaluations, final state)."""
-    from scipy.integrate import solve_ivp
-
-    ode = ClosedLoopODE(scenario)
-    config = scenario.simulator
-    tolerance = config.accuracy * tolerance_scale
-    tol = dict(rtol=tolerance, atol=tolerance, max_step=config.max_step_size)
-    period = scenario.controller.period
-    x = np.zeros(12)
-    x[:3] = scenario.start_position()
-    t = config.start_time
-    ends = t + np.arange(chunk, scenario.simulation_duration() + 1e-9, chunk)
-    times = np.empty(len(ends))
-    steps = evaluations = 0
-    start = time.perf_counter()
-    for k, end in enumerate(ends):
-        t_start = time.perf_counter()
-        if period > 0:
-            samples = np.arange(t, end - 0.5 * period, period)
-            for t_k in samples:
-                T = ode.tensions(t_k, x)
-                sol = solve_ivp(lambda _, y, T=T: ode.plant(y, T), (t_k, t_k + period), x,
-                                method="RK23", **tol)
-                x, steps, evaluations = sol.y[:, -1], steps + len(sol.t) - 1, \
-                    evaluations + sol.nfev
-        else:
-            sol = solve_ivp(ode, (t, end), x, method="RK23", **tol)
-            x, steps, evaluations = sol.y[:, -1], steps + len(sol.t) - 1, \
-                evaluations + sol.nfev
-        if not sol.success:
-            raise RuntimeError(f"solve_ivp failed at t = {t}: {sol.message}")
-        t = end
-        times[k] = time.perf_counter() - t_start
-    return times, time.perf_counter() - start, steps, evaluations, x
 
 
 def w2_simulation(quick=False) -> Workload:
@@ -565,18 +255,12 @@ def w2_simulation(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W3 linearisation
-# ---------------------------------------------------------------------------------------------
-
 _LINEARIZER = None
 
 
 def _poles_init(path):
     """Per process: the scenario's `ClosedLoopLinearizer` (its diagram built once)."""
     global _LINEARIZER
-    from c4drake.studies.linearization import ClosedLoopLinearizer
-    from c4drake.scenario import load_scenario
     _LINEARIZER = ClosedLoopLinearizer(load_scenario(path))
 
 
@@ -592,7 +276,6 @@ def _worker_ready(_):
 
 def _poles_rebuilt(scenario):
     """`closed_loop_poles`: the diagram built and converted to AutoDiffXd for every point."""
-    from c4drake.studies.linearization import closed_loop_poles
     return lambda position: closed_loop_poles(scenario, position)
 
 
@@ -609,7 +292,7 @@ def w3_linearisation(quick=False) -> Workload:
     on one process and on a process pool over all cores; baseline `closed_loop_poles`, which
     builds the diagram for every point."""
     workload = Workload("W3", "linearisation (closed-loop poles, item = one point)")
-    path = str(DIAGRAMS / "paper_circle.yaml")
+    path = str(SCENARIOS / "paper_circle.yaml")
     points = linearisation_points(quick)
     _poles_init(path)
     single = _measure(workload, "ClosedLoopLinearizer, one process", "point", _poles_at, points,
@@ -653,29 +336,6 @@ def w3_linearisation(quick=False) -> Workload:
     return workload
 
 
-def _spin(n):
-    """CPU-bound pure Python, no memory traffic: what a pool can gain on this machine."""
-    total = 0
-    for i in range(n):
-        total += i * i
-    return total
-
-
-def _pool_ceiling(pool, cores, n=2_000_000):
-    """Speed-up of `_spin` on `pool` over this process, 2 items per core, measured now."""
-    start = time.perf_counter()
-    for _ in range(2 * cores):
-        _spin(n)
-    one = time.perf_counter() - start
-    start = time.perf_counter()
-    list(pool.map(_spin, [n] * (2 * cores)))
-    return one / (time.perf_counter() - start)
-
-
-# ---------------------------------------------------------------------------------------------
-# W4 workspace
-# ---------------------------------------------------------------------------------------------
-
 def workspace_poses(geometry, quick=False):
     """Random centre positions anywhere in the frame (feasible and infeasible ones), seeded."""
     rng = np.random.default_rng(_SEED)
@@ -686,37 +346,12 @@ def workspace_poses(geometry, quick=False):
                             rng.uniform(lo, hi, n)])
 
 
-def _highs_margin(t_min, t_max, cap):
-    """The LP of `FeasibilityLP` for scipy's linprog (HiGHS): max s s.t. J T = w,
-    t_min + s ≤ T ≤ t_max − s, s ≤ cap; variables [T, s]."""
-    from scipy.optimize import linprog
-
-    m = 12
-    c = np.r_[np.zeros(m), -1.0]
-    eye, ones = np.eye(m), np.ones((m, 1))
-    A_ub = np.block([[-eye, ones], [eye, ones]])
-    b_ub = np.r_[np.full(m, -t_min), np.full(m, t_max)]
-    A_eq = np.zeros((6, m + 1))
-    bounds = [(None, None)] * m + [(None, cap)]
-
-    def margin(J, w):
-        A_eq[:, :m] = J
-        result = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=w, bounds=bounds,
-                         method="highs")
-        return -result.fun if result.status == 0 else -math.inf
-    return margin
-
-
 def w4_workspace(quick=False) -> Workload:
     """W4: wrench feasibility of random poses, `FeasibilityLP` (Drake, Clp) against HiGHS.
 
     The lower pulleys are at h = 40 m, the paper's height-limit case (section 2.2.1), so that
     the set holds infeasible poses too (about 12 %; with h = 3 m nearly every pose is feasible).
     """
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.model.wrench import PAPER_MASS, required_wrench
-    from c4drake.model.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
-    from c4drake.studies.workspace import tension_margins
 
     geometry = C4Geometry().with_lower_pulley_heights(40.0)
     t_min, t_max = 0.0, 10_000.0
@@ -762,18 +397,13 @@ def w4_workspace(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W5 memory
-# ---------------------------------------------------------------------------------------------
-
 def wall_build(duration_target=3600.0, duration=None):
     """diagrams/contour_crafting_wall.yaml with as many layers as make ~`duration_target`
     seconds of printing (or cut to `duration`)."""
     import copy
 
-    from c4drake.scenario import load_scenario
 
-    scenario = load_scenario(DIAGRAMS / "contour_crafting_wall.yaml")
+    scenario = load_scenario(SCENARIOS / "contour_crafting_wall.yaml")
     trajectory = copy.copy(scenario.trajectory)
     one = trajectory.duration()
     trajectory.num_layers += 1
@@ -790,7 +420,6 @@ def _w5_child(duration_target, duration):
     """Run in a fresh interpreter: simulate the wall build, print a JSON line with its own
     peak RSS (VmHWM, which includes importing pydrake; getrusage's maxrss would also count the
     parent's resident set inherited through fork and exec)."""
-    from c4drake.simulation import simulate
 
     scenario = wall_build(duration_target, duration)
     result = simulate(scenario)
@@ -805,7 +434,7 @@ def w5_memory(quick=False) -> Workload:
     """W5: peak memory of a one-hour contour-crafting build, in a child process."""
     duration = 10.0 if quick else None
     workload = Workload("W5", "memory (one-hour contour-crafting build, child process)")
-    code = ("import sys; from c4drake.bench import _w5_child; "
+    code = ("import sys; from c4drake.bench.workloads import _w5_child; "
             "_w5_child(3600.0, None if sys.argv[1] == 'None' else float(sys.argv[1]))")
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, str(duration)], capture_output=True,
@@ -828,10 +457,6 @@ def w5_memory(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W6 tension methods
-# ---------------------------------------------------------------------------------------------
-
 def w6_tension_methods(quick=False) -> Workload:
     """W6: every registered tension method (`c4drake.paper.statics_report.method_variants`:
     p_norm as p = 1, 2, 4) along the paper's circle (centre (0, 0, 5), R = 15 m, lower pulleys
@@ -839,10 +464,6 @@ def w6_tension_methods(quick=False) -> Workload:
     solved in order with the previous answer's warm start (as the allocator does), against
     quadprog solving the bounded QP min Σ (T − t_min)² s.t. J T = w, t_min ≤ T ≤ t_max (the
     "qp" method's) on the same poses in the same run."""
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.paper.statics_report import circle_poses, method_variants
-    from c4drake.model.wrench import PAPER_MASS, required_wrench
-    from c4drake.model.tensions import min_uniform_null_vector
 
     t_min, t_max = 10.0, 10_000.0
     geometry = C4Geometry()
@@ -889,27 +510,9 @@ def w6_tension_methods(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W7 sagging cables
-# ---------------------------------------------------------------------------------------------
-
-def _irvine_residual(x, l, h, L0, w, EA):
-    """Irvine's two span equations for (H, V), written out plainly for the fsolve baseline."""
-    H, V = x
-    VB = V + w * L0
-    return [H * L0 / EA + H / w * (np.arcsinh(VB / H) - np.arcsinh(V / H)) - l,
-            (V * L0 + 0.5 * w * L0**2) / EA + (np.hypot(H, VB) - np.hypot(H, V)) / w - h]
-
-
 def w7_sag(quick=False) -> Workload:
     """W7: the elastic catenary of the twelve cables and the sagging equilibrium, along the
     paper's circle (8 mm steel rope), each warm-started from the previous point."""
-    from c4drake.model.catenary import _initial_guess
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.model.ropes import ROPES
-    from c4drake.model.sagging import sagging_equilibrium
-    from c4drake.model.wrench import PAPER_MASS, required_wrench
-    from c4drake.model.tensions import TensionQP
 
     geometry = C4Geometry()
     rope = ROPES["steel_6x19_iwrc_8mm"].catenary()
@@ -939,7 +542,7 @@ def w7_sag(quick=False) -> Workload:
             d = pulleys - starts[k]
             l, h = np.hypot(d[:, 0], d[:, 1]), d[:, 2]
             out = np.empty((12, 3))
-            guesses = previous[0] if previous[0] is not None else list(zip(*_initial_guess(
+            guesses = previous[0] if previous[0] is not None else list(zip(*initial_guess(
                 l, h, lengths[k], rope.weight_per_length, rope.compliance)))
             found = []
             for j in range(12):
@@ -992,10 +595,6 @@ def w7_sag(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W8 forward kinematics
-# ---------------------------------------------------------------------------------------------
-
 def tracking_poses(quick=False, rate=1000.0):
     """The paper's circle (radius 15 m at z = 3 m, 60 s a lap, full speed 1.57 m/s) sampled at
     `rate` Hz, with a small wobble of the orientation (≤ 0.01 rad): [(p, R)]."""
@@ -1009,25 +608,9 @@ def tracking_poses(quick=False, rate=1000.0):
     return [(p, RollPitchYaw(a).ToRotationMatrix().matrix()) for p, a in zip(positions, rpy)]
 
 
-def _scipy_forward_kinematics(geometry):
-    """scipy's `least_squares` (Levenberg–Marquardt, finite-difference Jacobian, tolerances
-    1e-15) on L(P, R) − ℓ over (P, roll-pitch-yaw), warm-started from the previous answer."""
-    from pydrake.math import RollPitchYaw
-    from scipy.optimize import least_squares
-
-    def solve(lengths, x0):
-        def residual(x):
-            return geometry.cable_lengths(x[:3], RollPitchYaw(x[3:]).ToRotationMatrix().matrix()) \
-                - lengths
-        return least_squares(residual, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15).x
-    return solve
-
-
 def w8_forward_kinematics(quick=False) -> Workload:
     """W8: one warm-started forward-kinematics solve (12 cables, 6-DoF) per item, tracking the
     paper's circle at 1 kHz from the previous sample's pose, against scipy's `least_squares`."""
-    from c4drake.model.geometry import C4Geometry
-    from c4drake.model.kinematics import forward_kinematics
 
     geometry = C4Geometry()
     poses = tracking_poses(quick)
@@ -1078,36 +661,14 @@ def w8_forward_kinematics(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# W9 printing a house
-# ---------------------------------------------------------------------------------------------
-
-class _CpuClock:
-    """A simulator monitor: the process's CPU time at the first and at the last step (the
-    integration's, without the diagram's build and the LQR's design)."""
-
-    def __init__(self):
-        self.first = self.last = None
-
-    def __call__(self, context):
-        self.last = time.process_time()
-        if self.first is None:
-            self.first = self.last
-
-
 def _print_row(workload, key, variant, scenario_file, segment, quick_duration, quick):
     """Simulate the house print of `scenario_file` (all of it, or the first layer with
     `segment` 0; --quick: `quick_duration` s of the first layer) as a row of `workload`; the
     result."""
-    from c4drake.printing.gcode import read_gcode
-    from c4drake.run.print_simulation import segment_scenario, simulate_print
-    from c4drake.printing.planning import plan_print
-    from c4drake.scenario import load_scenario
-    from c4drake.simulation import simulate
 
-    scenario = load_scenario(DIAGRAMS / scenario_file, check_motion=False)
+    scenario = load_scenario(SCENARIOS / scenario_file, check_motion=False)
     start = time.perf_counter()
-    plan = plan_print(read_gcode(DIAGRAMS / "house.gcode"), scenario.geometry,
+    plan = plan_print(read_gcode(SCENARIOS / "house.gcode"), scenario.geometry,
                       scenario.plant.mass, scenario.plant.cg_offset, scenario.allocator.t_min,
                       scenario.allocator.t_max, scenario.printing)
     planning = time.perf_counter() - start
@@ -1137,7 +698,6 @@ def _print_row(workload, key, variant, scenario_file, segment, quick_duration, q
 
 def _baseline_lap(duration):
     """W2's sampled loop (`simulate` of the circle at 1 kHz): (wall, CPU) s per simulated s."""
-    from c4drake.simulation import simulate
 
     clock = _CpuClock()
     result = simulate(_circle_scenario(0.001, duration), monitor=clock)
@@ -1193,10 +753,6 @@ def w9_print(quick=False) -> Workload:
     return workload
 
 
-# ---------------------------------------------------------------------------------------------
-# Running and reporting
-# ---------------------------------------------------------------------------------------------
-
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
              "W4": w4_workspace, "W5": w5_memory, "W6": w6_tension_methods, "W7": w7_sag,
              "W8": w8_forward_kinematics, "W9": w9_print}
@@ -1218,57 +774,3 @@ def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:
         results.append(workload)
     return {"quick": bool(quick), "machine": machine_info(),
             "workloads": [_as_dict(w) for w in results]}
-
-
-def _as_dict(workload: Workload) -> dict:
-    data = dataclasses.asdict(workload)
-    for row, raw in zip(workload.rows, data["rows"]):
-        raw["per_second"] = row.per_second
-    return data
-
-
-def _duration(seconds) -> str:
-    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
-        if seconds >= scale or unit == "µs":
-            return f"{seconds / scale:.3g} {unit}"
-
-
-def format_report(report: dict) -> str:
-    """The table: workload, variant, median and p95 per item, ratios, peak memory; the machine
-    and the targets."""
-    m = report["machine"]
-    lines = [f"c4drake bench{' --quick' if report['quick'] else ''} — {m['cpu']}, "
-             f"{m['cores']} cores, {m['memory_gb']} GB, {m['os']}; Python {m['python']}, "
-             f"numpy {m['numpy']}, drake {m['drake']}, scipy {m['scipy']}, quadprog "
-             f"{m['quadprog']}, OPENBLAS_CORETYPE {m['OPENBLAS_CORETYPE']}", ""]
-    header = ("workload", "variant", "item", "median", "p95", "items/s", "ratio (c4drake ÷ peer)",
-              "peak MB", "notes")
-    table = []
-    for w in report["workloads"]:
-        if w["skipped"]:
-            table.append((w["key"], w["skipped"], "", "", "", "", "", "", ""))
-            continue
-        for row in w["rows"]:
-            ratios = "; ".join(f"{v:.2f} {k.split(': ')[-1]}" for k, v in row["ratios"].items())
-            table.append((w["key"], row["variant"], row["item"], _duration(row["median"]),
-                          _duration(row["p95"]), f"{row['per_second']:.4g}",
-                          ratios or ("peer" if row["baseline"] else ""),
-                          f"{row['peak_memory_mb']:.0f}", row["notes"]))
-    widths = [max(len(str(r[i])) for r in table + [header]) for i in range(len(header))]
-    for r in [header, tuple("-" * n for n in widths)] + table:
-        lines.append("  ".join(str(c).ljust(n) for c, n in zip(r, widths)).rstrip())
-    lines.append("")
-    for w in report["workloads"]:
-        for t in w["targets"]:
-            lines.append(f"{w['key']} target {'met   ' if t['met'] else 'MISSED'} {t['text']}: "
-                         f"{t['detail']}")
-        for note in w["notes"]:
-            lines.append(f"{w['key']} note: {note}")
-    return "\n".join(lines)
-
-
-def write_json(report: dict, path) -> Path:
-    """The report as JSON, written atomically (`c4drake.io.write_text`)."""
-    from c4drake.io import write_text
-
-    return write_text(path, json.dumps(report, indent=2, default=float) + "\n")
