@@ -75,6 +75,20 @@ def vector3(value, field: str, unit: str = "m") -> np.ndarray:
     return vector(value, field, 3, unit, broadcast=False)
 
 
+def increasing_times(value, field: str) -> np.ndarray:
+    """`value` as a float array of at least 2 finite times (s), from t ≥ 0, strictly increasing
+    (a waypoint trajectory's or an orientation profile's knots)."""
+    try:
+        times = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        times = None
+    if times is None or times.ndim != 1 or len(times) < 2 or not np.all(np.isfinite(times)) \
+            or times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
+        raise InputError(f"{field} = {value!r}: must be at least 2 finite times (s), from t ≥ 0, "
+                         "strictly increasing")
+    return times
+
+
 def one_of(value, field: str, allowed) -> str:
     """`value` unless it is not among `allowed` (strings)."""
     if not isinstance(value, str) or value not in allowed:

@@ -8,11 +8,12 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.systems.primitives import Linearize
 
 from c4drake.errors import InputError
-from c4drake.model.geometry import C4Geometry
 from c4drake.model.cables import LumpedMassCable
+from c4drake.model.geometry import C4Geometry
 from c4drake.model.lumped_mass import (chain_accelerations, chain_modes, chain_points,
                                        chain_stiffness, static_chain, static_chain_length)
 from c4drake.model.wrench import GRAVITY, PAPER_MASS
+from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 
 W, EA = 2.45, 2.92e6          # the 8 mm steel rope: N/m, N
@@ -141,3 +142,17 @@ def test_bad_cable_input():
         LumpedMassCable([50.0] * 12, num_segments=1)
     with pytest.raises(InputError, match="weight_per_length"):
         LumpedMassCable([50.0] * 12, weight_per_length=0.0)
+
+
+def test_both_plants_share_one_block_of_default_properties():
+    """`CablePlant` and `LumpedMassPlant` take geometry, cable, mass, inertia, CG and reel radius
+    from one base (`systems.parameters.PlantProperties`); the arrays are copies."""
+    geometry = C4Geometry(lower_pulley_heights=[3.0] * 4)
+    cable = LumpedMassCable.like(geometry.cable_lengths(PAPER_POSE), 2, W, EA, PAPER_MASS)
+    lumped = LumpedMassPlant(geometry, PAPER_MASS, np.full(3, PAPER_MASS / 6.0), cable)
+    rigid = CablePlant(geometry, PAPER_MASS, np.full(3, PAPER_MASS / 6.0))
+    for name in ("geometry", "cable", "mass", "inertia", "cg_offset", "reel_radius"):
+        assert getattr(type(lumped), name) is getattr(type(rigid), name), name
+    lumped.inertia[0, 0] = 0.0
+    assert lumped.mass == rigid.mass == PAPER_MASS and lumped.inertia[0, 0] == PAPER_MASS / 6.0
+    assert lumped.geometry == geometry and lumped.reel_radius == cable.reel_radius

@@ -12,9 +12,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from c4drake.errors import InputError
+from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
+                                        WaypointTrajectory, ramp_progress, start_stop_progress)
 from c4drake.systems.trajectory_source import OUTPUT_PORTS, make_trajectory_source
-from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, WaypointTrajectory,
-                                        ramp_progress, start_stop_progress)
 
 H = 1e-4  # finite-difference step (s)
 
@@ -417,3 +417,20 @@ def test_yaml_loading_with_tags():
     bad = yaml_load_typed(schema=Schema, data="trajectory: !CircleTrajectory {radius: -1}")
     with pytest.raises(InputError, match="trajectory.radius"):
         bad.trajectory.validate()
+
+
+@pytest.mark.parametrize("times", [[0.0], [0.0, 1.0, 1.0], [-1.0, 2.0], [0.0, float("nan")],
+                                   "soon", [[0.0, 1.0]]])
+def test_waypoints_and_orientation_check_their_times_alike(times):
+    """One check of knot times (`validation.increasing_times`) for both: the same bad times get
+    the same one-line error, naming each its own field."""
+    messages = []
+    for make, field in ((lambda: WaypointTrajectory(times=times, positions=[[0.0, 0.0, 1.0]] * 2),
+                         "trajectory.times"),
+                        (lambda: OrientationProfile(times=times, rpy=[[0.0, 0.0, 0.0]] * 2),
+                         "orientation.times")):
+        with pytest.raises(InputError, match=f"^{field} = ") as error:
+            make()
+        messages.append(str(error.value).removeprefix(field))
+    assert messages[0] == messages[1]
+    assert "at least 2 finite times (s), from t ≥ 0, strictly increasing" in messages[0]

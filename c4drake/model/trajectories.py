@@ -22,7 +22,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from c4drake.errors import InputError
-from c4drake.validation import finite_number, positive_number, vector, vector3
+from c4drake.validation import finite_number, increasing_times, positive_number, vector, vector3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -492,16 +492,7 @@ class WaypointTrajectory:
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
-        try:
-            times = np.asarray(self.times, dtype=float)
-        except (TypeError, ValueError):
-            times = None
-        if times is None or times.ndim != 1 or len(times) < 2 or not np.all(np.isfinite(times)):
-            raise InputError(f"trajectory.times = {self.times!r}: must be a list of at least 2 "
-                             "finite times (s)")
-        if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
-            raise InputError(f"trajectory.times = {self.times!r}: must start at t ≥ 0 and be "
-                             "strictly increasing")
+        times = increasing_times(self.times, "trajectory.times")
         try:
             positions = np.asarray(self.positions, dtype=float)
         except (TypeError, ValueError):
@@ -603,14 +594,7 @@ class OrientationProfile:
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
-        try:
-            times = np.asarray(self.times, dtype=float)
-        except (TypeError, ValueError):
-            times = None
-        if times is None or times.ndim != 1 or len(times) < 2 or not np.all(np.isfinite(times)) \
-                or times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
-            raise InputError(f"orientation.times = {self.times!r}: must be at least 2 finite "
-                             "times (s), from t ≥ 0, strictly increasing")
+        times = increasing_times(self.times, "orientation.times")
         try:
             rpy = np.asarray(self.rpy, dtype=float)
         except (TypeError, ValueError):

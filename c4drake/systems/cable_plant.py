@@ -17,15 +17,15 @@ from pydrake.math import RollPitchYaw_, inv
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.model.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
 from c4drake.errors import InputError
+from c4drake.model.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
 from c4drake.model.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
                                     cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
 from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                       VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
                                       rigid_body_acceleration, rotation_rows, rpy_rates)
-from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
-                                        rigid_body_vector)
+from c4drake.systems.parameters import (PlantProperties, declare_parameter_cache, parameter_value,
+                                        rigid_body, rigid_body_vector)
 from c4drake.validation import positive_number, vector3
 
 
@@ -43,7 +43,7 @@ def external_wrench(port, context, zero):
 @TemplateSystem.define("CablePlant_", T_list=(float, AutoDiffXd))
 def CablePlant_(T):
 
-    class Impl(LeafSystem_[T]):
+    class Impl(LeafSystem_[T], PlantProperties):
         """The end-effector pulled by m cables that cannot push (paper eq. 9 / eq. 12).
 
         @system
@@ -145,32 +145,6 @@ def CablePlant_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._geometry, other._mass, other._inertia, other._cable,
                             other._cg_offset, other._pulley_heights_port, converter=converter)
-
-        @property
-        def geometry(self):
-            return self._geometry
-
-        @property
-        def cable(self) -> CableModel:
-            return self._cable
-
-        @property
-        def mass(self) -> float:
-            """The default mass (the Context's may differ: `GetRigidBody`)."""
-            return self._mass
-
-        @property
-        def inertia(self) -> np.ndarray:
-            """3 × 3, about the CG, in the end-effector frame."""
-            return self._inertia.copy()
-
-        @property
-        def cg_offset(self) -> np.ndarray:
-            return self._cg_offset.copy()
-
-        @property
-        def reel_radius(self) -> float:
-            return self._cable.reel_radius
 
         def SetRigidBody(self, context, mass, inertia, cg_offset=(0.0, 0.0, 0.0)) -> None:
             """Set the end-effector's mass, inertia (about the CG) and CG offset in `context`."""

@@ -13,19 +13,20 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.model.geometry import CableRobotGeometry, unit_vectors
 from c4drake.model.cables import LumpedMassCable
+from c4drake.model.geometry import CableRobotGeometry, unit_vectors
 from c4drake.model.lumped_mass import chain_accelerations, static_chain, static_chain_length
 from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                       VELOCITY, cross_rows, inertia_matrix, rigid_body_acceleration)
 from c4drake.systems.cable_plant import external_wrench
+from c4drake.systems.parameters import PlantProperties
 from c4drake.validation import positive_number, vector, vector3
 
 
 @TemplateSystem.define("LumpedMassPlant_", T_list=(float, AutoDiffXd))
 def LumpedMassPlant_(T):
 
-    class Impl(LeafSystem_[T]):
+    class Impl(LeafSystem_[T], PlantProperties):
         """The end-effector (6 DoF, `c4drake.model.rigid_body`) on m lumped-mass cables on winches.
 
         @system
@@ -96,30 +97,6 @@ def LumpedMassPlant_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._geometry, other._mass, other._inertia, other._cable,
                             other._cg_offset, converter=converter)
-
-        @property
-        def geometry(self):
-            return self._geometry
-
-        @property
-        def cable(self) -> LumpedMassCable:
-            return self._cable
-
-        @property
-        def mass(self) -> float:
-            return self._mass
-
-        @property
-        def inertia(self) -> np.ndarray:
-            return self._inertia.copy()
-
-        @property
-        def cg_offset(self) -> np.ndarray:
-            return self._cg_offset.copy()
-
-        @property
-        def reel_radius(self) -> float:
-            return self._cable.reel_radius
 
         def get_command_input_port(self):
             return self._command_port

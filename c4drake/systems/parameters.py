@@ -36,3 +36,34 @@ def declare_parameter_cache(system, description, calc):
         description, ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                    calc=lambda context, value: value.set_value(calc(context))),
         prerequisites_of_calc={system.all_parameters_ticket()})
+
+
+class PlantProperties:
+    """The defaults a plant system was built with (`CablePlant`, `LumpedMassPlant`): its geometry,
+    cable model and end-effector rigid body (mass, inertia about the CG, CG offset)."""
+
+    @property
+    def geometry(self):
+        return self._geometry
+
+    @property
+    def cable(self):
+        return self._cable
+
+    @property
+    def mass(self) -> float:
+        """The default mass (the Context's may differ: `GetRigidBody`)."""
+        return self._mass
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """3 × 3, about the CG, in the end-effector frame."""
+        return self._inertia.copy()
+
+    @property
+    def cg_offset(self) -> np.ndarray:
+        return self._cg_offset.copy()
+
+    @property
+    def reel_radius(self) -> float:
+        return self._cable.reel_radius
