@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c4drake.studies import executors, gain_sweep as gs, linearization as an
-from c4drake.scenario import load_scenario
-from c4drake.model.wrench import GRAVITY
 from c4drake.control.control_law import ControllerGains
+from c4drake.model.wrench import GRAVITY
+from c4drake.scenario import load_scenario
+from c4drake.studies import executors, gain_sweep as gs, linearization as an
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The paper's controller-study layers (section 3.2): scenario file → layer height z.

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from c4drake.errors import InputError
 from c4drake.model.cables import (CABLE_MODELS, CableModel, CatenaryWinchCable, ElasticCatenary,
                                   ElasticWinchCable, IdealCable, LumpedMassCable, cable_damping,
                                   register_cable_model)
-from c4drake.errors import InputError
 from c4drake.model.geometry import C4Geometry, unit_vectors
 from c4drake.model.lumped_mass import chain_accelerations
 from c4drake.scenario import load_scenario

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from c4drake.model.cables import ElasticCatenary
 from c4drake.errors import InputError
+from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 
 EA = 2.92e6

@@ -10,13 +10,13 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.primitives import Linearize
 
+from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.model.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
                                   LumpedMassCable, cable_damping, sagging_end_forces)
-from c4drake.builders import build_closed_loop, set_start_state
 from c4drake.model.geometry import C4Geometry
-from c4drake.scenario import load_scenario
 from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.scenario import load_scenario
 from c4drake.studies.cable_dynamics import closed_loop_eigenvalues, compare_plants
 from c4drake.studies.comparison import run_case
 

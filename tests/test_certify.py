@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from c4drake.errors import InputError
 from c4drake.control.lqr import GainSchedule
+from c4drake.errors import InputError
 from c4drake.scenario import load_scenario
 from c4drake.studies import certify as cert
 from c4drake.studies.executors import RecyclingProcessPool

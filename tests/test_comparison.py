@@ -12,9 +12,9 @@ import pytest
 from c4drake.builders import STRAIGHT_ROPE_WEIGHT, controller_rope, make_allocator
 from c4drake.cli import main
 from c4drake.model.kinematics import sagging_forward_kinematics
+from c4drake.model.wrench import required_wrench
 from c4drake.scenario import load_scenario
 from c4drake.simulation import simulate
-from c4drake.model.wrench import required_wrench
 from c4drake.studies import comparison
 from c4drake.studies.lqr_schedule import computed_torque_twin, design_twin
 

@@ -10,11 +10,11 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from c4drake.control.control_law import ControllerGains, computed_torque
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.wrench import PAPER_MASS
 from c4drake.systems.cable_plant import C4CablePlant
-from c4drake.control.control_law import ControllerGains, computed_torque
 from c4drake.systems.computed_torque import ComputedTorqueController
 
 GEOMETRY = C4Geometry()

@@ -12,9 +12,9 @@ import pytest
 from pydrake.systems.framework import LeafSystem
 
 from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.model.trajectories import CircleTrajectory
 from c4drake.scenario import load_scenario
 from c4drake.studies.monte_carlo import perturbed
-from c4drake.model.trajectories import CircleTrajectory
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 #: The systems on the controller's side of a loop (the plant, its faults and sensors are not).

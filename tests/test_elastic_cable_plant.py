@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from c4drake.studies import linearization as an
-from c4drake.model.geometry import C4Geometry
-from c4drake.scenario import CableConfig, load_scenario
-from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.model.cables import cable_damping, wire_rope_axial_stiffness
-from c4drake.systems.cable_plant import ElasticCablePlant
+from c4drake.model.geometry import C4Geometry
 from c4drake.model.tensions import TensionQP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.scenario import CableConfig, load_scenario
+from c4drake.studies import linearization as an
+from c4drake.systems.cable_plant import ElasticCablePlant
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 EA = CableConfig().axial_stiffness()

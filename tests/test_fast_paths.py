@@ -10,8 +10,8 @@ from c4drake.model.geometry import (C4Geometry, cable_wrench_at, cyclic_rows, st
                                     structure_matrix_at, unit_vectors)
 from c4drake.model.rigid_body import (RigidBodyModel, rigid_body_acceleration, rigid_body_wrench,
                                       rotation_rows, rpy_rates)
-from c4drake.systems.cable_plant import C4CablePlant
 from c4drake.model.trajectories import CircleTrajectory
+from c4drake.systems.cable_plant import C4CablePlant
 
 GEOMETRY = C4Geometry(lower_pulley_heights=[3.0, 0.0, 7.0, 12.0])
 

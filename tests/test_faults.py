@@ -3,9 +3,9 @@
 import numpy as np
 
 import c4drake
-from c4drake.studies.cable_loss import single_cable_loss
-from c4drake.model.tensions import TensionQP
 from c4drake.model.feasibility import FeasibilityLP
+from c4drake.model.tensions import TensionQP
+from c4drake.studies.cable_loss import single_cable_loss
 from conftest import circle_positions
 
 
@@ -40,10 +40,10 @@ def test_single_cable_loss_along_the_paper_circle(paper_wrench):
 
 import pytest  # noqa: E402
 
+from c4drake.model.trajectories import WaypointTrajectory  # noqa: E402
 from c4drake.scenario import AllocatorConfig, FaultConfig, Scenario  # noqa: E402
 from c4drake.simulation import simulate  # noqa: E402
 from c4drake.systems.cable_faults import cable_lengths_and_rates  # noqa: E402
-from c4drake.model.trajectories import WaypointTrajectory  # noqa: E402
 
 HOLD = [5.0, 0.0, 10.0]
 

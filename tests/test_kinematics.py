@@ -6,8 +6,8 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import RollPitchYaw
 
-from c4drake.model.cables import ElasticCatenary
 from c4drake.errors import InputError
+from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.kinematics import (INCONSISTENT, OK, SLACK, UNSTABLE, catenary_wrench,
                                       forward_kinematics, length_sensitivity, rotate,

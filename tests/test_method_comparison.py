@@ -7,10 +7,10 @@ import pytest
 
 from c4drake.commands.statics import format_method_comparison
 from c4drake.model.geometry import C4Geometry
+from c4drake.model.tensions import METHODS
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.paper.statics_report import (circle_poses, compare_methods, method_variants,
                                           random_poses)
-from c4drake.model.wrench import PAPER_MASS, required_wrench
-from c4drake.model.tensions import METHODS
 
 optimize = pytest.importorskip("scipy.optimize")
 

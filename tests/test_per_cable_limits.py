@@ -16,9 +16,9 @@ from c4drake.builders import make_allocator
 from c4drake.commands import workspace as workspace_command
 from c4drake.commands.statics import format_path_report
 from c4drake.errors import InputError
+from c4drake.model.tensions import method_class
 from c4drake.paper.statics_report import path_study
 from c4drake.scenario import load_scenario
-from c4drake.model.tensions import method_class
 from c4drake.studies import robot_workspace as rw
 
 from test_robots import _numbers_text
@@ -267,13 +267,13 @@ import pkgutil  # noqa: E402
 import c4drake  # noqa: E402
 from c4drake.model.feasibility import wrench_feasible  # noqa: E402
 from c4drake.model.geometry import C4Geometry  # noqa: E402
-from c4drake.model.ropes import ROPES  # noqa: E402
 from c4drake.model.robots import make_robot  # noqa: E402
+from c4drake.model.ropes import ROPES  # noqa: E402
+from c4drake.model.tensions import METHODS  # noqa: E402
 from c4drake.model.wrench import PAPER_MASS, required_wrench  # noqa: E402
+from c4drake.printing.time_scaling import travel_bounds  # noqa: E402
 from c4drake.studies import workspace as ws  # noqa: E402
 from c4drake.studies.cable_loss import single_cable_loss  # noqa: E402
-from c4drake.model.tensions import METHODS  # noqa: E402
-from c4drake.printing.time_scaling import travel_bounds  # noqa: E402
 
 from test_robots import ANCHORS, COM, INERTIA, LOWER, MASS, UPPER  # noqa: E402
 

@@ -11,14 +11,14 @@ import pytest
 
 from c4drake import cli
 from c4drake.errors import InputError
-from c4drake.printing.gcode import parse_gcode, read_gcode
 from c4drake.model.geometry import C4Geometry
-from c4drake.run.print_simulation import print_clearances
-from c4drake.printing.planning import (Boxes, PrintConfig, catenary_clearance, clearance_segment,
-                                       plan_print, point_box_distance, segment_box_distance)
-from c4drake.scenario import load_scenario
 from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import required_wrench
+from c4drake.printing.gcode import parse_gcode, read_gcode
+from c4drake.printing.planning import (Boxes, PrintConfig, catenary_clearance, clearance_segment,
+                                       plan_print, point_box_distance, segment_box_distance)
+from c4drake.run.print_simulation import print_clearances
+from c4drake.scenario import load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 SCENARIO = DIAGRAMS / "house_print.yaml"

@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c4drake
-from c4drake.model.tensions import TensionQP
 from c4drake.model.feasibility import FeasibilityLP
+from c4drake.model.tensions import TensionQP
 
 CASES = settings(max_examples=500, deadline=None, derandomize=True,
                  suppress_health_check=[HealthCheck.too_slow])

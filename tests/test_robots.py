@@ -14,8 +14,8 @@ from pydrake.math import RollPitchYaw
 
 from c4drake.errors import InputError
 from c4drake.model.robots import GenericRobot, from_caspr
-from c4drake.scenario import Scenario, apply_robot, load_scenario
 from c4drake.model.tensions import TensionQP
+from c4drake.scenario import Scenario, apply_robot, load_scenario
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "caspr"
 BODIES, CABLES = FIXTURES / "box8_bodies.xml", FIXTURES / "box8_cables.xml"

@@ -18,9 +18,9 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from c4drake import cli
 from c4drake.errors import InputError
+from c4drake.run.results import write_result
 from c4drake.scenario import (AllocatorConfig, ControllerConfig, TensionLimitWarning,
                               load_scenario)
-from c4drake.run.results import write_result
 from c4drake.simulation import simulate
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from c4drake.model import ropes
 from c4drake.errors import InputError
+from c4drake.model import ropes
 from c4drake.scenario import CableConfig
 
 

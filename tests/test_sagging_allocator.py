@@ -7,9 +7,9 @@ from c4drake.builders import make_allocator
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.rigid_body import rotation_matrix
-from c4drake.scenario import load_scenario
 from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.scenario import load_scenario
 from c4drake.systems.sagging_allocator import SaggingAllocator
 
 SCENARIO = """

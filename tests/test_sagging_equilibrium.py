@@ -9,8 +9,8 @@ import pytest
 from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.sagging import sagging_equilibrium
-from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.model.tensions import TensionQP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 from test_catenary import chain
 
 ROPE = ElasticCatenary(weight_per_length=2.45, axial_stiffness=2.92e6)

@@ -9,9 +9,9 @@ import pytest
 from pydrake.systems.analysis import SimulatorConfig
 
 from c4drake.errors import InputError
-from c4drake.scenario import Scenario, load_scenario
-from c4drake.model.wrench import PAPER_MASS
 from c4drake.model.trajectories import CircleTrajectory, ContourWallTrajectory
+from c4drake.model.wrench import PAPER_MASS
+from c4drake.scenario import Scenario, load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 SHIPPED = sorted(DIAGRAMS.glob("*.yaml"))

@@ -13,9 +13,9 @@ from c4drake import load_scenario, simulate
 from c4drake.builders import build_closed_loop
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4Geometry
-from c4drake.scenario import FaultConfig
 from c4drake.model.sensing import (encoder_resolution, observer_covariance, observer_poles,
                                    quantized_lengths, sample_noise)
+from c4drake.scenario import FaultConfig
 from c4drake.studies.sensing import estimator_poles, with_estimator
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.pose_sensor import PoseSensor

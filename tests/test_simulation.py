@@ -19,12 +19,12 @@ from c4drake.commands import diagram as diagram_command
 from c4drake.commands import simulate as simulate_command
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4_CABLE_NAMES, C4Geometry
-from c4drake.plots.simulation import save_plots
-from c4drake.scenario import ControllerConfig, Scenario, load_scenario
-from c4drake.run.results import slack_events, write_result
-from c4drake.simulation import _ProgressBar, simulate
 from c4drake.model.tensions import STATUS_NAMES
 from c4drake.model.trajectories import CircleTrajectory
+from c4drake.plots.simulation import save_plots
+from c4drake.run.results import slack_events, write_result
+from c4drake.scenario import ControllerConfig, Scenario, load_scenario
+from c4drake.simulation import _ProgressBar, simulate
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 HEIGHTS = [(0.0, 3.0), (15.0, 18.0), (30.0, 33.0)]   # the paper's (h, z)

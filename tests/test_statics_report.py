@@ -7,8 +7,8 @@ import pytest
 
 from c4drake.cli import main
 from c4drake.commands.statics import cable_set, format_circle_report, format_height_report
-from c4drake.paper.statics_report import circle_study, height_study
 from c4drake.model.tensions import METHODS, method_class
+from c4drake.paper.statics_report import circle_study, height_study
 
 
 def test_circle_study_methods(geometry):

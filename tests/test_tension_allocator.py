@@ -6,12 +6,12 @@ from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from c4drake.errors import InputError
-from c4drake.model.geometry import C4Geometry
-from c4drake.model.wrench import PAPER_MASS, required_wrench
-from c4drake.model.rigid_body import rotation_matrix
 from c4drake.model.allocation import WrenchScaling
-from c4drake.systems.tension_allocator import TensionAllocator
+from c4drake.model.geometry import C4Geometry
+from c4drake.model.rigid_body import rotation_matrix
 from c4drake.model.tensions import METHODS, STATUS_CODES, STATUS_NAMES, TensionQP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.systems.tension_allocator import TensionAllocator
 
 R_REEL = 0.1
 RPY = np.array([0.02, -0.015, 0.03])

@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
-import c4drake.model.tensions as tensions
-from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.errors import InputError
+from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.model.geometry import C4Geometry
-from c4drake.paper.statics_report import circle_study
-from c4drake.scenario import AllocatorConfig
-from c4drake.model.wrench import PAPER_MASS, required_wrench
-from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.model.tensions import (METHODS, STATUS_NAMES, TensionMethod, TensionQP, TensionResult,
                                     get_method, homogeneous_solution, kkt_tensions, nnls_solution,
                                     particular_solution, register, specified_values_solution)
+import c4drake.model.tensions as tensions
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.paper.statics_report import circle_study
+from c4drake.scenario import AllocatorConfig
+from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.validation import vector
 
 PAPER_POSE = np.array([15.0, 0.0, 5.0])

@@ -6,9 +6,9 @@ import pytest
 
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4Geometry
+from c4drake.model.tensions import METHODS, NonSmoothAllocation, get_method
 from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.systems.tension_allocator import TensionAllocator
-from c4drake.model.tensions import METHODS, NonSmoothAllocation, get_method
 
 from conftest import allocation, check_allocator_derivative, circle_positions, random_positions
 

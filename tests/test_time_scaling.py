@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from c4drake.errors import InputError
+from c4drake.model.tensions import get_method
+from c4drake.model.wrench import required_wrench
 from c4drake.printing.gcode import parse_gcode, read_gcode
 from c4drake.printing.planning import plan_print
-from c4drake.scenario import load_scenario
-from c4drake.model.wrench import required_wrench
-from c4drake.model.tensions import get_method
 from c4drake.printing.time_scaling import ChainPiece, TravelPiece, reachability_profile
+from c4drake.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parent.parent / "diagrams" / "house_print.yaml"
 FEED = 0.25

@@ -30,14 +30,14 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from c4drake.errors import InputError
 from c4drake.model.geometry import CableRobotGeometry, C4Geometry
+from c4drake.model.tensions import TensionQP
+from c4drake.model.trajectories import CircleTrajectory, ContourWallTrajectory
 from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.systems.cable_plant import C4CablePlant
 from c4drake.systems.visualizer import (END_EFFECTOR_COLOUR, SLACK_COLOUR, C4Visualizer,
                                         VisualizerConfig, add_visualizer, desired_path_points,
                                         notebook_iframe, replay_result, segment_frames,
                                         tension_bins, tension_colours)
-from c4drake.model.tensions import TensionQP
-from c4drake.model.trajectories import CircleTrajectory, ContourWallTrajectory
 
 GEOMETRY = C4Geometry()
 START = np.array([5.0, 0.0, 10.0])

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from c4drake.model import feasibility as fe
-from c4drake.studies import workspace as ws
 from c4drake.errors import InputError
+from c4drake.model import feasibility as fe
 from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.studies import workspace as ws
 
 SUBSETS = np.array(list(itertools.combinations(range(12), 5)))
 

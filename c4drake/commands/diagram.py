@@ -4,8 +4,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from c4drake.commands.harness import at_least
 from c4drake.builders import build_closed_loop
+from c4drake.commands.harness import at_least
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, output_lock
 from c4drake.scenario import load_scenario

@@ -7,8 +7,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from c4drake.commands.harness import add_no_plots, add_no_progress, add_out, add_set
 from c4drake import simulation  # `simulation.simulate`, so that a test can replace it
+from c4drake.commands.harness import add_no_plots, add_no_progress, add_out, add_set
 from c4drake.errors import InputError
 from c4drake.io import (OutputFolder, check_destination, held_interrupts, pending_interrupt,
                         save_figure, take_interrupt, write_text)

@@ -35,8 +35,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from c4drake.errors import InputError
 from c4drake.model.sagging import sagging_equilibrium
-from c4drake.model.wrench import GRAVITY
 from c4drake.model.tensions import STATUS_CODES
+from c4drake.model.wrench import GRAVITY
 
 #: Status codes of the set-points (the `allocation_status` output): the allocator's.
 OK, INFEASIBLE = float(STATUS_CODES["ok"]), float(STATUS_CODES["infeasible"])

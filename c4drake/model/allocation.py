@@ -14,8 +14,8 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.model.rigid_body import cross3
-from c4drake.model.wrench import gravity_vector
 from c4drake.model.tensions import TensionMethod, TensionResult
+from c4drake.model.wrench import gravity_vector
 from c4drake.validation import one_of, positive_number, vector3
 
 #: What a bounded method does with a wrench it cannot supply within its bounds.

@@ -30,9 +30,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
+from c4drake.errors import InputError
 from c4drake.model.catenary import (CatenaryError, CatenarySolution,  # noqa: F401 (the rope models)
                                     ElasticCatenary)
-from c4drake.errors import InputError
 from c4drake.validation import one_of, positive_number, vector
 
 #: A cable carrying less than this (N) counts as slack, so that a cable allocated exactly 0 N is

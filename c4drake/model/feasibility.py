@@ -21,8 +21,8 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
-from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.model.tensions import check_bounds
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.validation import positive_number, vector
 
 #: The tension margin s* is reported up to this value (N); it bounds the LP when t_max = ∞.

@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
-from c4drake.model.cables import SLACK_TENSION, unilateral
 from c4drake.errors import InputError
+from c4drake.model.cables import SLACK_TENSION, unilateral
 from c4drake.model.wrench import GRAVITY
 
 _E_Z = np.array([0.0, 0.0, 1.0])

@@ -21,8 +21,8 @@ import numpy as np
 from c4drake.errors import InputError
 from c4drake.model.geometry import CableRobotGeometry
 from c4drake.model.rigid_body import inertia_matrix
-from c4drake.model.wrench import GRAVITY, required_wrench
 from c4drake.model.tensions import check_bounds
+from c4drake.model.wrench import GRAVITY, required_wrench
 from c4drake.validation import positive_number, read_text, vector3
 
 

@@ -23,8 +23,8 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.model.catenary import ElasticCatenary
 from c4drake.errors import InputError
+from c4drake.model.catenary import ElasticCatenary
 
 GRAVITY = 9.81
 

@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from c4drake.model.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
-from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
-from c4drake.simulation import simulate
-from c4drake.model.wrench import PAPER_MASS, required_wrench
-from c4drake.paper.statics_report import circle_study, height_study
 from c4drake.control.control_law import ControllerGains
+from c4drake.model.feasibility import FeasibilityLP
+from c4drake.model.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
 from c4drake.model.tensions import (min_uniform_null_vector, particular_solution,
                                     specified_values_solution)
 from c4drake.model.trajectories import CircleTrajectory
-from c4drake.model.feasibility import FeasibilityLP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.paper.statics_report import circle_study, height_study
+from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
+from c4drake.simulation import simulate
 from c4drake.studies.workspace import height_limit
 
 #: The environment variable that switches the notebooks to their short (CI) mode.

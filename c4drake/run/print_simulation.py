@@ -15,9 +15,9 @@ import dataclasses
 
 import numpy as np
 
+from c4drake.model.rigid_body import rotation_matrix
 from c4drake.printing.planning import PrintPlan, clearance_segment
 from c4drake.run.results import SimulationResult, SlackEvent
-from c4drake.model.rigid_body import rotation_matrix
 from c4drake.scenario import Scenario
 from c4drake.simulation import simulate
 

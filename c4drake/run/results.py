@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from c4drake.io import atomic_path, write_npz
-from c4drake.scenario import Scenario
 from c4drake.model.tensions import STATUS_NAMES
+from c4drake.scenario import Scenario
 
 
 @dataclasses.dataclass

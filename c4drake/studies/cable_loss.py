@@ -9,8 +9,8 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.model.wrench import PAPER_MASS, required_wrench
 from c4drake.model.feasibility import FeasibilityLP, check_tension_limits
+from c4drake.model.wrench import PAPER_MASS, required_wrench
 
 
 @dataclasses.dataclass

@@ -13,8 +13,8 @@ import numpy as np
 from c4drake.model.kinematics import (forward_kinematics, length_sensitivity,
                                       sagging_forward_kinematics, sagging_inverse_kinematics,
                                       worst_case_position_error)
-from c4drake.scenario import Scenario
 from c4drake.model.sensing import observer_covariance
+from c4drake.scenario import Scenario
 from c4drake.simulation import simulate
 from c4drake.studies.linearization import linearize_closed_loop
 

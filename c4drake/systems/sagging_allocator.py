@@ -11,8 +11,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from c4drake.model.geometry import CableRobotGeometry
 from c4drake.errors import InputError
+from c4drake.model.geometry import CableRobotGeometry
 from c4drake.model.rigid_body import ORIENTATION, POSITION, rotation_rows
 from c4drake.model.sagging import sagging_equilibrium, tension_imbalance
 from c4drake.model.tensions import STATUS_CODES, check_bounds

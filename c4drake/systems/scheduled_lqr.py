@@ -9,11 +9,11 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.model.allocation import Allocator
 from c4drake.control.control_law import computed_torque
-from c4drake.errors import InputError
 from c4drake.control.lqr import (GainSchedule, desired_cable_state, desired_ee_state, length_rates,
                                  lqr_wrench)
+from c4drake.errors import InputError
+from c4drake.model.allocation import Allocator
 from c4drake.validation import positive_number, vector3
 
 _NO_GAINS = np.zeros(6)

@@ -16,8 +16,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.errors import InputError, SaturatedAllocation
+from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.model.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
 from c4drake.model.rigid_body import ORIENTATION, POSITION, rotation_matrix, rotation_rows
 from c4drake.model.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,

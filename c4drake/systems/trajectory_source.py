@@ -16,9 +16,9 @@ from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.printing.time_scaling import PrintTrajectory
 from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
                                         WaypointTrajectory)
+from c4drake.printing.time_scaling import PrintTrajectory
 
 OUTPUT_PORTS = ("desired_position", "desired_velocity", "desired_acceleration")
 #: The ports of an orientation profile's source (`make_orientation_source`).
