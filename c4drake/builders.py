@@ -6,7 +6,7 @@
 
 `build_closed_loop(scenario)` wires the systems with a `DiagramBuilder` and logs with
 `VectorLogSink`s; each `make_*` builds one system from its part of the scenario, the plant's
-cables by the cable model registered under `plant.model` (`c4drake.model.cables.CABLE_MODELS`).
+cables by the cable model registered under `plant.model` (`c4drake.cables.CABLE_MODELS`).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ class ClosedLoop:
 
 def make_plant(scenario: Scenario, reference_position=None):
     """The scenario's `CablePlant`: its end-effector on the cables of `plant.model`
-    (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
+    (`c4drake.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
     end-effector at `reference_position` (default: the start position) where the cable model
     needs one."""
     geometry, config = scenario.geometry, scenario.plant
@@ -131,7 +131,7 @@ def controller_rope(scenario: Scenario):
 
 
 def make_joint_reference(scenario: Scenario, hold=None, progress=None):
-    """The cascade's set-points (`c4drake.control.cascade.joint_reference`) along the scenario's path,
+    """The cascade's set-points (`c4drake.cascade.joint_reference`) along the scenario's path,
     sampled every `controller.cascade.setpoint_spacing` s over the run, or held at the point
     `hold` (a regulator): with sag for the catenary plant, else straight elastic cables with
     the scenario's tension method; the controller's model of the end-effector, ropes and

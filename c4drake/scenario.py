@@ -86,11 +86,11 @@ class CableConfig:
     fill_factor: float = 0.58
     damping_ratio: float = 0.02
     reel_inertia: float = 0.2
-    #: A rope of the catalogue (`c4drake.model.ropes.ROPES`, e.g. "hmpe_12strand_8mm"): its weight and
+    #: A rope of the catalogue (`c4drake.ropes.ROPES`, e.g. "hmpe_12strand_8mm"): its weight and
     #: EA replace `diameter`, `modulus` and `fill_factor`.
     rope: Optional[str] = None
     #: w (N per unstretched metre) for the sagging cables; None: the rope's, or a 6×19 IWRC steel
-    #: rope's of `diameter` (EN 12385-4, `c4drake.model.ropes.steel_wire_rope`).
+    #: rope's of `diameter` (EN 12385-4, `c4drake.ropes.steel_wire_rope`).
     weight_per_length: Optional[float] = None
     #: The axial stiffness EA (N) given directly; None: the rope's, or E f π d² / 4.
     EA: Optional[float] = None
@@ -141,7 +141,7 @@ class PlantConfig:
     `model`: "rigid" (the paper's inextensible cables, `C4CablePlant`), "elastic" (elastic
     cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels),
     "catenary" (elastic catenaries with weight on those reels, quasi-static,
-    `c4drake.model.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
+    `c4drake.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
     reels, `LumpedMassPlant`)."""
 
     mass: float = PAPER_MASS
@@ -270,7 +270,7 @@ CONTROLLER_KINDS = ("computed_torque", "lqr_scheduled", "cascade", "composite")
 
 @dataclasses.dataclass
 class CascadeConfig(CascadeGains):
-    """The cascade (`controller.kind: cascade`, `c4drake.control.cascade`): its `CascadeGains` — per-winch
+    """The cascade (`controller.kind: cascade`, `c4drake.cascade`): its `CascadeGains` — per-winch
     inner loops of bandwidth `inner_bandwidth` ω_i (rad/s) and damping `inner_damping` ζ_i on the
     free lengths, at `controller.period`; the outer loop's gains `outer_kp` (1), `outer_kv` (s),
     `outer_ki` (1/s) on the end-effector's (estimated) pose; the reel observer's
@@ -299,7 +299,7 @@ class ScheduleConfig:
     """Where the scheduled LQR's gains are computed (`c4drake.studies.lqr_schedule`): a
     `grid` × `grid` square of nodes over |x|, |y| ≤ `extent` (m; None: a/2 − s, the whole
     frame) at each of `heights` (m; None: the trajectory's start height), interpolated in
-    between (`c4drake.control.lqr.GainSchedule`)."""
+    between (`c4drake.lqr.GainSchedule`)."""
 
     grid: int = 5
     extent: Optional[float] = None
@@ -320,7 +320,7 @@ class ScheduleConfig:
 
 @dataclasses.dataclass
 class CompositeConfig:
-    """The composite controller's fast term (`c4drake.control.composite`): `fast_damping` ζ_f, the
+    """The composite controller's fast term (`c4drake.composite`): `fast_damping` ζ_f, the
     damping ratio k_f = 2 ζ_f √(J_r EA / ℓ) gives each reel on its cable (0: no fast term);
     `reel_feedforward`: add the reels' inertia, −(J_r / r) L̈, to the slow command."""
 
@@ -361,12 +361,12 @@ class ControllerConfig:
     kv_rotation: Optional[list[float]] = None
     period: float = 0.0
     model: ControllerModelConfig = dataclasses.field(default_factory=ControllerModelConfig)
-    #: "computed_torque" (the paper's, eq. 24), "lqr_scheduled" (`c4drake.control.lqr`: LQR with
+    #: "computed_torque" (the paper's, eq. 24), "lqr_scheduled" (`c4drake.lqr`: LQR with
     #: computed torque's inverse-optimal weights at `omega_n`, `zeta`, on the linearised
     #: plant + allocator, gains scheduled over the workspace by `schedule`), "cascade"
-    #: (`c4drake.control.cascade`: winch loops on the set-points of the inverse kinematics with sag,
+    #: (`c4drake.cascade`: winch loops on the set-points of the inverse kinematics with sag,
     #: under an outer loop, settings in `cascade`; cables on winches, sampled) or "composite"
-    #: (`c4drake.control.composite`: computed torque at `omega_n`, `zeta` plus the fast term of
+    #: (`c4drake.composite`: computed torque at `omega_n`, `zeta` plus the fast term of
     #: `composite`).
     kind: str = "computed_torque"
     schedule: ScheduleConfig = dataclasses.field(default_factory=ScheduleConfig)
@@ -414,7 +414,7 @@ class ControllerConfig:
 
 @dataclasses.dataclass
 class AllocatorConfig:
-    """Tension allocation (`TensionAllocator`): `method` one of `c4drake.model.tensions.METHODS`:
+    """Tension allocation (`TensionAllocator`): `method` one of `c4drake.tensions.METHODS`:
     "qp" (default), "particular", "homogeneous" (needs `null_vector`, the paper's {w} of eq. 6:
     1 or 12 values, N), "nnls" or "specified_values" (needs `lower_tensions` t_5 … t_8, eq. 8:
     1 or 4 values, N);
@@ -423,10 +423,10 @@ class AllocatorConfig:
     min Σ q_k (T_k − T_ref,k)² (T_ref defaults to t_min), and `saturation`, what the QP does
     with a wrench it cannot supply within the bounds: "scale" (the largest feasible step from
     the static wrench towards it, same direction) or "closest" (the least-squares closest).
-    `options`: the method's further options by name (numbers; `c4drake.model.tensions.method_options`),
+    `options`: the method's further options by name (numbers; `c4drake.tensions.method_options`),
     e.g. `{method: p_norm, options: {p: 4}}`. `cables`: the allocator's model of the cables,
     "straight" (massless, eq. 3–4: `method` on J) or "catenary" (the elastic catenaries of
-    `plant.cable`, `SaggingAllocator` by `c4drake.model.sagging.sagging_equilibrium`, within t_min,
+    `plant.cable`, `SaggingAllocator` by `c4drake.statics.sagging_equilibrium`, within t_min,
     t_max; `method` and its options unused; no faults)."""
 
     method: str = "qp"
@@ -679,7 +679,7 @@ class Scenario:
     (`OrientationProfile`; None: held level, the paper's translation-only motion).
     `sensors`: what the robot measures (`SensorsConfig`); `estimator`: whether the controller sees
     the true state or the estimate (`EstimatorConfig`; default the true state). `printing`: how
-    `c4drake print` prints a G-code toolpath (`c4drake.printing.planning.PrintConfig`; its trajectory
+    `c4drake print` prints a G-code toolpath (`c4drake.printing.PrintConfig`; its trajectory
     replaces `trajectory`).
     """
 

@@ -1,6 +1,6 @@
 """A scenario's simulation: `simulate(scenario)` builds its closed loop (`c4drake.builders`),
 runs it with Drake's `Simulator` under a progress monitor, and returns a `SimulationResult`
-(`c4drake.run.results`)."""
+(`c4drake.results`)."""
 
 from __future__ import annotations
 

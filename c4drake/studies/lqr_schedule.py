@@ -1,4 +1,4 @@
-"""The scheduled LQR's gains (`c4drake.control.lqr`): LQR on the controller's model of the plant
+"""The scheduled LQR's gains (`c4drake.lqr`): LQR on the controller's model of the plant
 (`controller.model`, `Scenario.controller_view`) + allocator linearised by Drake at the nodes of
 a grid over the workspace (`controller.schedule`).
 
@@ -7,7 +7,7 @@ state: w_ff holds the end-effector there) by `OperatingPoint`: the plant's (A, B
 `Linearize` (and `DiscreteTimeApproximation`, zero-order hold, when sampled) and the allocator's
 ∂u/∂x_ee, ∂u/∂w. The LQR's input is the wrench w: A_w = A + B_u ∂u/∂x_ee C_ee, B_w = B_u ∂u/∂w
 (for the sampled loop the same on Φ, Γ); K from Drake's `LinearQuadraticRegulator` or
-`DiscreteTimeLinearQuadraticRegulator` with `c4drake.control.lqr.lqr_weights`.
+`DiscreteTimeLinearQuadraticRegulator` with `c4drake.lqr.lqr_weights`.
 """
 
 from __future__ import annotations
