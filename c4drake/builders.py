@@ -17,13 +17,14 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink, ZeroOrderHold
 
-from c4drake.allocation import Allocator
-from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable, cable_damping
-from c4drake.cascade import elastic_setpoints, joint_reference, sagging_setpoints
+from c4drake.model.allocation import Allocator
+from c4drake.model.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable, cable_damping
+from c4drake.control.cascade import elastic_setpoints, joint_reference, sagging_setpoints
 from c4drake.errors import InputError
-from c4drake.lumped_mass import chain_equilibrium_lengths
+from c4drake.model.lumped_mass import chain_equilibrium_lengths
 from c4drake.scenario import WINCH_PLANTS, Scenario
-from c4drake.statics import required_wrench, sagging_equilibrium
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.wrench import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
@@ -40,7 +41,7 @@ from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
-from c4drake.tensions import limits_text
+from c4drake.model.tensions import limits_text
 
 
 @dataclasses.dataclass

@@ -19,25 +19,24 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from c4drake import ropes
-from c4drake.allocation import DEFAULT_SATURATION, SATURATIONS
-from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
-                            SENSOR_DRIFT, wire_rope_axial_stiffness)
-from c4drake.cascade import CascadeGains
-from c4drake.catenary import ElasticCatenary
-from c4drake.control_law import ControllerGains
+from c4drake.model import ropes
+from c4drake.model.allocation import DEFAULT_SATURATION, SATURATIONS
+from c4drake.model.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
+                                  SENSOR_DRIFT, wire_rope_axial_stiffness)
+from c4drake.control.cascade import CascadeGains
+from c4drake.model.catenary import ElasticCatenary
+from c4drake.control.control_law import ControllerGains
 from c4drake.errors import InputError
-from c4drake.geometry import C4Geometry
-from c4drake.printing import PrintConfig
-from c4drake.rigid_body import inertia_matrix
-from c4drake.robots import GenericRobot
-from c4drake.sensing import encoder_resolution
-from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
-from c4drake.tensions import (METHODS, SpecifiedValues, get_method, limits_text,
-                              method_options)
-from c4drake.time_scaling import PrintTrajectory
-from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
-                                  WaypointTrajectory)
+from c4drake.model.geometry import C4Geometry
+from c4drake.printing.planning import PrintConfig
+from c4drake.model.rigid_body import inertia_matrix
+from c4drake.model.robots import GenericRobot
+from c4drake.model.sensing import encoder_resolution
+from c4drake.model.wrench import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
+from c4drake.model.tensions import METHODS, SpecifiedValues, get_method, limits_text, method_options
+from c4drake.printing.time_scaling import PrintTrajectory
+from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
+                                        WaypointTrajectory)
 from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
                                 vector, vector3, written_tag, yaml_repr)
 
@@ -884,7 +883,7 @@ class Scenario:
         """
         if self.controller.kind == "cascade":
             return []
-        from c4drake.feasibility import FeasibilityLP
+        from c4drake.model.feasibility import FeasibilityLP
 
         mass, _, cg = self.controller.model.resolve(self.plant, self.geometry.ee_side)
         gains = self.controller.gains()

@@ -1,6 +1,6 @@
 """How wrong the massless cable is for a 50 m C4: the paper's straight cables (eq. 4) against
-elastic catenaries (`c4drake.catenary`), at a pose and along the paper's circle, for the ropes of
-`c4drake.ropes`.
+elastic catenaries (`c4drake.model.catenary`), at a pose and along the paper's circle, for the ropes of
+`c4drake.model.ropes`.
 
 Static throughout: the cables' inertia is neglected (the catenary is quasi-static).
 """
@@ -11,9 +11,10 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.statics import (PAPER_MASS, required_wrench, sagging_equilibrium,
-                              tension_imbalance)
-from c4drake.tensions import TensionQP
+from c4drake.model.sagging import sagging_equilibrium, tension_imbalance
+from c4drake.model.tensions import TensionQP
+from c4drake.model.wrench import PAPER_MASS, required_wrench
+from c4drake.studies.workspace import height_limit
 
 
 @dataclasses.dataclass
@@ -84,7 +85,6 @@ def sag_height_limit(geometry, rope, xy=(0.0, 0.0), wrench=None, t_min=0.0, t_ma
                      tol=1e-3, z_range=None):
     """The highest centre height above `xy` where the sagging cables hold the end-effector within
     [t_min, t_max] (`sagging_equilibrium` ok), by bisection from the massless limit downwards."""
-    from c4drake.studies.workspace import height_limit
 
     massless = height_limit(geometry, xy, wrench, t_min, t_max, tol=tol, z_range=z_range)
     x, y = float(xy[0]), float(xy[1])

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from c4drake.rigid_body import inertia_matrix
+from c4drake.model.rigid_body import inertia_matrix
 from c4drake.validation import positive_number, vector3
 
 
@@ -36,3 +36,34 @@ def declare_parameter_cache(system, description, calc):
         description, ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                    calc=lambda context, value: value.set_value(calc(context))),
         prerequisites_of_calc={system.all_parameters_ticket()})
+
+
+class PlantProperties:
+    """The defaults a plant system was built with (`CablePlant`, `LumpedMassPlant`): its geometry,
+    cable model and end-effector rigid body (mass, inertia about the CG, CG offset)."""
+
+    @property
+    def geometry(self):
+        return self._geometry
+
+    @property
+    def cable(self):
+        return self._cable
+
+    @property
+    def mass(self) -> float:
+        """The default mass (the Context's may differ: `GetRigidBody`)."""
+        return self._mass
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """3 × 3, about the CG, in the end-effector frame."""
+        return self._inertia.copy()
+
+    @property
+    def cg_offset(self) -> np.ndarray:
+        return self._cg_offset.copy()
+
+    @property
+    def reel_radius(self) -> float:
+        return self._cable.reel_radius
