@@ -366,14 +366,15 @@ def _circle_scenario(period, duration):
 
 
 def _drake_lap(scenario, chunk=1.0):
-    """Simulate the closed-loop Diagram (as `c4drake.simulation.simulate` does), timing each
+    """Simulate the closed-loop Diagram (as `c4drake.run.simulation.simulate` does), timing each
     `chunk` of simulated time. Returns (per-chunk seconds, total, steps, derivative
     evaluations, final state)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-    from c4drake.builders import build_closed_loop
+    from c4drake.build import build_closed_loop
+    from c4drake.design import design_controller
 
-    loop = build_closed_loop(scenario)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()
@@ -790,7 +791,7 @@ def _w5_child(duration_target, duration):
     """Run in a fresh interpreter: simulate the wall build, print a JSON line with its own
     peak RSS (VmHWM, which includes importing pydrake; getrusage's maxrss would also count the
     parent's resident set inherited through fork and exec)."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     scenario = wall_build(duration_target, duration)
     result = simulate(scenario)
@@ -1102,7 +1103,7 @@ def _print_row(workload, key, variant, scenario_file, segment, quick_duration, q
     from c4drake.print_simulation import segment_scenario, simulate_print
     from c4drake.printing import plan_print
     from c4drake.scenario import load_scenario
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     scenario = load_scenario(DIAGRAMS / scenario_file, check_motion=False)
     start = time.perf_counter()
@@ -1136,7 +1137,7 @@ def _print_row(workload, key, variant, scenario_file, segment, quick_duration, q
 
 def _baseline_lap(duration):
     """W2's sampled loop (`simulate` of the circle at 1 kHz): (wall, CPU) s per simulated s."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     clock = _CpuClock()
     result = simulate(_circle_scenario(0.001, duration), monitor=clock)

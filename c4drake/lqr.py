@@ -7,7 +7,7 @@ inverse dynamics at the desired acceleration, no PD term) and full-state feedbac
 x = [p, θ, v, ω, cable state] (for cables on winches the reel angles and rates). x_d holds the
 desired pose and rates and the cable state that carries the allocated tensions there at rest
 (`desired_cable_state`). K comes from a linearisation of plant + allocator at workspace points
-(`c4drake.studies.lqr_schedule`) and is interpolated at the desired position (`GainSchedule`).
+(`c4drake.design.lqr_schedule`) and is interpolated at the desired position (`GainSchedule`).
 """
 
 from __future__ import annotations

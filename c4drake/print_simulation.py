@@ -19,7 +19,7 @@ from c4drake.printing import PrintPlan, clearance_segment
 from c4drake.results import SimulationResult, SlackEvent
 from c4drake.rigid_body import rotation_matrix
 from c4drake.scenario import Scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 
 _JOINED = ("t", "position", "desired_position", "orientation", "velocity", "desired_velocity",
            "angular_velocity", "desired_wrench", "tensions", "allocation_status",

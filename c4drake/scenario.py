@@ -297,7 +297,7 @@ class CascadeConfig(CascadeGains):
 
 @dataclasses.dataclass
 class ScheduleConfig:
-    """Where the scheduled LQR's gains are computed (`c4drake.studies.lqr_schedule`): a
+    """Where the scheduled LQR's gains are computed (`c4drake.design.lqr_schedule`): a
     `grid` × `grid` square of nodes over |x|, |y| ≤ `extent` (m; None: a/2 − s, the whole
     frame) at each of `heights` (m; None: the trajectory's start height), interpolated in
     between (`c4drake.lqr.GainSchedule`)."""

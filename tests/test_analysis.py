@@ -323,7 +323,7 @@ DIAGONAL = [(23.0, 23.0, 3.0), (23.9, 23.9, 3.0), (24.0, 24.0, 3.0)]
 
 def hold_from(s, point, offset, duration=5.0):
     """`simulate` holding `point` (a waypoint path at rest there) from `point` + `offset`."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
     from c4drake.trajectories import WaypointTrajectory
 
     path = WaypointTrajectory(times=[0.0, duration], positions=[list(point), list(point)])

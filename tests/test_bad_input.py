@@ -208,7 +208,7 @@ def simulated(monkeypatch):
         seen.append(scenario)
         raise _Stop
 
-    monkeypatch.setattr("c4drake.simulation.simulate", fake_simulate)
+    monkeypatch.setattr("c4drake.run.simulation.simulate", fake_simulate)
     return seen
 
 
@@ -267,7 +267,7 @@ def test_simulate_from_python_refuses_a_log_too_large_before_building():
     """`c4drake.simulate` itself checks the log size (not only the command line)."""
     import dataclasses
 
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     s = dataclasses.replace(load_scenario(RAMP), duration=MAX_DURATION, log_period=1e-3)
     with pytest.raises(InputError, match="log_period"):

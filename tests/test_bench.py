@@ -103,7 +103,7 @@ def test_w2_both_integrations_reach_the_same_state(quick_run):
 
 def test_closed_loop_ode_matches_the_diagram_derivatives():
     """The scipy baseline's right-hand side is the Diagram's ẋ at the same state and time."""
-    from c4drake.builders import build_closed_loop
+    from c4drake.build import build_closed_loop
 
     scenario = bench._circle_scenario(0.0, 1.0)
     loop = build_closed_loop(scenario)

@@ -14,7 +14,7 @@ from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry, unit_vectors
 from c4drake.lumped_mass import chain_accelerations
 from c4drake.scenario import load_scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.studies import linearization as an
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from c4drake import cascade
-from c4drake.builders import controller_rope, make_joint_reference, make_plant
+from c4drake.build import controller_rope, make_joint_reference, make_plant
 from c4drake.errors import InputError
 from c4drake.kinematics import sagging_forward_kinematics
 from c4drake.scenario import load_scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.statics import required_wrench
 from c4drake.studies.cascade_loop import cascade_loop
 from c4drake.studies.certify import certify_point, nonlinear_check, regulate

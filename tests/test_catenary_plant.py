@@ -12,7 +12,7 @@ from pydrake.systems.primitives import Linearize
 
 from c4drake.cables import (CatenaryWinchCable, ElasticCatenary, ElasticWinchCable,
                             LumpedMassCable, cable_damping, sagging_end_forces)
-from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.build import build_closed_loop, set_start_state
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import load_scenario
 from c4drake.statics import PAPER_MASS, required_wrench, sagging_equilibrium
@@ -317,7 +317,7 @@ def test_shipped_sagging_circle_starts_on_its_path_and_tracks_the_ramp_in():
     allocation ok and within [200, 10 000] N."""
     import dataclasses
 
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     s = load_scenario(DIAGRAMS / "sagging_circle.yaml")
     r = simulate(dataclasses.replace(s, duration=3.0))

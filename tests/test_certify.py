@@ -96,8 +96,8 @@ def test_paper_computed_torque_is_unstable_and_the_lqr_stable_at_a_point():
 
 
 def test_lqr_jacobian_is_minus_the_scheduled_gain_through_drake():
-    from c4drake.studies.linearization import OperatingPoint
-    from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
+    from c4drake.design.linearization import OperatingPoint
+    from c4drake.design.lqr_schedule import computed_torque_twin, design_schedule
 
     lqr = load_scenario("diagrams/paper_circle_ramp_in.yaml", LQR)
     schedule = design_schedule(lqr)
@@ -173,7 +173,7 @@ def test_certify_command_writes_one_set(tmp_path, capsys):
 
 
 def test_summary_reports_the_peak_error_after_the_ramp_in():
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     scenario = load_scenario("diagrams/paper_circle_ramp_in.yaml")
     scenario = dataclasses.replace(scenario, duration=0.6, trajectory=dataclasses.replace(
@@ -189,8 +189,8 @@ def test_summary_reports_the_peak_error_after_the_ramp_in():
 def test_lqr_at_a_non_smooth_corner_stabilises_both_pieces():
     """At (24, 24, 18) m with the lower pulleys at 15 m two smooth pieces of the allocation
     meet; the LQR of either piece alone leaves the other unstable (spectral radius 1.52)."""
-    from c4drake.studies.linearization import OperatingPoint
-    from c4drake.studies.lqr_schedule import computed_torque_twin, lqr_at, wrench_model
+    from c4drake.design.linearization import OperatingPoint
+    from c4drake.design.lqr_schedule import computed_torque_twin, lqr_at, wrench_model
 
     scenario = cert.layer_scenario(load_scenario("diagrams/lqr_circle_elastic.yaml",
                                                  check_motion=False), 15.0)
@@ -220,8 +220,8 @@ def test_a_non_smooth_operating_point_leaves_no_stale_drake_system():
     import gc
 
     from c4drake.systems.computed_torque import ComputedTorqueController
-    from c4drake.studies.linearization import OperatingPoint
-    from c4drake.studies.lqr_schedule import computed_torque_twin
+    from c4drake.design.linearization import OperatingPoint
+    from c4drake.design.lqr_schedule import computed_torque_twin
 
     scenario = cert.layer_scenario(load_scenario("diagrams/lqr_circle_elastic.yaml",
                                                  check_motion=False), 15.0)
@@ -295,8 +295,8 @@ def test_a_schedule_node_saturated_on_the_way_to_its_equilibrium_takes_the_neare
     seen at (−24, 24, 3) m in the Monte-Carlo of lqr_circle_elastic.yaml); the node takes the
     gains of the nearest node held, 1 m above it, as a saturated node does."""
     from c4drake.errors import SaturatedAllocation
-    from c4drake.studies import lqr_schedule
-    from c4drake.studies.linearization import NoEquilibrium
+    from c4drake.design import lqr_schedule
+    from c4drake.design.linearization import NoEquilibrium
 
     error = {"SaturatedAllocation": SaturatedAllocation, "NoEquilibrium": NoEquilibrium}[failure]
 

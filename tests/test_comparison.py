@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c4drake.builders import STRAIGHT_ROPE_WEIGHT, controller_rope, make_allocator
+from c4drake.build import STRAIGHT_ROPE_WEIGHT, controller_rope, make_allocator
 from c4drake.cli import main
 from c4drake.kinematics import sagging_forward_kinematics
 from c4drake.scenario import load_scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.statics import required_wrench
 from c4drake.studies import comparison
-from c4drake.studies.lqr_schedule import computed_torque_twin, design_twin
+from c4drake.design.lqr_schedule import computed_torque_twin, design_twin
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 CIRCLE = DIAGRAMS / "realistic_circle_z3.yaml"

@@ -96,7 +96,7 @@ def _fixed(controller, context, x, reel_state):
 def test_controller_is_computed_torque_plus_the_fast_term_on_float_and_autodiff():
     from pydrake.systems.primitives import Linearize
 
-    from c4drake.builders import make_controller
+    from c4drake.build import make_controller
     from c4drake.control_law import computed_torque
 
     scenario = load_scenario(SHIPPED)
@@ -205,7 +205,7 @@ def test_nonlinear_run_agrees_with_the_linear_verdict():
 
 
 def test_short_tracking_run_on_the_elastic_plant():
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     scenario = load_scenario(SHIPPED)
     scenario = dataclasses.replace(scenario, duration=3.0, trajectory=dataclasses.replace(
@@ -221,7 +221,7 @@ def test_the_fast_term_uses_the_controllers_model_of_the_reels():
     """`controller.model.reel_inertia` 4× the plant's: k_f = 2 ζ_f √(J_r EA / ℓ) doubles."""
     from pydrake.systems.primitives import Linearize
 
-    from c4drake.builders import make_controller
+    from c4drake.build import make_controller
 
     def rate_block(override=None):
         controller = make_controller(load_scenario(SHIPPED, override))

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import LeafSystem
 
-from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.build import build_closed_loop, set_start_state
+from c4drake.design import design_controller
 from c4drake.scenario import load_scenario
 from c4drake.studies.monte_carlo import perturbed
 from c4drake.trajectories import CircleTrajectory
@@ -125,7 +126,7 @@ def fingerprint(scenario, inputs=None):
     systems) and what each computes (`_computed`) from `inputs` ({system: {port: value}};
     default: those of this loop at its start state, also with 30 × the desired wrench, which
     saturates the allocation). Returns (fingerprint, inputs, the plant's `numbers`)."""
-    loop = build_closed_loop(scenario)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
     diagram = loop.diagram
     plant = numbers(loop.plant, "plant")
     result = {}                 # before anything is computed: caches are not the model

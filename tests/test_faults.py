@@ -41,7 +41,7 @@ def test_single_cable_loss_along_the_paper_circle(paper_wrench):
 import pytest  # noqa: E402
 
 from c4drake.scenario import AllocatorConfig, FaultConfig, Scenario  # noqa: E402
-from c4drake.simulation import simulate  # noqa: E402
+from c4drake.run.simulation import simulate  # noqa: E402
 from c4drake.systems.cable_faults import cable_lengths_and_rates  # noqa: E402
 from c4drake.trajectories import WaypointTrajectory  # noqa: E402
 

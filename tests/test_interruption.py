@@ -163,7 +163,7 @@ def test_a_rerun_replaces_the_previous_set_without_mixing(tmp_path):
 
 
 def test_an_out_holding_other_files_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
-    from c4drake import simulation
+    from c4drake.run import simulation
     monkeypatch.setattr(simulation, "simulate", lambda *a, **k: pytest.fail("ran"))
     out = tmp_path / "out"
     out.mkdir()
@@ -189,12 +189,12 @@ def test_a_second_run_on_the_same_out_is_refused_with_one_line(tmp_path, capsys)
 
 
 COMMANDS = {  # command line without the destination, the function that does the work
-    "simulate": (["simulate", str(RAMP), "--no-progress", "--out"], "c4drake.simulation.simulate"),
+    "simulate": (["simulate", str(RAMP), "--no-progress", "--out"], "c4drake.run.simulation.simulate"),
     "statics": (["statics", "--out"], "c4drake.paper.statics_report.circle_study"),
     "workspace": (["workspace", str(RAMP), "--out"], "c4drake.studies.workspace.feasible_map"),
     "gains": (["gains", str(RAMP), "--out"], "c4drake.studies.gain_sweep.gain_sweep"),
     "certify": (["certify", str(RAMP), "--out"], "c4drake.studies.certify.certify"),
-    "diagram": (["diagram", str(RAMP), "-o"], "c4drake.builders.build_closed_loop"),
+    "diagram": (["diagram", str(RAMP), "-o"], "c4drake.build.build_closed_loop"),
 }
 
 

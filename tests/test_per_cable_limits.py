@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from c4drake.builders import make_allocator
+from c4drake.build import make_allocator
 from c4drake.commands import workspace as workspace_command
 from c4drake.commands.statics import format_path_report
 from c4drake.errors import InputError
@@ -635,7 +635,7 @@ def _check_sagging_solver(name):
 
 
 def _check_set_sagging_rest_state():
-    from c4drake.builders import make_plant, set_sagging_rest_state
+    from c4drake.build import make_plant, set_sagging_rest_state
     from c4drake.catenary import ElasticCatenary
 
     plant = make_plant(load_scenario(C4, "{plant: {model: catenary}}"))
@@ -1053,7 +1053,7 @@ CHECKS = {
     "c4drake.studies.sensing.sagging_lengths": lambda: _check_sagging_solver("sagging_lengths"),
     "c4drake.studies.sag.compare_at": lambda: _check_sagging_solver("compare_at"),
     "c4drake.cascade.sagging_setpoints": lambda: _check_sagging_solver("sagging_setpoints"),
-    "c4drake.builders.set_sagging_rest_state": _check_set_sagging_rest_state,
+    "c4drake.build.closed_loop.set_sagging_rest_state": _check_set_sagging_rest_state,
     "c4drake.studies.sag.sag_height_limit": _check_sag_height_limit,
     "c4drake.studies.sag.position_errors": _check_position_errors,
     "c4drake.studies.sag.feasible_map": _check_sag_feasible_map,

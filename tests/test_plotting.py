@@ -63,7 +63,7 @@ def _ramped_break():
 @pytest.fixture(scope="module")
 def main_job():
     """The README's main job, its first 3 s: the paper's circle started 1.67 m off the path."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
     result = simulate(load_scenario(DIAGRAMS / "paper_circle.yaml", duration=3.0))
     result.name = "paper_circle"
     return result

@@ -14,13 +14,13 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
-from c4drake.builders import make_plant
+from c4drake.build import make_plant
 from c4drake.commands import gains as gains_command
 from c4drake.commands import linearize as linearize_command
 from c4drake.commands import statics as statics_command
 from c4drake.commands import workspace as workspace_command
 from c4drake.scenario import load_scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.studies import robot_workspace as rw
 from c4drake.studies.linearization import linearize_closed_loop
 

@@ -21,7 +21,7 @@ from c4drake.errors import InputError
 from c4drake.scenario import (AllocatorConfig, ControllerConfig, TensionLimitWarning,
                               load_scenario)
 from c4drake.results import write_result
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 RAMP = DIAGRAMS / "paper_circle_ramp_in.yaml"
@@ -174,7 +174,7 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path, monkeypatch, capsys):
     assert r.events[-1].time == pytest.approx(steps[-1]) and r.t[-1] <= steps[-1] + 1e-12
     assert len(r.t) > 10 and np.all(np.isfinite(r.tensions))
     # Through the command line: exit 130, files written, marked partial.
-    from c4drake import simulation
+    from c4drake.run import simulation
     real = simulation.simulate
     steps.clear()
     monkeypatch.setattr(simulation, "simulate", lambda *a, **k: real(

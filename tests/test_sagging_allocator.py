@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from c4drake.builders import make_allocator
+from c4drake.build import make_allocator
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.rigid_body import rotation_matrix

@@ -154,7 +154,7 @@ def test_allocator_options_reach_the_method(tmp_path):
     """`allocator.options` carries a method's own options from the file to the method object
     the builder gives the allocator system; a wrong one is one line naming it."""
     from c4drake import tensions
-    from c4drake.builders import make_allocator
+    from c4drake.build import make_allocator
     from c4drake.errors import InputError
 
     @tensions.register

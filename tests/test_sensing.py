@@ -10,7 +10,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.systems.analysis import Simulator
 
 from c4drake import load_scenario, simulate
-from c4drake.builders import build_closed_loop
+from c4drake.build import build_closed_loop
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.scenario import FaultConfig

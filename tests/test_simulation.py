@@ -22,7 +22,7 @@ from c4drake.geometry import C4_CABLE_NAMES, C4Geometry
 from c4drake.plots.simulation import save_plots
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
 from c4drake.results import slack_events, write_result
-from c4drake.simulation import _ProgressBar, simulate
+from c4drake.run.simulation import _ProgressBar, simulate
 from c4drake.tensions import STATUS_NAMES
 from c4drake.trajectories import CircleTrajectory
 

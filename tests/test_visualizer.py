@@ -527,7 +527,7 @@ def test_replay_of_a_logged_result():
 
 def test_closed_loop_without_visualisation_has_no_visualizer():
     """Visualisation costs nothing when it is off: the plain closed loop has no visualiser."""
-    simulation = pytest.importorskip("c4drake.builders")
+    simulation = pytest.importorskip("c4drake.build")
     scenario = pytest.importorskip("c4drake.scenario").load_scenario(
         Path(__file__).parents[1] / "diagrams" / "paper_circle.yaml")
     loop = simulation.build_closed_loop(scenario)

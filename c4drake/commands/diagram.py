@@ -51,7 +51,8 @@ def render(dot_text: str, fmt: str) -> bytes:
 def run(args) -> int:
     from c4drake.io import atomic_path, output_lock
     from c4drake.scenario import load_scenario
-    from c4drake.builders import build_closed_loop
+    from c4drake.build import build_closed_loop
+    from c4drake.design import design_controller
 
     output = args.output if args.output is not None else args.scenario.with_suffix(".svg")
     fmt = output.suffix.lstrip(".").lower()
@@ -61,7 +62,8 @@ def run(args) -> int:
     if args.max_depth < 0:
         raise InputError(f"--max-depth {args.max_depth}: must be ≥ 0")
     with output_lock(output, "-o", folder=False):
-        loop = build_closed_loop(load_scenario(args.scenario))
+        scenario = load_scenario(args.scenario)
+        loop = build_closed_loop(scenario, schedule=design_controller(scenario))
         text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
         data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
         with atomic_path(output) as tmp:

@@ -98,7 +98,7 @@ def run(args) -> int:
     from c4drake.geometry import C4Geometry
     from c4drake.io import OutputFolder, check_destination, held_interrupts, take_interrupt
     from c4drake.scenario import TensionLimitWarning, load_scenario
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TensionLimitWarning)

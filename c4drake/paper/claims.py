@@ -7,7 +7,7 @@ numbers; `statics_claims` and `controller_claims` turn them into `Claim` rows, e
 decided from the measured numbers; `markdown_table` prints the rows.
 
 Nothing here is a new model: it calls `c4drake.tensions`, `c4drake.paper.statics_report`,
-`c4drake.studies.workspace` and `c4drake.simulation`. `short_mode()` reads the environment variable
+`c4drake.studies.workspace` and `c4drake.run.simulation`. `short_mode()` reads the environment variable
 `C4DRAKE_NOTEBOOK_SHORT` (CI sets it: fewer points, shorter runs); `figure_dir()` says where the
 figures go (`C4DRAKE_FIGURE_DIR`, else never over the committed full-mode figures in short mode).
 """
@@ -23,7 +23,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from c4drake.geometry import C4_CABLE_NAMES, CableRobotGeometry, C4Geometry
 from c4drake.scenario import AllocatorConfig, ControllerConfig, PlantConfig, Scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.statics import PAPER_MASS, required_wrench
 from c4drake.paper.statics_report import circle_study, height_study
 from c4drake.control_law import ControllerGains
@@ -448,7 +448,7 @@ def run_name(kind, omega_n, h=0.0) -> str:
 
 def controller_study(duration=60.0, high_gain_duration=None, height_omegas=(50.0, 250.0),
                      ramp_time=5.0, loose_t_max=1e8, log_period=0.01) -> ControllerStudy:
-    """Section 3.2's simulations with c4drake's closed loop (`c4drake.simulation.simulate`).
+    """Section 3.2's simulations with c4drake's closed loop (`c4drake.run.simulation.simulate`).
 
     - "paper": the paper's start at rest 1.67 m off the circle, ω_n = 10, 50, 250 at h = 0, and
       at the three heights for each ω_n in `height_omegas`; ω_n = 250 (saturated for long, a

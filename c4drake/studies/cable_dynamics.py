@@ -118,7 +118,7 @@ def compare_plants(scenario, lumped_simulator=None, num_segments=None) -> PlantC
     """Simulate `scenario` (from rest in the sagging equilibrium) with `plant.model` catenary
     and lumped_mass (`num_segments`, default the scenario's; `lumped_simulator`, a
     `SimulatorConfig` for the stiffer lumped-mass run, default the scenario's)."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     plant = scenario.plant
     catenary = simulate(dataclasses.replace(
@@ -141,13 +141,14 @@ def closed_loop_eigenvalues(scenario, step=1e-7) -> np.ndarray:
     equilibrium), by central differences of `step` of the whole diagram's derivatives: the
     route for the plants and allocators Drake's `Linearize` cannot take (the lumped-mass
     plant's hundreds of states, the float-only `SaggingAllocator`). Continuous control only."""
-    from c4drake.builders import build_closed_loop, set_start_state
+    from c4drake.build import build_closed_loop, set_start_state
+    from c4drake.design import design_controller
     from c4drake.errors import InputError
 
     if scenario.controller.period != 0.0:
         raise InputError(f"controller.period = {scenario.controller.period!r}: the eigenvalues "
                          "are of the continuous loop (period 0)")
-    loop = build_closed_loop(scenario)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
     context = loop.diagram.CreateDefaultContext()
     set_start_state(loop, scenario, context)
     x0 = context.get_continuous_state_vector().CopyToVector()

@@ -26,12 +26,12 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
-from c4drake.builders import make_cascade, make_plant, set_rest_state
+from c4drake.build import make_cascade, make_plant, set_rest_state
 from c4drake.cascade import observer_gains
+from c4drake.design.linearization import SaturatedPoint
 from c4drake.rigid_body import NUM_EE_STATES, POSITION, VELOCITY
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
-from c4drake.studies.linearization import SaturatedPoint
 
 
 def plant_at_rest(scenario: Scenario, position):
@@ -110,7 +110,7 @@ def computed_torque_on_sag(scenario: Scenario, position, step=1e-6):
     equilibrium there), sampled every `controller.period`: the plant's (Φ, Γ) at the sagging
     rest (`plant_at_rest`, the allocator's tension bounds) and K = r ∂T/∂x_ee by central
     differences of `step` (m, rad, m/s, rad/s) of the law and the allocation (float only)."""
-    from c4drake.builders import make_allocator
+    from c4drake.build import make_allocator
     from c4drake.control_law import computed_torque
 
     p = np.asarray(position, dtype=float)

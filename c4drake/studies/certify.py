@@ -28,14 +28,15 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
+from c4drake.design import design_controller
+from c4drake.design.linearization import OperatingPoint
+from c4drake.design.lqr_schedule import computed_torque_twin, design_schedule
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.feasibility import shared_lp
 from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
                                        recorded)
-from c4drake.studies.linearization import OperatingPoint
-from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
 
 #: The paper's three (lower-pulley height h, layer height z) cases (section 3.2), m.
 PAPER_LAYERS = ((0.0, 3.0), (15.0, 18.0), (30.0, 33.0))
@@ -155,12 +156,13 @@ def controller_output_jacobian(scenario: Scenario, point: OperatingPoint, output
     """∂y/∂x (rows of `output` × n) of the output `output` of the scenario's controller at
     `point`'s equilibrium (Drake's `Linearize` of the controller with its desired inputs at
     p_d, at rest), through its ee_state and cable-state inputs."""
-    from c4drake.builders import make_controller
+    from c4drake.build import make_controller
 
     n = point.num_states
     C_ee = point.plant.C()[:12]
     p = point.regulator.position
-    controller = make_controller(scenario, reference_position=p, schedule=schedule)
+    controller = make_controller(scenario, reference_position=p, schedule=(
+        design_controller(scenario) if schedule is None else schedule))
     context = controller.CreateDefaultContext()
     for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
                         ("desired_acceleration", np.zeros(3)), ("ee_state", point.x_ee)):
@@ -459,12 +461,13 @@ def regulate(scenario: Scenario, position, offset, duration, schedule=None):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-    from c4drake.builders import add_control_loop, set_rest_state
+    from c4drake.build import add_control_loop, set_rest_state
 
     p = np.asarray(position, dtype=float)
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(builder, scenario, reference_position=p,
-                                                    schedule=schedule)
+    plant, controller, allocator = add_control_loop(
+        builder, scenario, reference_position=p,
+        schedule=design_controller(scenario) if schedule is None else schedule)
     for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
                         ("desired_acceleration", np.zeros(3))):
         source = builder.AddSystem(ConstantVectorSource(value))
@@ -578,7 +581,7 @@ def model_error_corners(spread=None) -> np.ndarray:
 def _certify_drawn(scenario: Scenario, position, schedule=None) -> dict:
     """`certify_point` of a drawn plant (runs in a worker); {"saturated": True,
     "no_equilibrium": True} where its regulating loop has no equilibrium near the point."""
-    from c4drake.studies.linearization import NoEquilibrium
+    from c4drake.design.linearization import NoEquilibrium
 
     try:
         return certify_point(scenario, position, schedule)

@@ -14,7 +14,7 @@ plant (`PLANTS`), so any case is reproduced by `c4drake simulate FILE --set '…
 - "catenary": the ropes sag, t_min = 500 N (at 100 N the far upper cables hang metres slack);
   computed torque allocates with sag (`allocator.cables: catenary`, as its certification
   does); the composite controller and the LQR keep the straight allocation they are built on,
-  the LQR designed on the elastic twin (`c4drake.studies.lqr_schedule.design_twin`).
+  the LQR designed on the elastic twin (`c4drake.design.lqr_schedule.design_twin`).
 
 The controllers keep the tunings of their shipped files: computed torque at the paper's
 ω_n = 50 rad/s, the scheduled LQR at ω_n = 20 rad/s (a 9 × 9 schedule), the composite controller at
@@ -104,7 +104,7 @@ def run_case(path, controller: str, plant: str, duration=None, max_error=0.1) ->
     """One case (runs in a worker): its row (`COLUMNS`)."""
     import warnings
 
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     start = time.perf_counter()
     with warnings.catch_warnings():

@@ -9,12 +9,12 @@ import os
 import numpy as np
 
 from c4drake.control_law import ControllerGains
+from c4drake.design.linearization import OperatingPoint, stability_margin
 from c4drake.errors import InputError
 from c4drake.scenario import Scenario
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
                                        recorded)
-from c4drake.studies.linearization import (OperatingPoint, damping_ratios, is_stable,
-                                           stability_margin)
+from c4drake.studies.linearization import damping_ratios, is_stable
 from c4drake.validation import vector3
 
 

@@ -113,7 +113,7 @@ def run_drawn(scenario: Scenario, simulator_yaml: str, draw, seed: int) -> dict:
     from pydrake.common.yaml import yaml_load_typed
     from pydrake.systems.analysis import SimulatorConfig
 
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
 
     simulator = yaml_load_typed(schema=SimulatorConfig, data=simulator_yaml)
     result = simulate(perturbed(dataclasses.replace(scenario, simulator=simulator), draw, seed))

@@ -15,7 +15,7 @@ from c4drake.kinematics import (forward_kinematics, length_sensitivity,
                                 worst_case_position_error)
 from c4drake.scenario import Scenario
 from c4drake.sensing import observer_covariance
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.studies.linearization import linearize_closed_loop
 
 

@@ -40,7 +40,7 @@ class CascadeController(LeafSystem):
     initialisation the reel observer starts at the first set-point: the robot homed there). `unstretched`:
     the reels' free lengths at θ = 0 (ℓ = ℓ0 − r θ); `reel_radius` r, `reel_inertia` J_r (the
     controller's model); `tension_limits` and `tension_reference` those of the set-points, for
-    the plant's start (`c4drake.builders.set_rest_state`); `rope` the controller's catenary
+    the plant's start (`c4drake.build.set_rest_state`); `rope` the controller's catenary
     (None: straight cables); `mass`, `cg_offset` the controller's end-effector. `measured`: the inner loops read the encoders' free lengths and
     estimate their rates by the α–β observer of `gains`, else the plant's `reel_state` (θ, θ̇).
     `desired_wrench` is eq. 24's feed-forward (no PD term) at q̈_d, `static_wrench` the part of it

@@ -47,7 +47,7 @@ class SaggingAllocator(LeafSystem):
     @endsystem
 
     The same ports as `TensionAllocator` (`cable_tensions` are the pulley tensions), so
-    `c4drake.builders` wires either. `period` = 0: continuous, the allocation a cache entry
+    `c4drake.build` wires either. `period` = 0: continuous, the allocation a cache entry
     of the context; `period` > 0: sampled every period (and at initialisation) and held, in an
     abstract state. The last equilibrium, kept there, warm-starts the next (it changes the
     iterations, not the answer, to sagging_equilibrium's tolerance). Where no tensions in the

@@ -1,4 +1,4 @@
-"""A scenario's simulation: `simulate(scenario)` builds its closed loop (`c4drake.builders`),
+"""A scenario's simulation: `simulate(scenario)` builds its closed loop (`c4drake.build`),
 runs it with Drake's `Simulator` under a progress monitor, and returns a `SimulationResult`
 (`c4drake.results`)."""
 
@@ -11,7 +11,8 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
-from c4drake.builders import ClosedLoop, build_closed_loop, set_start_state
+from c4drake.build import ClosedLoop, build_closed_loop, set_start_state
+from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.io import Interrupted, held_interrupts, pending_interrupt, take_interrupt
 from c4drake.results import SENSING_SIGNALS, Event, SimulationResult, log_events, slack_events
@@ -136,8 +137,10 @@ def _divergence(loop: ClosedLoop, max_error):
 
 def _simulate(scenario, progress, meshcat, html, visualizer_config, monitor, max_error=None):
     scenario.validate_log_size()
+    scenario.validate()
+    scenario.validate_motion()
     loop = build_closed_loop(scenario, meshcat is not None or html is not None, meshcat,
-                             visualizer_config)
+                             visualizer_config, schedule=design_controller(scenario))
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     config = scenario.simulator

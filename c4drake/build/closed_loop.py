@@ -74,8 +74,8 @@ def make_plant(scenario: Scenario, reference_position=None):
 def make_controller(scenario: Scenario, gains=None, reference_position=None, schedule=None):
     """The scenario's controller (`controller.kind`) with the controller's model
     (`controller.model`; default the plant's, exact): computed torque (eq. 24) with `gains`
-    (default the scenario's), or the scheduled LQR with `schedule` (default: designed for the
-    scenario, `c4drake.studies.lqr_schedule.design_schedule`) on the cables of the
+    (default the scenario's), or the scheduled LQR with `schedule` (its gains, designed before
+    the build: `c4drake.design.design_controller`) on the cables of the
     controller's model built at `reference_position` (`Scenario.controller_view`; for sagging
     cables their straight elastic twin, on which the LQR is designed), or the composite
     controller (`make_composite_controller`); computed torque gets the orientation ports when
@@ -84,8 +84,8 @@ def make_controller(scenario: Scenario, gains=None, reference_position=None, sch
                                                           scenario.geometry.ee_side)
     if scenario.controller.kind == "lqr_scheduled":
         if schedule is None:
-            from c4drake.studies.lqr_schedule import design_schedule
-            schedule = design_schedule(scenario)
+            raise InputError("controller.kind = 'lqr_scheduled': the build needs its gain "
+                             "schedule, designed before it (c4drake.design.design_controller)")
         p = scenario.start_position() if reference_position is None else reference_position
         allocation, view = scenario.allocator, scenario.controller_view()
         twin = "elastic" if view.plant.model == "catenary" else view.plant.model
@@ -415,7 +415,8 @@ def make_faults(scenario: Scenario) -> CableFaults:
 
 
 def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
-                      visualizer_config=None, plant=None, allocator=None) -> ClosedLoop:
+                      visualizer_config=None, plant=None, allocator=None,
+                      schedule=None) -> ClosedLoop:
     """The Diagram of `scenario`: trajectory → computed torque (eq. 24) → allocation → plant.
 
     The plant is rigid or elastic (`plant.model`); the controller's model of the end-effector is
@@ -423,7 +424,8 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
     direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
     the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
-    `plant`, `allocator`: systems in place of the scenario's (`add_control_loop`). The scenario
+    `plant`, `allocator`: systems in place of the scenario's (`add_control_loop`); `schedule`:
+    the scheduled LQR's gains (`c4drake.design.design_controller`). The scenario
     must pass `validate` and `validate_motion` (InputError otherwise). A trajectory with
     `external_wrench(t)` (a planned print) also drives the plant's `external_wrench` input (the
     nozzle's reaction, the hose's weight), unknown to the controller.
@@ -433,7 +435,7 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     geometry = scenario.geometry
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(builder, scenario, plant=plant,
-                                                    allocator=allocator)
+                                                    allocator=allocator, schedule=schedule)
     source = builder.AddSystem(make_trajectory_source(scenario.trajectory))
     for name in ("desired_position", "desired_velocity", "desired_acceleration"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))

@@ -18,10 +18,10 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import LinearSystem
 
+from c4drake.design.linearization import NoEquilibrium, OperatingPoint
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.lqr import GainSchedule, lqr_gain, lqr_weights
 from c4drake.scenario import Scenario
-from c4drake.studies.linearization import NoEquilibrium, OperatingPoint
 
 
 def computed_torque_twin(scenario: Scenario) -> Scenario:

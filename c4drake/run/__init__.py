@@ -1,0 +1,1 @@
+"""Running a scenario: its simulation (`simulation.simulate`)."""
