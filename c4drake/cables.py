@@ -138,6 +138,17 @@ class CableModel:
     built_for_reference = False
     #: Whether the plant asks `forces` for force vectors instead of `tensions` along the chords.
     force_vectors = False
+    #: Capabilities the scenario's checks and the build read (instead of tests on the name):
+    #: the cables are wound on winches whose encoders count their free lengths (`reel_state`,
+    #: `free_lengths`: the estimator's forward kinematics and the winch controllers apply);
+    #: they sag under their weight; they have a state of their own; faults can be injected.
+    on_winches = False
+    sags = False
+    has_state = False
+    takes_faults = False
+    #: The registered name of the straight model a controller is designed on for these cables
+    #: (the LQR's linearisation has no sag); None: these cables themselves.
+    straight_twin = None
 
     def num_states(self, num_cables: int) -> int:
         return len(self.state_names) * num_cables
@@ -176,6 +187,8 @@ class IdealCable(CableModel):
     """The paper's cable: rigid and massless, pulling with the commanded tension along its chord
     (eq. 9), or with T = τ / r for a reel torque τ (eq. 12, `actuation="torques"`); it cannot
     push, so T = max(command, 0). No state of its own."""
+
+    takes_faults = True
 
     def __init__(self, reel_radius: float = 0.1, actuation: str = DEFAULT_ACTUATION):
         self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
@@ -221,6 +234,8 @@ class ElasticWinchCable(CableModel):
     tensions_from_state = True
     needs_length_rates = True
     built_for_reference = True
+    on_winches = True
+    has_state = True
 
     def __init__(self, unstretched_lengths, axial_stiffness=1.45e6, damping=0.0,
                  reel_radius=0.1, reel_inertia=0.2):
@@ -308,6 +323,8 @@ class CatenaryWinchCable(ElasticWinchCable):
 
     force_vectors = True
     needs_length_rates = True
+    sags = True
+    straight_twin = "elastic"
 
     def __init__(self, unstretched_lengths, weight_per_length=2.45, axial_stiffness=1.45e6,
                  damping=0.0, reel_radius=0.1, reel_inertia=0.2):
@@ -389,6 +406,8 @@ class LumpedMassCable(CableModel):
     state_port = "reel_state"
     command_port = "actuator_torques"
     built_for_reference = True
+    sags = True
+    has_state = True
 
     def __init__(self, unstretched_lengths, num_segments=10, weight_per_length=2.45,
                  axial_stiffness=2.92e6, damping=0.0, reel_radius=0.1, reel_inertia=0.2):

@@ -20,7 +20,8 @@ MODEL = {"errors", "validation", "statics", "rigid_body", "geometry", "catenary"
 ALLOWED = {
     "model": MODEL,
     "systems": MODEL | {"systems"},
-    "scenario": MODEL,
+    "control": MODEL,
+    "scenario": MODEL | {"control"},
 }
 
 

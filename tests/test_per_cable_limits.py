@@ -1083,7 +1083,7 @@ NOT_CHECKED = {
     "c4drake.tensions.TensionMethod": "the base class; every registered method is checked",
     "c4drake.tensions.limits_text": "writes limits into a message",
     "c4drake.plots.workspace.plot_margin_panels": "writes limits into a figure's title",
-    "c4drake.scenario.AllocatorConfig": "the scenario's fields, checked by its bounds() "
+    "c4drake.scenario.schema.AllocatorConfig": "the scenario's fields, checked by its bounds() "
                                         "(test_bad_per_cable_limits_are_one_line)",
     "c4drake.robots.GenericRobot": "the scenario's fields, checked by make_robot",
     "c4drake.robots.CableRobot": "a record (make_robot checks its limits)",

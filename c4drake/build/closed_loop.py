@@ -22,7 +22,7 @@ from c4drake.cables import CABLE_MODELS, ElasticCatenary, LumpedMassCable, cable
 from c4drake.cascade import elastic_setpoints, joint_reference, sagging_setpoints
 from c4drake.errors import InputError
 from c4drake.lumped_mass import chain_equilibrium_lengths
-from c4drake.scenario import WINCH_PLANTS, Scenario
+from c4drake.scenario import Scenario
 from c4drake.statics import required_wrench, sagging_equilibrium
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
@@ -329,7 +329,7 @@ def add_state_estimator(builder, scenario: Scenario, plant, controller, period=N
     observer's model then takes the desired wrench as the allocator does, held every control
     period ("desired_wrench_hold")."""
     sample_period = 0.0 if period == 0.0 else None
-    on_reels = scenario.plant.model in WINCH_PLANTS
+    on_reels = CABLE_MODELS[scenario.plant.model].on_winches
     encoders = builder.AddNamedSystem("winch_encoders", make_encoders(
         scenario, sample_period, reference_position,
         plant.cable.unstretched_lengths if on_reels else None))

@@ -1,7 +1,9 @@
-"""Scenario files: the YAML schema of one closed-loop simulation (Drake's hardware_sim style).
+"""The YAML schema of one closed-loop simulation (Drake's hardware_sim style).
 
 A scenario is a tree of dataclasses loaded with pydrake's `yaml_load_typed`, which rejects
-unknown keys; `load_scenario` turns every loading mistake into one `InputError` naming the field.
+unknown keys; `load_scenario` (`c4drake.scenario.loading`) turns every loading mistake into one
+`InputError` naming the field. Each section's `validate` checks its fields; the checks relating
+sections are `c4drake.scenario.checks`.
 Override fields in Python with `dataclasses.replace`, e.g.
 `dataclasses.replace(scenario, duration=5.0)`, then call `scenario.validate()`.
 
@@ -11,44 +13,42 @@ the dataclass field types and does not resolve string annotations.)
 
 import dataclasses
 import typing
-import warnings
-from pathlib import Path
 from typing import Dict, List, Optional, Union
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from c4drake import ropes
 from c4drake.allocation import DEFAULT_SATURATION, SATURATIONS
-from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION, FAULT_KINDS,
-                            SENSOR_DRIFT, wire_rope_axial_stiffness)
+from c4drake.cables import (ACTUATIONS, CABLE_MODELS, DEFAULT_ACTUATION,
+                            wire_rope_axial_stiffness)
 from c4drake.cascade import CascadeGains
 from c4drake.catenary import ElasticCatenary
+from c4drake.control.registry import CONTROLLERS
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError
 from c4drake.geometry import C4Geometry
 from c4drake.printing import PrintConfig
 from c4drake.rigid_body import inertia_matrix
 from c4drake.robots import GenericRobot
+from c4drake.scenario.checks import (check_controller, check_fault_plant, check_log_size,
+                                     check_motion, check_robot_values,
+                                     tension_limit_warnings)
+from c4drake.scenario.sensing import EstimatorConfig, FaultConfig, SensorsConfig
 from c4drake.sensing import encoder_resolution
-from c4drake.statics import GRAVITY as GRAVITY_ACCELERATION, PAPER_MASS
-from c4drake.tensions import (METHODS, SpecifiedValues, get_method, limits_text,
-                              method_options)
+from c4drake.statics import PAPER_MASS
+from c4drake.tensions import METHODS, SpecifiedValues, get_method, method_options
 from c4drake.time_scaling import PrintTrajectory
 from c4drake.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
                                   WaypointTrajectory)
-from c4drake.validation import (finite_number, one_of, parse_yaml, positive_number, read_text,
-                                vector, vector3, written_tag, yaml_repr)
+from c4drake.validation import finite_number, one_of, positive_number, vector, vector3
 
 #: The longest run, s: 11.6 days of simulated time, about 4 days of computing for the paper's
 #: circle (real-time factor ≈ 3); the clock still resolves 1e-10 s (one ulp of 1e6 s).
 MAX_DURATION = 1.0e6
-#: The most log samples a simulation keeps (≈ 5 GB: 62 numbers a sample, in memory).
-MAX_LOG_SAMPLES = 10_000_000
 
 
-def _check_duration(value, field: str) -> float:
+def check_duration(value, field: str) -> float:
     """`value` (s) unless it is not a finite number in (0, `MAX_DURATION`]."""
     duration = finite_number(value, field, "s", 0.0, strict=True)
     if duration > MAX_DURATION:
@@ -265,8 +265,8 @@ class ControllerModelConfig:
                                    cg_offset=model.cg_offset, cable=cable)
 
 
-#: The controllers a scenario chooses from (`controller.kind`).
-CONTROLLER_KINDS = ("computed_torque", "lqr_scheduled", "cascade", "composite")
+#: The controllers a scenario chooses from (`controller.kind`, `c4drake.control.registry`).
+CONTROLLER_KINDS = tuple(CONTROLLERS)
 
 
 @dataclasses.dataclass
@@ -335,12 +335,6 @@ class CompositeConfig:
                              f"{self.reel_feedforward!r}: must be true or false")
 
 
-#: The plants whose cables are wound on winches (`reel_state`, `free_lengths`): elastic cables,
-#: straight or sagging.
-WINCH_PLANTS = ("elastic", "catenary")
-
-#: The plants the composite controller runs on: elastic cables on reels (`reel_state`).
-COMPOSITE_PLANTS = WINCH_PLANTS
 
 
 @dataclasses.dataclass
@@ -526,148 +520,6 @@ class AllocatorConfig:
 
 
 
-#: Where the controller's state comes from (`estimator.source`).
-ESTIMATOR_SOURCES = ("true_state", "estimate")
-
-
-@dataclasses.dataclass
-class EncoderConfig:
-    """Winch encoders (`WinchEncoders`): `counts_per_turn` N (the reel's radius is
-    `plant.reel_radius`, so one count is Δ = 2π r / N of cable), read every `period` s (0:
-    continuously), with a length noise of standard deviation `noise` (m; needs `period` > 0),
-    seeded `seed`. The default, 4096 counts (12 bits) on a 0.1 m reel, resolves 0.15 mm."""
-
-    counts_per_turn: float = 4096.0
-    period: float = 0.001
-    noise: float = 0.0
-    seed: int = 0
-
-    def validate(self) -> None:
-        positive_number(self.counts_per_turn, "sensors.encoders.counts_per_turn", "counts")
-        finite_number(self.period, "sensors.encoders.period", "s; 0 reads continuously", 0.0)
-        finite_number(self.noise, "sensors.encoders.noise", "m", 0.0)
-        if self.noise > 0.0 and self.period == 0.0:
-            raise InputError(f"sensors.encoders.noise = {self.noise!r}: needs sampled encoders "
-                             "(sensors.encoders.period > 0)")
-
-
-@dataclasses.dataclass
-class LoadCellConfig:
-    """Load cells at the pulleys (`LoadCells`), `enabled` or not: read every `period` s with a
-    `bias` (N, 1 or 12 values) and a Gaussian `noise` (N, standard deviation), seeded `seed`;
-    a `sensor_drift` fault's drift adds to what they read."""
-
-    enabled: bool = False
-    period: float = 0.001
-    noise: float = 0.0
-    bias: List[float] = dataclasses.field(default_factory=lambda: [0.0])
-    seed: int = 1
-
-    def validate(self, num_cables: int) -> None:
-        finite_number(self.period, "sensors.load_cells.period", "s", 0.0, strict=True)
-        finite_number(self.noise, "sensors.load_cells.noise", "N", 0.0)
-        vector(self.bias, "sensors.load_cells.bias", num_cables, "N")
-
-
-@dataclasses.dataclass
-class PoseSensorConfig:
-    """An external pose sensor (`PoseSensor`, a laser tracker say), `enabled` or not: the pose
-    every `period` s with Gaussian noise `position_noise` (m) and `orientation_noise` (rad),
-    seeded `seed`. The defaults: 10 Hz, 0.1 mm and 0.1 mrad."""
-
-    enabled: bool = False
-    period: float = 0.1
-    position_noise: float = 1.0e-4
-    orientation_noise: float = 1.0e-4
-    seed: int = 2
-
-    def validate(self) -> None:
-        finite_number(self.period, "sensors.pose_sensor.period", "s", 0.0, strict=True)
-        finite_number(self.position_noise, "sensors.pose_sensor.position_noise", "m", 0.0)
-        finite_number(self.orientation_noise, "sensors.pose_sensor.orientation_noise", "rad",
-                      0.0)
-
-
-@dataclasses.dataclass
-class SensorsConfig:
-    """What the robot measures: `encoders`, `load_cells`, `pose_sensor`."""
-
-    encoders: EncoderConfig = dataclasses.field(default_factory=EncoderConfig)
-    load_cells: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
-    pose_sensor: PoseSensorConfig = dataclasses.field(default_factory=PoseSensorConfig)
-
-    def validate(self, num_cables: int) -> None:
-        for name, kind in (("encoders", EncoderConfig), ("load_cells", LoadCellConfig),
-                           ("pose_sensor", PoseSensorConfig)):
-            if not isinstance(getattr(self, name), kind):
-                raise InputError(f"sensors.{name} = {getattr(self, name)!r}: must be a "
-                                 f"{kind.__name__}")
-        self.encoders.validate()
-        self.load_cells.validate(num_cables)
-        self.pose_sensor.validate()
-
-
-@dataclasses.dataclass
-class EstimatorConfig:
-    """What the controller and the allocator see: `source` "true_state" (the plant's state, the
-    paper's assumption) or "estimate" (`StateEstimator`: forward kinematics of the encoders and
-    an observer of bandwidth `bandwidth` ω_f, rad/s, and damping `damping` ζ_f, using the
-    controller's model; on the rigid plant the forward kinematics of the cable lengths, on the
-    plants with winches, `WINCH_PLANTS`, that of the reels' free lengths with the ropes' stretch
-    and sag). `tolerance` (m;
-    None: one encoder count plus four noise deviations): the largest cable-length residual
-    forward kinematics accepts."""
-
-    source: str = "true_state"
-    bandwidth: float = 200.0
-    damping: float = 1.0
-    tolerance: Optional[float] = None
-    #: The estimator reads the encoders every `period` s (held in between; None: at the
-    #: encoders' period). The cascade's: its forward kinematics with sag costs ≈ 3 ms a reading.
-    period: Optional[float] = None
-
-    def validate(self) -> None:
-        one_of(self.source, "estimator.source", ESTIMATOR_SOURCES)
-        if self.period is not None:
-            positive_number(self.period, "estimator.period", "s")
-        finite_number(self.bandwidth, "estimator.bandwidth", "rad/s", 0.0, strict=True)
-        finite_number(self.damping, "estimator.damping", "1", 0.0, strict=True)
-        if self.tolerance is not None:
-            positive_number(self.tolerance, "estimator.tolerance", "m")
-
-
-@dataclasses.dataclass
-class FaultConfig:
-    """One injected fault (`c4drake.systems.cable_faults.CableFaults`), on cable `cable` (a name
-    of the cable order, e.g. "1a" or 5) from `time` (s) on.
-
-    `kind` "cable_break": the cable's tension is zero from `time`; the allocator knows it and
-    distributes the wrench over the remaining cables. "winch_stick": the cable's winch is frozen:
-    its cable becomes an elastic rope of fixed length (stiffness EA/ℓ of `plant.cable`, tension
-    continuous at `time`); the allocator does not know. "sensor_drift": the cable's load cell
-    reads `offset` + `rate` (t − `time`) too high (N, N/s); the winch's tension loop closes on
-    that reading, so the cable carries that much less than commanded, while the reported
-    (measured) tension still matches the command.
-    """
-
-    kind: str = "cable_break"
-    cable: Union[int, str] = "5"
-    time: float = 0.0
-    offset: float = 0.0
-    rate: float = 0.0
-
-    def validate(self, names, where: str = "faults[0]") -> None:
-        one_of(self.kind, f"{where}.kind", FAULT_KINDS)
-        if str(self.cable) not in names:
-            raise InputError(f"{where}.cable = {self.cable!r}: must be one of {', '.join(names)}")
-        finite_number(self.time, f"{where}.time", "s", 0.0)
-        finite_number(self.offset, f"{where}.offset", "N")
-        finite_number(self.rate, f"{where}.rate", "N/s")
-        if self.kind != SENSOR_DRIFT and (self.offset != 0.0 or self.rate != 0.0):
-            raise InputError(f"{where}.offset/rate = {self.offset!r}/{self.rate!r}: only a "
-                             "sensor_drift fault has them; must be 0")
-
-
 @dataclasses.dataclass
 class Scenario:
     """One closed-loop simulation: robot, trajectory, controller, allocator and integrator.
@@ -705,7 +557,7 @@ class Scenario:
             value = getattr(self, name)
             expected = (typing.get_args(Trajectory) if name == "trajectory" else
                         typing.get_args(Geometry) if name == "geometry" else
-                        (_FIELD_TYPES[name],))
+                        (FIELD_TYPES[name],))
             if not isinstance(value, expected):
                 raise InputError(f"{name} = {value!r}: must be a "
                                  f"{' or '.join(t.__name__ for t in expected)}")
@@ -714,9 +566,9 @@ class Scenario:
             else:
                 value.validate()
         if isinstance(self.geometry, GenericRobot):
-            _check_robot_values(self)
+            check_robot_values(self)
         self._validate_simulator()
-        _check_duration(self.simulation_duration(), "duration")
+        check_duration(self.simulation_duration(), "duration")
         if self.initial_position is not None:
             vector3(self.initial_position, "initial_position")
         finite_number(self.log_period, "log_period", "s; 0 logs every integrator step", 0.0)
@@ -737,18 +589,7 @@ class Scenario:
                                  "OrientationProfile (times, rpy)")
             self.orientation.validate()
         self._validate_sensing()
-        self._validate_composite()
-
-    def _validate_composite(self) -> None:
-        if self.controller.kind != "composite":
-            return
-        if self.plant.model not in COMPOSITE_PLANTS:
-            raise InputError(f"controller.kind = 'composite': needs cables on reels, "
-                             f"plant.model one of {list(COMPOSITE_PLANTS)} (got "
-                             f"{self.plant.model!r})")
-        if self.orientation is not None:
-            raise InputError("controller.kind = 'composite': takes no orientation profile "
-                             "(the platform is held level, θ_d = 0)")
+        check_controller(self)
 
     def _validate_sensing(self) -> None:
         for name, kind in (("sensors", SensorsConfig), ("estimator", EstimatorConfig)):
@@ -756,33 +597,6 @@ class Scenario:
                 raise InputError(f"{name} = {getattr(self, name)!r}: must be a {kind.__name__}")
         self.sensors.validate(self.geometry.num_cables)
         self.estimator.validate()
-        if self.controller.kind == "cascade":
-            self._validate_cascade()
-        elif self.estimator.source == "estimate" and self.plant.model not in (
-                ("rigid",) + WINCH_PLANTS):
-            raise InputError(f"estimator.source = 'estimate': needs plant.model one of "
-                             f"{['rigid', *WINCH_PLANTS]} (got {self.plant.model!r}: the "
-                             "estimator has no forward kinematics of lumped-mass chains)")
-
-    def _validate_cascade(self) -> None:
-        if self.plant.model not in ("elastic", "catenary"):
-            raise InputError(f"controller.kind = 'cascade': needs cables on winches, plant.model "
-                             f"'elastic' or 'catenary' (got {self.plant.model!r})")
-        if not self.controller.period > 0.0:
-            raise InputError(f"controller.period = {self.controller.period!r}: the cascade is "
-                             "sampled; must be > 0 (s)")
-        if self.faults:
-            raise InputError("faults: the cascade takes no faults (its set-points are planned "
-                             "for every cable)")
-        if self.estimator.source == "estimate":
-            if self.sensors.encoders.period != self.controller.period:
-                raise InputError(f"sensors.encoders.period = {self.sensors.encoders.period!r}: "
-                                 "the cascade reads its encoders at its own instants; must be "
-                                 f"controller.period, {self.controller.period:g} s")
-            period = self.estimator.period
-            if period is not None and period < self.sensors.encoders.period:
-                raise InputError(f"estimator.period = {period!r}: must be at least the encoders' "
-                                 f"period, {self.sensors.encoders.period:g} s")
 
     def encoder_resolution(self) -> float:
         """Δ = 2π r / N, the cable length of one encoder count (m)."""
@@ -805,21 +619,11 @@ class Scenario:
             if fault.time >= duration:
                 raise InputError(f"{where}.time = {fault.time!r}: must be before the end of the "
                                  f"run, {duration:g} s")
-        if self.faults and self.plant.model != "rigid":
-            raise InputError(f"plant.model = {self.plant.model!r}: fault injection needs the "
-                             "rigid plant ('rigid')")
+        check_fault_plant(self)
 
     def validate_log_size(self) -> None:
-        """For a simulation: InputError if the loggers would hold more than `MAX_LOG_SAMPLES`
-        samples (the run would not fit in memory)."""
-        if self.log_period > 0.0:
-            samples = self.simulation_duration() / self.log_period
-            if samples > MAX_LOG_SAMPLES:
-                raise InputError(
-                    f"log_period = {self.log_period!r}: a {self.simulation_duration():g} s run "
-                    f"would log {samples:.3g} samples, must be at most {MAX_LOG_SAMPLES:.0e} "
-                    f"(about 0.5 kB each, in memory and again in result.npz); raise log_period "
-                    "or shorten the run")
+        """For a simulation: InputError if the loggers would not fit (`checks.check_log_size`)."""
+        check_log_size(self)
 
     def path_samples(self, duration=None, max_samples=2001):
         """(t, q_d, q̇_d, q̈_d) of the trajectory at evenly spaced times over the run."""
@@ -828,96 +632,15 @@ class Scenario:
         return (t, *self.trajectory.evaluate(t))
 
     def validate_motion(self) -> None:
-        """For a simulation: raise InputError unless the start and the path (sampled over the
-        run) lie inside the frame, |x|, |y| < a/2 − s/2 and max h_lower < z < H − s/2 (the
-        end-effector centre; `diagrams/conventions.md`), naming the first offending point.
-
-        Separate from `validate`: a workspace study may take an outline outside that range."""
-        duration = self.simulation_duration()
-        g = self.geometry
-        if isinstance(g, GenericRobot):
-            low, high = g.workspace_box()
-            allowed = (f"must lie inside the robot's box (geometry.box), {low.tolist()} < "
-                       f"(x, y, z) < {high.tolist()} m")
-
-            def outside(p):
-                p = np.atleast_2d(p)
-                return np.any((p <= low) | (p >= high), axis=1)
-        else:
-            half = 0.5 * (g.frame_side - g.ee_side)
-            z_lo, z_hi = max(g.lower_pulley_heights), g.frame_height - 0.5 * g.ee_side
-            allowed = (f"must lie inside the frame, |x|, |y| < {half:g} m and "
-                       f"{z_lo:g} m (highest lower pulley) < z < {z_hi:g} m")
-
-            def outside(p):
-                p = np.atleast_2d(p)
-                return ((np.abs(p[:, 0]) >= half) | (np.abs(p[:, 1]) >= half)
-                        | (p[:, 2] <= z_lo) | (p[:, 2] >= z_hi))
-
-        if self.initial_position is not None and outside(vector3(
-                self.initial_position, "initial_position"))[0]:
-            raise InputError(f"initial_position = {self.initial_position!r}: {allowed}")
-        t, p, _, _ = self.path_samples(duration)
-        bad = np.flatnonzero(outside(p))
-        if bad.size:
-            i = bad[0]
-            field = {"CircleTrajectory": "trajectory.center/radius",
-                     "ContourWallTrajectory": "trajectory (outline, base_height, layers)",
-                     "WaypointTrajectory": "trajectory.positions",
-                     "PrintTrajectory": "trajectory (the planned print)"}[
-                         type(self.trajectory).__name__]
-            raise InputError(f"{field}: the path at t = {t[i]:.3g} s, point "
-                             f"{np.round(p[i], 3).tolist()}, {allowed}")
+        """For a simulation: InputError unless the start and the path lie inside the frame
+        (`checks.check_motion`). Separate from `validate`: a workspace study may take an
+        outline outside that range."""
+        check_motion(self)
 
     def tension_limit_warnings(self) -> list[str]:
-        """Where the trajectory asks for more than the tension limits allow, as messages.
-
-        The command checked is the computed-torque law (eq. 24) with the controller's model on
-        the sampled path at rest orientation: w = [m (q̈_d + k_p e + k_v ė) − m g ;
-        (R c) × m (q̈_d + …) − (R c) × m g] — e = 0 along the path, e_0 = q_d(0) − p_0 at
-        t = 0 when the start is off the path — and its feasibility within [t_min, t_max] is the
-        workspace LP's verdict (`FeasibilityLP`, eq. 3): a tension margin s* < 0 means the
-        tension limits would have to widen by |s*| N. The rotational dynamics' ω × I ω and the
-        pose's orientation are left out (the robot stays level along the planned path). The
-        cascade's set-points are solved with sag where they are made (an infeasible one shows
-        in its `allocation_status`), so the straight-cable check does not apply to it.
-        """
-        if self.controller.kind == "cascade":
-            return []
-        from c4drake.feasibility import FeasibilityLP
-
-        mass, _, cg = self.controller.model.resolve(self.plant, self.geometry.ee_side)
-        gains = self.controller.gains()
-        t, p, _, a = self.path_samples(max_samples=601)
-        a = a.copy()
-        p0 = self.start_position()
-        e0 = p[0] - p0
-        positions = p.copy()
-        positions[0] = p0
-        a[0] += np.asarray(gains.kp) * e0 + np.asarray(gains.kv) * (
-            self.trajectory.evaluate(0.0)[1])
-        force = mass * (a - np.array([0.0, 0.0, -GRAVITY_ACCELERATION]))
-        wrench = np.hstack([force, np.cross(cg, force)])
-        t_min, t_max = self.allocator.bounds(self.geometry.num_cables)
-        lp = FeasibilityLP(self.geometry.num_cables, t_min, t_max)
-        Js = self.geometry.jacobians(positions)
-        margins = np.array([lp.solve(J, w).margin for J, w in zip(Js, wrench)])
-        messages = []
-        off_path = np.linalg.norm(e0) > 0.0
-        if margins[0] < 0.0 and off_path:
-            messages.append(
-                f"initial_position: the start is {np.linalg.norm(e0):.3g} m off the path, so the "
-                f"command at t = 0 s (force {np.linalg.norm(force[0]) / 1e3:.4g} kN) exceeds the "
-                f"tension limits {limits_text(t_min, t_max)} by "
-                f"{-margins[0]:.4g} N; the allocator will saturate")
-        bad = np.flatnonzero(margins[1:] < 0.0) + 1 if off_path else np.flatnonzero(margins < 0.0)
-        if bad.size:
-            messages.append(
-                f"trajectory: from t = {t[bad[0]]:.3g} s ({bad.size} of {len(t)} samples up "
-                f"to t = {t[bad[-1]]:.3g} s) the path's feedforward exceeds the tension limits "
-                f"{limits_text(t_min, t_max)} by up to "
-                f"{-margins[bad].min():.4g} N; the allocator will saturate")
-        return messages
+        """Where the trajectory asks for more than the tension limits allow, as messages
+        (`checks.tension_limit_warnings`)."""
+        return tension_limit_warnings(self)
 
     def _validate_simulator(self) -> None:
         config = self.simulator
@@ -957,245 +680,5 @@ class Scenario:
             controller=dataclasses.replace(self.controller, model=ControllerModelConfig()))
 
 
-#: The robot's values a generic robot gives the plant and the allocator (`apply_robot`).
-_ROBOT_FIELDS = (("plant.mass", "mass"), ("plant.cg_offset", "com"), ("plant.inertia", "inertia"),
-                 ("allocator.t_min", "t_min"), ("allocator.t_max", "t_max"))
-
-
-def _limit(limits: np.ndarray):
-    """A robot's per-cable limits as the allocator's field: one number when all are equal."""
-    return float(limits[0]) if np.ptp(limits) == 0.0 else limits.tolist()
-
-
-def _robot_values(robot) -> dict:
-    """{field: value} of a `CableRobot` for the scenario's plant and allocator (its tension
-    limits one number when equal for every cable, else one per cable)."""
-    return {"plant.mass": robot.mass, "plant.cg_offset": robot.com.tolist(),
-            "plant.inertia": robot.inertia.tolist(), "allocator.t_min": _limit(robot.t_min),
-            "allocator.t_max": _limit(robot.t_max)}
-
-
-def _get(scenario, field):
-    part, name = field.split(".")
-    return getattr(getattr(scenario, part), name)
-
-
-def _check_robot_values(scenario) -> None:
-    """InputError unless the plant's and the allocator's values are the generic robot's."""
-    for field, value in _robot_values(scenario.geometry.robot()).items():
-        if not np.array_equal(np.asarray(_get(scenario, field), dtype=float), value):
-            raise InputError(f"{field} = {_get(scenario, field)!r}: a generic robot gives it "
-                             f"(geometry.{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave "
-                             f"{field} out (c4drake.scenario.apply_robot fills it)")
-
-
-def apply_robot(scenario: "Scenario") -> "Scenario":
-    """The scenario with a generic robot's mass, CoM, inertia and tension limits as the plant's
-    and the allocator's (a C4 scenario unchanged). A field given both ways must agree; one left
-    at its default takes the robot's."""
-    if not isinstance(scenario.geometry, GenericRobot):
-        return scenario
-    values = _robot_values(scenario.geometry.robot())
-    defaults = Scenario(geometry=scenario.geometry)
-    changes = {"plant": {}, "allocator": {}}
-    for field, value in values.items():
-        given = _get(scenario, field)
-        if given != _get(defaults, field) and not np.array_equal(
-                np.asarray(given, dtype=float), value):
-            raise InputError(f"{field} = {given!r}: a generic robot gives it (geometry."
-                             f"{dict(_ROBOT_FIELDS)[field]} = {value!r}); leave {field} out")
-        part, name = field.split(".")
-        changes[part][name] = value
-    return dataclasses.replace(
-        scenario, plant=dataclasses.replace(scenario.plant, **changes["plant"]),
-        allocator=dataclasses.replace(scenario.allocator, **changes["allocator"]))
-
-
-def _relative_files(scenario: "Scenario", folder: Path) -> "Scenario":
-    """A generic robot's CASPR file names taken relative to the scenario file's `folder`."""
-    g = scenario.geometry
-    if not isinstance(g, GenericRobot) or g.caspr_bodies is None and g.caspr_cables is None:
-        return scenario
-    files = {name: str(folder / getattr(g, name)) for name in ("caspr_bodies", "caspr_cables")
-             if getattr(g, name) is not None}
-    return dataclasses.replace(scenario, geometry=dataclasses.replace(g, **files))
-
-
-_FIELD_TYPES = {"geometry": C4Geometry, "plant": PlantConfig, "controller": ControllerConfig,
+FIELD_TYPES = {"geometry": C4Geometry, "plant": PlantConfig, "controller": ControllerConfig,
                 "allocator": AllocatorConfig}
-
-
-def _schema_fields(schema):
-    """{name: type} of a dataclass or of a pydrake struct bound with DefAttributesUsingSerialize."""
-    if dataclasses.is_dataclass(schema):
-        return {f.name: f.type for f in dataclasses.fields(schema)}
-    bound = getattr(schema, "__fields__", None)
-    return None if bound is None else {f.name: f.type for f in bound}
-
-
-#: What a value of each primitive type must be, for the messages: (one, several).
-_PRIMITIVES = {float: ("a number", "numbers"), int: ("an integer", "integers"),
-               str: ("a string", "strings"), bool: ("true or false", "booleans")}
-
-
-def _describe(kind, plural: bool = False) -> str:
-    """What a value of the schema type `kind` must be, e.g. "a list of numbers"."""
-    if kind in _PRIMITIVES:
-        return _PRIMITIVES[kind][plural]
-    args = [t for t in typing.get_args(kind) if t is not type(None)]
-    if typing.get_origin(kind) is Union:
-        return " or ".join(_describe(t, plural) for t in args if not (t is int and float in args))
-    if typing.get_origin(kind) is list:
-        return ("lists of " if plural else "a list of ") + _describe(args[0], plural=True)
-    if typing.get_origin(kind) is dict:
-        return ("mappings" if plural else "a mapping") + " of names to " + _describe(args[1], True)
-    return f"{'mappings' if plural else 'a mapping'} of the keys {', '.join(_schema_fields(kind))}"
-
-
-def _fits_primitive(value, kind) -> bool:
-    """Whether `yaml_load_typed` takes the raw `value` for the primitive type `kind`."""
-    if type(value) is kind or (kind is float and type(value) is int):
-        return True
-    if kind is int and type(value) is float:
-        return value.is_integer()
-    if kind in (float, int) and type(value) is str:
-        try:
-            kind(value)
-        except ValueError:
-            return False
-        return True
-    return kind is bool and value in ("true", "false")
-
-
-def _check_value(value, kind, name: str) -> None:
-    """InputError unless the raw YAML `value` (as `yaml_load` gives it) fits the schema type
-    `kind` of the field `name` (its full path, e.g. `plant.mass`): the first unknown key, wrong
-    type tag or value of the wrong type, named.
-
-    Mirrors what `yaml_load_typed` accepts, so that its own messages are never the user's."""
-    args = typing.get_args(kind)
-    tag = value.get("_tag") if isinstance(value, dict) else None
-    if typing.get_origin(kind) is Union:
-        if value is None and type(None) in args:
-            return
-        options = [t for t in args if t is not type(None)]
-        if tag is not None:
-            tagged = [t for t in options if "!" + getattr(t, "__name__", "") == tag]
-            if not tagged:
-                raise InputError(f"{name}: unknown type tag {written_tag(tag)}; allowed: "
-                                 f"{', '.join('!' + t.__name__ for t in options)}")
-            value = {k: v for k, v in value.items() if k != "_tag"}
-            options = tagged
-        if all(t in _PRIMITIVES for t in options):
-            if not (type(value) in options or _fits_primitive(value, options[0])):
-                raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-            return
-        scalars = [t for t in options if t in _PRIMITIVES]
-        if scalars and typing.get_origin(options[0]) is list:  # a list, or one scalar
-            # (of the scalar types exactly: pydrake would turn a string into its characters)
-            if not isinstance(value, list) and type(value) not in scalars:
-                raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-            if not isinstance(value, list):
-                return
-        _check_value(value, options[0], name)
-    elif kind in _PRIMITIVES:
-        if not _fits_primitive(value, kind):
-            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-    elif typing.get_origin(kind) is dict:
-        if not isinstance(value, dict) or tag is not None:
-            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-        for key, item in value.items():
-            if not isinstance(key, str) or not _fits_primitive(item, args[1]):
-                raise InputError(f"{name}.{key} = {yaml_repr(item)}: must be "
-                                 f"{_describe(args[1])}")
-    elif typing.get_origin(kind) is list:
-        if not isinstance(value, list):
-            example = f", e.g. [{value!r}]" if type(value) in (int, float) else ""
-            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}{example}")
-        if args[0] not in _PRIMITIVES:
-            for i, item in enumerate(value):
-                _check_value(item, args[0], f"{name}[{i}]")
-        elif not all(_fits_primitive(item, args[0]) for item in value):
-            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-    else:
-        fields = _schema_fields(kind)
-        if not isinstance(value, dict):
-            raise InputError(f"{name} = {yaml_repr(value)}: must be {_describe(kind)}")
-        if tag is not None:
-            raise InputError(f"{name}: type tag {written_tag(tag)}: not allowed here (only the "
-                             "trajectory takes one)")
-        for key, item in value.items():
-            field = f"{name}.{key}" if name else str(key)
-            if key not in fields:
-                raise InputError(f"unknown key {field!r}: {name or 'a scenario'} has the keys "
-                                 f"{', '.join(fields)}")
-            _check_value(item, fields[key], field)
-
-
-def _check_text(text: str, where: str) -> None:
-    """InputError naming `where` (the file, or --set) unless `text` is YAML syntax whose raw
-    mapping fits the `Scenario` schema."""
-    raw = parse_yaml(text, where)
-    if not isinstance(raw, dict):
-        if where == "--set":
-            what, example = f"--set = {text!r}", "'{controller: {omega_n: 250}}'"
-        else:
-            what = f"{where}: {'empty' if raw is None else f'the document is {raw!r}'}"
-            example = "plant: {mass: 120}"
-        raise InputError(f"{what}: must be a YAML mapping of the scenario's keys "
-                         f"({', '.join(_schema_fields(Scenario))}), e.g. {example}")
-    try:
-        _check_value(raw, Scenario, "")
-    except InputError as e:
-        raise InputError(f"{where}: {e}") from None
-
-
-def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
-                  for_simulation: bool = False, duration: Optional[float] = None) -> Scenario:
-    """Load a scenario from a YAML file, then apply the YAML `text` (overrides) if given, then
-    `duration` (s) if given, before any check.
-
-    Unknown keys, wrong types and out-of-range values raise one InputError naming the field and
-    where it came from — the file, `--set` for `text` (the command line's option), `--duration`
-    for `duration`; a YAML syntax error names the line and column, e.g. `FILE:3:15: …`. So do a
-    start or a path outside the frame or below the lower pulleys (`Scenario.validate_motion`),
-    unless `check_motion` is False (a workspace study asks about other pulley heights than the
-    scenario's). `for_simulation` also checks that the log fits (`MAX_LOG_SAMPLES`) and warns,
-    with a `TensionLimitWarning` (one per finding, with the time and the size of the excess),
-    where the commands would exceed the tension limits (`Scenario.tension_limit_warnings`).
-    """
-    path = Path(path)
-    if duration is not None:
-        _check_duration(duration, "--duration")
-    file_text = read_text(path, "scenario file", "YAML")
-    _check_text(file_text, str(path))
-    if text:
-        _check_text(text, "--set")
-    given = [option for option, value in (("--set", bool(text)),
-                                          ("--duration", duration is not None)) if value]
-    where = f"{path}{' with ' + ' and '.join(given) if given else ''}"
-    try:
-        scenario = yaml_load_typed(schema=Scenario, data=file_text, defaults=Scenario())
-        if text:
-            scenario = yaml_load_typed(schema=Scenario, data=text, defaults=scenario)
-    except (RuntimeError, TypeError, ValueError, AssertionError, AttributeError) as e:
-        raise InputError(f"{where}: {e}") from None
-    if duration is not None:
-        scenario = dataclasses.replace(scenario, duration=float(duration))
-    try:
-        scenario = apply_robot(_relative_files(scenario, path.parent))
-        scenario.validate()
-        if check_motion or for_simulation:
-            scenario.validate_motion()
-        if for_simulation:
-            scenario.validate_log_size()
-    except InputError as e:
-        raise InputError(f"{where}: {e}") from None
-    if for_simulation:
-        for message in scenario.tension_limit_warnings():
-            warnings.warn(TensionLimitWarning(f"{path}: {message}"), stacklevel=2)
-    return scenario
-
-
-class TensionLimitWarning(UserWarning):
-    """The scenario's trajectory or start asks for more than the tension limits allow."""

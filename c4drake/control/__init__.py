@@ -1,0 +1,1 @@
+"""Control laws and the registry of the controllers a scenario can name."""
