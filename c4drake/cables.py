@@ -253,12 +253,21 @@ class ElasticWinchCable(CableModel):
     @classmethod
     def from_scenario(cls, scenario, reference_position):
         """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
-        at `reference_position`; the rope and reels of `plant.cable`."""
+        at `reference_position`; the rope and reels of `plant.cable` (`winch_parameters`)."""
+        lengths, EA, damping, reel_radius, reel_inertia = cls.winch_parameters(
+            scenario, reference_position)
+        return cls(lengths, EA, damping, reel_radius, reel_inertia)
+
+    @staticmethod
+    def winch_parameters(scenario, reference_position):
+        """(ℓ0_k, EA, c_k, r, J_r) of a scenario's winch cables: the straight-line lengths with
+        the end-effector at `reference_position` (the reels' zero), the rope's EA, the dashpots
+        c_k = 2 ζ_c √(m EA / ℓ_k) (`cable_damping`), the reels' radius and inertia."""
         config, rope = scenario.plant, scenario.plant.cable
         lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
         EA = rope.axial_stiffness()
-        return cls(lengths, EA, cable_damping(EA, lengths, config.mass, rope.damping_ratio),
-                   config.reel_radius, rope.reel_inertia)
+        return (lengths, EA, cable_damping(EA, lengths, config.mass, rope.damping_ratio),
+                config.reel_radius, rope.reel_inertia)
 
     def check(self, num_cables: int) -> None:
         if self.unstretched_lengths.size != num_cables:
@@ -339,14 +348,11 @@ class CatenaryWinchCable(ElasticWinchCable):
 
     @classmethod
     def from_scenario(cls, scenario, reference_position):
-        """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
-        at `reference_position`; the rope and reels of `plant.cable`."""
-        config, rope = scenario.plant, scenario.plant.cable
-        lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
-        EA = rope.axial_stiffness()
-        return cls(lengths, rope.weight(), EA,
-                   cable_damping(EA, lengths, config.mass, rope.damping_ratio),
-                   config.reel_radius, rope.reel_inertia)
+        """As `ElasticWinchCable.from_scenario`, with the rope's weight (`plant.cable`)."""
+        lengths, EA, damping, reel_radius, reel_inertia = cls.winch_parameters(
+            scenario, reference_position)
+        return cls(lengths, scenario.plant.cable.weight(), EA, damping, reel_radius,
+                   reel_inertia)
 
     def solve(self, attachments, anchors, free_lengths) -> CatenarySolution:
         """The catenaries of the cables with free lengths ℓ_k, warm-started."""

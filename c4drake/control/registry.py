@@ -21,7 +21,9 @@ class ControllerKind:
     `no_orientation`: why it takes no faults or no orientation profile ("" if it takes them);
     `feedback`: the `estimator.source`s it runs on; `reads_encoders`: with the estimate it reads
     the encoders itself at its own instants; `commands_wrench`: its command is a wrench whose
-    feasibility along the path the start-up check tests (`Scenario.tension_limit_warnings`)."""
+    feasibility along the path the start-up check tests (`Scenario.tension_limit_warnings`);
+    `drives_winches`: it drives the plant's winches itself (no allocator); `reel_torques`: its
+    reel torques join the allocator's before the plant."""
 
     name: str
     needs_winches: bool = False
@@ -31,6 +33,8 @@ class ControllerKind:
     feedback: tuple = ("true_state", "estimate")
     reads_encoders: bool = False
     commands_wrench: bool = True
+    drives_winches: bool = False
+    reel_torques: bool = False
 
 
 #: The registered controllers, by `controller.kind`, in registration order.
@@ -52,7 +56,7 @@ register_controller("lqr_scheduled")
 #: (`c4drake.cascade`).
 register_controller("cascade", needs_winches=True, sampled=True,
                     no_faults="its set-points are planned for every cable",
-                    reads_encoders=True, commands_wrench=False)
+                    reads_encoders=True, commands_wrench=False, drives_winches=True)
 #: Computed torque plus stretch damping on the reels (`c4drake.composite`).
-register_controller("composite", needs_winches=True,
+register_controller("composite", needs_winches=True, reel_torques=True,
                     no_orientation="the platform is held level, θ_d = 0")

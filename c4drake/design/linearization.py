@@ -33,14 +33,14 @@ from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplex
                                         MatrixGain, Multiplexer)
 
 from c4drake.build import add_control_loop, make_controller, make_plant, set_rest_state
+from c4drake.cables import CABLE_MODELS
 from c4drake.control_law import ControllerGains
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.scenario import Scenario
+from c4drake.scenario.resolve import resolve
 from c4drake.tensions import STATUS_NAMES, NonSmoothAllocation
 from c4drake.validation import finite_number, vector3
 
-#: The cable models whose closed loop `build_regulator` refuses.
-SAGGING_MODELS = ("catenary", "lumped_mass")
 #: Rows of the linear model's output: position error e = p_d − p (3), then the cable tensions (m,
 #: 12 for the C4).
 ERROR, TENSIONS = slice(0, 3), slice(3, 15)
@@ -98,16 +98,17 @@ def build_regulator(scenario: Scenario, position, gains=None, time=0.0) -> Regul
     """The closed loop of `scenario` (continuous control) regulating to the fixed `position`,
     with the scenario's faults scheduled by `time` active. Cables that sag (`plant.model`
     catenary or lumped_mass) are not linearised here: InputError."""
-    if scenario.plant.model in SAGGING_MODELS:
+    if CABLE_MODELS[scenario.plant.model].sags:
         raise InputError(f"plant.model = {scenario.plant.model!r}: the closed-loop linearisation "
                          "takes rigid or elastic cables (with sag the massless allocator's loop "
                          "need not have an equilibrium, and the sagging allocator has no "
                          "derivative yet); linearise the plant alone with Drake's Linearize")
     p = vector3(position, "position")
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(
-        builder, scenario, gains_for(scenario) if gains is None else gains, period=0.0,
-        reference_position=p)
+    # The continuous loop (its encoders read continuously) holding p.
+    plant, controller, allocator = add_control_loop(builder, dataclasses.replace(
+        resolve(scenario), gains=gains_for(scenario) if gains is None else gains, period=0.0,
+        encoder_period=0.0, reference_position=p, hold=p))
     setpoint = builder.AddNamedSystem("desired_position", ConstantVectorSource(p))
     builder.Connect(setpoint.get_output_port(), controller.GetInputPort("desired_position"))
     for name in ("desired_velocity", "desired_acceleration"):

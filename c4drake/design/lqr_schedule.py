@@ -18,10 +18,12 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import LinearSystem
 
+from c4drake.cables import CABLE_MODELS
 from c4drake.design.linearization import NoEquilibrium, OperatingPoint
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.lqr import GainSchedule, lqr_gain, lqr_weights
 from c4drake.scenario import Scenario
+from c4drake.scenario.resolve import resolve
 
 
 def computed_torque_twin(scenario: Scenario) -> Scenario:
@@ -40,8 +42,8 @@ def design_twin(scenario: Scenario) -> Scenario:
     Drake linearisation, `OperatingPoint`): the LQR then runs on the sagging plant with gains
     designed without sag."""
     twin = computed_torque_twin(scenario.controller_view())
-    plant = (dataclasses.replace(twin.plant, model="elastic")
-             if twin.plant.model == "catenary" else twin.plant)
+    straight = CABLE_MODELS[twin.plant.model].straight_twin
+    plant = twin.plant if straight is None else dataclasses.replace(twin.plant, model=straight)
     return dataclasses.replace(twin, plant=plant, estimator=dataclasses.replace(
         twin.estimator, source="true_state"))
 
@@ -75,8 +77,8 @@ def lqr_at(scenario: Scenario, position, period=None) -> np.ndarray:
     point = OperatingPoint(design_twin(scenario), position)
     models = [wrench_model(point, period, k) for k in range(len(point.pieces))]
     config = scenario.controller
-    mass, inertia, _ = config.model.resolve(scenario.plant, scenario.geometry.ee_side)
-    Q, R = lqr_weights(mass, inertia, config.omega_n, config.zeta, models[0][0].shape[0])
+    model = resolve(scenario).controller_model
+    Q, R = lqr_weights(model.mass, model.inertia, config.omega_n, config.zeta, models[0][0].shape[0])
     candidates = models if len(models) == 1 else models + [
         tuple(np.mean(matrices, axis=0) for matrices in zip(*models))]
     gains = [lqr_gain(A_w, B_w, Q, R, period) for A_w, B_w in candidates]

@@ -34,6 +34,7 @@ from c4drake.design.lqr_schedule import computed_torque_twin, design_schedule
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.feasibility import shared_lp
 from c4drake.scenario import Scenario
+from c4drake.scenario.resolve import resolve
 from c4drake.statics import required_wrench
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
                                        recorded)
@@ -465,9 +466,9 @@ def regulate(scenario: Scenario, position, offset, duration, schedule=None):
 
     p = np.asarray(position, dtype=float)
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(
-        builder, scenario, reference_position=p,
-        schedule=design_controller(scenario) if schedule is None else schedule)
+    plant, controller, allocator = add_control_loop(builder, dataclasses.replace(
+        resolve(scenario, design_controller(scenario) if schedule is None else schedule),
+        reference_position=p, hold=p))
     for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
                         ("desired_acceleration", np.zeros(3))):
         source = builder.AddSystem(ConstantVectorSource(value))
