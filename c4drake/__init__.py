@@ -20,6 +20,9 @@ _MOVED = {
     "time_scaling": "c4drake.printing.time_scaling",
     "print_simulation": "c4drake.run.print_simulation",
     "results": "c4drake.run.results",
+    "simulation": "c4drake.run.simulation",
+    "builders": "c4drake.build",
+    "studies.lqr_schedule": "c4drake.design.lqr_schedule",
 }
 
 
@@ -52,10 +55,10 @@ if not any(isinstance(finder, _MovedModules) for finder in sys.meta_path):
 from c4drake.errors import InputError
 from c4drake.model.geometry import C4_CABLE_NAMES, C4Geometry, CableRobotGeometry
 from c4drake.scenario import FaultConfig, Scenario, TensionLimitWarning, load_scenario
-from c4drake.builders import build_closed_loop
+from c4drake.build import build_closed_loop
 from c4drake.run.results import Event, SimulationResult
-from c4drake.simulation import simulate
-from c4drake.model.wrench import gravity_wrench, required_wrench
+from c4drake.run.simulation import simulate
+from c4drake.statics import gravity_wrench, required_wrench
 from c4drake.model.tensions import TensionQP
 from c4drake.model.trajectories import CircleTrajectory, ContourWallTrajectory, WaypointTrajectory
 

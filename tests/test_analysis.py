@@ -279,8 +279,6 @@ def test_sweep_is_identical_on_a_process_pool_and_on_dask():
 
 SWEEP_451 = """
 import numpy as np
-from c4drake.studies import executors, gain_sweep as gs, linearization as an
-from c4drake.scenario import load_scenario
 executors.TASKS_PER_WORKER = 100
 s = load_scenario({path!r})
 positions = gs.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)
@@ -323,7 +321,7 @@ DIAGONAL = [(23.0, 23.0, 3.0), (23.9, 23.9, 3.0), (24.0, 24.0, 3.0)]
 
 def hold_from(s, point, offset, duration=5.0):
     """`simulate` holding `point` (a waypoint path at rest there) from `point` + `offset`."""
-    from c4drake.simulation import simulate
+    from c4drake.run.simulation import simulate
     from c4drake.model.trajectories import WaypointTrajectory
 
     path = WaypointTrajectory(times=[0.0, duration], positions=[list(point), list(point)])

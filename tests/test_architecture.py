@@ -11,15 +11,12 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "c4drake"
 
 #: The layers, bottom first; a module may import its own layer and those before it. A layer is
-#: named by the folder (or module) its modules sit in; `placed` below gives the modules that sit
-#: elsewhere today (the flat builders, scenario and simulation modules and the controller design
-#: in studies/ move into their folders with the resolution step of issue 27).
+#: named by the folder (or module) its modules sit in; `PLACED` gives the modules that sit
+#: elsewhere (the command line's entry point, the package's face).
 LAYERS = ["errors", "validation", "io",            # ground: each imports only those before it
           "model", "control", "printing", "plots", "systems", "scenario", "build", "design",
           "run", "studies", "paper", "bench", "commands", "face"]
-PLACED = {"builders": "build", "simulation": "run", "cli": "commands",
-          "studies.lqr_schedule": "design", "studies.linearization": "design",
-          "": "face"}  # "" is c4drake/__init__.py, the package's face
+PLACED = {"cli": "commands", "": "face"}  # "" is c4drake/__init__.py, the package's face
 RANK = {name: i for i, name in enumerate(LAYERS)}
 
 #: Imports inside a function that stay there, with the reason: each loads a heavy optional
@@ -29,15 +26,11 @@ LATE_IMPORTS = {
     ("commands.simulate", "plots.simulation"): "matplotlib, only when plots are written",
     ("commands.workspace", "plots.workspace"): "matplotlib.pyplot, only when plots are written",
     ("run.print_simulation", "systems.visualizer"): "Meshcat, only with --meshcat/--html",
-    ("builders", "systems.visualizer"): "Meshcat, only with a visualizer",
+    ("build.closed_loop", "systems.visualizer"): "Meshcat, only with a visualizer",
 }
 
-#: Imports that break the rules today in the modules that issue 27's other half rewrites (the
-#: resolution step moves the controller design out of the builder: builders -> lqr_schedule ->
-#: linearization -> builders is a loop), as (importer, imported) pairs; that change empties it.
-PENDING = {("builders", "studies.lqr_schedule"), ("scenario", "model.feasibility"),
-           *(("studies.certify", m) for m in ("builders", "io", "studies.cascade_loop",
-                                               "studies.linearization", "studies.monte_carlo"))}
+#: Imports that break the rules, as (importer, imported) pairs: none.
+PENDING = set()
 
 
 def module_name(path: Path) -> str:
@@ -149,4 +142,4 @@ def test_the_checker_sees_loops_and_function_level_imports(tmp_path):
     late.write_text("import numpy\n\ndef f():\n    from c4drake.systems import cable_plant\n")
     assert imports(late) == {("systems.cable_plant", True)}
     assert loops({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-    assert layer("studies.lqr_schedule") == "design" and layer("model.tensions.qp") == "model"
+    assert layer("design.lqr_schedule") == "design" and layer("model.tensions.qp") == "model"

@@ -42,7 +42,7 @@ import pytest  # noqa: E402
 
 from c4drake.model.trajectories import WaypointTrajectory  # noqa: E402
 from c4drake.scenario import AllocatorConfig, FaultConfig, Scenario  # noqa: E402
-from c4drake.simulation import simulate  # noqa: E402
+from c4drake.run.simulation import simulate  # noqa: E402
 from c4drake.systems.cable_faults import cable_lengths_and_rates  # noqa: E402
 
 HOLD = [5.0, 0.0, 10.0]

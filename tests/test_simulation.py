@@ -24,7 +24,7 @@ from c4drake.model.trajectories import CircleTrajectory
 from c4drake.plots.simulation import save_plots
 from c4drake.run.results import slack_events, write_result
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
-from c4drake.simulation import _ProgressBar, simulate
+from c4drake.run.simulation import _ProgressBar, simulate
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 HEIGHTS = [(0.0, 3.0), (15.0, 18.0), (30.0, 33.0)]   # the paper's (h, z)

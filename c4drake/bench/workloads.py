@@ -39,7 +39,8 @@ from c4drake.bench.harness import (SCENARIOS, WORKLOADS, Row, Target, Workload, 
 from c4drake.bench.peers import (QuadprogAllocation, _highs_margin, _irvine_residual,
                                  _osqp_built_once, _program_per_call, _scipy_forward_kinematics,
                                  _scipy_lap)
-from c4drake.builders import build_closed_loop
+from c4drake.build import build_closed_loop
+from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.model.catenary import initial_guess
 from c4drake.model.feasibility import DEFAULT_MARGIN_CAP, FeasibilityLP
@@ -54,7 +55,7 @@ from c4drake.printing.gcode import read_gcode
 from c4drake.printing.planning import plan_print
 from c4drake.run.print_simulation import segment_scenario, simulate_print
 from c4drake.scenario import load_scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.studies.linearization import ClosedLoopLinearizer, closed_loop_poles
 from c4drake.studies.workspace import tension_margins
 
@@ -165,13 +166,13 @@ def _circle_scenario(period, duration):
 
 
 def _drake_lap(scenario, chunk=1.0):
-    """Simulate the closed-loop Diagram (as `c4drake.simulation.simulate` does), timing each
+    """Simulate the closed-loop Diagram (as `c4drake.run.simulation.simulate` does), timing each
     `chunk` of simulated time. Returns (per-chunk seconds, total, steps, derivative
     evaluations, final state)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 
-    loop = build_closed_loop(scenario)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()

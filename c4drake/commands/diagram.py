@@ -4,8 +4,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from c4drake.builders import build_closed_loop
+from c4drake.build import build_closed_loop
 from c4drake.commands.harness import at_least
+from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, output_lock
 from c4drake.scenario import load_scenario
@@ -60,7 +61,8 @@ def run(args) -> int:
                          f"{', '.join('.' + f for f in FORMATS)}")
     at_least(args.max_depth, "--max-depth", 0)
     with output_lock(output, "-o", folder=False):
-        loop = build_closed_loop(load_scenario(args.scenario))
+        scenario = load_scenario(args.scenario)
+        loop = build_closed_loop(scenario, schedule=design_controller(scenario))
         text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
         data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
         with atomic_path(output) as tmp:

@@ -138,6 +138,17 @@ class CableModel:
     built_for_reference = False
     #: Whether the plant asks `forces` for force vectors instead of `tensions` along the chords.
     force_vectors = False
+    #: Capabilities the scenario's checks and the build read (instead of tests on the name):
+    #: the cables are wound on winches whose encoders count their free lengths (`reel_state`,
+    #: `free_lengths`: the estimator's forward kinematics and the winch controllers apply);
+    #: they sag under their weight; they have a state of their own; faults can be injected.
+    on_winches = False
+    sags = False
+    has_state = False
+    takes_faults = False
+    #: The registered name of the straight model a controller is designed on for these cables
+    #: (the LQR's linearisation has no sag); None: these cables themselves.
+    straight_twin = None
 
     def num_states(self, num_cables: int) -> int:
         return len(self.state_names) * num_cables
@@ -176,6 +187,8 @@ class IdealCable(CableModel):
     """The paper's cable: rigid and massless, pulling with the commanded tension along its chord
     (eq. 9), or with T = τ / r for a reel torque τ (eq. 12, `actuation="torques"`); it cannot
     push, so T = max(command, 0). No state of its own."""
+
+    takes_faults = True
 
     def __init__(self, reel_radius: float = 0.1, actuation: str = DEFAULT_ACTUATION):
         self.reel_radius = positive_number(reel_radius, "reel_radius", "m")
@@ -221,6 +234,8 @@ class ElasticWinchCable(CableModel):
     tensions_from_state = True
     needs_length_rates = True
     built_for_reference = True
+    on_winches = True
+    has_state = True
 
     def __init__(self, unstretched_lengths, axial_stiffness=1.45e6, damping=0.0,
                  reel_radius=0.1, reel_inertia=0.2):
@@ -238,12 +253,21 @@ class ElasticWinchCable(CableModel):
     @classmethod
     def from_scenario(cls, scenario, reference_position):
         """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
-        at `reference_position`; the rope and reels of `plant.cable`."""
+        at `reference_position`; the rope and reels of `plant.cable` (`winch_parameters`)."""
+        lengths, EA, damping, reel_radius, reel_inertia = cls.winch_parameters(
+            scenario, reference_position)
+        return cls(lengths, EA, damping, reel_radius, reel_inertia)
+
+    @staticmethod
+    def winch_parameters(scenario, reference_position):
+        """(ℓ0_k, EA, c_k, r, J_r) of a scenario's winch cables: the straight-line lengths with
+        the end-effector at `reference_position` (the reels' zero), the rope's EA, the dashpots
+        c_k = 2 ζ_c √(m EA / ℓ_k) (`cable_damping`), the reels' radius and inertia."""
         config, rope = scenario.plant, scenario.plant.cable
         lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
         EA = rope.axial_stiffness()
-        return cls(lengths, EA, cable_damping(EA, lengths, config.mass, rope.damping_ratio),
-                   config.reel_radius, rope.reel_inertia)
+        return (lengths, EA, cable_damping(EA, lengths, config.mass, rope.damping_ratio),
+                config.reel_radius, rope.reel_inertia)
 
     def check(self, num_cables: int) -> None:
         if self.unstretched_lengths.size != num_cables:
@@ -308,6 +332,8 @@ class CatenaryWinchCable(ElasticWinchCable):
 
     force_vectors = True
     needs_length_rates = True
+    sags = True
+    straight_twin = "elastic"
 
     def __init__(self, unstretched_lengths, weight_per_length=2.45, axial_stiffness=1.45e6,
                  damping=0.0, reel_radius=0.1, reel_inertia=0.2):
@@ -322,14 +348,11 @@ class CatenaryWinchCable(ElasticWinchCable):
 
     @classmethod
     def from_scenario(cls, scenario, reference_position):
-        """Unstretched lengths at reel angle 0: the straight-line lengths with the end-effector
-        at `reference_position`; the rope and reels of `plant.cable`."""
-        config, rope = scenario.plant, scenario.plant.cable
-        lengths = scenario.geometry.cable_lengths(np.asarray(reference_position, dtype=float))
-        EA = rope.axial_stiffness()
-        return cls(lengths, rope.weight(), EA,
-                   cable_damping(EA, lengths, config.mass, rope.damping_ratio),
-                   config.reel_radius, rope.reel_inertia)
+        """As `ElasticWinchCable.from_scenario`, with the rope's weight (`plant.cable`)."""
+        lengths, EA, damping, reel_radius, reel_inertia = cls.winch_parameters(
+            scenario, reference_position)
+        return cls(lengths, scenario.plant.cable.weight(), EA, damping, reel_radius,
+                   reel_inertia)
 
     def solve(self, attachments, anchors, free_lengths) -> CatenarySolution:
         """The catenaries of the cables with free lengths ℓ_k, warm-started."""
@@ -389,6 +412,8 @@ class LumpedMassCable(CableModel):
     state_port = "reel_state"
     command_port = "actuator_torques"
     built_for_reference = True
+    sags = True
+    has_state = True
 
     def __init__(self, unstretched_lengths, num_segments=10, weight_per_length=2.45,
                  axial_stiffness=2.92e6, damping=0.0, reel_radius=0.1, reel_inertia=0.2):

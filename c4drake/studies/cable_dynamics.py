@@ -8,11 +8,12 @@ import dataclasses
 
 import numpy as np
 
-from c4drake.builders import build_closed_loop, set_start_state
+from c4drake.build import build_closed_loop, set_start_state
+from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.model.lumped_mass import chain_modes, chain_points, static_chain, static_chain_length
 from c4drake.model.wrench import GRAVITY
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 
 
 @dataclasses.dataclass
@@ -147,7 +148,7 @@ def closed_loop_eigenvalues(scenario, step=1e-7) -> np.ndarray:
     if scenario.controller.period != 0.0:
         raise InputError(f"controller.period = {scenario.controller.period!r}: the eigenvalues "
                          "are of the continuous loop (period 0)")
-    loop = build_closed_loop(scenario)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
     context = loop.diagram.CreateDefaultContext()
     set_start_state(loop, scenario, context)
     x0 = context.get_continuous_state_vector().CopyToVector()

@@ -26,13 +26,13 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
-from c4drake.builders import make_allocator, make_cascade, make_plant, set_rest_state
+from c4drake.build import make_allocator, make_cascade, make_plant, set_rest_state
 from c4drake.control.cascade import observer_gains
 from c4drake.control.control_law import computed_torque
+from c4drake.design.linearization import SaturatedPoint
 from c4drake.model.rigid_body import NUM_EE_STATES, POSITION, VELOCITY
-from c4drake.model.wrench import required_wrench
 from c4drake.scenario import Scenario
-from c4drake.studies.linearization import SaturatedPoint
+from c4drake.model.wrench import required_wrench
 
 
 def plant_at_rest(scenario: Scenario, position):

@@ -28,14 +28,20 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import Linearize, LinearSystem
 
+from c4drake.build import add_control_loop, make_controller, set_rest_state
+from c4drake.design import design_controller
+from c4drake.design.linearization import NoEquilibrium, OperatingPoint
+from c4drake.design.lqr_schedule import computed_torque_twin, design_schedule
 from c4drake.errors import InputError, SaturatedAllocation
+from c4drake.io import atomic_path, csv_text
 from c4drake.model.feasibility import shared_lp
-from c4drake.scenario import Scenario
 from c4drake.model.wrench import required_wrench
+from c4drake.scenario import Scenario
+from c4drake.scenario.resolve import resolve
+from c4drake.studies.cascade_loop import cascade_loop, computed_torque_on_sag
 from c4drake.studies.executors import (Failed, cause_kind, default_executor, failure_counts,
                                        recorded)
-from c4drake.studies.linearization import OperatingPoint
-from c4drake.studies.lqr_schedule import computed_torque_twin, design_schedule
+from c4drake.studies.monte_carlo import ModelErrorSpread, perturbed
 
 #: The paper's three (lower-pulley height h, layer height z) cases (section 3.2), m.
 PAPER_LAYERS = ((0.0, 3.0), (15.0, 18.0), (30.0, 33.0))
@@ -155,12 +161,12 @@ def controller_output_jacobian(scenario: Scenario, point: OperatingPoint, output
     """∂y/∂x (rows of `output` × n) of the output `output` of the scenario's controller at
     `point`'s equilibrium (Drake's `Linearize` of the controller with its desired inputs at
     p_d, at rest), through its ee_state and cable-state inputs."""
-    from c4drake.builders import make_controller
 
     n = point.num_states
     C_ee = point.plant.C()[:12]
     p = point.regulator.position
-    controller = make_controller(scenario, reference_position=p, schedule=schedule)
+    controller = make_controller(scenario, reference_position=p, schedule=(
+        design_controller(scenario) if schedule is None else schedule))
     context = controller.CreateDefaultContext()
     for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
                         ("desired_acceleration", np.zeros(3)), ("ee_state", point.x_ee)):
@@ -186,12 +192,10 @@ def sampled_loop(scenario: Scenario, position, schedule=None):
     (the cascade's: `c4drake.studies.cascade_loop`, on its augmented state; computed torque on
     sagging cables with the sagging allocation: `computed_torque_on_sag`)."""
     if scenario.controller.kind == "cascade":
-        from c4drake.studies.cascade_loop import cascade_loop
 
         Phi, Gamma, K = cascade_loop(scenario, position)
         return Phi, Gamma, [K]
     if scenario.plant.model == "catenary" and scenario.controller.kind == "computed_torque":
-        from c4drake.studies.cascade_loop import computed_torque_on_sag
 
         Phi, Gamma, K = computed_torque_on_sag(scenario, position)
         return Phi, Gamma, [K]
@@ -339,7 +343,6 @@ class Certification:
                 "failure_causes": failure_counts(cause_kind(c) for c in self.failures)}
 
     def write_csv(self, path):
-        from c4drake.io import atomic_path, csv_text
 
         columns = ("h", "z_layer", "x", "y", "z", "saturated", "spectral_radius",
                    "gain_margin", "gain_margin_lower", "delay_margin_samples",
@@ -459,12 +462,12 @@ def regulate(scenario: Scenario, position, offset, duration, schedule=None):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-    from c4drake.builders import add_control_loop, set_rest_state
 
     p = np.asarray(position, dtype=float)
     builder = DiagramBuilder()
-    plant, controller, allocator = add_control_loop(builder, scenario, reference_position=p,
-                                                    schedule=schedule)
+    plant, controller, allocator = add_control_loop(builder, dataclasses.replace(
+        resolve(scenario, design_controller(scenario) if schedule is None else schedule),
+        reference_position=p, hold=p))
     for name, value in (("desired_position", p), ("desired_velocity", np.zeros(3)),
                         ("desired_acceleration", np.zeros(3))):
         source = builder.AddSystem(ConstantVectorSource(value))
@@ -561,7 +564,6 @@ def model_error_corners(spread=None) -> np.ndarray:
     draws in the order of `monte_carlo.COLUMNS`: the end-effector's mass, the ropes' EA and the
     reels' inertia each at 1 ± its spread (8), times the CG offset at +spread or −spread on
     every axis (2): 16 rows, without encoder noise (the linear loop has none)."""
-    from c4drake.studies.monte_carlo import ModelErrorSpread
 
     spread = spread or ModelErrorSpread()
     spread.validate()
@@ -578,7 +580,6 @@ def model_error_corners(spread=None) -> np.ndarray:
 def _certify_drawn(scenario: Scenario, position, schedule=None) -> dict:
     """`certify_point` of a drawn plant (runs in a worker); {"saturated": True,
     "no_equilibrium": True} where its regulating loop has no equilibrium near the point."""
-    from c4drake.studies.linearization import NoEquilibrium
 
     try:
         return certify_point(scenario, position, schedule)
@@ -596,7 +597,6 @@ def certify_model_error(certification: Certification, count=5, spread=None, exec
     and the LQR's loops are linearised at the drawn loop's own equilibrium, which may not
     exist: then `no_equilibrium`; a case that raises otherwise: `failed_point`). Returns
     [(point index, corner index, `certify_point` result)], the corners."""
-    from c4drake.studies.monte_carlo import perturbed
 
     chosen = least_stable(certification, count)
     corners = model_error_corners(spread)

@@ -27,7 +27,7 @@ from c4drake.errors import InputError
 from c4drake.io import atomic_path, csv_text
 from c4drake.run.results import ramp_in_time
 from c4drake.scenario import Scenario
-from c4drake.simulation import simulate
+from c4drake.run.simulation import simulate
 from c4drake.studies.executors import Failed, default_executor, failure_counts, recorded
 from c4drake.validation import finite_number
 
