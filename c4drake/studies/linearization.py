@@ -1,23 +1,7 @@
-"""Linearisation of the closed loop at workspace points (the gain sweeps over them are
-`c4drake.studies.gain_sweep`).
-
-The regulating loop holds the end-effector at a fixed desired position p_d (q_d = p_d,
-q̇_d = q̈_d = 0 in eq. 24): computed torque → tension allocation → plant, built by
-`c4drake.build.add_control_loop` exactly as the simulated diagram. Its linearisation is
-Drake's: `Linearize` on AutoDiffXd through every system (the allocator's QP differentiated on its
-active set, `TensionAllocator.differentiable_tensions`).
-
-Continuous control: `Linearize` of the whole diagram. Sampled control (period Δt > 0):
-Drake cannot linearise a diagram with continuous and discrete state, so the discrete map is
-assembled from Drake linearisations of the pieces at the same equilibrium — the plant
-(Φ, Γ) = `DiscreteTimeApproximation` (zero-order hold) of its `Linearize`, and the
-controller + allocator, a static map u = u* + K δx_ee sampled at t_k and held:
-x_{k+1} = (Φ + Γ_u K C_ee) x_k + Γ_w W_k, the external wrench W held over each period too.
-
-With the rigid exact model the loop is the designed one (eq. 25–27), poles −ζω_n ± ω_n√(ζ²−1)
-on every axis; elastic cables, sampling and model error (`scenario.plant.model`,
-`controller.period`, `controller.model`) are what move them.
-"""
+"""Linearisation of the closed loop at workspace points: poles, margins, the LQR comparison and the
+disturbance response (the gain sweeps over them are `c4drake.studies.gain_sweep`). The regulating
+loop, its equilibrium and how the sampled loop is assembled from Drake's linearisations of its
+pieces are `c4drake.design.linearization`, which controller design shares."""
 
 from __future__ import annotations
 
