@@ -279,6 +279,8 @@ def test_sweep_is_identical_on_a_process_pool_and_on_dask():
 
 SWEEP_451 = """
 import numpy as np
+from c4drake.studies import executors, gain_sweep as gs, linearization as an
+from c4drake.scenario import load_scenario
 executors.TASKS_PER_WORKER = 100
 s = load_scenario({path!r})
 positions = gs.workspace_grid((0.0, 0.0, 3.0), 15.0, num_radii=4, num_angles=150)

@@ -934,7 +934,7 @@ def _check_sagging_allocator():
 
 def _check_quadprog():
     pytest.importorskip("quadprog")
-    from c4drake.bench import QuadprogAllocation
+    from c4drake.bench.peers import QuadprogAllocation
 
     for p in POSES8[[6, 12, 18]]:
         J = G8.jacobian(p, np.eye(3))
@@ -1043,7 +1043,7 @@ CHECKS = {
     "c4drake.studies.workspace.height_limit": _check_height_limit,
     "c4drake.studies.workspace.pulley_height_range": _check_pulley_height_range,
     "c4drake.studies.workspace.uniform_null_vector_study": _check_uniform_null_vector_study,
-    "c4drake.model.tensions.min_uniform_null_vector": _check_min_uniform_null_vector,
+    "c4drake.model.tensions.paper.min_uniform_null_vector": _check_min_uniform_null_vector,
     "c4drake.studies.cable_loss.single_cable_loss": _check_single_cable_loss,
     "c4drake.printing.time_scaling.travel_bounds": lambda: _check_travel("travel_bounds"),
     "c4drake.printing.time_scaling.TravelBoundsLP": lambda: _check_travel("TravelBoundsLP"),
@@ -1053,7 +1053,6 @@ CHECKS = {
     "c4drake.studies.sensing.sagging_lengths": lambda: _check_sagging_solver("sagging_lengths"),
     "c4drake.studies.sag.compare_at": lambda: _check_sagging_solver("compare_at"),
     "c4drake.control.cascade.sagging_setpoints": lambda: _check_sagging_solver("sagging_setpoints"),
-    "c4drake.build.set_sagging_rest_state": _check_set_sagging_rest_state,
     "c4drake.build.closed_loop.set_sagging_rest_state": _check_set_sagging_rest_state,
     "c4drake.studies.sag.sag_height_limit": _check_sag_height_limit,
     "c4drake.studies.sag.position_errors": _check_position_errors,
@@ -1069,20 +1068,20 @@ CHECKS = {
     "c4drake.paper.statics_report.compare_methods": _check_compare_methods,
     "c4drake.paper.claims.circle_scenario": _check_circle_scenario,
     "c4drake.systems.sagging_allocator.SaggingAllocator": _check_sagging_allocator,
-    "c4drake.bench.QuadprogAllocation": _check_quadprog,
+    "c4drake.bench.peers.QuadprogAllocation": _check_quadprog,
     "c4drake.model.allocation.WrenchScaling": _check_wrench_scaling,
     "c4drake.model.robots.make_robot": _check_make_robot,
     "c4drake.run.results.log_events": _check_log_events,
 }
-CHECKS.update({f"c4drake.model.tensions.{cls.__name__}": (lambda cls=cls: _check_tension_method(cls))
+CHECKS.update({f"{cls.__module__}.{cls.__name__}": (lambda cls=cls: _check_tension_method(cls))
                for cls in [method_class(name) for name in METHODS]})
 
 #: What takes t_min or t_max and is not a function of them: why it has no check here.
 NOT_CHECKED = {
     "c4drake.model.feasibility.check_tension_limits": "the checker (test_wrong_length_limits_...)",
-    "c4drake.model.tensions.check_bounds": "the checker the others call",
-    "c4drake.model.tensions.TensionMethod": "the base class; every registered method is checked",
-    "c4drake.model.tensions.limits_text": "writes limits into a message",
+    "c4drake.model.tensions.base.check_bounds": "the checker the others call",
+    "c4drake.model.tensions.base.TensionMethod": "the base class; every registered method is checked",
+    "c4drake.model.tensions.base.limits_text": "writes limits into a message",
     "c4drake.plots.workspace.plot_margin_panels": "writes limits into a figure's title",
     "c4drake.scenario.schema.AllocatorConfig": "the scenario's fields, checked by its bounds() "
                                         "(test_bad_per_cable_limits_are_one_line)",
@@ -1093,7 +1092,7 @@ NOT_CHECKED = {
     "c4drake.paper.statics_report.CircleStudy": "a record of path_study's answer",
     "c4drake.paper.statics_report.HeightStudy": "a record of height_study's answer",
     "c4drake.paper.statics_report.MethodComparison": "a record of compare_methods' answer",
-    "c4drake.bench.allocation_sets": "W1's data sets: its t_max is not used",
+    "c4drake.bench.workloads.allocation_sets": "W1's data sets: its t_max is not used",
 }
 
 
