@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from c4drake import bench
-from c4drake.bench import peers, workloads
+from c4drake.bench import peers, speed, workloads
 from c4drake.commands import bench as command
 from c4drake.errors import InputError
 from c4drake.model.tensions import TensionQP
@@ -217,8 +217,8 @@ def test_the_scenarios_are_package_data_equal_to_diagrams():
 
     root = Path(__file__).resolve().parent.parent
     files = sorted(p.name for p in bench.SCENARIOS.iterdir())
-    used = sorted(set(re.findall(r'"(\w+\.(?:yaml|gcode))"',
-                                 Path(workloads.__file__).read_text())))
+    used = sorted(set(re.findall(r'"(\w+\.(?:yaml|gcode))"', Path(workloads.__file__).read_text()
+                                 + Path(speed.__file__).read_text())))
     assert set(used) <= set(files)
     assert all((bench.SCENARIOS / n).read_bytes() == (root / "diagrams" / n).read_bytes()
                for n in files)

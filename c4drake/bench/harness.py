@@ -23,7 +23,7 @@ from c4drake.io import write_text
 SCENARIOS = Path(__file__).resolve().parent / "scenarios"
 
 
-WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9")
+WORKLOADS = ("W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9", "W10", "W11")
 
 
 _SEED = 20260808

@@ -36,6 +36,7 @@ import numpy as np
 from c4drake.bench.harness import (SCENARIOS, WORKLOADS, Row, Target, Workload, _as_dict, _CpuClock,
                                    _have, _measure, _missing, _pool_ceiling, _reset_peak_memory,
                                    _row, _SEED, machine_info, peak_memory_mb)
+from c4drake.bench.speed import w10_kernels, w11_jobs
 from c4drake.bench.peers import (QuadprogAllocation, _highs_margin, _irvine_residual,
                                  _osqp_built_once, _program_per_call, _scipy_forward_kinematics,
                                  _scipy_lap)
@@ -756,7 +757,7 @@ def w9_print(quick=False) -> Workload:
 
 FUNCTIONS = {"W1": w1_allocation, "W2": w2_simulation, "W3": w3_linearisation,
              "W4": w4_workspace, "W5": w5_memory, "W6": w6_tension_methods, "W7": w7_sag,
-             "W8": w8_forward_kinematics, "W9": w9_print}
+             "W8": w8_forward_kinematics, "W9": w9_print, "W10": w10_kernels, "W11": w11_jobs}
 
 
 def run(quick=False, workloads=WORKLOADS, progress=None) -> dict:
