@@ -25,14 +25,17 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from c4drake.errors import InputError
+from c4drake.model import catenary_kernels as kernels
+from c4drake.model.jit import ENABLED as JIT
 from c4drake.validation import positive_number
 
 _EZ = np.array([0.0, 0.0, 1.0])
 #: Newton converges when both span residuals are below this fraction of the cable's length.
-RELATIVE_TOLERANCE = 1e-13
-MAX_ITERATIONS = 100
+RELATIVE_TOLERANCE = kernels.RELATIVE_TOLERANCE
+MAX_ITERATIONS = kernels.MAX_ITERATIONS
 #: The horizontal span below which a chord counts as vertical (fraction of the chord).
-VERTICAL_CHORD = 1e-9
+VERTICAL_CHORD = kernels.VERTICAL_CHORD
+_NO_GUESS = np.empty((0, 0))
 
 
 class CatenaryError(RuntimeError):
@@ -219,6 +222,7 @@ class CatenarySolution:
         self.horizontal_tension, self.vertical_force = H, V
         self._l = l
         self._jacobian = jacobian
+        self._rows = None
         d = end - start
         self._e_h = np.zeros_like(d)
         self._e_h[:, :2] = d[:, :2] / l[:, None]
@@ -230,6 +234,42 @@ class CatenarySolution:
         self.tension_at_start = np.hypot(H, V)
         self.tension_at_end = np.hypot(H, self._VB)
 
+    @classmethod
+    def _from_kernel(cls, start, end, unstretched_length, weight_per_length, compliance, rows,
+                     vectors):
+        """The solution held in a kernel's rows (NUM_ROWS, m) and vectors (3, m, 3)
+        (`catenary_kernels`), without copies."""
+        self = cls.__new__(cls)
+        self.start, self.end, self.unstretched_length = start, end, unstretched_length
+        self.weight_per_length, self.compliance = weight_per_length, compliance
+        self._rows = rows
+        self._jacobian = None
+        self._l = rows[kernels.ROW_L]
+        self.horizontal_tension = rows[kernels.ROW_H]
+        self.vertical_force = rows[kernels.ROW_V]
+        self.tension_at_start = rows[kernels.ROW_TA]
+        self.tension_at_end = rows[kernels.ROW_TB]
+        self._VB = rows[kernels.ROW_VB]
+        self._e_h = vectors[0]
+        self.force_on_start = vectors[1]
+        self.force_on_end = vectors[2]
+        return self
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The solution as a kernel's rows (NUM_ROWS, m) (`catenary_kernels`), e.g. to
+        warm-start a kernel; built from the arrays for a solution of the numpy path."""
+        if self._rows is None:
+            rows = np.zeros((kernels.NUM_ROWS, self._l.size))
+            rows[kernels.ROW_L] = self._l
+            rows[kernels.ROW_HEIGHT] = self.end[:, 2] - self.start[:, 2]
+            rows[kernels.ROW_H] = self.horizontal_tension
+            rows[kernels.ROW_V] = self.vertical_force
+            rows[kernels.ROW_L0] = self.unstretched_length
+            rows[kernels.ROW_JAC:kernels.ROW_JAC + 6] = self.span_jacobian
+            self._rows = rows
+        return self._rows
+
     @property
     def guess(self) -> np.ndarray:
         """(H, V) per cable, to warm-start the next `solve` (`guess=`)."""
@@ -238,6 +278,8 @@ class CatenarySolution:
     @property
     def span_jacobian(self):
         """∂(l, h)/∂(H, V, L0) at the solution, (l_H, l_V, l_L, h_H, h_V, h_L)."""
+        if self._jacobian is None and self._rows is not None:
+            self._jacobian = tuple(self._rows[kernels.ROW_JAC:kernels.ROW_JAC + 6])
         if self._jacobian is None:
             self._jacobian = spans(self.horizontal_tension, self.vertical_force,
                                    self.unstretched_length, self.weight_per_length,
@@ -411,7 +453,11 @@ class ElasticCatenary:
         (its pulley) with unstretched length L0 (m,). `guess`: a previous solution (its
         derivatives predict the new one) or its `guess` (H, V).
         AutoDiffXd inputs give AutoDiffXd forces and tensions (by the implicit-function theorem on
-        Irvine's equations)."""
+        Irvine's equations). Float inputs take the compiled kernel (`catenary_kernels`)."""
+        if JIT:
+            solution = self._solve_compiled(start, end, unstretched_length, guess)
+            if solution is not None:
+                return solution
         p, q, L0 = self._inputs(start, end, unstretched_length)
         w, c = self.weight_per_length, self.compliance
         d = q - p
@@ -445,6 +491,40 @@ class ElasticCatenary:
             H, V = initial_guess(l, h, L0, w, c)
         H, V, jac = _newton(l, h, L0, w, c, H, V)
         return self._solution(start, end, unstretched_length, p, q, L0, l, H, V, jac)
+
+    def _solve_compiled(self, start, end, lengths, guess):
+        """`solve` by `catenary_kernels.solve_into` for float inputs; None for AutoDiffXd inputs
+        and for inputs the numpy path rejects (it raises the error)."""
+        if (type(start) is np.ndarray and type(end) is np.ndarray and type(lengths) is np.ndarray
+                and start.dtype == float and end.dtype == float and lengths.dtype == float
+                and start.ndim == 2 and start.shape == end.shape and start.shape[1] == 3
+                and lengths.shape == start.shape[:1] and start.flags.c_contiguous
+                and end.flags.c_contiguous and lengths.flags.c_contiguous):
+            p, q, L0 = start, end, lengths
+        else:
+            if any(np.asarray(x).dtype == object for x in (start, end, lengths)):
+                return None
+            p, q, L0 = self._inputs(start, end, lengths)
+        m = L0.shape[0]
+        if isinstance(guess, CatenarySolution) and guess.start.shape == p.shape:
+            previous = guess.rows
+        elif guess is not None and np.shape(guess) == (2, m):
+            previous = np.ascontiguousarray(guess, dtype=float)
+        else:
+            previous = _NO_GUESS
+        rows = np.empty((kernels.NUM_ROWS, m))
+        vectors = np.empty((3, m, 3))
+        status = kernels.solve_into(p, q, L0, self.weight_per_length, self.compliance, previous,
+                                    rows, vectors)
+        if status == kernels.OK:
+            return CatenarySolution._from_kernel(p, q, L0, self.weight_per_length,
+                                                 self.compliance, rows, vectors)
+        if status == kernels.NOT_CONVERGED:
+            norm = rows[kernels.ROW_NORM]
+            bad = np.flatnonzero(norm > rows[kernels.ROW_TOL])
+            raise CatenaryError(f"the catenary of cables {bad.tolist()} did not converge "
+                                f"(span residual {norm[bad].max():.3g} m)")
+        return None
 
     def _solution(self, start, end, lengths, p, q, L0, l, H, V, jac=None):
         solution = CatenarySolution(p, q, L0, self.weight_per_length, self.compliance, l, H, V,
@@ -515,7 +595,12 @@ class ElasticCatenary:
         """The catenary between `start` and `end` (float (m, 3)) whose horizontal tension is H
         (m,): Irvine's two equations solved for (V, L0) instead of (H, V). One cable between two
         points has exactly one catenary for each H > 0 (the family from hanging, H → 0, to
-        stretched straight, H → ∞). `guess`: (V, L0) of a previous call, (2, m)."""
+        stretched straight, H → ∞). `guess`: (V, L0) of a previous call, (2, m). Float arrays
+        take the compiled kernel (`catenary_kernels`)."""
+        if JIT:
+            solution = self._horizontal_compiled(start, end, horizontal_tension, guess)
+            if solution is not None:
+                return solution
         p, q, _ = self._inputs(start, end, 1.0)
         H = np.broadcast_to(np.asarray(horizontal_tension, dtype=float), p.shape[:1]).copy()
         if not (np.all(np.isfinite(H)) and np.all(H > 0.0)):
@@ -552,6 +637,32 @@ class ElasticCatenary:
         bad = np.flatnonzero(norm > tol)
         raise CatenaryError(f"the catenary of cables {bad.tolist()} for horizontal tension "
                             f"{H[bad].tolist()} N did not converge")
+
+    def _horizontal_compiled(self, start, end, H, guess):
+        """`solve_for_horizontal_tension` by `catenary_kernels.solve_horizontal_into` for float
+        (m, 3), (m, 3), (m,) arrays; None otherwise and for inputs the numpy path rejects."""
+        if not (type(start) is np.ndarray and type(end) is np.ndarray and type(H) is np.ndarray
+                and start.dtype == float and end.dtype == float and H.dtype == float
+                and start.ndim == 2 and start.shape == end.shape and start.shape[1] == 3
+                and H.shape == start.shape[:1] and start.flags.c_contiguous
+                and end.flags.c_contiguous and H.flags.c_contiguous):
+            return None
+        m = H.shape[0]
+        previous = (np.ascontiguousarray(guess, dtype=float)
+                    if guess is not None and np.shape(guess) == (2, m) else _NO_GUESS)
+        rows = np.empty((kernels.NUM_ROWS, m))
+        vectors = np.empty((3, m, 3))
+        status = kernels.solve_horizontal_into(start, end, H, self.weight_per_length,
+                                               self.compliance, previous, rows, vectors)
+        if status == kernels.OK:
+            return CatenarySolution._from_kernel(start, end, rows[kernels.ROW_L0],
+                                                 self.weight_per_length, self.compliance, rows,
+                                                 vectors)
+        if status == kernels.NOT_CONVERGED:
+            bad = np.flatnonzero(rows[kernels.ROW_NORM] > rows[kernels.ROW_TOL])
+            raise CatenaryError(f"the catenary of cables {bad.tolist()} for horizontal tension "
+                                f"{H[bad].tolist()} N did not converge")
+        return None
 
 
 def family_derivatives(solution: CatenarySolution):
