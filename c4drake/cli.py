@@ -35,7 +35,8 @@ def _verbatim_description(text: str) -> str:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="c4drake", description="The C4 cable robot on Drake: statics, simulation, analysis.")
+        prog="c4drake", description="The C4 cable robot on Drake: statics, simulation, analysis. "
+        "Every command: c4drake COMMAND [INPUT …] [options], the scenario its first input.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         module = importlib.import_module(f"c4drake.commands.{name}")
@@ -46,8 +47,23 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def sub_parsers(parser: argparse.ArgumentParser) -> dict:
+    """The commands' parsers: name → parser."""
+    return next(a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+
+
+def parse(argv=None) -> argparse.Namespace:
+    """The arguments; an unknown flag is refused by its command's parser, with that command's
+    usage (argparse's default names the top-level usage only)."""
+    parser = _parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        sub_parsers(parser)[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+    return args
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    args = parse(argv)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, raise_interrupted) if main_thread else None
     try:

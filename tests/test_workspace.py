@@ -288,7 +288,7 @@ def test_write_report_and_command(tmp_path, geometry, paper_wrench, capsys):
                                    z_slices=[5.0], azimuths=[0.0], pulley_heights=[3.0, 40.0],
                                    xy_points=[(0.0, 0.0)])
     for name in summary["files"]:
-        head = open(name, "rb").read(8)
+        head = open(tmp_path / name, "rb").read(8)
         assert head == b"\x89PNG\r\n\x1a\n" or name.endswith(".json")
     saved = json.loads((tmp_path / "workspace.json").read_text())
     # Against an independent LP (scipy's HiGHS): is there 0 ≤ T ≤ 10 kN with J T = w?

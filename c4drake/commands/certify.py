@@ -3,14 +3,16 @@ workspace (`c4drake.studies.certify`): spectral radius, gain and delay margins, 
 
 from __future__ import annotations
 
-import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
-                                      count_progress, in_output_folder, out_path)
+from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
+                                      add_out, add_scenario, add_set, at_least, counts_text, csv_columns,
+                                      frame_statement, in_output_folder, out_path,
+                                      write_summary)
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, csv_text
 from c4drake.plots.certify import plot_certification_maps
@@ -33,7 +35,7 @@ SHOWN_FAILURES = 5
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    add_scenario(parser)
     add_out(parser, "output folder (default: results/certify_<scenario name>)")
     add_set(parser, "YAML overrides, e.g. '{controller: {kind: lqr_scheduled}}'")
     parser.add_argument("--layers", nargs="+", default=None, metavar="H,Z",
@@ -46,7 +48,8 @@ def add_arguments(parser):
                         help="only points with at least this tension margin s*, N: the "
                              "wrench-feasible set less a reserve (default: %(default)s)")
     parser.add_argument("--extent", type=float, default=None,
-                        help="half-side of the square grid, m (default: a/2 − s, the frame)")
+                        help="half-side of the square grid, m (default: a/2 − s, 24 m on the C4, "
+                             "so that every point lies inside the frame, |x|, |y| < a/2 − s/2)")
     add_executor(parser)
     parser.add_argument("--nonlinear", type=int, default=0, metavar="N",
                         help="also simulate the nonlinear loop at the N least stable points "
@@ -56,6 +59,28 @@ def add_arguments(parser):
                              "model-error box: the plant's mass ±10 %%, EA ±20 %%, reel inertia "
                              "±20 %%, CG ±5 cm, the controller nominal (model_error.csv)")
     add_no_plots(parser, "skip the PNG maps")
+    add_no_progress(parser)
+
+
+#: Units of summary.json's keys (besides the shared ones).
+UNITS = {"min_tension_margin": "N", "gain_search_max": "", "layers": "", "overall": "",
+         "certified_points": "", "stable_points": "", "unstable_points": "",
+         "saturated_points": "", "all_stable": "", "worst_spectral_radius": "",
+         "worst_gain_margin": "", "worst_gain_margin_lower": "",
+         "worst_delay_margin_samples": "samples", "worst_delay_margin_s": "s",
+         "nonlinear": "", "all_agree": "", "verdicts": "", "model_error": "", "cases": "",
+         "certified": "", "no_equilibrium": "", "failed": "", "stable": "",
+         "worst_delay_margin": "s"}
+#: Units of the CSV files' columns.
+COLUMN_UNITS = {"h": "m", "z_layer": "m", "x": "m", "y": "m", "z": "m", "saturated": "",
+                "spectral_radius": "", "gain_margin": "", "gain_margin_lower": "",
+                "delay_margin_samples": "samples", "delay_margin_s": "s", "failure": "",
+                "linear": "", "nonlinear": "", "duration_s": "s", "initial_error_m": "m",
+                "final_peak_error_m": "m", "message": "", "tension_margin": "N",
+                "mass": "kg", "ea": "N", "reel_inertia": "kg m²", "cg_x": "m", "cg_y": "m",
+                "cg_z": "m", "stable": "", "delay_checked": ""}
+#: The keys whose dicts map names (a layer "h0_z3") to rows.
+NAMED = ("layers",)
 
 
 def parse_layers(values):
@@ -77,7 +102,13 @@ def parse_layers(values):
 
 
 
-_progress = count_progress("points")
+def counts(row) -> dict:
+    """One vocabulary for a set of points: `points` of which `stable_points`, `unstable_points`
+    (linearised), `saturated_points` (not linearised: no equilibrium within the tension
+    limits) and `failed_points` (the linearisation raised)."""
+    certified, stable = row["certified_points"], row.get("stable_points", 0)
+    return {**row, "stable_points": stable, "unstable_points": certified - stable,
+            "saturated_points": row["points"] - certified - row["failed_points"]}
 
 
 def run(args) -> int:
@@ -96,20 +127,33 @@ def _run(args, out, folder) -> int:
         raise InputError(f"--extent {args.extent!r}: must be a positive number (m)")
     layers = parse_layers(args.layers)
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
+    if not scenario.controller.period > 0.0:
+        raise InputError(f"{args.scenario}: controller.period = {scenario.controller.period:g} "
+                         "(continuous control): certification linearises the sampled loop; "
+                         "make it discrete with e.g. --set '{controller: {period: 0.001}}'")
+    geometry = scenario.geometry
+    if args.extent is not None and hasattr(geometry, "frame_side") and not (
+            args.extent < 0.5 * (geometry.frame_side - geometry.ee_side)):
+        raise InputError(f"--extent {args.extent:g}: {frame_statement(geometry)}")
+    points = Progress("points", not args.no_progress)
     with executors.chosen_executor(args.dask, args.workers) as executor:
         start = time.perf_counter()
-        result = cert.certify(scenario, layers, args.points, executor, _progress, args.extent,
+        result = cert.certify(scenario, layers, args.points, executor, points, args.extent,
                               args.min_margin)
         agreement = (cert.nonlinear_agreement(result, args.nonlinear, executor=executor)
                      if args.nonlinear else None)
-        robust = (cert.certify_model_error(result, args.model_error, executor=executor,
-                                           progress=_progress) if args.model_error else None)
+        robust = (cert.certify_model_error(
+            result, args.model_error, executor=executor,
+            progress=Progress("model-error cases", not args.no_progress))
+            if args.model_error else None)
     wall = time.perf_counter() - start
     files = [result.write_csv(folder.place(out / "certification.csv"))]
     if not args.no_plots:
 
         files += plot_certification_maps(result, folder.staging)
     summary = result.summary()
+    summary["layers"] = {name: counts(row) for name, row in summary["layers"].items()}
+    summary["overall"] = counts(summary["overall"])
     if agreement is not None:
         rows, agree = agreement
         files.append(_write_nonlinear(folder.place(out / "nonlinear.csv"), result, rows))
@@ -123,24 +167,22 @@ def _run(args, out, folder) -> int:
         summary["model_error"] = cert.model_error_summary(rows, result.period)
     summary.update(scenario=str(args.scenario), wall_time_s=round(wall, 1),
                    files=[Path(f).name for f in files] + ["summary.json"])
-    (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_summary(folder.staging / "summary.json", summary, UNITS,
+                  csv_columns(folder.staging, summary["files"], COLUMN_UNITS), NAMED)
     print(f"{args.scenario}: {result.controller} on the {result.plant} plant, sampled every "
           f"{result.period:g} s, {len(result.positions)} points in {len(result.layers)} "
           f"layers with tension margin ≥ {result.min_margin:g} N ({wall:.1f} s)")
     for name, row in list(summary["layers"].items()) + [("overall", summary["overall"])]:
-        saturated = row["points"] - row["certified_points"] - row["failed_points"]
-        left = (f", {saturated} saturated" if saturated else "") + (
-            f", {row['failed_points']} failed" if row["failed_points"] else "")
         if not row["certified_points"]:
-            print(f"  {name}: no point could be linearised ({row['points']} points{left})")
+            print(f"  {name}: {counts_text(row)}; no point could be linearised")
             continue
         gain, delay = row["worst_gain_margin"], row["worst_delay_margin_samples"]
-        print(f"  {name}: {row['stable_points']} of {row['certified_points']} stable, worst "
-              f"spectral radius {row['worst_spectral_radius']:.6g}, gain margin "
+        print(f"  {name}: {counts_text(row)}; over the linearised: worst spectral radius "
+              f"{row['worst_spectral_radius']:.6g}, gain margin "
               + (f"≥ {cert.GAIN_SEARCH_MAX:g}" if gain is None else f"{gain:.3g}")
               + ", delay margin "
               + ("unbounded" if delay is None else
-                 f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)") + left)
+                 f"{delay} samples ({row['worst_delay_margin_s']:.3g} s)"))
     _print_failures("point", [(result.positions[k], cause)
                               for k, cause in enumerate(result.failures) if cause])
     if agreement is not None:
@@ -169,6 +211,10 @@ def _run(args, out, folder) -> int:
             (result.positions[k], f"corner {j}: {r['failure']}") for k, j, r in rows
             if r.get("failure")])
     print(f"  wrote {out}/ ({', '.join(summary['files'])})")
+    if agreement is not None and not agreement[1]:
+        print("c4drake certify: the nonlinear runs disagree with the linear verdict "
+              "(nonlinear.csv); exit status 1", file=sys.stderr)
+        return 1
     return 0
 
 

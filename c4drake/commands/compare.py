@@ -3,13 +3,13 @@ paths, with the estimated state (`c4drake.studies.comparison`)."""
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
 
-from c4drake.commands.harness import (add_executor, add_no_plots, add_out, at_least, count_progress,
-                                      in_output_folder)
+from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
+                                      add_out, at_least, csv_columns, in_output_folder,
+                                      write_summary)
 from c4drake.errors import InputError
 from c4drake.plots.comparison import plot_comparison
 from c4drake.studies import executors
@@ -24,8 +24,9 @@ FILES = ("comparison.csv", "comparison.png")
 
 
 def add_arguments(parser):
-    parser.add_argument("paths", type=Path, nargs="*",
-                        help="scenario files (default: the shipped realistic_*.yaml)")
+    parser.add_argument("paths", type=Path, nargs="*", metavar="SCENARIO",
+                        help="scenario files, each the path of its cases (default: the shipped "
+                             "realistic_*.yaml); each case sets its own controller and plant")
     parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS),
                         help=f"of {list(CONTROLLERS)} (default: all)")
     parser.add_argument("--plants", nargs="+", default=list(PLANTS),
@@ -38,10 +39,15 @@ def add_arguments(parser):
     add_out(parser, "output folder (default: %(default)s)", default=Path("results") / "compare")
     add_executor(parser)
     add_no_plots(parser, "skip the figure")
+    add_no_progress(parser)
 
 
-
-_progress = count_progress("cases", every_twentieth=False)
+#: Units of summary.json's keys and comparison.csv's columns (besides the shared ones).
+UNITS = {"cases": "", "max_error_m": "m", "failed_cases": "", "rows": "", "path": "",
+         "status": "", "t_end": "s", "peak_error_tracking": "m", "rms_error_tracking": "m",
+         "peak_error": "m", "min_applied_tension": "N", "max_applied_tension": "N",
+         "peak_motor_torque": "N m", "peak_motor_power": "W", "peak_braking_power": "W",
+         "peak_total_power": "W"}
 
 
 def run(args) -> int:
@@ -55,7 +61,7 @@ def _run(args, folder) -> int:
     start = time.perf_counter()
     with executors.chosen_executor(args.dask, args.workers) as executor:
         study = compare(args.controllers, args.plants, args.paths or None, args.duration,
-                        args.max_error, executor, _progress)
+                        args.max_error, executor, Progress("cases", not args.no_progress))
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(args.out / "comparison.csv"))]
     if not args.no_plots:
@@ -68,13 +74,16 @@ def _run(args, folder) -> int:
                "rows": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                          for k, v in row.items()} for row in study.rows],
                "files": [Path(f).name for f in files] + ["summary.json"]}
-    (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_summary(folder.staging / "summary.json", summary, UNITS,
+                  csv_columns(folder.staging, summary["files"], {**UNITS, "controller": "",
+                                                                 "plant": ""}))
     for row in study.rows:
         e, whole = row["peak_error_tracking"], row["peak_error"]
-        figure = (f"peak {e * 1e3:.4g} mm after the ramp-in" if math.isfinite(e) else
-                  f"peak {whole * 1e3:.4g} mm over the run (it ends inside the ramp-in)"
+        figure = (f"peak_error_tracking {e:.4g} m (after the ramp-in)" if math.isfinite(e) else
+                  f"peak_error {whole:.4g} m (over the run; it ends inside the ramp-in)"
                   if row["status"] in ("ok", "slack") else
-                  f"peak {whole * 1e3:.4g} mm over the run" if math.isfinite(whole) else "")
+                  f"peak_error {whole:.4g} m (over the run, to t_end = {row['t_end']:.3g} s)"
+                  if math.isfinite(whole) else "")
         print(f"{row['controller']:>16} {row['plant']:>8} {row['path']:>26}: {row['status']:>8}"
               f"  {figure}" + (f"  {row['message']}" if row["status"] == "failed" else ""))
     failed = (f"; {summary['failed_cases']} failed ("

@@ -1,27 +1,34 @@
-"""`c4drake diagram SCENARIO.yaml -o FILE.svg`: render a scenario's Drake Diagram with Graphviz."""
+"""`c4drake diagram SCENARIO.yaml --out DIR`: render a scenario's Drake Diagram with Graphviz."""
 
+import argparse
 import shutil
 import subprocess
 from pathlib import Path
 
 from c4drake.build import build_closed_loop
-from c4drake.commands.harness import at_least
+from c4drake.commands.harness import (add_out, add_scenario, add_set, at_least, deprecated,
+                                      in_output_folder, out_path, write_summary)
 from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, output_lock
 from c4drake.scenario import load_scenario
 
 HELP = ("Render the closed-loop Diagram of a scenario (GetGraphvizString) to SVG, PNG or PDF "
-        "with Graphviz's dot, or write the .dot text itself.")
+        "with Graphviz's dot, or write the .dot text itself: diagram.<format> and summary.json "
+        "in --out.")
 
 FORMATS = ("svg", "png", "pdf", "dot", "gv")
+#: Units of summary.json's keys (besides the shared ones).
+UNITS = {"format": "", "max_depth": "", "file": ""}
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
-    parser.add_argument("-o", "--output", type=Path, default=None,
-                        help="output file; its suffix picks the format "
-                             f"({', '.join(FORMATS)}; default: the scenario's name with .svg)")
+    add_scenario(parser)
+    add_out(parser, "output folder (default: results/diagram_<scenario name>)")
+    add_set(parser)
+    parser.add_argument("--format", default="svg", choices=FORMATS,
+                        help="the picture's format (default: %(default)s)")
+    parser.add_argument("-o", "--output", type=Path, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--max-depth", type=int, default=1,
                         help="how many levels of nested diagrams to expand (default: "
                              "%(default)s)")
@@ -53,18 +60,47 @@ def render(dot_text: str, fmt: str) -> bytes:
     return process.stdout
 
 
+def _picture(args) -> bytes:
+    scenario = load_scenario(args.scenario, args.overrides)
+    loop = build_closed_loop(scenario, schedule=design_controller(scenario))
+    text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
+    return text.encode() if args.format in ("dot", "gv") else render(text, args.format)
+
+
 def run(args) -> int:
-    output = args.output if args.output is not None else args.scenario.with_suffix(".svg")
+    at_least(args.max_depth, "--max-depth", 0)
+    if args.output is not None:
+        return _run_output(args)
+    out = out_path(args, f"diagram_{args.scenario.stem}")
+    name = f"diagram.{args.format}"
+
+    def work(folder):
+        with atomic_path(folder.place(out / name)) as tmp:
+            tmp.write_bytes(_picture(args))
+        summary = {"scenario": str(args.scenario), "format": args.format,
+                   "max_depth": args.max_depth, "file": name, "files": [name, "summary.json"]}
+        write_summary(folder.staging / "summary.json", summary, UNITS)
+        return 0
+
+    code = in_output_folder(out, (name, "summary.json"), work)
+    print(f"wrote {out / name}")
+    print(f"wrote {out / 'summary.json'}")
+    return code
+
+
+def _run_output(args) -> int:
+    """The old form, `-o FILE` (its suffix the format): the file alone, as before."""
+    if args.out is not None:
+        raise InputError(f"-o {args.output}: give --out DIR or -o FILE, not both")
+    deprecated("diagram", "-o FILE", "--out DIR (and --format)")
+    output = args.output
     fmt = output.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise InputError(f"-o {str(output)!r}: the suffix must be one of "
                          f"{', '.join('.' + f for f in FORMATS)}")
-    at_least(args.max_depth, "--max-depth", 0)
+    args.format = fmt
     with output_lock(output, "-o", folder=False):
-        scenario = load_scenario(args.scenario)
-        loop = build_closed_loop(scenario, schedule=design_controller(scenario))
-        text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
-        data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
+        data = _picture(args)
         with atomic_path(output) as tmp:
             tmp.write_bytes(data)
     print(f"wrote {output}")

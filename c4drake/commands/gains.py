@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-import json
+import os
+
 from pathlib import Path
 
 import numpy as np
 
-from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
-                                      locked, out_path)
+from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
+                                      add_out, add_scenario, counts_text, add_set, at_least, counted,
+                                      csv_columns, flag_names, locked, out_path, relative_files,
+                                      typed, write_summary)
 from c4drake.errors import InputError
-from c4drake.io import write_text
 from c4drake.plots import analysis as plots
 from c4drake.scenario import load_scenario
 from c4drake.studies import executors, gain_sweep as gs, linearization as an
@@ -27,7 +29,7 @@ HELP = ("Sweep ω_n and ζ over a grid of workspace points: closed-loop poles, d
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    add_scenario(parser)
     add_out(parser, "output folder (default: results/gains_<scenario name>)")
     add_set(parser, "YAML overrides, e.g. '{plant: {model: elastic}}'")
     parser.add_argument("--grid", nargs=2, type=int, default=[3, 4],
@@ -46,6 +48,17 @@ def add_arguments(parser):
                         help="sample period, s (default: the scenario's controller.period)")
     add_executor(parser)
     add_no_plots(parser, "skip the PNG plots")
+    add_no_progress(parser)
+
+
+#: Units of summary.json's keys and sweep.csv's columns (besides the shared ones).
+UNITS = {"omega_n": "rad/s", "zeta": "", "positions": "m", "stable_fraction": "",
+         "largest_stable_omega_n": "rad/s", "omega_n_search_max": "rad/s",
+         "stable_up_to_search_limit": "", "failures": "", "position": "m", "cause": "",
+         "point_counts": "", "stable_points": "", "unstable_points": "",
+         "saturated_points": "", "x": "m", "y": "m", "z": "m", "stable": "", "margin": "",
+         "spectral_radius": "", "max_real_part": "1/s", "min_damping": "",
+         "min_damping_ratio": "", "saturated": ""}
 
 
 def _layer(scenario):
@@ -63,6 +76,17 @@ def _layer(scenario):
     return np.asarray(centre, dtype=float), float(getattr(trajectory, "radius", default))
 
 
+def point_counts(sweep, held, i, j) -> dict:
+    """The points of ω_n number `i`, ζ number `j` in certify's vocabulary: `points`,
+    `stable_points`, `unstable_points` (linearised), `saturated_points` (not linearised: no
+    equilibrium within the tension limits), `failed_points` (the linearisation raised)."""
+    stable = int(sweep.stable[held, i, j].sum())
+    saturated = sum(1 for cause in sweep.failures if cause.startswith("SaturatedPoint"))
+    return {"points": len(held), "stable_points": stable,
+            "unstable_points": int(held.sum()) - stable, "saturated_points": saturated,
+            "failed_points": int(sweep.failed.sum()) - saturated}
+
+
 def run(args) -> int:
     out = out_path(args, f"gains_{args.scenario.stem}")
     return locked(out, lambda: _run(args, out))  # checked and locked before any work
@@ -74,8 +98,15 @@ def _run(args, out) -> int:
     at_least(args.workers, "--workers")
     scenario = load_scenario(args.scenario, args.overrides)
     centre, radius = _layer(scenario)
-    positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
-    with executors.chosen_executor(args.dask, args.workers) as executor:
+    with flag_names({"z": typed("--z", args.z or [])}):
+        positions = gs.workspace_grid(centre, radius, args.grid[0], args.grid[1], args.z)
+    names = {"omega_n_values": typed("--omega-n", args.omega_n),
+             "zeta_values": typed("--zeta", args.zeta), "period": typed("--period", args.period),
+             "positions": typed("--z", args.z or [])}
+    with executors.chosen_executor(args.dask, args.workers) as chosen, \
+            counted(chosen, Progress("points", not args.no_progress),
+                    args.workers or min(len(positions), os.cpu_count() or 1)) as executor, \
+            flag_names(names):
         sweep = gs.gain_sweep(scenario, positions, args.omega_n, args.zeta, executor,
                               period=args.period, omega_max=LIMIT_SEARCH_MAX)
     held = ~sweep.failed
@@ -90,6 +121,12 @@ def _run(args, out) -> int:
                "stable_fraction": sweep.stable[held].mean(axis=0).tolist(),
                "largest_stable_omega_n": [[float(v) if np.isfinite(v) else None for v in row]
                                           for row in sweep.largest_stable_omega_n],
+               "omega_n_search_max": LIMIT_SEARCH_MAX,
+               "stable_up_to_search_limit": [[bool(held[k] and np.isinf(v)) for v in row]
+                                             for k, row in
+                                             enumerate(sweep.largest_stable_omega_n)],
+               "point_counts": [[point_counts(sweep, held, i, j) for j in
+                                 range(len(sweep.zeta))] for i in range(len(sweep.omega_n))],
                "failed_points": int(sweep.failed.sum()),
                "failure_causes": sweep.failure_counts(),
                "failures": [{"position": p.tolist(), "cause": cause}
@@ -114,7 +151,9 @@ def _run(args, out) -> int:
             responses[f"ω_n = {value:g}"] = an.frequency_response(system, omega)
         files.append(plots.plot_frequency_response(omega, responses,
                                                    out / "disturbance_response.png"))
-    files.append(write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n"))
+    summary["files"] = relative_files(files, out) + ["summary.json"]
+    files.append(write_summary(out / "summary.json", summary, UNITS,
+                               csv_columns(out, ["sweep.csv"], UNITS)))
     sampling = f"Δt = {sweep.period:g} s" if sweep.discrete else "continuous control"
     failed = summary["failed_points"]
     print(f"{args.scenario}: {scenario.plant.model} plant, {sampling}, "
@@ -131,9 +170,9 @@ def _run(args, out) -> int:
              else "worst largest real part max Re s (stable < 0)")
     for j, zeta in enumerate(sweep.zeta):
         for i, omega in enumerate(sweep.omega_n):
-            print(f"  ζ = {zeta:g}, ω_n = {omega:g} rad/s: stable at "
-                  f"{int(sweep.stable[:, i, j].sum())} of {int(held.sum())} points, "
-                  f"{worst} {sweep.margin[held, i, j].max():.4g}")
+            print(f"  ζ = {zeta:g}, ω_n = {omega:g} rad/s: "
+                  f"{counts_text(summary['point_counts'][i][j])}; {worst} "
+                  f"{sweep.margin[held, i, j].max():.4g}")
         largest = sweep.largest_stable_omega_n[held, j]
         if np.all(np.isinf(largest)):
             print(f"  ζ = {zeta:g}: stable up to the search limit ω_n = {LIMIT_SEARCH_MAX:g} "

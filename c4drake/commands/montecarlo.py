@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
-from c4drake.commands.harness import (add_executor, add_no_plots, add_out, add_set, at_least,
-                                      count_progress, in_output_folder, out_path)
+from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
+                                      add_out, add_scenario, add_set, at_least, csv_columns,
+                                      in_output_folder, out_path, write_summary)
 from c4drake.errors import InputError
 from c4drake.plots.monte_carlo import plot_peak_error_histogram
 from c4drake.scenario import load_scenario
@@ -26,9 +26,9 @@ SHOWN_FAILURES = 5
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    add_scenario(parser)
     add_out(parser, "output folder (default: results/montecarlo_<scenario name>)")
-    add_set(parser, "YAML overrides of the scenario")
+    add_set(parser)
     parser.add_argument("--duration", type=float, default=None,
                         help="each run's duration, s (default: the scenario's)")
     parser.add_argument("--runs", type=int, default=200, help="runs (default: %(default)s)")
@@ -37,10 +37,15 @@ def add_arguments(parser):
                         help="encoder length noise, m (default: %(default)s)")
     add_executor(parser)
     add_no_plots(parser, "skip the histogram")
+    add_no_progress(parser)
 
 
-
-_progress = count_progress("runs")
+#: Units of summary.json's keys and runs.csv's columns (besides the shared ones).
+UNITS = {"runs": "", "seed": "", "failed_runs": "", "peak_error_tracking": "m", "p50": "m",
+         "p90": "m", "p95": "m", "p99": "m", "max": "m", "max_tension": "N",
+         "min_tension": "N", "duration_s": "s", "run": "", "mass_factor": "",
+         "axial_stiffness_factor": "", "reel_inertia_factor": "", "cg_x": "m", "cg_y": "m",
+         "cg_z": "m", "encoder_noise": "m", "peak_error": "m"}
 
 
 def run(args) -> int:
@@ -64,7 +69,7 @@ def _run(args, out, folder) -> int:
     with executors.chosen_executor(args.dask, args.workers) as executor:
         study = monte_carlo(scenario, args.runs, args.seed,
                             ModelErrorSpread(encoder_noise=args.encoder_noise), executor,
-                            _progress)
+                            Progress("runs", not args.no_progress))
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(out / "runs.csv"))]
     if not args.no_plots:
@@ -74,7 +79,8 @@ def _run(args, out, folder) -> int:
     summary.update(scenario=str(args.scenario), duration_s=scenario.simulation_duration(),
                    wall_time_s=round(wall, 1),
                    files=[Path(f).name for f in files] + ["summary.json"])
-    (folder.staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_summary(folder.staging / "summary.json", summary, UNITS,
+                  csv_columns(folder.staging, summary["files"], UNITS))
     e, failed = summary["peak_error_tracking"], summary["failed_runs"]
     ended = summary["runs"] - failed
     figures = (f"peak tracking error over the {ended} that ended: median {e['p50']:.3g} m, "

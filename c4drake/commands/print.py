@@ -1,11 +1,13 @@
-"""`c4drake print TOOLPATH.gcode --scenario SCENARIO.yaml --out DIR`: plan and simulate a print."""
+"""`c4drake print SCENARIO.yaml TOOLPATH.gcode --out DIR`: plan and simulate a print."""
 
+import argparse
 import dataclasses
 import json
 import sys
 from pathlib import Path
 
-from c4drake.commands.harness import add_no_progress, add_out, add_set
+from c4drake.commands.harness import (RESULT_UNITS, add_no_plots, add_no_progress, add_out,
+                                      add_set, deprecated, result_columns, summary_text)
 from c4drake.errors import InputError
 from c4drake.io import (OutputFolder, check_destination, held_interrupts, pending_interrupt,
                         write_text)
@@ -22,8 +24,25 @@ HELP = ("Print a G-code toolpath: plan the lower-pulley height of each layer (ev
         "nozzle's reaction and the hose's weight (the scenario's `printing` section), and write "
         "trajectory.csv, cable_lengths.csv, joint.gcode (12-axis joint space), the simulation's "
         "result files, report.json (per layer: pulley height, print time, clearance, peak "
-        "tensions, nozzle error) and last summary.json. A layer that cannot be printed "
-        "interference-free is reported in report.json, nothing is simulated, exit status 1.")
+        "tensions, nozzle error; printing and travel apart) and last summary.json (the report "
+        "with its units). It warns when E decreases on moves of printing length (absolute E: "
+        "retractions while moving). A layer that cannot be printed interference-free is "
+        "reported in report.json, nothing is simulated, exit status 1.")
+
+#: Units of report.json's and summary.json's keys (besides the shared ones).
+UNITS = {**RESULT_UNITS, "path_length": "m", "print_length": "m", "extrusion_length": "m",
+         "planned_extrusion": "m", "print_time": "s", "printing_time": "s", "travel_time": "s",
+         "constant_speed_travel_time": "s", "travel_speedup": "", "min_clearance": "m",
+         "simulated": "", "simulated_time": "s", "layers": "", "layer": "", "z": "m",
+         "pulley_height": "m", "start_time": "s", "clearance": "m", "clearance_cable": "",
+         "clearance_position": "m", "tension_margin": "N", "corner_deviation": "m",
+         "peak_nozzle_error": "m", "rms_nozzle_error": "m", "peak_tension": "N",
+         "min_tension": "N", "peak_tension_printing": "N", "peak_tension_travel": "N",
+         "warnings": "", "e_decreases_lines": ""}
+#: Units of trajectory.csv's and cable_lengths.csv's columns.
+COLUMNS = {"t": "s", "x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
+           "tip_x": "m", "tip_y": "m", "tip_z": "m", "E": "m", "E_rate": "m/s", "layer": "",
+           "gcode_line": "", "pulley_height": "m"}
 
 #: The files a print writes (summary.json last).
 FILES = ("trajectory.csv", "cable_lengths.csv", "joint.gcode", "result.npz", "result.csv",
@@ -32,11 +51,14 @@ FILES = ("trajectory.csv", "cable_lengths.csv", "joint.gcode", "result.npz", "re
 
 
 def add_arguments(parser):
-    parser.add_argument("toolpath", type=Path, help="G-code file, e.g. diagrams/house.gcode")
-    parser.add_argument("--scenario", type=Path, required=True,
+    parser.add_argument("scenario", type=Path, metavar="SCENARIO",
                         help="scenario YAML (robot, plant, controller, allocator, `printing`), "
                              "e.g. diagrams/house_print.yaml (rigid cables) or "
                              "diagrams/house_print_realistic.yaml (elastic cables, scheduled LQR)")
+    parser.add_argument("toolpath", type=Path, nargs="?", default=None, metavar="TOOLPATH",
+                        help="G-code file, e.g. diagrams/house.gcode")
+    parser.add_argument("--scenario", dest="scenario_option", type=Path, default=None,
+                        help=argparse.SUPPRESS)
     add_out(parser, "output folder (default: results/<toolpath name>)")
     add_set(parser, "YAML overrides merged into the scenario, e.g. '{printing: {travel_speed: "
                     "5.0}}'")
@@ -52,6 +74,7 @@ def add_arguments(parser):
                              "part growing as it is laid, the cables coloured by tension, their "
                              "shortest link to the part (the clearance), the lower pulleys "
                              "moving between layers")
+    add_no_plots(parser, "skip the PNG figures")
     add_no_progress(parser)
 
 
@@ -65,20 +88,47 @@ def _csv(header, table) -> str:
     return out.getvalue()
 
 
-def report(plan, toolpath, errors=None, result=None) -> dict:
-    """The report: per layer as planned (and simulated, with `errors`), with totals."""
-    import dataclasses
+def printing_time(plan, layer) -> float:
+    """The time a layer's segment spends on pieces that print (s); the rest is travel."""
+    pieces = plan.trajectory.pieces[layer.first_piece:layer.last_piece]
+    return float(sum(p.duration for p in pieces if p.prints))
 
+
+def tension_split(result, plan) -> list[dict]:
+    """Per layer: the peak commanded tension while printing and while travelling (N; None
+    where the simulation has no such sample)."""
+    import numpy as np
+
+    printing = plan.trajectory.printing(result.t)
+    rows = []
+    for layer in plan.layers:
+        inside = (result.t >= layer.start_time) & (
+            result.t <= layer.start_time + layer.print_time)
+        row = {}
+        for name, mask in (("peak_tension_printing", inside & printing),
+                           ("peak_tension_travel", inside & ~printing)):
+            row[name] = float(np.max(result.tensions[mask])) if mask.any() else None
+        rows.append(row)
+    return rows
+
+
+def report(plan, toolpath, errors=None, result=None) -> dict:
+    """The report: per layer as planned (and simulated, with `errors`), printing and travel
+    apart, with totals; the toolpath's warnings (`Toolpath.e_warning`)."""
     layers = []
+    split = tension_split(result, plan) if result is not None and len(result.t) else []
     for k, layer in enumerate(plan.layers):
         row = dataclasses.asdict(layer)
         for name in ("first_piece", "last_piece"):
             row.pop(name)
         row["layer"] = layer.layer + 1
+        row["printing_time"] = printing_time(plan, layer)
         row["travel_speedup"] = (layer.constant_speed_travel_time / layer.travel_time
                                  if layer.travel_time > 0 else None)
         if errors is not None and k < len(errors):
             row.update(errors[k])
+        if k < len(split):
+            row.update(split[k])
         layers.append(row)
     travel = sum(lp.travel_time for lp in plan.layers)
     constant = sum(lp.constant_speed_travel_time for lp in plan.layers)
@@ -86,10 +136,13 @@ def report(plan, toolpath, errors=None, result=None) -> dict:
            "path_length": toolpath.path_length(), "print_length": toolpath.print_length(),
            "extrusion_length": toolpath.extrusion_length(),
            "print_time": plan.trajectory.duration() if plan.trajectory else 0.0,
+           "printing_time": sum(row["printing_time"] for row in layers),
            "travel_time": travel, "constant_speed_travel_time": constant,
            "travel_speedup": constant / travel if travel > 0 else None,
            "min_clearance": min((lp.clearance for lp in plan.layers), default=None),
-           "simulated": result is not None, "layers": layers}
+           "simulated": result is not None, "layers": layers,
+           "warnings": [w for w in (toolpath.e_warning(),) if w],
+           "e_decreases_lines": [m.line for m in toolpath.e_decreases()]}
     if plan.trajectory is not None:
         out["planned_extrusion"] = float(plan.trajectory.extrusion(
             plan.trajectory.duration())[0])
@@ -98,6 +151,16 @@ def report(plan, toolpath, errors=None, result=None) -> dict:
         out["message"] = result.message
         out["simulated_time"] = float(result.t[-1]) if len(result.t) else 0.0
         out["event_counts"] = result.event_counts()
+    return out
+
+
+def _headers(folder) -> dict:
+    """The columns of the plan's CSV files in `folder`: file name → header."""
+    out = {}
+    for name in ("trajectory.csv", "cable_lengths.csv"):
+        if (folder / name).exists():
+            with open(folder / name) as f:
+                out[name] = f.readline().strip().split(",")
     return out
 
 
@@ -133,7 +196,26 @@ def _write_plan(plan, scenario, folder, rate, rope=None):
         f"{rate:g} samples/s; lower pulleys per layer in cable_lengths.csv"))
 
 
+def _inputs(args) -> None:
+    """The scenario and the toolpath from `print SCENARIO TOOLPATH` or the old form
+    `print TOOLPATH --scenario SCENARIO` (a one-line deprecation note)."""
+    if args.scenario_option is not None:
+        if args.toolpath is not None:
+            raise InputError(f"--scenario {args.scenario_option}: give the scenario once: "
+                             "c4drake print SCENARIO TOOLPATH")
+        deprecated("print", "TOOLPATH --scenario SCENARIO", "c4drake print SCENARIO TOOLPATH")
+        args.scenario, args.toolpath = args.scenario_option, args.scenario
+    elif args.toolpath is None:
+        raise InputError(f"{args.scenario}: needs the G-code file too: c4drake print SCENARIO "
+                         "TOOLPATH")
+    elif args.scenario.suffix.lower() not in (".yaml", ".yml") and \
+            args.toolpath.suffix.lower() in (".yaml", ".yml"):
+        raise InputError(f"{args.scenario} {args.toolpath}: the scenario comes first: "
+                         f"c4drake print {args.toolpath} {args.scenario}")
+
+
 def run(args) -> int:
+    _inputs(args)
     if not (args.rate > 0 and args.rate < 1e4):
         raise InputError(f"--rate = {args.rate!r}: must be a number in (0, 10000) samples/s")
     if args.layers is not None and args.layers < 1:
@@ -147,6 +229,9 @@ def run(args) -> int:
     scenario = dataclasses.replace(scenario, allocator=dataclasses.replace(
         scenario.allocator, t_min=limits[0], t_max=limits[1]))
     toolpath = read_gcode(args.toolpath)
+    warning = toolpath.e_warning()
+    if warning:
+        print(f"c4drake print: warning: {warning}", file=sys.stderr)
     out = args.out if args.out is not None else Path("results") / args.toolpath.stem
     if args.html is not None:
         check_destination(args.html, "--html", folder=False)
@@ -171,11 +256,14 @@ def run(args) -> int:
                                  scenario.printing.bead_width).write_html(
                                      folder.place(args.html))
         summary = report(plan, toolpath, errors, result)
-        write_text(folder.staging / "report.json", json.dumps(summary, indent=2) + "\n")
+        write_text(folder.staging / "report.json", summary_text(summary, UNITS))
         files = folder.written() + ["summary.json"]
-        write_text(folder.staging / "summary.json", json.dumps(
-            {"files": files, "failure": plan.failure,
-             "partial": bool(result is not None and result.partial)}, indent=2) + "\n")
+        columns = {**result_columns(folder.staging), **{
+            name: {c: COLUMNS.get(c, "m" if c.startswith("L_") else None) for c in header}
+            for name, header in _headers(folder.staging).items()}}
+        write_text(folder.staging / "summary.json", summary_text(
+            {**summary, "files": files,
+             "partial": bool(result is not None and result.partial)}, UNITS, columns))
         folder.commit()
         late = pending_interrupt()
     if plan.failure is not None:
@@ -186,15 +274,20 @@ def run(args) -> int:
     travel = (f"travel {summary['travel_time']:.1f} s, {speedup:.3g}× faster than the "
               "constant-speed plan" if speedup is not None else "no travel")
     print(f"{args.toolpath}: {len(plan.layers)} layers, print time {summary['print_time']:.1f} s"
-          f" ({travel}), smallest cable clearance {summary['min_clearance']:.3f} m")
+          f" (printing {summary['printing_time']:.1f} s, {travel}), smallest cable clearance "
+          f"{summary['min_clearance']:.3f} m")
     for row in summary["layers"]:
         line = (f"  layer {row['layer']}: Z = {row['z']:.3f} m, pulleys at "
-                f"{row['pulley_height']:.2f} m, {row['print_time']:.1f} s, clearance "
+                f"{row['pulley_height']:.2f} m, {row['print_time']:.1f} s (printing "
+                f"{row['printing_time']:.1f} s, travel {row['travel_time']:.1f} s), clearance "
                 f"{row['clearance']:.3f} m ({row['clearance_cable']})")
         if row.get("peak_nozzle_error") is not None:
-            line += (f", nozzle error peak {1e3 * row['peak_nozzle_error']:.2f} mm, RMS "
-                     f"{1e3 * row['rms_nozzle_error']:.2f} mm, peak tension "
-                     f"{row['peak_tension']:.0f} N")
+            line += (f", nozzle error peak {row['peak_nozzle_error']:.3g} m, RMS "
+                     f"{row['rms_nozzle_error']:.3g} m")
+        if "peak_tension_printing" in row:
+            line += ", peak tension printing " + ", travel ".join(
+                "none" if row[k] is None else f"{row[k]:.0f} N"
+                for k in ("peak_tension_printing", "peak_tension_travel"))
         print(line)
     if result is not None:
         print(f"  simulated {summary['simulated_time']:.1f} s in {result.wall_time:.1f} s "

@@ -8,7 +8,8 @@ import warnings
 from pathlib import Path
 
 from c4drake.run import simulation  # `simulation.simulate`, so that a test can replace it
-from c4drake.commands.harness import add_no_plots, add_no_progress, add_out, add_set
+from c4drake.commands.harness import (RESULT_UNITS, add_no_plots, add_no_progress, add_out,
+                                      add_scenario, add_set, result_columns, summary_text)
 from c4drake.errors import InputError
 from c4drake.io import (OutputFolder, check_destination, held_interrupts, pending_interrupt,
                         save_figure, take_interrupt, write_text)
@@ -31,8 +32,7 @@ FILES = ("result.npz", "result.csv", "result_events.csv", "result_slack_events.c
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file, e.g. "
-                        "diagrams/paper_circle.yaml")
+    add_scenario(parser)
     add_out(parser, "output folder (default: results/<scenario name>)")
     parser.add_argument("--duration", type=float, default=None,
                         help="override the scenario's duration, s")
@@ -75,7 +75,8 @@ def _write_set(result, folder, plots: bool):
         stopped += f"; not written: {', '.join(missing)}"
         summary["partial"] = True
         summary["message"] = "; ".join(m for m in (result.message, stopped) if m)
-    write_text(staging / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text(staging / "summary.json", summary_text(summary, RESULT_UNITS,
+                                                      result_columns(staging)))
     return summary, stopped
 
 

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from c4drake.commands.harness import add_out, locked
+from c4drake.commands.harness import (Progress, add_no_plots, add_no_progress, add_out,
+                                      add_scenario, add_set, deprecated, finite, locked,
+                                      relative_files, write_summary)
 from c4drake.errors import InputError
-from c4drake.io import save_figure
+from c4drake.io import csv_text, save_figure, write_text
 from c4drake.model.geometry import C4_CABLE_NAMES
 from c4drake.model.tensions import limit_text
 from c4drake.model.wrench import required_wrench
@@ -20,11 +22,34 @@ from c4drake.scenario import load_scenario
 HELP = ("Evaluate every tension-distribution method along the paper's circle (centre (0,0,5), "
         "R = 15 m, h = 3 m) and the uniform null vector against height with h = 40 m; compare "
         "the methods (successes on the circle, on random poses and with a cable lost, peak "
-        "tension, smoothness, time per solve); print the report and write the figures.")
+        "tension, smoothness, time per solve); print the report, write the figures, "
+        "methods.csv (the comparison, a row per method) and summary.json. With a SCENARIO: "
+        "every method along its trajectory, for its robot, load and tension limits.")
+
+#: Units of the keys of summary.json (besides the shared ones).
+UNITS = {"study": "", "step_deg": "deg", "lower_tension": "N", "poses": "", "null_vector": "N",
+         "methods": "", "method": "", "min_tension": "N", "max_tension": "N", "status": "",
+         "max_residual": "N", "negative_cables": "", "slack_cables": "", "height_study": "",
+         "lower_pulley_height": "m", "z": "m", "centre_c_min": "N", "centre_c_max": "N",
+         "circle_c_min": "N", "circle_c_max": "N", "comparison": "", "random_poses": "",
+         "loss_poses": "", "feasible_circle": "", "feasible_random": "", "feasible_loss": "",
+         "cables": "", "cable_loss": ""}
+#: The keys whose dicts map names (a cable, a status) to values.
+NAMED = ("min_tension", "max_tension", "status", "feasible_loss", "cable_loss")
+#: Units of methods.csv's columns.
+COLUMNS = {"method": "", "circle_ok": "", "random_ok": "", "peak_N": "N",
+           "rate_N_per_deg": "N/deg", "jump_N": "N", "continuous": "", "jump_angle_deg": "deg",
+           "time_s": "s", "sag_imbalance_N": "N"}
 
 
 def add_arguments(parser):
-    add_out(parser, "folder for the PNG figures (default: %(default)s)", default="results/statics")
+    add_scenario(parser, "instead of the paper's circle: every method along this scenario's "
+                         "trajectory, for its robot (any robot, e.g. diagrams/robots/cogiro.yaml), "
+                         "its load (CoM included) and its tension limits; --t-min and --t-max "
+                         "are then the scenario's", optional=True, deprecated_option=True)
+    add_out(parser, "folder for the figures, methods.csv and summary.json (default: "
+                    "%(default)s)", default=Path("results/statics"))
+    add_set(parser, "YAML overrides of SCENARIO, e.g. '{allocator: {t_max: 8000}}'")
     parser.add_argument("--step", default=1.0, type=float,
                         help="angle step along the circle in degrees (default: %(default)s)")
     parser.add_argument("--t-min", default=10.0, type=float,
@@ -37,11 +62,8 @@ def add_arguments(parser):
     parser.add_argument("--random-poses", default=200, type=int,
                         help="random centre positions for the method comparison "
                              "(default: %(default)s)")
-    parser.add_argument("--scenario", default=None, type=Path,
-                        help="instead of the paper's circle: every method along this "
-                             "scenario's trajectory, for its robot (any robot, e.g. "
-                             "diagrams/robots/cogiro.yaml), its load (CoM included) and its "
-                             "tension limits; --t-min and --t-max are then the scenario's")
+    add_no_plots(parser)
+    add_no_progress(parser)
 
 
 def _check(args):
@@ -153,6 +175,14 @@ def format_height_report(study) -> str:
 
 
 def run(args) -> int:
+    if args.scenario_option is not None:
+        if args.scenario is not None:
+            raise InputError(f"--scenario {args.scenario_option}: give the scenario once, as "
+                             f"SCENARIO ({args.scenario})")
+        deprecated("statics", "--scenario FILE", "c4drake statics FILE")
+        args.scenario = args.scenario_option
+    if args.overrides is not None and args.scenario is None:
+        raise InputError("--set: needs a SCENARIO (the paper's circle has no scenario file)")
     return locked(args.out, lambda: _run(args))  # checked and locked before any work
 
 
@@ -188,51 +218,132 @@ def format_path_report(study, names, where: str) -> str:
     return "\n".join(lines)
 
 
+def tension_rows(study, names) -> list[dict]:
+    """Per method: its smallest and largest tension per cable, its status counts (poses), its
+    largest residual ‖J T − w‖ and the cables negative or slack somewhere."""
+    rows = []
+    for method, T in study.tensions.items():
+        status = study.status[method]
+        rows.append({"method": method,
+                     "min_tension": dict(zip(names, T.min(axis=0).tolist())),
+                     "max_tension": dict(zip(names, T.max(axis=0).tolist())),
+                     "status": {str(k): int(np.sum(status == k)) for k in np.unique(status)},
+                     "max_residual": float(study.residual[method].max()),
+                     "negative_cables": [n for n, t in zip(names, T.min(axis=0)) if t < 0],
+                     "slack_cables": [n for n, k in zip(names, np.sum(T <= 0.0, axis=0)) if k]})
+    return rows
+
+
+def _figures(args, figures, progress, done, total) -> list[Path]:
+    """Write `figures` (name → a function making the figure) into --out, unless --no-plots."""
+    written = []
+    for name, make in figures.items() if not args.no_plots else ():
+        written.append(save_figure(make(), args.out / name, dpi=120))
+    progress(done, total)
+    return written
+
+
+def _finish(args, summary, written, csv=None) -> int:
+    """Write methods.csv (`csv`) and summary.json, list the files on the console."""
+    if csv is not None:
+        written.append(write_text(args.out / "methods.csv", csv))
+    summary["files"] = relative_files(written, args.out) + ["summary.json"]
+    written.append(write_summary(args.out / "summary.json", summary, {**UNITS, **COLUMNS},
+                                 {"methods.csv": COLUMNS} if csv is not None else None, NAMED))
+    print()
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 def _run_scenario(args) -> int:
-    scenario = load_scenario(args.scenario)
+    progress = Progress("steps (the tension study, the figures)", not args.no_progress)
+    scenario = load_scenario(args.scenario, args.overrides)
     geometry, plant, allocator = scenario.geometry, scenario.plant, scenario.allocator
     duration = scenario.simulation_duration()
     t = np.linspace(0.0, duration, int(round(360.0 / args.step)), endpoint=False)
     positions = scenario.trajectory.evaluate(t)[0]
     m = geometry.num_cables
+    progress(0, 2)
+    t_min, t_max = allocator.bounds(m)
     study = path_study(geometry, positions, required_wrench(plant.mass, plant.cg_offset),
-                       *allocator.bounds(m), args.lower_tension,
+                       t_min, t_max, args.lower_tension,
                        num_upper=8 if m == 12 else max(6, m - 2),
                        theta=2.0 * np.pi * t / duration)
+    progress(1, 2)
     names = geometry.cable_names
     print(format_path_report(study, names, args.scenario))
-    written = [save_figure(plot_circle_tensions(study, method, names,
-                                                f"phase of the {duration:g} s run (deg)"),
-                           args.out / f"tensions_{method}.png", dpi=120)
-               for method in study.tensions]
-    print()
-    for path in written:
-        print(f"wrote {path}")
-    return 0
+    axis = f"phase of the {duration:g} s run (deg)"
+    written = _figures(args, {f"tensions_{method}.png": (
+        lambda method=method: plot_circle_tensions(study, method, names, axis))
+        for method in study.tensions}, progress, 2, 2)
+    summary = {"study": "path", "scenario": str(args.scenario), "step_deg": args.step,
+               "poses": len(study.theta), "cables": list(names),
+               "t_min": np.broadcast_to(t_min, (m,)).tolist(),
+               "t_max": [finite(v) for v in np.broadcast_to(t_max, (m,))],
+               "lower_tension": args.lower_tension, "null_vector": finite(study.null_vector),
+               "methods": tension_rows(study, names)}
+    return _finish(args, summary, written)
+
+
+def methods_csv(comparison) -> str:
+    """methods.csv: a row per method of the comparison (columns `COLUMNS`)."""
+    lines = [",".join(COLUMNS)]
+    for r in comparison.rows:
+        lines.append(",".join([csv_text(r.label), str(r.circle_ok), str(r.random_ok)]
+                              + [f"{v:.10g}" for v in (r.peak, r.rate, r.jump)]
+                              + [str(bool(r.continuous)).lower()]
+                              + [f"{v:.10g}" for v in (r.jump_angle, r.time, r.sag_imbalance)]))
+    return "\n".join(lines) + "\n"
+
+
+def _comparison_summary(c) -> dict:
+    return {"t_min": c.t_min, "t_max": c.t_max, "step_deg": c.step_deg,
+            "poses": len(c.theta), "random_poses": c.num_random, "loss_poses": c.loss_poses,
+            "feasible_circle": c.feasible_circle, "feasible_random": c.feasible_random,
+            "feasible_loss": {f"t{k}": v for k, v in c.feasible_loss.items()},
+            "methods": [{"method": r.label, "circle_ok": r.circle_ok, "random_ok": r.random_ok,
+                         "cable_loss": {f"t{k}": v for k, v in r.cable_loss.items()},
+                         "peak_N": finite(r.peak), "rate_N_per_deg": finite(r.rate),
+                         "jump_N": finite(r.jump), "continuous": bool(r.continuous),
+                         "jump_angle_deg": finite(r.jump_angle), "time_s": finite(r.time),
+                         "sag_imbalance_N": finite(r.sag_imbalance)} for r in c.rows]}
 
 
 def _run(args) -> int:
     _check(args)
     if args.scenario is not None:
         return _run_scenario(args)
+    progress = Progress("steps (circle, null vector against height, method comparison, "
+                        "figures)", not args.no_progress)
+    progress(0, 4)
     circle = circle_study(step_deg=args.step, t_min=args.t_min, t_max=args.t_max,
                           lower_tension=args.lower_tension)
+    progress(1, 4)
     print(format_circle_report(circle))
     heights = height_study(step_deg=max(args.step, 1.0), t_min=0.0, t_max=args.t_max)
+    progress(2, 4)
     print()
     print(format_height_report(heights))
     print()
-    print(format_method_comparison(compare_methods(
-        step_deg=args.step, num_random=args.random_poses, t_min=args.t_min, t_max=args.t_max,
-        lower_tension=args.lower_tension)))
-    written = [save_figure(plot_circle_tensions(circle, m, C4_CABLE_NAMES),
-                           args.out / f"tensions_{m}.png", dpi=120) for m in circle.tensions]
-    written.append(save_figure(plot_height_study(heights), args.out / "null_vector_vs_height.png",
-                               dpi=120))
-    print()
-    for path in written:
-        print(f"wrote {path}")
-    return 0
-
-
-
+    comparison = compare_methods(step_deg=args.step, num_random=args.random_poses,
+                                 t_min=args.t_min, t_max=args.t_max,
+                                 lower_tension=args.lower_tension)
+    progress(3, 4)
+    print(format_method_comparison(comparison))
+    figures = {f"tensions_{m}.png": (lambda m=m: plot_circle_tensions(circle, m, C4_CABLE_NAMES))
+               for m in circle.tensions}
+    figures["null_vector_vs_height.png"] = lambda: plot_height_study(heights)
+    written = _figures(args, figures, progress, 4, 4)
+    names = list(C4_CABLE_NAMES)
+    summary = {"study": "paper circle", "step_deg": args.step, "poses": len(circle.theta),
+               "cables": names, "t_min": args.t_min, "t_max": args.t_max,
+               "lower_tension": args.lower_tension, "null_vector": finite(circle.null_vector),
+               "methods": tension_rows(circle, names),
+               "height_study": {"lower_pulley_height": heights.lower_pulley_height,
+                                "t_min": heights.t_min, "t_max": finite(heights.t_max),
+                                **{k: [finite(v) for v in getattr(heights, k)] for k in (
+                                    "z", "centre_c_min", "centre_c_max", "circle_c_min",
+                                    "circle_c_max")}},
+               "comparison": _comparison_summary(comparison)}
+    return _finish(args, summary, written, methods_csv(comparison))

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from c4drake.commands.harness import add_out, locked
+from c4drake.commands.harness import (Progress, add_no_plots, add_no_progress, add_out,
+                                      add_scenario, add_set, flag_names, frame_statement,
+                                      in_frame, locked, summary_text, typed)
 from c4drake.errors import InputError
 from c4drake.io import write_text
 from c4drake.model.robots import GenericRobot
@@ -19,16 +20,18 @@ HELP = ("Wrench-feasible workspace of a scenario's robot and load: horizontal an
         "for several lower-pulley heights, feasible height limits, the paper's uniform null vector "
         "against height and the lower-pulley heights that keep the trajectory's layer feasible; "
         "for a generic robot, maps over its box, height limits, the total-orientation workspace "
-        "and the largest feasible tilt.")
+        "and the largest feasible tilt. Writes the figures, workspace.json and summary.json (the same "
+        "with its units map).")
 #: The C4's defaults of the options a generic robot takes from its box instead.
 C4_DEFAULTS = {"z": [5.0, 25.0, 46.0], "azimuth": [0.0, 45.0], "heights": [3.0, 20.0, 40.0],
                "xy": ["0,0", "15,0", "10.607,10.607"]}
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", type=Path, help="scenario YAML file (c4drake.scenario)")
-    add_out(parser, "folder for the figures and workspace.json (default: %(default)s)",
-            default=Path("results/workspace"))
+    add_scenario(parser)
+    add_out(parser, "folder for the figures, workspace.json and summary.json (default: "
+                    "%(default)s)", default=Path("results/workspace"))
+    add_set(parser, "YAML overrides of the scenario, e.g. '{allocator: {t_max: 8000}}'")
     parser.add_argument("--n", default=50, type=int,
                         help="grid points per side of each map (default: %(default)s)")
     parser.add_argument("--z", default=None, type=float, nargs="+",
@@ -60,6 +63,33 @@ def add_arguments(parser):
                              "(default: %(default)s)")
     parser.add_argument("--capacity", action="store_true",
                         help="also map the force capacity margin (about 10× slower)")
+    add_no_plots(parser, "skip the PNG figures (the numbers are still computed and written)")
+    add_no_progress(parser)
+
+
+#: Units of workspace.json's and summary.json's keys (besides the shared ones).
+UNITS = {"wrench": "N, N m", "pulley_heights": "m", "maps": "", "feasible_fraction": "",
+         "height_limits": "", "xy": "m", "intervals": "m", "null_vector": "", "z": "m",
+         "paths": "", "c_min": "N", "c_max": "N", "exists": "", "pulley_height_range": "",
+         "margin": "N", "kind": "", "robot": "", "box": "m", "tilt_deg": "deg",
+         "level_fraction": "", "total_orientation_fraction": "", "largest_tilt": "",
+         "max_tilt_deg": "deg", "median_deg": "deg"}
+
+
+def _report(out: Path, summary: dict, written: list) -> dict:
+    """Write workspace.json and summary.json (the same, with its `units` map) into `out`, the
+    files listed relative to `out`; returns the summary."""
+    summary["files"] = [p.relative_to(out).as_posix() for p in written] + ["workspace.json",
+                                                                           "summary.json"]
+    text = summary_text(summary, UNITS)
+    write_text(out / "workspace.json", text)
+    write_text(out / "summary.json", text)
+    return summary
+
+
+def _figure(plots: bool, make, *args):
+    """`make(*args)`'s figure file as a Path, or None with `plots` off."""
+    return Path(make(*args)) if plots else None
 
 
 def _parse_xy(values):
@@ -80,44 +110,58 @@ def _number(v):
 
 def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slices=(5.0,),
                  azimuths=(0.0,), pulley_heights=(3.0, 40.0), xy_points=((0.0, 0.0),),
-                 margin=100.0, margin_kind="tension", capacity=False) -> dict:
-    """Compute everything, write the figures and `workspace.json` into `out`; return the summary.
+                 margin=100.0, margin_kind="tension", capacity=False, plots=True,
+                 progress=None) -> dict:
+    """Compute everything, write the figures (with `plots`), `workspace.json` and
+    `summary.json` into `out`; return the summary (its `files` relative to `out`).
 
     `outline` (N, 3): the layer the pulley-height range is computed for (None: skipped).
+    `progress(done, total)`: called after each map, the height limits, the null vector and the
+    pulley-height range.
     """
-    from c4drake.plots import workspace as plots
+    from c4drake.plots import workspace as figures
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    progress = progress or (lambda done, total: None)
     heights = [float(h) for h in pulley_heights]
     summary = {"t_min": t_min, "t_max": _number(t_max), "wrench": list(map(float, wrench)),
-               "pulley_heights": heights, "maps": [], "height_limits": [], "files": []}
-
-    grids = ([ws.horizontal_grid(geometry, z, n) for z in z_slices]
-             + [ws.vertical_grid(geometry, n, azimuth_deg=a) for a in azimuths])
+               "pulley_heights": heights, "maps": [], "height_limits": []}
+    written = []
+    steps = len(z_slices) + len(azimuths) + 2 + (outline is not None)
+    with flag_names({"geometry.lower_pulley_heights": typed("--heights", heights)}):
+        geometries = [geometry.with_lower_pulley_heights(h) for h in heights]
+    grids = []
+    for z in z_slices:
+        with flag_names({"grid": typed("--z", float(z))}):
+            grids.append(ws.horizontal_grid(geometry, z, n))
+    for a in azimuths:
+        with flag_names({"grid": typed("--azimuth", float(a))}):
+            grids.append(ws.vertical_grid(geometry, n, azimuth_deg=a))
     names = [f"slice_z{z:g}" for z in z_slices] + [f"section_az{a:g}" for a in azimuths]
-    for name, grid in zip(names, grids):
+    for k, (name, grid) in enumerate(zip(names, grids)):
         wmap = ws.feasible_map(geometry, grid, heights, wrench, t_min, t_max, capacity=capacity)
-        summary["files"].append(str(plots.plot_map(wmap, out / f"{name}.png")))
+        written.append(_figure(plots, figures.plot_map, wmap, out / f"{name}.png"))
         if capacity:
-            summary["files"].append(str(plots.plot_map(wmap, out / f"{name}_capacity.png",
-                                                       "capacity_margin")))
+            written.append(_figure(plots, figures.plot_map, wmap, out / f"{name}_capacity.png",
+                                   "capacity_margin"))
         summary["maps"].append({"name": name, "title": grid.title,
                                 "feasible_fraction": wmap.feasible_fraction().tolist()})
+        progress(k + 1, steps)
 
     limits = {}
     for x, y in xy_points:
         for limit in (t_max, np.inf) if np.isfinite(t_max) else (t_max,):
-            rows = [ws.height_limit(geometry.with_lower_pulley_heights(h), (x, y), wrench, t_min,
-                                    limit) for h in heights]
+            rows = [ws.height_limit(g, (x, y), wrench, t_min, limit) for g in geometries]
             label = f"({x:g}, {y:g}), t_max = {limit:g} N" if np.isfinite(limit) else \
                 f"({x:g}, {y:g}), t_max = ∞"
             limits[label] = rows
             summary["height_limits"].append(
                 {"xy": [x, y], "t_max": _number(limit),
                  "intervals": [[list(iv) for iv in r.intervals] for r in rows]})
-    summary["files"].append(str(plots.plot_height_limits(heights, limits,
-                                                         out / "height_limits.png")))
+    written.append(_figure(plots, figures.plot_height_limits, heights, limits,
+                           out / "height_limits.png"))
+    progress(len(grids) + 1, steps)
 
     z_lo = max(geometry.lower_pulley_heights) + 1.0
     z_hi = geometry.frame_height - 0.5 * geometry.ee_side
@@ -131,8 +175,9 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
                                   "c_min": [[_number(v) for v in r] for r in study.c_min],
                                   "c_max": [[_number(v) for v in r] for r in study.c_max],
                                   "exists": study.exists.tolist()}
-        summary["files"].append(str(plots.plot_null_vector_study(study, labels,
-                                                                 out / "null_vector.png")))
+        written.append(_figure(plots, figures.plot_null_vector_study, study, labels,
+                               out / "null_vector.png"))
+    progress(len(grids) + 2, steps)
 
     if outline is not None:
         outline = np.asarray(outline, dtype=float)
@@ -140,14 +185,11 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
                                         t_min, t_max)
         summary["pulley_height_range"] = {"margin": margin, "kind": margin_kind,
                                           "intervals": [list(iv) for iv in result.intervals]}
-        summary["files"].append(str(plots.plot_pulley_height_range(
-            result, out / "pulley_range.png",
-            f"layer outline ({len(outline)} points), {margin_kind} margin ≥ {margin:g} N")))
-
-    path = out / "workspace.json"
-    summary["files"].append(str(path))
-    write_text(path, json.dumps(summary, indent=1) + "\n")
-    return summary
+        written.append(_figure(
+            plots, figures.plot_pulley_height_range, result, out / "pulley_range.png",
+            f"layer outline ({len(outline)} points), {margin_kind} margin ≥ {margin:g} N"))
+        progress(steps, steps)
+    return _report(out, summary, [p for p in written if p is not None])
 
 
 def run(args) -> int:
@@ -162,54 +204,61 @@ def _limits(values):
 
 
 def write_robot_report(robot, box, out, n=40, z_slices=(1.0,), y_sections=(0.0,),
-                       xy_points=((0.0, 0.0),), tilt_deg=10.0, max_tilt_deg=30.0) -> dict:
+                       xy_points=((0.0, 0.0),), tilt_deg=10.0, max_tilt_deg=30.0, plots=True,
+                       progress=None) -> dict:
     """A generic robot's workspace (`c4drake.studies.robot_workspace`): at each height of
     `z_slices` the level map and the total-orientation map (every |roll|, |pitch|, |yaw| ≤
     `tilt_deg`, 3 samples per angle), the largest feasible tilt over the first slice, the
-    vertical x–z sections at `y_sections` and the height limits above `xy_points`; figures and
-    `workspace.json` into `out`; returns the summary."""
-    from c4drake.plots import workspace as plots
+    vertical x–z sections at `y_sections` and the height limits above `xy_points`; figures
+    (with `plots`), `workspace.json` and `summary.json` into `out`; returns the summary (its
+    `files` relative to `out`); `progress(done, total)` after each step."""
+    from c4drake.plots import workspace as figures
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    progress = progress or (lambda done, total: None)
+    steps = len(z_slices) + len(y_sections) + 2
     t_min, t_max = robot.t_min, robot.t_max
     tilt = np.deg2rad(tilt_deg)
     rotations = rw.orientation_box(tilt, tilt, tilt)
     summary = {"robot": robot.name, "t_min": _limits(t_min), "t_max": _limits(t_max),
                "wrench": robot.gravity_wrench().tolist(), "box": np.asarray(box).tolist(),
-               "tilt_deg": tilt_deg, "maps": [], "height_limits": [], "files": []}
-    for z in z_slices:
+               "tilt_deg": tilt_deg, "maps": [], "height_limits": []}
+    written = []
+    for k, z in enumerate(z_slices):
         result = rw.total_orientation_workspace(robot, rw.box_grid(box, n, z=z), rotations)
         summary["maps"].append({"name": f"slice_z{z:g}", "title": result.grid.title,
                                 "level_fraction": float((result.level_margin >= 0).mean()),
                                 "total_orientation_fraction": result.feasible_fraction()})
-        summary["files"].append(str(plots.plot_margin_panels(
-            result.grid, [("level", result.level_margin),
-                          (f"every |roll|, |pitch|, |yaw| ≤ {tilt_deg:g}°", result.worst_margin)],
-            t_min, t_max, out / f"slice_z{z:g}.png")))
-    for y in y_sections:
+        written.append(_figure(
+            plots, figures.plot_margin_panels, result.grid,
+            [("level", result.level_margin),
+             (f"every |roll|, |pitch|, |yaw| ≤ {tilt_deg:g}°", result.worst_margin)],
+            t_min, t_max, out / f"slice_z{z:g}.png"))
+        progress(k + 1, steps)
+    for k, y in enumerate(y_sections):
         grid = rw.box_grid(box, n, y=y)
         margin = rw.tension_margins(robot, grid.positions.reshape(-1, 3)).reshape(
             grid.positions.shape[:-1])
         summary["maps"].append({"name": f"section_y{y:g}", "title": grid.title,
                                 "level_fraction": float((margin >= 0).mean())})
-        summary["files"].append(str(plots.plot_margin_panels(
-            grid, [("level", margin)], t_min, t_max, out / f"section_y{y:g}.png")))
+        written.append(_figure(plots, figures.plot_margin_panels, grid, [("level", margin)],
+                               t_min, t_max, out / f"section_y{y:g}.png"))
+        progress(len(z_slices) + k + 1, steps)
     grid = rw.box_grid(box, max(2, min(n, 15)), z=z_slices[0])
     tilts = np.rad2deg(rw.largest_tilt_map(robot, grid, np.deg2rad(max_tilt_deg)))
     summary["largest_tilt"] = {"z": z_slices[0], "max_tilt_deg": max_tilt_deg,
                                "median_deg": float(np.median(tilts[tilts >= 0]))
                                if np.any(tilts >= 0) else None}
-    summary["files"].append(str(plots.plot_tilt_map(grid, tilts, max_tilt_deg,
-                                                    out / "largest_tilt.png")))
+    written.append(_figure(plots, figures.plot_tilt_map, grid, tilts, max_tilt_deg,
+                           out / "largest_tilt.png"))
+    progress(steps - 1, steps)
     for x, y in xy_points:
         intervals = rw.height_limits(robot, (x, y), box)
         summary["height_limits"].append({"xy": [x, y], "intervals": [list(iv) for iv in
                                                                      intervals]})
-    path = out / "workspace.json"
-    summary["files"].append(str(path))
-    write_text(path, json.dumps(summary, indent=1) + "\n")
-    return summary
+    progress(steps, steps)
+    return _report(out, summary, [p for p in written if p is not None])
 
 
 def _run_robot(args, scenario) -> int:
@@ -232,7 +281,8 @@ def _run_robot(args, scenario) -> int:
             raise InputError(f"--z {value:g}: must lie in the robot's box, {box[0, 2]:g} … "
                              f"{box[1, 2]:g} m")
     summary = write_robot_report(robot, box, args.out, args.n, z, [float(centre[1])], xy,
-                                 args.tilt, args.max_tilt)
+                                 args.tilt, args.max_tilt, not args.no_plots,
+                                 Progress("steps", not args.no_progress))
     for entry in summary["maps"]:
         total = entry.get("total_orientation_fraction")
         print(f"{entry['title']:<32} feasible level {entry['level_fraction']:.1%}"
@@ -256,13 +306,20 @@ def _run(args) -> int:
         raise InputError(f"--outline-samples = {args.outline_samples!r}: must be at least 2")
     if not (np.isfinite(args.margin) and args.margin >= 0):
         raise InputError(f"--margin = {args.margin!r}: must be a number ≥ 0 (N)")
-    scenario = load_scenario(args.scenario, check_motion=False)
+    scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
     if isinstance(scenario.geometry, GenericRobot):
         return _run_robot(args, scenario)
     for name, value in C4_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, value)
     xy = _parse_xy(args.xy)
+    geometry = scenario.geometry
+    for x, y in xy:
+        if not in_frame(geometry, x, y):
+            raise InputError(f"--xy {x:g},{y:g}: {frame_statement(geometry)}")
+    for z in args.z:
+        if not in_frame(geometry, 0.0, 0.0, z):
+            raise InputError(f"--z {z:g}: {frame_statement(geometry)}")
     wrench = required_wrench(scenario.plant.mass, scenario.plant.cg_offset)
     times = np.linspace(0.0, scenario.simulation_duration(), args.outline_samples)
     outline = np.array([scenario.trajectory.evaluate(t)[0] for t in times])
@@ -270,7 +327,8 @@ def _run(args) -> int:
                                                      "the C4's workspace study")
     summary = write_report(scenario.geometry, wrench, t_min, t_max, args.out, outline, args.n,
                            args.z, args.azimuth, args.heights, xy, args.margin,
-                           args.margin_kind, args.capacity)
+                           args.margin_kind, args.capacity, not args.no_plots,
+                           Progress("steps", not args.no_progress))
     for entry in summary["maps"]:
         fractions = ", ".join(f"h={h:g}: {f:.1%}" for h, f in
                               zip(summary["pulley_heights"], entry["feasible_fraction"]))

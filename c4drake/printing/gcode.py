@@ -34,6 +34,9 @@ _SETTINGS = ("G17", "G20", "G21", "G90", "G91", "G92", "M82", "M83")
 #: Arcs: the end's distance from the centre may differ from the start's by this much (m) plus
 #: 1e-6 of the radius (LinuxCNC allows 0.002 mm).
 ARC_TOLERANCE = 2e-6
+#: A move of "printing length" (`Toolpath.e_decreases`): at least this fraction of the median
+#: printing move's length (a corner arc of a wall is one, a retraction in place is not).
+PRINTING_LENGTH = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,10 +92,36 @@ class Move:
 
 @dataclasses.dataclass(frozen=True)
 class Toolpath:
-    """The moves of a G-code file, in order, and the file's name (for messages)."""
+    """The moves of a G-code file, in order, and the file's name (for messages);
+    `absolute_e`: the lines of the moves whose E was absolute (G90 or M82, not M83)."""
 
     moves: tuple
     source: str = "<gcode>"
+    absolute_e: frozenset = dataclasses.field(default=frozenset(), compare=False)
+
+    def e_decreases(self) -> list:
+        """The moves of printing length whose absolute E decreases: retractions while moving,
+        not printed — as a file of per-move amounts written without M83 reads. Printing
+        length: at least `PRINTING_LENGTH` of the median length of the printing moves (any
+        length when none prints); a retraction in place or on a short wipe is not one."""
+        lengths = [m.length for m in self.moves if m.prints]
+        shortest = PRINTING_LENGTH * float(np.median(lengths)) if lengths else 0.0
+        return [m for m in self.moves if m.extrusion < 0.0 and m.line in self.absolute_e
+                and m.length > 0.0 and m.length >= shortest]
+
+    def e_warning(self, shown: int = 8) -> str:
+        """What `e_decreases` means for the print, naming the lines ("" when none): "E
+        decreases on 8 moves (lines 12, 15, …) — retractions while moving; for per-move
+        amounts use M83"."""
+        moves = self.e_decreases()
+        if not moves:
+            return ""
+        lines = ", ".join(str(m.line) for m in moves[:shown]) + (", …" if len(moves) > shown
+                                                                  else "")
+        length = sum(m.length for m in moves)
+        return (f"{self.source}: E decreases on {len(moves)} move{'s' * (len(moves) != 1)} "
+                f"of printing length (line{'s' * (len(moves) != 1)} {lines}; {length:.3g} m "
+                "not printed) — retractions while moving; for per-move amounts use M83")
 
     def path_length(self) -> float:
         """Σ of the move lengths, m (travel included)."""
@@ -188,7 +217,7 @@ def _arc(state, words, target, clockwise, source, number, text):
 def parse_gcode(text: str, source: str = "<gcode>") -> Toolpath:
     """The `Toolpath` of G-code `text`; `source` names it in messages (`FILE:LINE: …`)."""
     state = _State()
-    moves = []
+    moves, absolute_e = [], set()
     for number, line in enumerate(text.splitlines(), start=1):
         code = _strip_comments(line, source, number)
         words = _words(code, source, number, line)
@@ -266,11 +295,13 @@ def parse_gcode(text: str, source: str = "<gcode>") -> Toolpath:
             centre, sweep = _arc(state, values, target, motion == 2, source, number, line)
         if target == state.position and motion in (0, 1) and extrusion == 0.0:
             continue
+        if "E" in values and not state.relative_e:
+            absolute_e.add(number)
         moves.append(Move(number, "arc" if motion in (2, 3) else "line",
                           tuple(state.position), tuple(target), extrusion,
                           None if motion == 0 else state.feed, motion == 0, centre, sweep))
         state.position = target
-    return Toolpath(tuple(moves), source)
+    return Toolpath(tuple(moves), source, frozenset(absolute_e))
 
 
 def read_gcode(path) -> Toolpath:

@@ -118,8 +118,11 @@ class PrintConfig:
 # ---------------------------------------------------------------------------------------------
 
 def split_segments(toolpath):
-    """[(layer Z of the tip (file), [moves])]: travel moves joined to the layer they lead to;
-    the moves before the first printing move are left out (the print starts at its start)."""
+    """[(layer Z of the tip (file), [moves])]: each move in the layer of its own height — a
+    travel move after a layer's printing and at its Z (e.g. an arc that does not print) stays
+    in that layer; the other travel moves are joined to the layer they lead to (those after
+    the last layer to it); the moves before the first printing move are left out (the print
+    starts at its start)."""
     moves = [m for m in toolpath.moves if m.length > 0.0]
     first = next((i for i, m in enumerate(moves) if m.prints), None)
     if first is None:
@@ -137,10 +140,17 @@ def split_segments(toolpath):
         elif m.prints:
             segments[-1][1].extend(pending + [m])
             pending = []
+        elif not pending and segments and _at_height(m, segments[-1][0]):
+            segments[-1][1].append(m)
         else:
             pending.append(m)
     segments[-1][1].extend(pending)
     return segments
+
+
+def _at_height(move, z) -> bool:
+    """Whether `move` starts and ends at the layer height `z` (file, m)."""
+    return abs(move.start[2] - z) <= 1e-9 and abs(move.end[2] - z) <= 1e-9
 
 
 #: Round-off allowed on the tip's frame height (m), origin_offset[2] + Z.
@@ -370,7 +380,7 @@ class LayerPlan:
     last_piece: int           # one past
     start_time: float
     print_time: float         # the segment's duration (s)
-    travel_time: float        # of it, on travel pieces (s)
+    travel_time: float        # of it, on the pieces that do not print (s)
     constant_speed_travel_time: float
     clearance: float          # smallest over cables and samples (m)
     clearance_cable: str
@@ -579,6 +589,9 @@ def plan_print(toolpath, geometry, mass, cg_offset, t_min, t_max, config: PrintC
         for c in chains:
             if not isinstance(c, tuple):
                 pieces.append(c)
+                if not c.prints:     # a travel arc: at its feed in either plan
+                    travel_time += c.duration
+                    constant_time += c.duration
                 continue
             piece = _travel_piece(c[1], offset, g, mass, cg, rest, config, t_min, t_max, k)
             if piece is None:
