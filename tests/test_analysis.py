@@ -474,4 +474,4 @@ def test_a_point_the_allocation_cannot_hold_is_a_failed_point_and_the_others_are
     assert [row["failure"].split(":")[0] for row in rows] == ["", "SaturatedPoint",
                                                               "SaturatedPoint"]
     assert "2 points failed (SaturatedPoint 2)" in printed
-    assert "stable at 1 of 1 points" in printed
+    assert "1 points: 1 stable" in printed

@@ -286,7 +286,7 @@ def test_a_print_is_planned_on_the_controllers_model(tmp_path):
     for label, overrides in (("nominal", ""), ("drawn, nominal model", drawn + ", " + nominal),
                              ("drawn, exact model", drawn)):
         out = tmp_path / label.replace(" ", "_").replace(",", "")
-        assert cli.main(["print", str(toolpath), "--scenario", str(scenario), "--out", str(out),
+        assert cli.main(["print", str(scenario), str(toolpath), "--out", str(out),
                          "--set", "{printing: {sag: true}, " + overrides + "}",
                          "--no-simulate", "--no-progress"]) == 0
         plans[label] = [np.genfromtxt(out / name, delimiter=",", skip_header=1)

@@ -131,7 +131,7 @@ def test_bad_lines_are_named(text, line, what):
 def test_command_line_rejects_a_bad_line_with_status_2(tmp_path, capsys):
     bad = tmp_path / "bad.gcode"
     bad.write_text("G21\nG90\nG1 X0 Y0 Z50 F1000\nG1 X100 E5\nM104 S200\n")
-    status = cli.main(["print", str(bad), "--scenario", str(DIAGRAMS / "house_print.yaml"),
+    status = cli.main(["print", str(DIAGRAMS / "house_print.yaml"), str(bad),
                        "--out", str(tmp_path / "out"), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2
@@ -158,7 +158,7 @@ def test_a_binary_gcode_file_must_be_gcode_text(tmp_path):
 def test_the_print_command_says_a_binary_toolpath_must_be_gcode_text(tmp_path, capsys):
     path = tmp_path / "part.gcode"
     path.write_bytes(BINARY)
-    status = cli.main(["print", str(path), "--scenario", str(DIAGRAMS / "house_print.yaml"),
+    status = cli.main(["print", str(DIAGRAMS / "house_print.yaml"), str(path),
                        "--out", str(tmp_path / "out"), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1
@@ -171,7 +171,7 @@ def test_a_binary_scenario_still_must_be_yaml_text(tmp_path, capsys):
     path.write_bytes(BINARY)
     part = tmp_path / "part.gcode"
     part.write_text("G21\nG90\nM83\nG0 X0 Y0 Z50\nG1 X100 E5 F1000\n")
-    status = cli.main(["print", str(part), "--scenario", str(path), "--out",
+    status = cli.main(["print", str(path), str(part), "--out",
                        str(tmp_path / "out"), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert status == 2

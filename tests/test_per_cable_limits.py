@@ -235,7 +235,7 @@ def test_tension_limit_warning_uses_each_cables_limits(tmp_path):
 
 
 @pytest.mark.parametrize("command", [["workspace", "SCENARIO", "--n", "2"],
-                                     ["print", "nowhere.gcode", "--scenario", "SCENARIO"]])
+                                     ["print", "SCENARIO", "nowhere.gcode"]])
 def test_c4_studies_that_take_one_limit_say_so(command, tmp_path, capsys):
     """The C4's workspace study and printing take one t_min for every cable: exit status 2 and
     one line naming the field, not a traceback."""

@@ -23,7 +23,7 @@ def printed(tmp_path_factory):
     path = folder / "small.gcode"
     path.write_text(SMALL)
     out = folder / "out"
-    status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
+    status = cli.main(["print", str(SCENARIO), str(path), "--out", str(out),
                        "--rate", "20", "--html", str(folder / "print.html"), "--no-progress"])
     return status, out
 

@@ -24,7 +24,7 @@ def _print(tmp_path, toolpath, scenario, overrides=None):
     path = tmp_path / "toolpath.gcode"
     path.write_text(toolpath)
     out = tmp_path / "out"
-    args = ["print", str(path), "--scenario", str(scenario), "--out", str(out), "--rate", "20",
+    args = ["print", str(scenario), str(path), "--out", str(out), "--rate", "20",
             "--no-progress"]
     status = cli.main(args + (["--set", overrides] if overrides else []))
     report = json.loads((out / "report.json").read_text())

@@ -230,7 +230,7 @@ def test_the_command_reports_a_collision_and_prints_nothing(tmp_path, capsys):
     path = tmp_path / "towers.gcode"
     path.write_text(TOWERS)
     out = tmp_path / "out"
-    status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
+    status = cli.main(["print", str(SCENARIO), str(path), "--out", str(out),
                        "--no-progress"])
     assert status == 1
     assert "cannot be printed interference-free" in capsys.readouterr().err
@@ -339,7 +339,7 @@ def test_the_command_refuses_a_layer_below_the_ground(tmp_path, capsys):
     path = tmp_path / "low.gcode"
     path.write_text(_layer(-5))
     out = tmp_path / "out"
-    status = cli.main(["print", str(path), "--scenario", str(SCENARIO), "--out", str(out),
+    status = cli.main(["print", str(SCENARIO), str(path), "--out", str(out),
                        "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1

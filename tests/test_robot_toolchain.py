@@ -128,7 +128,7 @@ def test_commands_run_from_the_scenario_files(name, tmp_path, capsys):
     assert gains_command.run(_parse(gains_command, [
         path, "--grid", "2", "2", "--omega-n", "10", "--workers", "1", "--no-plots",
         "--out", str(tmp_path / "gains")])) == 0
-    assert "stable at 3 of 3 points" in capsys.readouterr().out
+    assert "3 points: 3 stable" in capsys.readouterr().out
     assert workspace_command.run(_parse(workspace_command, [
         path, "--n", "5", "--tilt", "5", "--max-tilt", "10", "--out",
         str(tmp_path / "ws")])) == 0
@@ -312,7 +312,7 @@ def test_gains_on_waypoints_of_a_generic_robot_and_a_saturated_grid(tmp_path, ca
     assert gains_command.run(_parse(gains_command, [
         path, "--grid", "2", "2", "--omega-n", "10", "--workers", "1", "--no-plots",
         "--out", str(tmp_path / "gains")])) == 0
-    assert "stable at 3 of 3 points" in capsys.readouterr().out
+    assert "3 points: 3 stable" in capsys.readouterr().out
     run = subprocess.run([sys.executable, "-m", "c4drake.cli", "gains",
                           str(ROBOTS.parent / "paper_circle.yaml"), "--grid", "1", "1",
                           "--omega-n", "10", "--workers", "1", "--no-plots", "--set",

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
-                                      add_out, add_scenario, add_set, at_least, counts_text, csv_columns,
-                                      frame_statement, in_output_folder, out_path,
+                                      add_out, add_scenario, add_set, at_least, counts_text,
+                                      csv_columns, frame_statement, in_output_folder, out_path,
                                       write_summary)
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, csv_text

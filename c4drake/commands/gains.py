@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
-                                      add_out, add_scenario, counts_text, add_set, at_least, counted,
-                                      csv_columns, flag_names, locked, out_path, relative_files,
-                                      typed, write_summary)
+                                      add_out, add_scenario, add_set, at_least, counted,
+                                      counts_text, csv_columns, flag_names, locked, out_path,
+                                      relative_files, typed, write_summary)
 from c4drake.errors import InputError
 from c4drake.plots import analysis as plots
 from c4drake.scenario import load_scenario

@@ -103,10 +103,9 @@ def frame_statement(geometry) -> str:
     """The one statement of where the end-effector centre may be, for every command that takes
     workspace points (linearize, workspace, certify): |x|, |y| < a/2 − s/2 and
     s/2 ≤ z ≤ H − s/2 (`diagrams/conventions.md`)."""
-    half = 0.5 * (geometry.frame_side - geometry.ee_side)
+    half, s = 0.5 * (geometry.frame_side - geometry.ee_side), geometry.ee_side
     return (f"the end-effector centre must lie inside the frame, |x|, |y| < {half:g} m and "
-            f"{0.5 * geometry.ee_side:g} ≤ z ≤ {geometry.frame_height - 0.5 * geometry.ee_side:g}"
-            " m")
+            f"{0.5 * s:g} ≤ z ≤ {geometry.frame_height - 0.5 * s:g} m")
 
 
 def in_frame(geometry, x: float, y: float, z: float | None = None) -> bool:

@@ -64,8 +64,9 @@ def _finish(out, summary, rows=None) -> int:
     units = {**UNITS, "real": pole, "imag": pole, "magnitude": pole, "margin": pole}
     written = []
     if rows is not None:
-        written.append(write_text(out / "poles.csv", "real,imag,magnitude,damping_ratio\n" + "".join(
-            f"{r:.10g},{i:.10g},{m:.10g},{z:.10g}\n" for r, i, m, z in rows)))
+        written.append(write_text(out / "poles.csv", "real,imag,magnitude,damping_ratio\n"
+                                  + "".join(f"{r:.10g},{i:.10g},{m:.10g},{z:.10g}\n"
+                                            for r, i, m, z in rows)))
     summary["files"] = relative_files(written, out) + ["summary.json"]
     written.append(write_summary(out / "summary.json", summary, units,
                                  {"poles.csv": {c: units[c] for c in ("real", "imag", "magnitude",

@@ -1,4 +1,5 @@
-"""`c4drake statics`: the paper's tension study (section 2.2) as a printed report and PNG figures."""
+"""`c4drake statics [SCENARIO]`: the paper's tension study (section 2.2), or one along a
+scenario's trajectory, as a printed report, PNG figures, methods.csv and summary.json."""
 
 from __future__ import annotations
 

@@ -20,8 +20,8 @@ HELP = ("Wrench-feasible workspace of a scenario's robot and load: horizontal an
         "for several lower-pulley heights, feasible height limits, the paper's uniform null vector "
         "against height and the lower-pulley heights that keep the trajectory's layer feasible; "
         "for a generic robot, maps over its box, height limits, the total-orientation workspace "
-        "and the largest feasible tilt. Writes the figures, workspace.json and summary.json (the same "
-        "with its units map).")
+        "and the largest feasible tilt. Writes the figures, workspace.json and summary.json (the "
+        "same with its units map).")
 #: The C4's defaults of the options a generic robot takes from its box instead.
 C4_DEFAULTS = {"z": [5.0, 25.0, 46.0], "azimuth": [0.0, 45.0], "heights": [3.0, 20.0, 40.0],
                "xy": ["0,0", "15,0", "10.607,10.607"]}
