@@ -108,7 +108,8 @@ def _run(args, out, folder) -> int:
     files = [result.write_csv(folder.place(out / "certification.csv"))]
     if not args.no_plots:
 
-        files += plot_certification_maps(result, folder.staging)
+        files += plot_certification_maps(result, folder.staging,
+                                         agreement[0] if agreement else None)
     summary = result.summary()
     if agreement is not None:
         rows, agree = agreement

@@ -60,7 +60,8 @@ def _run(args, folder) -> int:
     files = [study.write_csv(folder.place(args.out / "comparison.csv"))]
     if not args.no_plots:
 
-        files.append(plot_comparison(study, folder.staging / "comparison.png"))
+        files.append(plot_comparison(study, folder.staging / "comparison.png",
+                                     args.max_error))
     causes = study.failure_counts()
     summary = {"cases": len(study.rows), "wall_time_s": round(wall, 1),
                "max_error_m": args.max_error,

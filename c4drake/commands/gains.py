@@ -104,16 +104,21 @@ def _run(args, out) -> int:
                          f"the search limit ω_n = {LIMIT_SEARCH_MAX:g} rad/s for every ζ (no "
                          "limit to plot)")
         else:
-            files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png"))
+            files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png",
+                                                      LIMIT_SEARCH_MAX))
         omega = np.logspace(-1, np.log10(np.pi / sweep.period) if sweep.discrete else 4, 200)
-        responses = {}
-        for value in sweep.omega_n:
-            system = an.linearize_closed_loop(scenario, positions[held][0],
-                                              an.gains_for(scenario, value, sweep.zeta[0]),
-                                              sweep.period)
-            responses[f"ω_n = {value:g}"] = an.frequency_response(system, omega)
-        files.append(plots.plot_frequency_response(omega, responses,
-                                                   out / "disturbance_response.png"))
+        responses, point = {}, positions[held][0]
+        for zeta in sweep.zeta:
+            for value in sweep.omega_n:
+                system = an.linearize_closed_loop(scenario, point,
+                                                  an.gains_for(scenario, value, zeta),
+                                                  sweep.period)
+                responses[f"ω_n = {value:g}, ζ = {zeta:g}"] = an.frequency_response(system,
+                                                                                     omega)
+        files.append(plots.plot_frequency_response(
+            omega, responses, out / "disturbance_response.png",
+            f"at {np.round(point, 3).tolist()} m, {scenario.plant.model} plant, "
+            + (f"sampled every {sweep.period:g} s" if sweep.discrete else "continuous control")))
     files.append(write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n"))
     sampling = f"Δt = {sweep.period:g} s" if sweep.discrete else "continuous control"
     failed = summary["failed_points"]

@@ -1,70 +1,146 @@
-"""Maps of a certification over the workspace (`c4drake.studies.certify.Certification`)."""
+"""Maps of a certification over the workspace (`c4drake.studies.certify.Certification`).
+
+One panel per layer, every panel on one colour scale with one labelled colour bar; what is not
+a measured value is a mark, not a colour: unstable points ringed, saturated points (not
+linearised) and failed ones crossed, values beyond the search (gain margin ≥ the search limit,
+any delay) as open triangles, and the nonlinear checks (`--nonlinear`) as their verdicts. The
+marks' legend sits below the panels.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from matplotlib.colors import BoundaryNorm, Normalize
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
-from c4drake.io import save_figure
+from c4drake.plots.layout import figure, legend_below, padded, save, suptitle, wrap
 
-#: The figures `plot_certification_maps` draws: (name, column, colour-bar label).
-MAPS = (("spectral_radius", "spectral_radius", "spectral radius max |z| (stable < 1)"),
-        ("gain_margin", "gain_margin", "gain margin k (loop gain × k stays stable)"),
-        ("delay_margin", "delay_margin_samples", "delay margin (samples)"))
+#: The figures `plot_certification_maps` draws: (name, column, what it is (the title), the
+#: colour bar's label with its unit).
+MAPS = (("spectral_radius", "spectral_radius", "spectral radius max |z| (stable < 1)",
+         "spectral radius max |z| (1)"),
+        ("gain_margin", "gain_margin", "gain margin k (loop gain × k stays stable)",
+         "gain margin k (1)"),
+        ("delay_margin", "delay_margin_samples", "delay margin (whole samples of Δt)",
+         "delay margin (samples)"))
+
+#: What a value beyond the search means, per column.
+BEYOND = {"gain_margin": "gain margin beyond the search", "delay_margin_samples": "any delay",
+          "spectral_radius": "beyond the search"}
+
+#: The nonlinear verdicts' marks: (marker, colour, label).
+NONLINEAR = {"settles": ("D", "C2", "nonlinear run settles"),
+             "diverges": ("D", "C3", "nonlinear run diverges"),
+             "undecided": ("D", "C1", "nonlinear run undecided"),
+             "failed": ("D", "k", "nonlinear run failed")}
 
 
-def plot_certification_map(certification, path, column, label):
-    """One panel per layer: the points coloured by `column`; unstable points ringed red,
-    points not linearised (saturated) as grey crosses, those whose certification failed as
-    red crosses, values beyond the search drawn at the largest finite one (said in the
-    title)."""
-    import matplotlib
+def counts_text(certification, mask) -> str:
+    """"N points: a stable, b unstable, c saturated (not linearised), d failed" (zeros left
+    out) for the points of `mask` — the vocabulary of the console and summary.json."""
+    c = certification
+    parts = [(int((mask & c.stable).sum()), "stable"),
+             (int((mask & c.held & ~c.stable).sum()), "unstable"),
+             (int((mask & c.saturated).sum()), "saturated (not linearised)"),
+             (int((mask & c.failed).sum()), "failed")]
+    return f"{int(mask.sum())} points: " + ", ".join(f"{n} {what}" for n, what in parts
+                                                     if n or what == "stable")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    layers = certification.layers
-    fig, axes = plt.subplots(1, len(layers), figsize=(4.6 * len(layers), 4.2), squeeze=False)
-    values = np.asarray(getattr(certification, column), dtype=float)
-    held = certification.held
-    finite = held & np.isfinite(values)
-    beyond = int((held & ~np.isfinite(values)).sum())
-    top = values[finite].max() if finite.any() else 1.0
-    shown = np.where(np.isfinite(values), values, top)
-    low = shown[held].min() if held.any() else 0.0
+def _norm(values, column):
+    """The colour scale of the finite values: whole samples as discrete colours."""
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    if column == "delay_margin_samples":
+        edges = np.arange(np.floor(lo), np.floor(hi) + 2.0) - 0.5
+        return BoundaryNorm(edges, 256) if len(edges) > 2 else Normalize(lo - 0.5, lo + 0.5)
+    return Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-6)
+
+
+def certification_figure(certification, column, label, nonlinear=None, bar_label=None):
+    """The map of `column` (a `Certification` attribute), one panel per layer, titled by
+    `label`, its colour bar by `bar_label` (default `label`); `nonlinear`: the rows of
+    `nonlinear_agreement` [(index, linear verdict, NonlinearCheck)] to mark."""
+    c = certification
+    layers = c.layers
+    values = np.asarray(getattr(c, column), dtype=float)
+    held = c.held
+    norm = _norm(values[held], column)
+    fig = figure(max(6.5, 4.0 * len(layers) + 1.4), 4.8)
+    axes = fig.subplots(1, len(layers), squeeze=False, sharex=True, sharey=True)[0]
+    p = c.positions
+    x_lim = padded(float(p[:, 0].min()), float(p[:, 0].max()), 0.1)
+    y_lim = padded(float(p[:, 1].min()), float(p[:, 1].max()), 0.1)
+    marks = {}
+    image = None
+    checks = [(k, check) for k, _, check in (nonlinear or [])]
     for i, (h, z) in enumerate(layers):
-        ax = axes[0, i]
-        at = certification.layer == i
-        p = certification.positions
-        sc = ax.scatter(p[at & held, 0], p[at & held, 1], c=shown[at & held], vmin=low,
-                        vmax=max(top, low + 1e-12), cmap="viridis", s=40)
-        bad = at & held & ~certification.stable
-        ax.scatter(p[bad, 0], p[bad, 1], facecolors="none", edgecolors="r", s=90, lw=1.2,
-                   label="unstable" if bad.any() else None)
-        gone = at & certification.saturated
-        ax.scatter(p[gone, 0], p[gone, 1], marker="x", c="0.5",
-                   label="not linearised" if gone.any() else None)
-        failed = at & certification.failed
-        ax.scatter(p[failed, 0], p[failed, 1], marker="x", c="r",
-                   label="failed" if failed.any() else None)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_title(f"h = {h:g} m, z = {z:g} m: {int((at & certification.stable).sum())} of "
-                     f"{int(at.sum())} stable", fontsize=9)
-        if bad.any() or gone.any() or failed.any():
-            ax.legend(fontsize=7, loc="upper right")
-        fig.colorbar(sc, ax=ax, shrink=0.8)
-    title = (f"{label}: {certification.controller}, {certification.plant} plant, "
-             f"Δt = {certification.period:g} s")
-    if beyond:
-        title += f"\n{beyond} points beyond the search limit, drawn at the largest value"
-    fig.suptitle(title, fontsize=10)
-    return save_figure(fig, path, dpi=110)
+        ax = axes[i]
+        at = c.layer == i
+        shown = at & held & np.isfinite(values)
+        image = ax.scatter(p[shown, 0], p[shown, 1], c=values[shown], norm=norm,
+                           cmap="viridis", s=46, zorder=2)
+        beyond = at & held & ~np.isfinite(values)
+        ax.scatter(p[beyond, 0], p[beyond, 1], marker="^", facecolors="none", edgecolors="k",
+                   s=60, zorder=2)
+        bad = at & held & ~c.stable
+        ax.scatter(p[bad, 0], p[bad, 1], facecolors="none", edgecolors="r", s=130, lw=1.4,
+                   zorder=3)
+        gone = at & c.saturated
+        ax.scatter(p[gone, 0], p[gone, 1], marker="x", c="0.45", s=46, zorder=2)
+        failed = at & c.failed
+        ax.scatter(p[failed, 0], p[failed, 1], marker="x", c="r", s=46, zorder=2)
+        for mask, key, handle in (
+                (beyond, BEYOND[column], Line2D([], [], ls="", marker="^", mfc="none",
+                                                mec="k")),
+                (bad, "unstable (linear)", Line2D([], [], ls="", marker="o", mfc="none",
+                                                  mec="r", ms=9)),
+                (gone, "saturated (not linearised)", Line2D([], [], ls="", marker="x",
+                                                            color="0.45")),
+                (failed, "certification failed", Line2D([], [], ls="", marker="x",
+                                                        color="r"))):
+            if mask.any():
+                marks[key] = handle
+        for k, check in checks:
+            if c.layer[k] != i:
+                continue
+            marker, colour, text = NONLINEAR.get(check.verdict, NONLINEAR["failed"])
+            ax.scatter([p[k, 0]], [p[k, 1]], marker=marker, facecolors="none",
+                       edgecolors=colour, s=170, lw=1.6, zorder=4)
+            marks[text] = Line2D([], [], ls="", marker=marker, mfc="none", mec=colour, ms=11,
+                                 mew=1.6)
+        ax.set(xlim=x_lim, ylim=y_lim, aspect="equal", xlabel="x (m)")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(wrap(f"h = {h:g} m, z = {z:g} m\n{counts_text(c, at)}", 3.6), fontsize=9)
+    axes[0].set_ylabel("y (m)")
+    bar = fig.colorbar(image, ax=list(axes), shrink=0.85, label=bar_label or label)
+    if column == "delay_margin_samples":
+        bar.locator = MaxNLocator(integer=True)
+        bar.update_ticks()
+    disagree = [k for k, verdict, check in (nonlinear or [])
+                if (verdict == "stable") != (check.verdict == "settles")]
+    title = (f"{label}: {c.controller} on the {c.plant} plant, sampled every {c.period:g} s, "
+             f"tension margin ≥ {c.min_margin:g} N\n{counts_text(c, np.ones(len(p), bool))}")
+    if nonlinear:
+        title += (f"; {len(nonlinear)} nonlinear runs, {len(disagree)} disagreeing with the "
+                  "linear verdict" if disagree else
+                  f"; {len(nonlinear)} nonlinear runs agree with the linear verdict")
+    suptitle(fig, title)
+    legend_below(fig, list(marks.values()), list(marks))
+    return fig
 
 
-def plot_certification_maps(certification, folder) -> list:
+def plot_certification_map(certification, path, column, label, nonlinear=None, bar_label=None):
+    """`certification_figure` written to `path`."""
+    return save(certification_figure(certification, column, label, nonlinear, bar_label), path,
+                dpi=110)
+
+
+def plot_certification_maps(certification, folder, nonlinear=None) -> list:
     """The three maps of `MAPS` as FOLDER/NAME.png."""
-    from pathlib import Path
-
-    return [plot_certification_map(certification, Path(folder) / f"{name}.png", column, label)
-            for name, column, label in MAPS]
+    return [plot_certification_map(certification, Path(folder) / f"{name}.png", column, label,
+                                   nonlinear, bar_label)
+            for name, column, label, bar_label in MAPS]
