@@ -116,8 +116,10 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
             summary["height_limits"].append(
                 {"xy": [x, y], "t_max": _number(limit),
                  "intervals": [[list(iv) for iv in r.intervals] for r in rows]})
+    conditions = (f"{t_min:g} N ≤ T ≤ " + (f"{t_max:g} N" if np.isfinite(t_max) else "∞")
+                  + f", load {np.linalg.norm(wrench[:3]):.4g} N")
     summary["files"].append(str(plots.plot_height_limits(heights, limits,
-                                                         out / "height_limits.png")))
+                                                         out / "height_limits.png", conditions)))
 
     z_lo = max(geometry.lower_pulley_heights) + 1.0
     z_hi = geometry.frame_height - 0.5 * geometry.ee_side
@@ -131,8 +133,11 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
                                   "c_min": [[_number(v) for v in r] for r in study.c_min],
                                   "c_max": [[_number(v) for v in r] for r in study.c_max],
                                   "exists": study.exists.tolist()}
-        summary["files"].append(str(plots.plot_null_vector_study(study, labels,
-                                                                 out / "null_vector.png")))
+        summary["files"].append(str(plots.plot_null_vector_study(
+            study, labels, out / "null_vector.png",
+            "lower pulleys at h = " + ", ".join(
+                f"{h:g}" for h in dict.fromkeys(geometry.lower_pulley_heights))
+            + f" m, {conditions}")))
 
     if outline is not None:
         outline = np.asarray(outline, dtype=float)

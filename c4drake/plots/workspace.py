@@ -56,25 +56,55 @@ def plot_map(wmap, path, quantity="tension_margin"):
     return save_figure(fig, path)
 
 
-def plot_height_limits(pulley_heights, limits, path):
-    """Highest and lowest feasible centre height against the lower-pulley height.
+def _legend_beside(ax):
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8)
+
+
+def plot_height_limits(pulley_heights, limits, path, conditions=""):
+    """The feasible centre heights above each point against the lower-pulley height: each
+    feasible interval a bar, one colour per curve, side by side at each h.
 
     `limits` maps a curve label to a list of `HeightLimits`, one per entry of `pulley_heights`.
+    The ends of the search range (`HeightLimits.z_range`) are dotted: a bar reaching one is not
+    limited there. `conditions` (tension limits, load) goes in the title.
     """
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for label, rows in limits.items():
-        line, = ax.plot(pulley_heights, [r.highest for r in rows], "-o", ms=3, label=label)
-        ax.plot(pulley_heights, [r.lowest for r in rows], "--", color=line.get_color(), lw=1)
+    fig, ax = plt.subplots(figsize=(8.0, 4.8), layout="constrained")
+    h = np.asarray(pulley_heights, dtype=float)
+    step = float(np.min(np.diff(np.unique(h)))) if len(np.unique(h)) > 1 else 10.0
+    width = 0.7 * step / max(1, len(limits))
+    ends, unlimited = set(), 0
+    for k, (label, rows) in enumerate(limits.items()):
+        x = h + (k - 0.5 * (len(limits) - 1)) * width
+        named = False
+        for xi, r in zip(x, rows):
+            ends.update((round(r.z_range[0], 6), round(r.z_range[1], 6)))
+            for lo, hi in r.intervals:
+                ax.bar(xi, hi - lo, 0.9 * width, bottom=lo, color=f"C{k}",
+                       label=None if named else label)
+                named = True
+            whole = len(r.intervals) == 1 and np.allclose(r.intervals[0], r.z_range, atol=1e-6)
+            unlimited += int(whole)
+    for k, z in enumerate(sorted(ends)):
+        ax.axhline(z, color="0.4", ls=":", lw=0.8,
+                   label="ends of the search range" if k == 0 else None)
+    ax.set_xticks(np.unique(h))
     ax.set_xlabel("lower-pulley height h (m)")
-    ax.set_ylabel("feasible centre height z (m): highest —, lowest - -")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.set_ylabel("feasible centre height z (m)")
+    total = sum(len(rows) for rows in limits.values())
+    note = (f"; {unlimited} of {total} feasible over the whole search range (no limit)"
+            if unlimited else "")
+    ax.set_title("feasible centre heights above each point (bars) against the lower-pulley "
+                 "height" + (f"\n{conditions}" if conditions else "") + note, fontsize=10,
+                 wrap=True)
+    ax.grid(True, axis="y", alpha=0.3)
+    _legend_beside(ax)
     return save_figure(fig, path)
 
 
-def plot_null_vector_study(study, labels, path):
-    """The smallest (and largest) uniform null-space vector c of eq. 6 against z, per path."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+def plot_null_vector_study(study, labels, path, conditions=""):
+    """The smallest (and largest) uniform null-space vector c of eq. 6 against z, per path;
+    `conditions` (the lower pulleys' height, the tension limits) goes in the title."""
+    fig, ax = plt.subplots(figsize=(8.0, 4.6), layout="constrained")
     for label, lo, hi, ok in zip(labels, study.c_min, study.c_max, study.exists):
         line, = ax.plot(study.z, np.where(ok, lo, np.nan), "-o", ms=3, label=f"{label}: smallest c")
         if np.any(np.isfinite(hi)):
@@ -83,23 +113,26 @@ def plot_null_vector_study(study, labels, path):
     ax.set_xlabel("end-effector centre height z (m)")
     ax.set_ylabel("uniform null-space vector c (N)")
     ax.set_yscale("log")
+    ax.set_title("uniform null-space vector c·1 (eq. 6) against height"
+                 + (f"\n{conditions}" if conditions else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend_beside(ax)
     return save_figure(fig, path)
 
 
 def plot_pulley_height_range(result, path, title=""):
     """Worst margin over the layer outline against the lower-pulley height; accepted h shaded."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    ax.plot(result.heights, result.worst_margin, "-", color="k", lw=1.2)
-    for lo, hi in result.intervals:
-        ax.axvspan(lo, hi, color="tab:green", alpha=0.2)
+    fig, ax = plt.subplots(figsize=(8.0, 4.5), layout="constrained")
+    ax.plot(result.heights, result.worst_margin, "-", color="k", lw=1.2,
+            label="worst margin over the outline")
+    for k, (lo, hi) in enumerate(result.intervals):
+        ax.axvspan(lo, hi, color="tab:green", alpha=0.2, label="h accepted" if k == 0 else None)
     ax.axhline(result.margin, color="tab:red", lw=1, ls="--", label=f"required {result.margin:g} N")
     ax.set_xlabel("lower-pulley height h (m)")
     ax.set_ylabel(f"worst {result.kind} margin over the outline (N)")
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend_beside(ax)
     return save_figure(fig, path)
 
 
