@@ -202,7 +202,8 @@ def _run_scenario(args) -> int:
     names = geometry.cable_names
     print(format_path_report(study, names, args.scenario))
     written = [save_figure(plot_circle_tensions(study, method, names,
-                                                f"phase of the {duration:g} s run (deg)"),
+                                                f"phase of the {duration:g} s run (deg)",
+                                                f"{args.scenario.name}'s trajectory"),
                            args.out / f"tensions_{method}.png", dpi=120)
                for method in study.tensions]
     print()

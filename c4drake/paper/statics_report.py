@@ -16,16 +16,7 @@ from c4drake.model.sagging import tension_imbalance
 from c4drake.model.tensions import (METHODS, SpecifiedValues, get_method, method_class,
                                     min_uniform_null_vector)
 from c4drake.model.wrench import PAPER_MASS, required_wrench
-
-#: Figure titles (a method without one is titled by its name).
-TITLES = {
-    "particular": "Particular solution J⁺w (eq. 6–7, paper fig. 5)",
-    "homogeneous": "Particular + homogeneous, h = c·1 (eq. 6, paper fig. 6)",
-    "nnls": "lsqnonneg / NNLS (section 2.2.2, paper fig. 7)",
-    "specified_values": "Specified lower tensions (eq. 8, section 2.2.3)",
-    "qp": "Bounded QP (c4drake's allocator)",
-}
-
+from c4drake.plots.statics import TITLES, circle_tensions_figure, height_study_figure  # noqa: F401
 
 def circle_poses(centre=(0.0, 0.0, 5.0), radius=15.0, step_deg=1.0):
     """Angles (rad) and centre positions on a horizontal circle (paper figure 4)."""
@@ -132,46 +123,16 @@ def height_study(geometry=None, mass=PAPER_MASS, lower_pulley_height=40.0,
 
 
 def plot_circle_tensions(study: CircleStudy, method: str, names,
-                         xlabel="circle angle θ (deg)"):
+                         xlabel="circle angle θ (deg)", where=""):
     """Tensions against the circle angle for one method (the paper's figures 5–7); a path
-    study's against its `theta` (degrees of the run's phase, `xlabel`)."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    deg = np.rad2deg(study.theta)
-    T = study.tensions[method]
-    for k, name in enumerate(names):
-        ax.plot(deg, T[:, k], lw=1.2, ls="-" if k < 8 else "--", label=f"t{name}")
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("cable tension (N)")
-    ax.set_xlim(0, 360)
-    ax.set_title(TITLES.get(method, method), fontsize=10)
-    ax.legend(ncol=6, fontsize=7, loc="best")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    study's against its `theta` (degrees of the run's phase, `xlabel`;
+    `c4drake.plots.statics.circle_tensions_figure`)."""
+    return circle_tensions_figure(study, method, names, xlabel, where)
 
 
 def plot_height_study(study: HeightStudy):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(study.z, study.centre_c_min, "o-", label="c_min, frame centre")
-    ax.plot(study.z, study.circle_c_min, "s-", label="c_min, R = 15 m circle")
-    if study.t_max is not None:
-        ax.plot(study.z, study.centre_c_max, "o--", label="c_max, frame centre")
-        ax.plot(study.z, study.circle_c_max, "s--", label="c_max, R = 15 m circle")
-    ax.axhline(500.0, color="gray", lw=0.8, ls=":", label="paper: 500 N at z = 46 m")
-    ax.set_xlabel("end-effector centre height z (m)")
-    ax.set_ylabel("uniform null-space vector c (N)")
-    ax.set_yscale("log")
-    ax.set_title(f"Lower pulleys at h = {study.lower_pulley_height:g} m (section 2.2.1)",
-                 fontsize=10)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    """`c4drake.plots.statics.height_study_figure`."""
+    return height_study_figure(study)
 
 
 #: Tensions within [t_min, t_max] to this × t_max count as within (`compare_methods`).
