@@ -9,6 +9,7 @@ from c4drake.commands.harness import at_least
 from c4drake.design import design_controller
 from c4drake.errors import InputError
 from c4drake.io import atomic_path, output_lock
+from c4drake.plots.diagram import without_loggers
 from c4drake.scenario import load_scenario
 
 HELP = ("Render the closed-loop Diagram of a scenario (GetGraphvizString) to SVG, PNG or PDF "
@@ -63,7 +64,8 @@ def run(args) -> int:
     with output_lock(output, "-o", folder=False):
         scenario = load_scenario(args.scenario)
         loop = build_closed_loop(scenario, schedule=design_controller(scenario))
-        text = sorted_edges(loop.diagram.GetGraphvizString(max_depth=args.max_depth))
+        text = sorted_edges(without_loggers(loop.diagram.GetGraphvizString(
+            max_depth=args.max_depth)))
         data = text.encode() if fmt in ("dot", "gv") else render(text, fmt)
         with atomic_path(output) as tmp:
             tmp.write_bytes(data)

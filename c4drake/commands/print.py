@@ -12,7 +12,9 @@ from c4drake.io import (OutputFolder, check_destination, held_interrupts, pendin
 from c4drake.model.geometry import C4Geometry
 from c4drake.printing.gcode import read_gcode
 from c4drake.printing.planning import cable_lengths, joint_gcode, plan_print, sagging_cable_lengths
-from c4drake.run.print_simulation import layer_errors, replay_print, simulate_print
+from c4drake.plots import printing as print_plots
+from c4drake.run.print_simulation import (layer_errors, nozzle_error, print_clearances,
+                                          replay_print, simulate_print)
 from c4drake.run.results import write_result
 from c4drake.scenario import load_scenario
 
@@ -28,7 +30,7 @@ HELP = ("Print a G-code toolpath: plan the lower-pulley height of each layer (ev
 #: The files a print writes (summary.json last).
 FILES = ("trajectory.csv", "cable_lengths.csv", "joint.gcode", "result.npz", "result.csv",
          "result_events.csv", "result_slack_events.csv", "report.json", "timing.json",
-         "summary.json")
+         "print_errors.png", "print_clearance.png", "summary.json")
 
 
 def add_arguments(parser):
@@ -166,6 +168,11 @@ def run(args) -> int:
                 write_text(folder.staging / "timing.json",
                            json.dumps(result.timing(), indent=2) + "\n")
                 errors = layer_errors(result, plan, scenario.printing.nozzle_offset)
+                if not getattr(args, "no_plots", False) and len(result.t) >= 2:
+                    samples = print_plots.clearance_samples(len(result.t))
+                    print_plots.plot_print(
+                        result, plan, nozzle_error(result, scenario.printing.nozzle_offset),
+                        samples, print_clearances(result, plan, samples)[0], folder.staging)
                 if args.html is not None and len(result.t) >= 2:
                     replay_print(result, plan, scenario.printing.nozzle_offset,
                                  scenario.printing.bead_width).write_html(
