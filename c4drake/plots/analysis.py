@@ -109,8 +109,8 @@ def largest_stable_figure(sweep, search_limit=None):
                     label=f"z = {z:g} m, ζ = {zeta:g}")
             beyond = np.isinf(value)
             unlimited += int(beyond.sum())
-            ax.plot(radius[at][beyond], np.full(beyond.sum(), 0.97), "^", mfc="none",
-                    mec=f"C{k}", ms=8, transform=top, clip_on=False)
+            ax.plot(radius[at][beyond], np.full(beyond.sum(), 0.96), "^", mfc="none",
+                    mec=f"C{k}", ms=8, transform=top)
             k += 1
     if unlimited:
         ax.plot([], [], "^", mfc="none", mec="0.3", ms=8,
@@ -123,6 +123,7 @@ def largest_stable_figure(sweep, search_limit=None):
     if limits is not None:
         ax.set_ylim(limits[0], 10 ** (np.log10(limits[1]) + 0.12 * np.log10(
             limits[1] / limits[0]) + 0.1))
+    ax.set_xlim(data_limits(radius, pad=0.06))
     title = f"stability limit over the workspace, {_sampling(sweep)}"
     if unlimited:
         title += f"; {unlimited} of {largest.size} (point, ζ) stable up to the search limit"

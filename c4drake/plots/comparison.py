@@ -70,8 +70,8 @@ def comparison_figure(study, max_error=None):
     ax.set_yscale("log")
     if limits is not None:
         # room above the bars for the stopped runs' marks and their times
-        ax.set_ylim(limits[0], 10 ** (np.log10(limits[1]) + 0.6 * np.log10(
-            limits[1] / limits[0]) + 0.3))
+        ax.set_ylim(limits[0], 10 ** (np.log10(limits[1]) + 0.4 * np.log10(
+            limits[1] / limits[0]) + 0.4))
     else:
         ax.set_ylim(1e-3, 1e3)
     ax.set_xticks(range(len(cases)))

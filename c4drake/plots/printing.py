@@ -73,6 +73,7 @@ def print_errors_figure(result, layers, printing, nozzle_error, name=""):
     top.set_title(f"nozzle error ‖e‖: {peak}{note}", fontsize=9, loc="left")
     top.set_ylabel("nozzle error (mm)")
     T = np.asarray(result.tensions)
+    steady = T[printing] if printing.any() else T
     bottom.plot(t, T.max(axis=1), color="C3", lw=1.0, label="largest tension")
     bottom.plot(t, T.min(axis=1), color="C2", lw=1.0, label="smallest tension")
     allocator = result.scenario.allocator
@@ -80,7 +81,6 @@ def print_errors_figure(result, layers, printing, nozzle_error, name=""):
     bottom.axhline(t_min, color="C2", ls=":", lw=0.9, label=f"t_min = {t_min:g} N")
     if np.isfinite(t_max) and t_max <= 1.3 * steady.max():
         bottom.axhline(t_max, color="C3", ls=":", lw=0.9, label=f"t_max = {t_max:g} N")
-    steady = T[printing] if printing.any() else T
     t_limits = data_limits(np.r_[steady.ravel(), t_min], pad=0.08)
     bottom.set_ylim(t_limits)
     tension_note = ""
