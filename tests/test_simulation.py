@@ -234,7 +234,8 @@ def test_diagram_command(tmp_path, monkeypatch):
     text = dot_file.read_text()
     assert text.startswith("digraph")
     edges = [line for line in text.splitlines() if "->" in line]
-    assert len(edges) >= 10 and edges == sorted(edges)                     # stable edge order
+    assert len(edges) >= 7 and edges == sorted(edges)                      # stable edge order
+    assert "logged (VectorLogSink): ee_state" in text                      # loggers folded
     for name in ("plant", "controller", "allocator", "trajectory_source", "desired_wrench",
                  "actuator_torques", "ee_state"):
         assert name in text
