@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import BoundaryNorm, Normalize
 from matplotlib.lines import Line2D
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FormatStrFormatter, MaxNLocator
 
 from c4drake.plots.layout import figure, legend_below, padded, save, suptitle, wrap
 
@@ -119,15 +119,16 @@ def certification_figure(certification, column, label, nonlinear=None, bar_label
     bar = fig.colorbar(image, ax=list(axes), shrink=0.85, label=bar_label or label)
     if column == "delay_margin_samples":
         bar.locator = MaxNLocator(integer=True)
-        bar.update_ticks()
+    bar.formatter = FormatStrFormatter("%.7g")     # whole values, never an offset
+    bar.update_ticks()
     disagree = [k for k, verdict, check in (nonlinear or [])
                 if (verdict == "stable") != (check.verdict == "settles")]
     title = (f"{label}: {c.controller} on the {c.plant} plant, sampled every {c.period:g} s, "
              f"tension margin ≥ {c.min_margin:g} N\n{counts_text(c, np.ones(len(p), bool))}")
     if nonlinear:
-        title += (f"; {len(nonlinear)} nonlinear runs, {len(disagree)} disagreeing with the "
-                  "linear verdict" if disagree else
-                  f"; {len(nonlinear)} nonlinear runs agree with the linear verdict")
+        runs = f"{len(nonlinear)} nonlinear run" + ("s" if len(nonlinear) > 1 else "")
+        title += (f"; {runs}, {len(disagree)} disagreeing with the linear verdict" if disagree
+                  else f"; {runs}, agreeing with the linear verdict")
     suptitle(fig, title)
     legend_below(fig, list(marks.values()), list(marks))
     return fig

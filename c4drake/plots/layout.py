@@ -22,14 +22,14 @@ def figure(width: float, height: float, **kwargs) -> Figure:
 def suptitle(fig: Figure, text: str, fontsize: float = 10.0):
     """The figure's title, each line wrapped to the figure's width (constrained layout does not
     wrap it, so a long title would run off a narrow figure)."""
-    width = int(fig.get_figwidth() * 72.0 / (0.58 * fontsize))
+    width = int(fig.get_figwidth() * 72.0 / (0.62 * fontsize))
     lines = [textwrap.fill(line, width) for line in text.split("\n")]
     return fig.suptitle("\n".join(lines), fontsize=fontsize)
 
 
 def wrap(text: str, width_inches: float, fontsize: float = 9.0) -> str:
     """`text` wrapped to about `width_inches` at `fontsize` (an axes' title)."""
-    width = int(width_inches * 72.0 / (0.58 * fontsize))
+    width = int(width_inches * 72.0 / (0.62 * fontsize))
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
