@@ -115,6 +115,18 @@ def _certification(layers=3):
                          radius, gain, np.zeros(n), delay, np.zeros(n), failures=[""] * n)
 
 
+def test_delay_margin_of_one_value_has_one_whole_tick():
+    c = _certification(1)
+    c.delay_margin_samples = np.where(np.isfinite(c.delay_margin_samples), 12.0,
+                                      c.delay_margin_samples)
+    fig = certify.certification_figure(c, "delay_margin_samples", "delay margin", None,
+                                       "delay margin (samples)")
+    _check_layout(fig)
+    bar = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"][0]
+    lo, hi = bar.get_ylim()
+    assert [t for t in bar.get_yticks() if lo <= t <= hi] == [12.0]
+
+
 def _nonlinear(c):
     return [(6, "stable", NonlinearCheck(c.positions[6], 2.0, 1e-3, 106.0, "diverges")),
             (0, "stable", NonlinearCheck(c.positions[0], 2.0, 1e-3, 1e-6, "settles"))]

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import BoundaryNorm, Normalize
 from matplotlib.lines import Line2D
-from matplotlib.ticker import FormatStrFormatter, MaxNLocator
+from matplotlib.ticker import FormatStrFormatter
 
 from c4drake.plots.layout import figure, legend_below, padded, save, suptitle, wrap
 
@@ -56,7 +56,7 @@ def _norm(values, column):
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     if column == "delay_margin_samples":
         edges = np.arange(np.floor(lo), np.floor(hi) + 2.0) - 0.5
-        return BoundaryNorm(edges, 256) if len(edges) > 2 else Normalize(lo - 0.5, lo + 0.5)
+        return BoundaryNorm(edges, 256)
     return Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-6)
 
 
@@ -117,9 +117,10 @@ def certification_figure(certification, column, label, nonlinear=None, bar_label
         ax.set_title(wrap(f"h = {h:g} m, z = {z:g} m\n{counts_text(c, at)}", 3.6), fontsize=9)
     axes[0].set_ylabel("y (m)")
     bar = fig.colorbar(image, ax=list(axes), shrink=0.85, label=bar_label or label)
-    if column == "delay_margin_samples":
-        bar.locator = MaxNLocator(integer=True)
-    bar.formatter = FormatStrFormatter("%.7g")     # whole values, never an offset
+    if column == "delay_margin_samples":            # whole samples: a tick per sample (≤ 11)
+        lo, hi = np.ceil(norm.vmin), np.floor(norm.vmax)
+        bar.set_ticks(np.arange(lo, hi + 1, max(1.0, np.ceil((hi - lo + 1) / 11))))
+    bar.formatter = FormatStrFormatter("%.7g")     # never an offset
     bar.update_ticks()
     disagree = [k for k, verdict, check in (nonlinear or [])
                 if (verdict == "stable") != (check.verdict == "settles")]
