@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 
-from pathlib import Path
 
 import numpy as np
 
@@ -141,16 +140,21 @@ def _run(args, out) -> int:
                          f"the search limit ω_n = {LIMIT_SEARCH_MAX:g} rad/s for every ζ (no "
                          "limit to plot)")
         else:
-            files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png"))
+            files.append(plots.plot_largest_stable(sweep, out / "largest_stable_omega_n.png",
+                                                      LIMIT_SEARCH_MAX))
         omega = np.logspace(-1, np.log10(np.pi / sweep.period) if sweep.discrete else 4, 200)
-        responses = {}
-        for value in sweep.omega_n:
-            system = an.linearize_closed_loop(scenario, positions[held][0],
-                                              an.gains_for(scenario, value, sweep.zeta[0]),
-                                              sweep.period)
-            responses[f"ω_n = {value:g}"] = an.frequency_response(system, omega)
-        files.append(plots.plot_frequency_response(omega, responses,
-                                                   out / "disturbance_response.png"))
+        responses, point = {}, positions[held][0]
+        for zeta in sweep.zeta:
+            for value in sweep.omega_n:
+                system = an.linearize_closed_loop(scenario, point,
+                                                  an.gains_for(scenario, value, zeta),
+                                                  sweep.period)
+                responses[f"ω_n = {value:g}, ζ = {zeta:g}"] = an.frequency_response(system,
+                                                                                     omega)
+        files.append(plots.plot_frequency_response(
+            omega, responses, out / "disturbance_response.png",
+            f"at {np.round(point, 3).tolist()} m, {scenario.plant.model} plant, "
+            + (f"sampled every {sweep.period:g} s" if sweep.discrete else "continuous control")))
     summary["files"] = relative_files(files, out) + ["summary.json"]
     files.append(write_summary(out / "summary.json", summary, UNITS,
                                csv_columns(out, ["sweep.csv"], UNITS)))

@@ -276,7 +276,8 @@ def _run_scenario(args) -> int:
     print(format_path_report(study, names, args.scenario))
     axis = f"phase of the {duration:g} s run (deg)"
     written = _figures(args, {f"tensions_{method}.png": (
-        lambda method=method: plot_circle_tensions(study, method, names, axis))
+        lambda method=method: plot_circle_tensions(study, method, names, axis,
+                                                    f"{args.scenario.name}'s trajectory"))
         for method in study.tensions}, progress, 2, 2)
     summary = {"study": "path", "scenario": str(args.scenario), "step_deg": args.step,
                "poses": len(study.theta), "cables": list(names),
