@@ -377,3 +377,50 @@ def test_a_point_or_case_whose_certification_raises_is_recorded_and_the_others_g
             in (out / "nonlinear.csv").read_text())
     assert f"point at {np.round(bad, 2).tolist()} m failed: RuntimeError" in printed
     assert "1 failed" in printed and "8 failed" in printed
+
+
+def _loop_eigenvalues_one(Phi, Gamma, K, theta):
+    """The eigenvalues of L(e^{jθ}) = K (e^{jθ} I − Φ)⁻¹ Γ at one frequency, by decreasing
+    modulus: the per-frequency reference of `loop_eigenvalues`."""
+    L = K @ np.linalg.solve(np.exp(1j * theta) * np.eye(len(Phi)) - Phi, Gamma)
+    lam = np.linalg.eigvals(L)
+    return lam[np.argsort(-np.abs(lam))]
+
+
+def _critical_delay_one(Phi, Gamma, K, num_frequencies=cert.NUM_FREQUENCIES):
+    """d* as the sweep and bisection one frequency at a time (the reference of the batched
+    `critical_delay`)."""
+    thetas = np.pi * np.logspace(-5, 0, num_frequencies)
+    moduli = np.array([np.abs(_loop_eigenvalues_one(Phi, Gamma, K, t)) for t in thetas])
+    best = np.inf
+    for i in range(moduli.shape[1]):
+        side = moduli[:, i] > 1.0
+        for j in np.flatnonzero(side[:-1] != side[1:]):
+            lo, hi = thetas[j], thetas[j + 1]
+            for _ in range(40):
+                mid = np.sqrt(lo * hi)
+                if (abs(_loop_eigenvalues_one(Phi, Gamma, K, mid)[i]) > 1.0) == side[j]:
+                    lo = mid
+                else:
+                    hi = mid
+            theta = np.sqrt(lo * hi)
+            phase = np.angle(_loop_eigenvalues_one(Phi, Gamma, K, theta)[i]) % (2.0 * np.pi)
+            best = min(best, phase / theta)
+    return float(best)
+
+
+def test_the_batched_frequency_sweep_equals_one_frequency_at_a_time():
+    """Random stable loops (8 states, 3 inputs) and a stack of frequencies longer than a batch:
+    each row the eigenvalues of its own frequency to 1e-12 (numpy factors each matrix of a
+    stack as one matrix: equal in practice), and d* of the sweep the same to 1e-10."""
+    rng = np.random.default_rng(28)
+    for _ in range(4):
+        Phi = rng.normal(size=(8, 8))
+        Phi *= 0.95 / np.max(np.abs(np.linalg.eigvals(Phi)))
+        Gamma, K = rng.normal(size=(8, 3)), 0.3 * rng.normal(size=(3, 8))
+        thetas = np.pi * rng.uniform(1e-4, 1.0, cert.FREQUENCY_BATCH + 7)
+        batch = cert.loop_eigenvalues(Phi, Gamma, K, thetas)
+        one = np.array([_loop_eigenvalues_one(Phi, Gamma, K, t) for t in thetas])
+        np.testing.assert_allclose(batch, one, rtol=1e-12, atol=1e-14)
+        assert cert.critical_delay(Phi, Gamma, K, 200) == pytest.approx(
+            _critical_delay_one(Phi, Gamma, K, 200), rel=1e-10, abs=0.0)

@@ -12,6 +12,7 @@ import pytest
 from c4drake.errors import InputError
 from c4drake.scenario import load_scenario
 from c4drake.studies import monte_carlo as mc
+from c4drake.studies import executors
 from c4drake.studies.executors import RecyclingProcessPool
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
@@ -65,14 +66,17 @@ def test_the_drawn_plant_changes_and_the_controller_keeps_the_nominal_model():
 
 def test_model_error_moves_the_end_effector_and_the_runs_on_a_recycling_pool_all_return():
     """5 runs on one worker recycled every 2 tasks (3 pools): every result back, the same as
-    in process; the exact model's run (no spread) tracks to micrometres, the drawn ones not."""
+    in process, the workers' BLAS on one thread; the exact model's run (no spread) tracks to micrometres, the drawn ones not."""
     s = _short()
     pool = RecyclingProcessPool(1, tasks_per_worker=2)
     try:
         study = mc.monte_carlo(s, runs=5, seed=3, executor=pool)
+        # each worker started with one BLAS thread (`executors.worker_start`)
+        threads = pool.submit(executors.blas_threads).result()
     finally:
         pool.shutdown()
     assert pool.pools_started >= 3 and len(study.results) == 5
+    assert threads == [1] * len(executors.blas_threads())
     again = mc.run_drawn(dataclasses.replace(s, simulator=None), _yaml(s), study.draws[2],
                          3 + 1 + 2)
     assert again["peak_error_tracking"] == study.results[2]["peak_error_tracking"]
@@ -189,7 +193,6 @@ def test_an_interruption_or_a_users_mistake_in_a_run_still_stops_the_study():
     """`recorded` turns a run's failure into its result, but not Ctrl-C or SIGTERM
     (KeyboardInterrupt, `io.Interrupted`) nor a user's mistake (InputError)."""
     from c4drake.io import Interrupted
-    from c4drake.studies import executors
 
     for error in (KeyboardInterrupt(), Interrupted("SIGTERM"), InputError("plant.mass = -1")):
         def task(error=error):
@@ -200,3 +203,29 @@ def test_an_interruption_or_a_users_mistake_in_a_run_still_stops_the_study():
     assert executors.recorded(divmod, 1, 0) == executors.Failed(
         "ZeroDivisionError", "ZeroDivisionError: integer division or modulo by zero")
     assert executors.recorded(divmod, 7, 2) == (3, 1)
+
+
+def test_the_runs_plan_the_set_points_once_and_a_changed_input_plans_again():
+    """The drawn runs keep the nominal controller, so their cascades share one plan of the path
+    (`make_joint_reference`): the same set-points as planned afresh; a change of what the plan
+    reads (the controller's mass, the path) plans again."""
+    from c4drake.build import controllers
+    from c4drake.scenario.resolve import resolve
+
+    s = _short()
+    draws = mc.draw_model_errors(2, 5, mc.ModelErrorSpread())
+    first, second = (resolve(mc.perturbed(s, d, k)) for k, d in enumerate(draws))
+    assert first.plant.mass != second.plant.mass
+    planned = controllers.make_joint_reference(first)
+    assert controllers.make_joint_reference(second) is planned
+    fresh = controllers._plan_joint_reference(second, None)
+    for name in ("times", "free_lengths", "tensions", "ok", "wrenches", "dashpots"):
+        np.testing.assert_array_equal(getattr(planned, name), getattr(fresh, name))
+    heavier = resolve(dataclasses.replace(s, controller=dataclasses.replace(
+        s.controller, model=dataclasses.replace(s.controller.model, mass=1.01 * s.plant.mass))))
+    other = controllers.make_joint_reference(heavier)
+    assert other is not planned and not np.array_equal(other.tensions, planned.tensions)
+    slower = load_scenario(DIAGRAMS / "realistic_circle_z3.yaml", SHORT.replace(
+        "period: 600.0", "period: 700.0"), duration=0.5)
+    assert not np.array_equal(controllers.make_joint_reference(slower).free_lengths,
+                              planned.free_lengths)

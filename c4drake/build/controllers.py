@@ -6,6 +6,7 @@ the controller's model alone (`Resolved.controller_model`); `add_controller` add
 from __future__ import annotations
 
 import dataclasses
+import pickle
 
 import numpy as np
 
@@ -99,8 +100,39 @@ def make_joint_reference(loop, hold=None, progress=None):
     """The cascade's set-points (`c4drake.control.cascade.joint_reference`) along the scenario's path,
     sampled every `controller.cascade.setpoint_spacing` s over the run, or held at the point
     `hold` (a regulator): with sag for sagging cables, else straight elastic cables with the
-    scenario's tension method; the controller's model of the end-effector, ropes and dashpots."""
+    scenario's tension method; the controller's model of the end-effector, ropes and dashpots.
+    Planned again only when what it is planned from changed (`_planning_inputs`; always with
+    `progress`)."""
     r = resolved(loop)
+    key = None if progress is not None else _planning_inputs(r, hold)
+    if key is None:
+        return _plan_joint_reference(r, hold, progress)
+    if _PLANNED.get("key") != key:
+        _PLANNED.update(key=key, reference=_plan_joint_reference(r, hold))
+    return _PLANNED["reference"]
+
+
+#: The last set-points planned (`make_joint_reference`) and the bytes of what they were planned
+#: from: the runs of a Monte-Carlo plan the same path on the same controller's model, once.
+_PLANNED: dict = {}
+
+
+def _planning_inputs(r: Resolved, hold) -> bytes:
+    """Everything `_plan_joint_reference` reads, pickled: equal bytes, equal set-points (None
+    for a path that does not pickle: planned every time)."""
+    scenario, model = r.scenario, r.controller_model
+    try:
+        return pickle.dumps((
+            r.geometry, scenario.allocator, scenario.trajectory,
+            scenario.controller.cascade.setpoint_spacing, r.duration, r.start_position,
+            None if hold is None else np.asarray(hold, dtype=float), model.cable_model.name,
+            model.mass, model.cg_offset, model.axial_stiffness, model.damping_ratio,
+            model.weight_per_length))
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return None
+
+
+def _plan_joint_reference(r: Resolved, hold, progress=None):
     scenario, model = r.scenario, r.controller_model
     geometry, allocation = r.geometry, scenario.allocator
     if model.cable_model.sags:

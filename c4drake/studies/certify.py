@@ -88,34 +88,45 @@ def gain_margins(Phi, Gamma, K, k_max=GAIN_SEARCH_MAX, rtol=1e-3) -> tuple:
     return (0.0 if lower is None else lower), (np.inf if upper is None else upper)
 
 
-def _loop_eigenvalues(Phi, Gamma, K, theta) -> np.ndarray:
-    """Eigenvalues of L(e^{jθ}) = K (e^{jθ} I − Φ)⁻¹ Γ, sorted by decreasing modulus."""
+#: Frequencies per batch of `loop_eigenvalues` (a batch holds that many n × n complex matrices).
+FREQUENCY_BATCH = 64
+
+
+def loop_eigenvalues(Phi, Gamma, K, thetas) -> np.ndarray:
+    """(len(thetas), m): row k the eigenvalues of L(e^{jθ}) = K (e^{jθ} I − Φ)⁻¹ Γ at
+    θ = thetas[k], sorted by decreasing modulus; a batch of frequencies at a time (numpy's solve
+    and eigvals factor each matrix of a stack as they factor one matrix: the same numbers)."""
+    thetas = np.asarray(thetas, dtype=float).reshape(-1)
     n = Phi.shape[0]
-    L = K @ np.linalg.solve(np.exp(1j * theta) * np.eye(n) - Phi, Gamma)
-    lam = np.linalg.eigvals(L)
-    return lam[np.argsort(-np.abs(lam))]
+    eye = np.eye(n)
+    rows = []
+    for start in range(0, len(thetas), FREQUENCY_BATCH):
+        theta = thetas[start:start + FREQUENCY_BATCH]
+        A = np.exp(1j * theta)[:, None, None] * eye - Phi
+        lam = np.linalg.eigvals(K @ np.linalg.solve(A, np.broadcast_to(
+            Gamma, (len(theta),) + Gamma.shape)))
+        rows.append(np.take_along_axis(lam, np.argsort(-np.abs(lam), axis=1), axis=1))
+    return np.concatenate(rows) if rows else np.zeros((0, K.shape[0]), dtype=complex)
 
 
 def critical_delay(Phi, Gamma, K, num_frequencies=NUM_FREQUENCIES) -> float:
     """d* (samples, real): the smallest delay at which the loop has a pole on the unit circle
-    (module docstring); inf if |λ_i(e^{jθ})| never crosses 1."""
+    (module docstring); inf if |λ_i(e^{jθ})| never crosses 1. Each crossing of the sweep is
+    bisected (40 halvings of its log-interval), all crossings in one batch per halving."""
     thetas = np.pi * np.logspace(-5, 0, num_frequencies)
-    moduli = np.array([np.abs(_loop_eigenvalues(Phi, Gamma, K, t)) for t in thetas])
-    best = np.inf
-    for i in range(moduli.shape[1]):
-        side = moduli[:, i] > 1.0
-        for j in np.flatnonzero(side[:-1] != side[1:]):
-            lo, hi = thetas[j], thetas[j + 1]
-            for _ in range(40):
-                mid = np.sqrt(lo * hi)
-                if (abs(_loop_eigenvalues(Phi, Gamma, K, mid)[i]) > 1.0) == side[j]:
-                    lo = mid
-                else:
-                    hi = mid
-            theta = np.sqrt(lo * hi)
-            phase = np.angle(_loop_eigenvalues(Phi, Gamma, K, theta)[i]) % (2.0 * np.pi)
-            best = min(best, phase / theta)
-    return float(best)
+    side = np.abs(loop_eigenvalues(Phi, Gamma, K, thetas)) > 1.0
+    j, i = np.nonzero(side[:-1] != side[1:])          # crossing between thetas[j], thetas[j + 1]
+    if not len(i):
+        return float(np.inf)
+    lo, hi, below = thetas[j], thetas[j + 1], side[j, i]
+    rows = np.arange(len(i))
+    for _ in range(40):
+        mid = np.sqrt(lo * hi)
+        same = (np.abs(loop_eigenvalues(Phi, Gamma, K, mid)[rows, i]) > 1.0) == below
+        lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+    theta = np.sqrt(lo * hi)
+    phase = np.angle(loop_eigenvalues(Phi, Gamma, K, theta)[rows, i]) % (2.0 * np.pi)
+    return float(np.min(phase / theta))
 
 
 def delayed_loop(Phi, Gamma, K, d) -> np.ndarray:
