@@ -11,9 +11,11 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from c4drake.control.computed_torque_compiled import computed_torque_kernel, pack_model
 from c4drake.control.control_law import (ControllerGains, computed_torque, computed_torque_floats,
                                          computed_torque_tracking_orientation)
 from c4drake.errors import InputError
+from c4drake.model.jit import ENABLED as JIT_ENABLED
 from c4drake.model.rigid_body import RigidBodyModel, inertia_matrix
 from c4drake.systems.parameters import (declare_parameter_cache, parameter_value, rigid_body,
                                         rigid_body_vector)
@@ -69,6 +71,7 @@ def ComputedTorqueController_(T):
             if T is float:
                 self._fast_model = declare_parameter_cache(self, "rigid_body_model",
                                                            self._fast_model_and_gains)
+                self._wrench = np.zeros(6)
             self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in (
                 ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
                 ("ee_state", 12)))
@@ -116,7 +119,8 @@ def ComputedTorqueController_(T):
 
         def _fast_model_and_gains(self, context):
             kp, kv = np.split(self._parameters(context, self._gains_index), 2)
-            return RigidBodyModel(*self._model(context)), kp.tolist(), kv.tolist()
+            model, kp, kv = RigidBodyModel(*self._model(context)), kp.tolist(), kv.tolist()
+            return model, kp, kv, pack_model(model, kp, kv)
 
         def _calc_desired_wrench(self, context, output):
             if self._orientation_inputs and self._orientation_inputs[0].HasValue(context):
@@ -150,18 +154,27 @@ def ComputedTorqueController_(T):
             """The float fast path: `computed_torque` (eq. 18–24) on Python floats
             (`RigidBodyModel.wrench`), equal to round-off. A non-finite input gives a
             non-finite wrench (NaN and ∞ propagate through every term), so only the wrench is
-            checked, and the offending input is named then."""
-            model, kp, kv = self._fast_model.Eval(context)
+            checked, and the offending input is named then. With the compiled kernels
+            (`c4drake.model.jit`) the same operations run as one numba call
+            (`computed_torque_kernel`)."""
+            model, kp, kv, packed = self._fast_model.Eval(context)
             position, velocity, acceleration, ee_state = self._inputs
-            wrench = computed_torque_floats(
-                model, kp, kv, position.Eval(context).tolist(), velocity.Eval(context).tolist(),
-                acceleration.Eval(context).tolist(), ee_state.Eval(context).tolist())
+            if JIT_ENABLED:
+                wrench = self._wrench
+                computed_torque_kernel(packed, position.Eval(context), velocity.Eval(context),
+                                       acceleration.Eval(context), ee_state.Eval(context),
+                                       wrench)
+            else:
+                wrench = computed_torque_floats(
+                    model, kp, kv, position.Eval(context).tolist(),
+                    velocity.Eval(context).tolist(), acceleration.Eval(context).tolist(),
+                    ee_state.Eval(context).tolist())
             if not math.isfinite(math.fsum(wrench)):
                 for port in self._inputs:
                     value = port.Eval(context)
                     if not np.all(np.isfinite(value)):
                         raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
-            output.SetFromVector(np.array(wrench))
+            output.SetFromVector(np.asarray(wrench))
 
     return Impl
 

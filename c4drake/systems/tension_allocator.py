@@ -19,9 +19,11 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from c4drake.errors import InputError, SaturatedAllocation
 from c4drake.model.allocation import DEFAULT_SATURATION, Allocator
 from c4drake.model.geometry import cyclic_rows, structure_matrix, structure_matrix_at, unit_vectors
+from c4drake.model.jit import ENABLED as JIT_ENABLED
 from c4drake.model.rigid_body import ORIENTATION, POSITION, rotation_matrix, rotation_rows
-from c4drake.model.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, get_method,
-                                    method_options)
+from c4drake.model.tensions import (STATUS_CODES, NonSmoothAllocation, TensionMethod, TensionQP,
+                                    get_method, method_options)
+from c4drake.model.tensions.compiled import pack_parameters, qp_at_pose
 from c4drake.validation import positive_number
 
 _INFEASIBLE = float(STATUS_CODES["infeasible"])
@@ -133,6 +135,15 @@ def TensionAllocator_(T):
             self._t_min = float(tension_method.t_min.min())
             self._t_max = float(tension_method.t_max.max())
             self._reel_radius = float(reel_radius)
+            # The compiled sample (`_fast_sample`): the QP's active-set iteration at the pose.
+            self._compiled = None
+            if (T is float and JIT_ENABLED and period > 0 and type(tension_method) is TensionQP
+                    and tension_method.shortcuts):
+                self._compiled = pack_parameters(self._anchors5, self._body_t,
+                                                 tension_method.t_min, tension_method.t_max,
+                                                 tension_method.t_ref,
+                                                 1.0 / tension_method.weights)
+                self._sampled = np.zeros(m + 1)
 
             self._piece = self.DeclareAbstractParameter(AbstractValue.Make(np.zeros(0, np.int8)))
             self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
@@ -294,6 +305,8 @@ def TensionAllocator_(T):
             allocation.active_set = result.active_set
 
         def _sample(self, context, discrete_state):
+            if self._compiled is not None and self._fast_sample(context, discrete_state):
+                return
             held = context.get_discrete_state(self._held).CopyToVector()
             if T is not float:
                 held = ExtractValue(held)[:, 0]
@@ -301,6 +314,20 @@ def TensionAllocator_(T):
                                            held[-1] == _INFEASIBLE)
             discrete_state.set_value(
                 self._held, np.append(result.tensions, float(STATUS_CODES[result.status])))
+
+        def _fast_sample(self, context, discrete_state) -> bool:
+            """`_sample` for the QP in one compiled call (`qp_at_pose`): J at the pose and the
+            active-set iteration warm-started from the held tensions, where no cable is lost and
+            the held allocation was not saturated; False (nothing done) where the kernel does
+            not answer, for the reference path to decide."""
+            held = context.get_discrete_state(self._held).get_value()
+            if held[-1] == _INFEASIBLE or self._available.HasValue(context):
+                return False
+            if not qp_at_pose(self._compiled, self._ee_state.Eval(context),
+                              self._desired_wrench.Eval(context), held, 8, self._sampled):
+                return False
+            discrete_state.set_value(self._held, self._sampled)
+            return True
 
         def _read_cache(self, context):
             allocation = self._cache.Eval(context)
