@@ -27,9 +27,11 @@ import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram
 
 from c4drake.errors import InputError
+from c4drake.model.jit import ENABLED as JIT_ENABLED
 from c4drake.model.tensions import check_bounds
 from c4drake.model.trajectories import (PlanarPath, evaluate_planar_path, ramp_progress_scalar,
                                         start_stop_progress)
+from c4drake.printing.time_scaling_compiled import evaluate_kernel, pack_pieces, wrench_kernel
 
 #: Peaks of the quintic smoothstep σ(x) = 10x³ − 15x⁴ + 6x⁵: max σ' = 15/8, max |σ''| = 10/√3.
 SMOOTHSTEP_PEAK_RATE = 15.0 / 8.0
@@ -420,6 +422,7 @@ class PrintTrajectory:
 
     def __post_init__(self):
         self._pieces, self._starts, self._loads = [], [0.0], None
+        self._packed = None
 
     @classmethod
     def from_pieces(cls, pieces, toolpath: str = "", loads=None) -> "PrintTrajectory":
@@ -482,6 +485,21 @@ class PrintTrajectory:
         j = self._piece(t)
         return self._pieces[j].evaluate_rows(t - self._starts[j])
 
+    def _compiled(self) -> tuple:
+        """The pieces and loads packed for the compiled kernels (`pack_pieces`), made once."""
+        if getattr(self, "_packed", None) is None:
+            self._packed = pack_pieces(self._pieces, self._starts, self._load_wrenches()
+                                       if self._loads is not None else None)
+        return self._packed
+
+    def evaluate_into(self, t: float, out) -> None:
+        """`evaluate_rows(t)` written into `out` (3 × 3 float array, rows q_d, q̇_d, q̈_d):
+        one compiled call (`evaluate_kernel`) when the kernels are on, else the rows."""
+        if JIT_ENABLED:
+            evaluate_kernel(*self._compiled(), float(t), out)
+        else:
+            out[:] = self.evaluate_rows(float(t))
+
     def extrusion(self, t):
         """(E laid from the start, Ė) at time(s) t (m and m/s of the E axis)."""
         t = np.asarray(t, dtype=float)
@@ -506,17 +524,25 @@ class PrintTrajectory:
         attachment: W_R = φ [F_n ; c × F_n] + [F_h ; a_h × F_h]."""
         if self._loads is None:
             return np.zeros(6)
-        if not hasattr(self, "_load_wrenches"):
-            nozzle, reaction, hose_weight, hose_at = self._loads
-            f_hose = np.array([0.0, 0.0, -hose_weight])
-            self._load_wrenches = (np.concatenate([reaction, np.cross(nozzle, reaction)]),
-                                   np.concatenate([f_hose, np.cross(hose_at, f_hose)]))
+        if JIT_ENABLED:
+            out = np.empty(6)
+            wrench_kernel(*self._compiled(), float(t), out)
+            return out
         j = self._piece(float(t))
         piece = self._pieces[j]
         flow = piece.progress_scalar(float(t) - self._starts[j])[1] / piece.rate \
             if piece.prints else 0.0
-        nozzle_wrench, hose_wrench = self._load_wrenches
+        nozzle_wrench, hose_wrench = self._load_wrenches()
         return flow * nozzle_wrench + hose_wrench
+
+    def _load_wrenches(self) -> tuple:
+        """(nozzle wrench at the nominal flow, hose wrench): [F_n ; c × F_n], [F_h ; a_h × F_h]."""
+        if not hasattr(self, "_wrenches"):
+            nozzle, reaction, hose_weight, hose_at = self._loads
+            f_hose = np.array([0.0, 0.0, -hose_weight])
+            self._wrenches = (np.concatenate([reaction, np.cross(nozzle, reaction)]),
+                              np.concatenate([f_hose, np.cross(hose_at, f_hose)]))
+        return self._wrenches
 
     def segment(self, first: int, last: int) -> "PrintTrajectory":
         """The pieces first … last − 1 as a trajectory of their own, starting at t = 0."""

@@ -44,6 +44,7 @@ def AnalyticTrajectorySource_(T):
             config.validate()
             self._config = copy.deepcopy(config)
             self._rows = hasattr(config, "evaluate_rows")
+            self._into = hasattr(config, "evaluate_into")
             self._values = self.DeclareCacheEntry(
                 "desired position, velocity and acceleration",
                 ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros((3, 3))),
@@ -67,8 +68,11 @@ def AnalyticTrajectorySource_(T):
             t = context.get_time()
             out = value.get_mutable_value()
             t = t if T is float else t.value()
-            out[:] = (self._config.evaluate_rows(t) if self._rows
-                      else self._config.evaluate(t))
+            if self._into:
+                self._config.evaluate_into(t, out)
+            else:
+                out[:] = (self._config.evaluate_rows(t) if self._rows
+                          else self._config.evaluate(t))
 
     return Impl
 
