@@ -1,6 +1,7 @@
 """Compiled evaluation of a `PrintTrajectory` at one time (`c4drake.model.jit`): q_d, q̇_d, q̈_d
 (`PrintTrajectory.evaluate_rows`) and the load wrench W_R (`PrintTrajectory.external_wrench`),
-each one numba call on the pieces packed into three arrays (`pack_pieces`). The same
+each one numba call on the pieces packed into three arrays (`pack_pieces`), equal to round-off
+(numba's sin, cos and squares may differ from CPython's by an ulp). The same
 operations as the scalar code of `ChainPiece`, `TravelPiece` and `ramp_progress_scalar`, which
 stays the definition and the reference."""
 
