@@ -168,10 +168,6 @@ def add_estimator(builder, config, r: Resolved):
         if kind.reads_encoders:
             builder.Connect(builder.GetMutableSubsystemByName("winch_encoders").GetOutputPort(
                 "measured_lengths"), controller.GetInputPort("measured_lengths"))
-            estimator = builder.GetMutableSubsystemByName("state_estimator")
-            if estimator.HasInputPort("balance_wrench"):
-                builder.Connect(controller.GetOutputPort("static_wrench"),
-                                estimator.GetInputPort("balance_wrench"))
     builder.Connect(feedback, controller.GetInputPort("ee_state"))
     allocator = _part(builder, "allocator")
     if allocator is not None:
@@ -187,11 +183,12 @@ def add_state_estimator(builder, loop, plant, controller):
     the reels' free lengths and the estimator, reading them every `estimator.period`
     ("estimator_encoders": the same encoders read at that rate), solves the forward kinematics
     with the ropes' stretch and sag (`sagging_forward_kinematics` of `controller_rope`) for the
-    wrench on its `balance_wrench` input: the cascade connects its set-points' static wrench,
-    any other controller its desired wrench here, sampled with the readings
-    ("balance_wrench_hold"; a wrench that changed between readings would make the estimator
-    solve again at every step); the observer's model then takes the desired wrench as the
-    allocator does, held every control period ("desired_wrench_hold")."""
+    wrench on its `balance_wrench` input: the cascade's set-points' static wrench, any other
+    controller's desired wrench, sampled with the readings ("balance_wrench_hold": the wrench
+    held at the reading's instant, as the controller computer solves once per reading; one that
+    changed between readings would make the estimator solve again at every step); the
+    observer's model then takes the desired wrench as the allocator does, held every control
+    period ("desired_wrench_hold"; the cascade's is its own held output)."""
     r = resolved(loop)
     on_reels = r.plant.cable_model.on_winches
     encoders = builder.AddNamedSystem("winch_encoders", make_encoders(
@@ -210,10 +207,13 @@ def add_state_estimator(builder, loop, plant, controller):
         readings = sampled.GetOutputPort("measured_lengths")
     builder.Connect(readings, estimator.GetInputPort("measured_lengths"))
     wrench = controller.GetOutputPort("desired_wrench")
-    if on_reels and not CONTROLLERS[r.scenario.controller.kind].reads_encoders:
-        builder.Connect(_held(builder, "balance_wrench_hold", wrench, reading),
+    if on_reels:
+        cascade = CONTROLLERS[r.scenario.controller.kind].reads_encoders
+        balance = controller.GetOutputPort("static_wrench") if cascade else wrench
+        builder.Connect(_held(builder, "balance_wrench_hold", balance, reading),
                         estimator.GetInputPort("balance_wrench"))
-        wrench = _held(builder, "desired_wrench_hold", wrench, r.period)
+        if not cascade:
+            wrench = _held(builder, "desired_wrench_hold", wrench, r.period)
     builder.Connect(wrench, estimator.GetInputPort("desired_wrench"))
     return estimator.GetOutputPort("ee_state")
 
