@@ -109,6 +109,7 @@ class JointReference:
             self._wrenches = PiecewisePolynomial.FirstOrderHold(self.times, self.wrenches.T)
         self._rate = self._lengths.derivative(1)
         self._acceleration = self._lengths.derivative(2)
+        self._tables = None
 
     @property
     def num_cables(self) -> int:
@@ -121,6 +122,35 @@ class JointReference:
     def pulley_tensions(self, t: float) -> np.ndarray:
         """T_d at time t (held beyond the ends)."""
         return self._tensions.value(min(max(float(t), self.times[0]), self.times[-1]))[:, 0]
+
+    def tables(self):
+        """(times, ok, spline, holds) of `c4drake.control.cascade_kernels.setpoints`: each
+        segment's polynomials with the coefficients Drake holds (ℓ_d's cubic; ℓ̇_d's and ℓ̈_d's
+        as Drake's `derivative` makes them; the first-order holds' value and slope), built on
+        the first call."""
+        if self._tables is None:
+            m, n = self.num_cables, len(self.times)
+            samples = np.concatenate([self.tensions + self.dashpots, self.tensions,
+                                      self.wrenches], axis=1)
+            spline = np.zeros((max(n - 1, 1), m, 9))
+            holds = np.zeros((max(n - 1, 1), 2 * m + 6, 2))
+            holds[:, :, 0] = samples[:max(n - 1, 1)]
+            if n == 1:
+                spline[0, :, 0] = self.free_lengths[0]
+            else:
+                cubic = np.zeros((n - 1, m, 4))
+                for i in range(n - 1):
+                    for k, polynomial in enumerate(self._lengths.getPolynomialMatrix(i)[:, 0]):
+                        c = polynomial.GetCoefficients()
+                        cubic[i, k, :len(c)] = c
+                spline[:, :, :4] = cubic
+                spline[:, :, 4:7] = cubic[:, :, 1:] * np.array([1.0, 2.0, 3.0])
+                spline[:, :, 7:] = (cubic[:, :, 2:] * np.array([2.0, 3.0])) * np.array([1.0, 2.0])
+                holds[:, :, 1] = (samples[1:] - samples[:-1]) / (self.times[1:]
+                                                                 - self.times[:-1])[:, None]
+            self._tables = (self.times, self.ok, np.ascontiguousarray(spline),
+                            np.ascontiguousarray(holds))
+        return self._tables
 
     def at(self, t: float):
         """(ℓ_d, ℓ̇_d, ℓ̈_d, T_d + dashpots, status) at time t: the lengths, their rates (zero

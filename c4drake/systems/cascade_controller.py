@@ -6,11 +6,14 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from c4drake.control.cascade import (CascadeGains, JointReference, feedforward_wrench,
-                                     length_jacobian, observer_gains, observer_step,
-                                     outer_correction, winch_torques)
+from c4drake.control.cascade import (INFEASIBLE, OK, CascadeGains, JointReference,
+                                     feedforward_wrench, length_jacobian, observer_gains,
+                                     observer_step, outer_correction, winch_torques)
+from c4drake.control.cascade_kernels import CONSTANTS, cascade_step
 from c4drake.errors import InputError
+from c4drake.model.jit import ENABLED
 from c4drake.model.rigid_body import POSITION, VELOCITY
+from c4drake.model.wrench import GRAVITY
 from c4drake.model.sagging import tension_imbalance
 from c4drake.validation import positive_number
 
@@ -49,7 +52,8 @@ class CascadeController(LeafSystem):
     `cable_tensions` are the set-points' pulley tensions T_d (the torques also hold the
     dashpots); `allocation_status` 2 where the set-points had no
     sagging equilibrium. Float only (the set-points are numbers: `c4drake.studies.certify`
-    differentiates the law itself).
+    differentiates the law itself). With `c4drake.model.jit.ENABLED` each period's update is
+    one compiled call (`c4drake.control.cascade_kernels.cascade_step`, the same law).
     """
 
     def __init__(self, geometry, reference: JointReference, gains: CascadeGains, unstretched,
@@ -84,6 +88,18 @@ class CascadeController(LeafSystem):
             self._slices[name] = slice(start, start + size)
             start += size
         self._held = self.DeclareDiscreteState(start)
+        values = dict(reel_radius=self._r, reel_inertia=self._J, kp=gains.kp, kd=gains.kd,
+                      outer_kp=gains.outer_kp, outer_kv=gains.outer_kv,
+                      outer_ki=gains.outer_ki, period=self._period,
+                      l1=self._l1 if measured else 0.0, l2=self._l2 if measured else 0.0,
+                      mass=self._mass, g=GRAVITY, measured=float(self._measured),
+                      outer=float(bool(gains.outer_kp or gains.outer_kv or gains.outer_ki)),
+                      ok=OK, infeasible=INFEASIBLE, square=2.0, cube=3.0,
+                      **dict(zip(("cg_x", "cg_y", "cg_z"), self._cg_offset.tolist())))
+        self._constants = np.array([float(values[name]) for name in CONSTANTS])
+        self._cables = np.ascontiguousarray(np.column_stack(
+            [geometry.anchor_points(), geometry.body_points(), self._unstretched]), dtype=float)
+        self._scratch = np.empty(5 * m + 6)
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
             ("ee_state", 12))}
@@ -173,6 +189,12 @@ class CascadeController(LeafSystem):
 
     def _update(self, context, state):
         held = state.get_mutable_vector(self._held).get_mutable_value()
+        if ENABLED:  # Drake hands the update the current state: the kernel updates it in place
+            inputs = [port.Eval(context) for port in self._inputs.values()]
+            if not cascade_step(context.get_time(), self._period, *inputs,
+                                self._feedback.Eval(context), held, *self._reference.tables(),
+                                self._constants, self._cables, self._scratch):
+                return
         held[:] = context.get_discrete_state(self._held).value()
         self._compute(context, held, self._free_lengths(context), self._period)
 
