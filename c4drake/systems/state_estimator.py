@@ -12,8 +12,10 @@ from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from c4drake.model.jit import ENABLED
 from c4drake.model.kinematics import (INCONSISTENT, NOT_CONVERGED, OK, SLACK, UNSTABLE,
                                       forward_kinematics, sagging_forward_kinematics)
+from c4drake.model.observer_kernels import model_array, observer_derivatives
 from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                       VELOCITY, RigidBodyModel, inertia_matrix,
                                       rigid_body_acceleration, rotation_rows, rpy_rates)
@@ -73,6 +75,7 @@ def StateEstimator_(T):
             self._sample_period = finite_number(sample_period, "estimator sample_period", "s",
                                                 0.0)
             self._model = RigidBodyModel(self._mass, self._inertia, self._cg_offset)
+            self._kernel_model = model_array(self._model, self._l1, self._l2)
             self._rope = rope
             self._rpy = RollPitchYaw_[T]
             m = geometry.num_cables
@@ -86,11 +89,14 @@ def StateEstimator_(T):
             self._wrench = self.DeclareVectorInputPort("desired_wrench", 6)
             self._balance = (None if rope is None
                              else self.DeclareVectorInputPort("balance_wrench", 6))
+            inputs = {self._lengths.ticket()} if rope is None else {self._lengths.ticket(),
+                                                                   self._balance.ticket()}
+            if self._sample_period > 0.0:
+                inputs.add(self.discrete_state_ticket(self._reading_time))
             self._fk = self.DeclareCacheEntry(
                 "forward kinematics of the measured lengths",
                 ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_fk),
-                prerequisites_of_calc={self._lengths.ticket()} if rope is None else
-                {self._lengths.ticket(), self._balance.ticket()})
+                prerequisites_of_calc=inputs)
             self.DeclareStateOutputPort("ee_state", self._state)
             self.DeclareVectorOutputPort("measured_pose", 6, self._calc_pose,
                                          prerequisites_of_calc={self._fk.ticket()})
@@ -117,42 +123,53 @@ def StateEstimator_(T):
             return context.get_continuous_state_vector().CopyToVector()
 
         def _calc_fk(self, context, value):
+            """The cache: (the forward kinematics, for floats [fits, P, θ, t_k] of it with the
+            reading's time t_k, `_age`)."""
             x = self._estimate(context)
             if T is not float:
                 x = ExtractValue(x).reshape(-1)
             guess = (x[POSITION], x[ORIENTATION])
             if self._rope is not None:
-                value.set_value(sagging_forward_kinematics(
+                fk = sagging_forward_kinematics(
                     self._geometry, _values(self._lengths.Eval(context)), self._rope, guess,
-                    wrench=_values(self._balance.Eval(context))))
-                return
-            value.set_value(forward_kinematics(self._geometry, self._lengths.Eval(context),
-                                               guess=guess, tolerance=self._tolerance))
+                    wrench=_values(self._balance.Eval(context)))
+            else:
+                fk = forward_kinematics(self._geometry, self._lengths.Eval(context),
+                                        guess=guess, tolerance=self._tolerance)
+            measurement = (np.concatenate([[float(fk.ok)], fk.position, fk.rpy,
+                                           [self._reading(context)]])
+                           if T is float else None)
+            value.set_value((fk, measurement))
 
         def _age(self, context):
             """τ = t − t_k, the age of the encoders' last reading (0 when read continuously):
             t_k is held in the discrete state by an update at the encoders' sampling times."""
             if self._sample_period == 0.0:
                 return 0.0
-            return context.get_time() - context.get_discrete_state(
-                self._reading_time).get_value()[0]
+            return context.get_time() - self._reading(context)
+
+        def _reading(self, context) -> float:
+            """t_k, the time of the encoders' last reading (0 when read continuously)."""
+            if self._sample_period == 0.0:
+                return 0.0
+            return context.get_discrete_state(self._reading_time).get_value()[0]
 
         def _record_reading_time(self, context, discrete_state):
             discrete_state.set_value(self._reading_time, [context.get_time()])
 
         def _calc_pose(self, context, output):
-            fk = self._fk.Eval(context)
+            fk = self._fk.Eval(context)[0]
             output.SetFromVector(np.concatenate([fk.position, fk.rpy]))
 
         def _calc_status(self, context, output):
-            output.SetFromVector([STATUS_CODES[self._fk.Eval(context).status]])
+            output.SetFromVector([STATUS_CODES[self._fk.Eval(context)[0].status]])
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             if T is float:
                 self._float_derivatives(context, derivatives)
                 return
             x = self._estimate(context)
-            fk = self._fk.Eval(context)
+            fk = self._fk.Eval(context)[0]
             p, theta = x[POSITION], x[ORIENTATION]
             if fk.ok:
                 tau = self._age(context)
@@ -173,9 +190,20 @@ def StateEstimator_(T):
 
         def _float_derivatives(self, context, derivatives):
             """DoCalcTimeDerivatives on Python floats (`RigidBodyModel`, `rpy_rates`): the
-            same equations, to round-off."""
+            same equations, to round-off; with `ENABLED` one compiled call
+            (`c4drake.model.observer_kernels.observer_derivatives`, the same operations)."""
+            if ENABLED:
+                out = np.empty(NUM_EE_STATES)
+                measurement = self._fk.Eval(context)[1]
+                if observer_derivatives(
+                        context.get_continuous_state_vector().CopyToVector(), measurement,
+                        self._wrench.Eval(context),
+                        context.get_time() - measurement[7] if self._sample_period else 0.0,
+                        self._kernel_model, out):
+                    derivatives.SetFromVector(out)
+                    return
             x = context.get_continuous_state_vector().CopyToVector().tolist()
-            fk = self._fk.Eval(context)
+            fk = self._fk.Eval(context)[0]
             if fk.ok:
                 tau = self._age(context)
                 e = [y - (q - tau * rate) for y, q, rate in zip(
