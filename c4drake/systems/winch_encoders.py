@@ -32,7 +32,8 @@ def WinchEncoders_(T):
         `measured_lengths` = ℓ_h + Δ round((ℓ + n − ℓ_h) / Δ), Δ = 2π r / N (`quantized_lengths`),
         with n a length noise of standard deviation `noise` (m: reel and cable errors beyond the
         counts); `winch_angles` = 2π count / N = (ℓ̃ − ℓ_h) / r (rad). `period` > 0: read
-        every `period` s and held (discrete state), the noise drawn per reading (`sample_noise`,
+        every `period` s and held (the discrete state holds the lengths read and is the
+        `measured_lengths` output), the noise drawn per reading (`sample_noise`,
         seeded `seed`); `period` = 0: read continuously (no noise), as the linearisation takes
         it.
         """
@@ -51,15 +52,16 @@ def WinchEncoders_(T):
                 raise InputError(f"sensors.encoders.noise = {noise!r}: needs sampled encoders "
                                  "(sensors.encoders.period > 0)")
             self._input = self.DeclareVectorInputPort("cable_lengths", m)
-            if self._period > 0.0:
-                self._state = self.DeclareDiscreteState(np.zeros(m))
+            if self._period > 0.0:  # the lengths read, held (an output of the state itself)
+                self._state = self.DeclareDiscreteState(self._home.copy())
                 self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
                 self.DeclareInitializationDiscreteUpdateEvent(self._update)
                 tickets = {self.xd_ticket()}
+                self.DeclareStateOutputPort("measured_lengths", self._state)
             else:
                 tickets = {self._input.ticket()}
-            self.DeclareVectorOutputPort("measured_lengths", m, self._calc_lengths,
-                                         prerequisites_of_calc=tickets)
+                self.DeclareVectorOutputPort("measured_lengths", m, self._calc_lengths,
+                                             prerequisites_of_calc=tickets)
             self.DeclareVectorOutputPort("winch_angles", m, self._calc_angles,
                                          prerequisites_of_calc=tickets)
 
@@ -77,16 +79,19 @@ def WinchEncoders_(T):
 
         def _update(self, context, discrete_state):
             lengths = self._input.Eval(context)
-            k = round(context.get_time() / self._period)
-            noisy = lengths + sample_noise(self._seed, k, self._noise, self._home.size)
-            counts = self._counts(noisy)
-            discrete_state.set_value(self._state, counts if T is float else
-                                     np.array([T(c) for c in counts]))
+            if T is float and self._noise == 0.0:  # lengths + 0: the counts of the lengths
+                counts = np.round((lengths - self._home) / self._resolution)
+            else:
+                k = round(context.get_time() / self._period)
+                counts = self._counts(lengths + sample_noise(self._seed, k, self._noise,
+                                                             self._home.size))
+            read = self._home + self._resolution * counts
+            discrete_state.set_value(self._state, read if T is float else
+                                     np.array([T(value) for value in read]))
 
         def _measured(self, context):
             if self._period > 0.0:
-                counts = context.get_discrete_state(self._state).CopyToVector()
-                return self._home + self._resolution * counts
+                return context.get_discrete_state(self._state).CopyToVector()
             return quantized_lengths(self._input.Eval(context), self._home, self._resolution)
 
         def _calc_lengths(self, context, output):
