@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
 from c4drake.build import controller_rope, make_joint_reference, make_plant
-from c4drake.control import cascade
+from c4drake.control import cascade, cascade_kernels
 from c4drake.errors import InputError
 from c4drake.model.kinematics import sagging_forward_kinematics
 from c4drake.model.wrench import required_wrench
@@ -17,6 +18,8 @@ from c4drake.scenario import load_scenario
 from c4drake.run.simulation import simulate
 from c4drake.studies.cascade_loop import cascade_loop
 from c4drake.studies.certify import certify_point, nonlinear_check, regulate
+from c4drake.systems import cascade_controller, state_estimator
+from c4drake.systems.cascade_controller import CascadeController
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 REALISTIC = DIAGRAMS / "realistic_circle_z3.yaml"
@@ -204,3 +207,102 @@ def test_cascade_tracks_the_circle_on_sagging_cables_with_measured_feedback():
     assert np.abs(estimate - result.position).max() < 20e-6
     assert s.allocator.t_min - 50.0 <= result.applied_tensions.min()
     assert result.applied_tensions.max() <= s.allocator.t_max
+
+
+def _random_reference(rng, n, m=12, t_end=2.0):
+    t = np.linspace(0.0, t_end, n)
+    return cascade.JointReference(t, 30.0 + rng.normal(size=(n, m)),
+                                  rng.uniform(500.0, 900.0, (n, m)), rng.uniform(size=n) > 0.1,
+                                  rng.normal(size=(n, 6)), rng.normal(size=(n, m)))
+
+
+def test_compiled_setpoints_are_the_references_own_values():
+    """`cascade_kernels.setpoints` against `JointReference.at`, `pulley_tensions` and `wrench`
+    inside, at every break, beyond both ends and for a held point: the same numbers (Drake's
+    coefficients evaluated as Drake does; 1e-12 allows a different C library)."""
+    rng = np.random.default_rng(11)
+    constants = np.zeros(len(cascade_kernels.CONSTANTS))
+    constants[cascade_kernels.OK_CODE:] = [cascade.OK, cascade.INFEASIBLE, 2.0, 3.0]
+    for reference in (_random_reference(rng, 101), _random_reference(rng, 3),
+                      _random_reference(rng, 1)):
+        out = np.empty(5 * reference.num_cables + 6)
+        times = np.concatenate([rng.uniform(-0.5, 2.5, 300), reference.times, [-0.0, 2.0]])
+        for t in times:
+            status = cascade_kernels.setpoints(t, *reference.tables(), constants, out)
+            ell, rate, accel, winch, expected_status = reference.at(t)
+            expected = np.concatenate([ell, rate, accel, winch, reference.pulley_tensions(t),
+                                       reference.wrench(t)])
+            np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-12)
+            assert status == expected_status
+
+
+def _cascade(measured, outer=True, rng=None):
+    s = _scenario()
+    gains = cascade.CascadeGains(inner_bandwidth=50.0, outer_kp=0.5 if outer else 0.0,
+                                 outer_kv=0.1 if outer else 0.0, outer_ki=0.5 if outer else 0.0,
+                                 observer_bandwidth=600.0)
+    reference = _random_reference(rng, 51)
+    return CascadeController(s.geometry, reference, gains, 30.0 + rng.normal(size=12), 0.1, 0.2,
+                             0.001, 101.9, (0.01, -0.02, 0.05), measured)
+
+
+def _run_cascade(controller, inputs, monkeypatch, compiled, t_end=0.0074):
+    monkeypatch.setattr(cascade_controller, "ENABLED", compiled)
+    context = controller.CreateDefaultContext()
+    for name, value in inputs.items():
+        controller.GetInputPort(name).FixValue(context, value)
+    context.SetTime(0.3)
+    simulator = Simulator(controller, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.3 + t_end)
+    return context.get_discrete_state(0).CopyToVector()
+
+
+@pytest.mark.parametrize("measured, outer", [(True, True), (False, True), (True, False)])
+def test_compiled_cascade_update_is_the_numpy_update(measured, outer, monkeypatch):
+    """Seven periods of `CascadeController` from its initialisation, the compiled update
+    (`cascade_kernels.cascade_step`) against the numpy one: the held torques, set-points,
+    wrenches, status, integral and reel observer agree to round-off."""
+    rng = np.random.default_rng(5)
+    controller = _cascade(measured, outer, rng)
+    feedback = ("measured_lengths", 30.0 + rng.normal(size=12)) if measured else (
+        "reel_state", rng.normal(size=24))
+    inputs = {"desired_position": [2.0, -1.0, 3.0], "desired_velocity": rng.normal(size=3),
+              "desired_acceleration": rng.normal(size=3),
+              "ee_state": np.concatenate([[2.001, -0.999, 3.002], 0.01 * rng.normal(size=9)]),
+              feedback[0]: feedback[1]}
+    compiled = _run_cascade(controller, inputs, monkeypatch, True)
+    reference = _run_cascade(controller, inputs, monkeypatch, False)
+    assert np.abs(reference[:12]).max() > 1.0           # torques of the reels, N·m
+    np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=1e-9)
+
+
+def test_compiled_cascade_update_names_a_non_finite_input(monkeypatch):
+    rng = np.random.default_rng(6)
+    controller = _cascade(True, True, rng)
+    inputs = {"desired_position": [2.0, -1.0, 3.0], "desired_velocity": [0.0, np.nan, 0.0],
+              "desired_acceleration": np.zeros(3), "ee_state": np.zeros(12),
+              "measured_lengths": np.full(12, 30.0)}
+    with pytest.raises(InputError, match="desired_velocity"):
+        _run_cascade(controller, inputs, monkeypatch, True)
+
+
+def test_the_estimator_solves_once_per_reading_and_the_compiled_loop_is_the_numpy_loop(
+        monkeypatch):
+    """0.1 s of the realistic loop: the forward kinematics with sag runs once per reading of
+    the estimator's encoders (its balance wrench held with them), and the compiled cascade and
+    observer follow the numpy ones (1e-9 m, 1e-6 N)."""
+    s = _scenario(duration=0.1)
+    solves = []
+    solve = state_estimator.sagging_forward_kinematics
+    monkeypatch.setattr(state_estimator, "sagging_forward_kinematics",
+                        lambda *args, **kwargs: solves.append(1) or solve(*args, **kwargs))
+    compiled = simulate(s)
+    assert 0.1 / s.estimator.period <= len(solves) <= 0.1 / s.estimator.period + 2
+    for module in (cascade_controller, state_estimator):
+        monkeypatch.setattr(module, "ENABLED", False)
+    reference = simulate(s)
+    assert not compiled.partial and not reference.partial
+    np.testing.assert_allclose(compiled.position, reference.position, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(compiled.applied_tensions, reference.applied_tensions, rtol=0.0,
+                               atol=1e-6)

@@ -18,7 +18,9 @@ from c4drake.model.sensing import (encoder_resolution, observer_covariance, obse
 from c4drake.scenario import FaultConfig
 from c4drake.studies.sensing import estimator_poles, with_estimator
 from c4drake.systems.load_cells import LoadCells
+from c4drake.systems import state_estimator
 from c4drake.systems.pose_sensor import PoseSensor
+from c4drake.systems.state_estimator import StateEstimator
 from c4drake.systems.winch_encoders import WinchEncoders
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
@@ -224,3 +226,39 @@ def test_quantisation_deviation_is_the_observer_covariance_of_white_quantisation
     np.testing.assert_allclose(sigma, expected, rtol=1e-10)
     finer = with_estimator(scenario, counts_per_turn=8192)
     np.testing.assert_allclose(quantisation_deviation(finer, p), sigma / 4, rtol=1e-12)
+
+
+def _derivatives(estimator, context, monkeypatch, compiled):
+    monkeypatch.setattr(state_estimator, "ENABLED", compiled)
+    derivatives = estimator.AllocateTimeDerivatives()
+    estimator.CalcTimeDerivatives(context, derivatives)
+    return derivatives.CopyToVector()
+
+
+@pytest.mark.parametrize("cg_offset", [(0.0, 0.0, 0.0), (0.02, -0.01, 0.05)])
+def test_compiled_observer_is_the_float_path(cg_offset, monkeypatch):
+    """`observer_kernels.observer_derivatives` against `StateEstimator`'s float path, with a
+    reading 3 ms old that fits a pose and one that fits none, and Drake's error at gimbal lock
+    from both."""
+    rng = np.random.default_rng(8)
+    estimator = StateEstimator(GEOMETRY, 101.9, [12.0, 14.0, 20.0], cg_offset, 20.0, 0.9, 1e-6,
+                               0.01)
+    p = np.array([2.0, -3.0, 8.0])
+    for lengths, fits in ((GEOMETRY.cable_lengths(p), True), (np.full(12, 0.1), False)):
+        context = _fixed(estimator, "measured_lengths", lengths)
+        estimator.GetInputPort("desired_wrench").FixValue(
+            context, [5.0, -3.0, 1000.0, 2.0, 1.0, -0.5])
+        x = np.concatenate([p + 1e-3 * rng.normal(size=3), 0.05 * rng.normal(size=3),
+                            0.1 * rng.normal(size=6)])
+        estimator.SetEstimate(context, x)
+        context.SetDiscreteState(0, [0.004])
+        context.SetTime(0.007)
+        status = estimator.GetOutputPort("kinematics_status").Eval(context)[0]
+        assert (status in (0.0, 1.0)) == fits           # ok or slack: the pose fits
+        compiled = _derivatives(estimator, context, monkeypatch, True)
+        reference = _derivatives(estimator, context, monkeypatch, False)
+        np.testing.assert_allclose(compiled, reference, rtol=1e-13, atol=1e-12)
+    estimator.SetEstimate(context, np.concatenate([p, [0.0, np.pi / 2, 0.0], np.ones(6)]))
+    for compiled in (True, False):
+        with pytest.raises(RuntimeError, match="gimbal"):
+            _derivatives(estimator, context, monkeypatch, compiled)
