@@ -13,8 +13,8 @@ from c4drake.control.cascade_kernels import CONSTANTS, cascade_step
 from c4drake.errors import InputError
 from c4drake.model.jit import ENABLED
 from c4drake.model.rigid_body import POSITION, VELOCITY
-from c4drake.model.wrench import GRAVITY
 from c4drake.model.sagging import tension_imbalance
+from c4drake.model.wrench import GRAVITY
 from c4drake.validation import positive_number
 
 
