@@ -23,7 +23,9 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMatrix_
 
 from c4drake.errors import InputError
+from c4drake.model import kinematics_kernels as kernels
 from c4drake.model.geometry import cyclic_rows
+from c4drake.model.jit import ENABLED
 from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import PAPER_MASS, required_wrench
 
@@ -206,6 +208,14 @@ def gauss_newton(anchors5, body_t, lengths, p, R, max_iterations=50):
     return p, R, r, J, max_iterations, False
 
 
+def _compiled_gauss_newton(anchors, body, lengths, p, R, max_iterations=50):
+    """`gauss_newton` by its kernel (`kinematics_kernels.gauss_newton`): anchors and body points
+    as (m, 3) contiguous floats."""
+    return kernels.gauss_newton(anchors, body, lengths, np.ascontiguousarray(p, dtype=float),
+                                np.ascontiguousarray(R, dtype=float), int(max_iterations),
+                                STEP_TOLERANCE, TRUSTED_STEP)
+
+
 def _with_derivatives(p, R, J, lengths_ad):
     """(P, R) as AutoDiffXd with d(p, φ) = −(J Jᵀ)⁻¹ J dℓ (zero-residual least squares)."""
     d = -np.linalg.solve(J @ J.T, J) @ ExtractGradient(lengths_ad)
@@ -220,16 +230,25 @@ _ARRAYS = {}
 
 
 def _arrays(geometry):
-    """(anchors, body points, anchors as rows x, y, z, x, y, body points transposed), kept
-    while the geometry's anchor and body arrays are the same objects."""
+    """(anchors, body points, anchors as rows x, y, z, x, y, body points transposed, anchors
+    and body points as contiguous floats), kept while the geometry's anchor and body arrays are
+    the same objects."""
     anchors, body = geometry.anchor_points(), geometry.body_points()
     kept = _ARRAYS.get(id(geometry))
     if kept is None or kept[0] is not anchors or kept[1] is not body:
-        kept = (anchors, body, cyclic_rows(anchors), np.ascontiguousarray(body.T))
+        kept = (anchors, body, cyclic_rows(anchors), np.ascontiguousarray(body.T),
+                np.ascontiguousarray(anchors, dtype=float),
+                np.ascontiguousarray(body, dtype=float))
         if len(_ARRAYS) > 64:
             _ARRAYS.clear()
         _ARRAYS[id(geometry)] = kept
     return kept
+
+
+def _check_lengths(lengths, m):
+    if lengths.shape != (m,) or not math.isfinite(lengths.sum()) or lengths.min() <= 0.0:
+        raise InputError(f"cable_lengths = {np.round(lengths, 6).tolist()}: must be {m} "
+                         "positive, finite lengths (m), in cable order")
 
 
 def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
@@ -255,24 +274,36 @@ def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
     if cable is not None:
         return sagging_forward_kinematics(geometry, cable_lengths, cable, guess, wrench,
                                           tensions, tension_tolerance, 2 * max_iterations)
-    anchors, body, anchors5, body_t = _arrays(geometry)
+    anchors, body, anchors5, body_t, anchors_c, body_c = _arrays(geometry)
     m = len(anchors)
     lengths_in = np.asarray(cable_lengths)
     autodiff = lengths_in.dtype == object
     lengths = (ExtractValue(lengths_in).reshape(-1) if autodiff
                else lengths_in.astype(float, copy=False).reshape(-1))
-    if lengths.shape != (m,) or not math.isfinite(lengths.sum()) or lengths.min() <= 0.0:
-        raise InputError(f"cable_lengths = {np.round(lengths, 6).tolist()}: must be {m} "
-                         "positive, finite lengths (m), in cable order")
-    p, R = _guess_pose(guess, anchors, body, lengths)
-    p, R, r, J, iterations, converged = gauss_newton(anchors5, body_t, lengths, p, R,
-                                                     max_iterations)
+    compiled = ENABLED and not autodiff and lengths.shape == (m,)
+    if compiled:
+        lengths = np.ascontiguousarray(lengths)
+        if guess is None:  # the guess from the lengths needs them checked first
+            _check_lengths(lengths, m)
+        p, R = _guess_pose(guess, anchors, body, lengths)
+        points, solve = (anchors_c, body_c), _compiled_gauss_newton
+        p, R, r, J, iterations, code, largest = kernels.solve_pose(
+            anchors_c, body_c, lengths, np.ascontiguousarray(p, dtype=float),
+            np.ascontiguousarray(R, dtype=float), int(max_iterations), STEP_TOLERANCE,
+            TRUSTED_STEP)
+        converged = code == 1
+    if not compiled or code < 0:
+        _check_lengths(lengths, m)
+        p, R = _guess_pose(guess, anchors, body, lengths)
+        points, solve = (anchors5, body_t), gauss_newton
+        p, R, r, J, iterations, converged = solve(*points, lengths, p, R, max_iterations)
+        largest = max(r.max(), -r.min())
     slack = np.zeros(m, dtype=bool)
     status = OK if converged else NOT_CONVERGED
-    if converged and max(r.max(), -r.min()) > tolerance:
+    if converged and largest > tolerance:
         status, p, R, r, J, slack, iterations = _fit_taut(anchors5, body_t, lengths, p, R, r,
                                                           J, tolerance, max_iterations,
-                                                          iterations)
+                                                          iterations, points, solve)
     if autodiff:
         taut = ~slack
         position, rotation = _with_derivatives(p, R, J, lengths_in.reshape(-1)[taut])
@@ -280,10 +311,12 @@ def forward_kinematics(geometry, cable_lengths, guess=None, cable=None,
     return ForwardKinematics(p, R, r, status, iterations, slack, tolerance)
 
 
-def _fit_taut(anchors5, body_t, lengths, p, R, r, J, tolerance, max_iterations, iterations):
+def _fit_taut(anchors5, body_t, lengths, p, R, r, J, tolerance, max_iterations, iterations,
+              points, solve):
     """Take the cable longest over its chord (most negative residual) as slack while more than
     `MIN_TAUT` remain and the others do not fit; (status, p, R, residual of all cables, J of
-    the taut ones, slack mask, iterations)."""
+    the taut ones, slack mask, iterations). `solve(*points, …)`: `gauss_newton` on `points`
+    (its arrays, cables as columns) or its kernel (cables as rows)."""
     m = len(lengths)
     slack = np.zeros(m, dtype=bool)
     everything = (p, R, r, J)
@@ -294,8 +327,10 @@ def _fit_taut(anchors5, body_t, lengths, p, R, r, J, tolerance, max_iterations, 
             break
         slack[k] = True
         taut = ~slack
-        p, R, _, J, n, converged = gauss_newton(anchors5[:, taut], body_t[:, taut],
-                                                lengths[taut], p, R, max_iterations)
+        subset = [a[:, taut] if solve is gauss_newton else np.ascontiguousarray(a[taut])
+                  for a in points]
+        p, R, _, J, n, converged = solve(*subset, np.ascontiguousarray(lengths[taut]), p, R,
+                                         max_iterations)
         iterations += n
         r = cable_lengths_at(anchors5, body_t, p, R) - lengths
         if not converged:
