@@ -1,18 +1,21 @@
 """The compiled forward kinematics (`c4drake.model.kinematics_kernels`) against the numpy
-reference in `c4drake.model.kinematics`: same poses within 1e-12 m (and rad), same statuses,
-slack sets and iteration counts, on a tracked circle and on random, slack and inconsistent
-lengths."""
+reference in `c4drake.model.kinematics`: rigid, the same poses within 1e-12 m (and rad), the
+same statuses, slack sets and iteration counts on a tracked circle and on random, slack and
+inconsistent lengths; with sag, poses within 1e-9 m and residuals within 1e-6 N."""
 
 import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.math import RollPitchYaw
 
+from c4drake.model import catenary_kernels as cat
 from c4drake.model import kinematics
 from c4drake.model import kinematics_kernels as kernels
+from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.jit import ENABLED
 from c4drake.model.kinematics import forward_kinematics, rotate
+from c4drake.studies.sensing import sagging_lengths
 
 pytestmark = pytest.mark.skipif(not ENABLED, reason="compiled kernels off (C4DRAKE_JIT=0)")
 
@@ -121,3 +124,112 @@ def test_the_kernel_rejects_non_finite_lengths_before_solving():
         lengths[4] = bad
         out = kernels.solve_pose(anchors, body, lengths, np.zeros(3), np.eye(3), 50, 1e-6, 1e-2)
         assert out[5] == -1
+
+
+#: An 8 mm steel wire rope: 0.25 kg/m, EA ≈ 2.9 MN.
+ROPE = ElasticCatenary(weight_per_length=2.45, axial_stiffness=2.92e6)
+
+
+def both_sagging(monkeypatch, *args, **kwargs):
+    """`sagging_forward_kinematics` by the kernel and by the numpy reference, each from no kept
+    catenary."""
+    kinematics._ROPE_GUESSES.clear()
+    compiled = kinematics.sagging_forward_kinematics(*args, **kwargs)
+    kinematics._ROPE_GUESSES.clear()
+    monkeypatch.setattr(kinematics, "ENABLED", False)
+    reference = kinematics.sagging_forward_kinematics(*args, **kwargs)
+    monkeypatch.setattr(kinematics, "ENABLED", True)
+    return compiled, reference
+
+
+def assert_same_sagging(compiled, reference):
+    """Poses within 1e-9 m (and rad), the balance's residual within 1e-6 N (N·m); the same
+    status and, for a converged fit, the same Levenberg–Marquardt iterations."""
+    assert compiled.status == reference.status
+    np.testing.assert_allclose(compiled.position, reference.position, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(compiled.rotation, reference.rotation, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(compiled.residual, reference.residual, rtol=0, atol=1e-6)
+    assert compiled.iterations == reference.iterations
+
+
+def test_catenary_wrench_kernel_matches_the_reference():
+    rng = np.random.default_rng(12)
+    anchors = np.ascontiguousarray(GEOMETRY.anchor_points())
+    body = np.ascontiguousarray(GEOMETRY.body_points())
+    for _ in range(10):
+        p = np.array([rng.uniform(-12, 12), rng.uniform(-12, 12), rng.uniform(5, 35)])
+        R = RollPitchYaw(rng.uniform(-0.05, 0.05, 3)).ToRotationMatrix().matrix()
+        L0 = GEOMETRY.cable_lengths(p, R) * (1.0 + rng.uniform(-2e-4, 2e-3, 12))
+        wrench, J, T, dT, _ = kinematics.catenary_wrench(GEOMETRY, ROPE, L0, p, R)
+        rows, vec = np.empty((cat.NUM_ROWS, 12)), np.empty((3, 12, 3))
+        out = np.empty(6), np.empty((6, 6)), np.empty((12, 6))
+        status = kernels.catenary_wrench(anchors, body, L0, ROPE.weight_per_length,
+                                         ROPE.compliance, p, R, np.empty((0, 0)), rows, vec,
+                                         np.empty((12, 3)), *out)
+        assert status == cat.OK
+        scale = np.abs(J).max()
+        np.testing.assert_allclose(out[0], wrench, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(out[1], J, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(rows[cat.ROW_TB], T, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(out[2], dT, rtol=0, atol=1e-10 * np.abs(dT).max())
+
+
+def test_sagging_forward_kinematics_along_the_circle_matches_the_reference(monkeypatch):
+    """The bench's W7 path (the paper's circle at z = 5 m, 8 mm steel): the unstretched lengths
+    of `sagging_equilibrium` at each point, solved from the previous point's pose."""
+    from c4drake.model.sagging import sagging_equilibrium
+
+    theta = np.radians(np.arange(0.0, 8.0, 0.5))
+    poses = np.stack([15 * np.cos(theta), 15 * np.sin(theta), np.full(theta.size, 5.0)], 1)
+    previous = None
+    for k, p in enumerate(poses):
+        previous = sagging_equilibrium(GEOMETRY, p, ROPE, warm_start=previous)
+        guess = (poses[max(k - 1, 0)], np.zeros(3))
+        compiled, reference = both_sagging(monkeypatch, GEOMETRY,
+                                           previous.unstretched_lengths, ROPE, guess)
+        assert_same_sagging(compiled, reference)
+        assert compiled.status == "ok" and np.linalg.norm(compiled.position - p) < 1e-6
+
+
+def test_sagging_forward_kinematics_on_random_poses_and_tensions_matches_the_reference(
+        monkeypatch):
+    rng = np.random.default_rng(29)
+    for _ in range(6):
+        p = np.array([rng.uniform(-12, 12), rng.uniform(-12, 12), rng.uniform(6, 35)])
+        R = RollPitchYaw(rng.uniform(-0.04, 0.04, 3)).ToRotationMatrix().matrix()
+        L0, solution = sagging_lengths(GEOMETRY, ROPE, p, R)
+        guess = (p + 0.3 * rng.normal(size=3), rotate(0.03 * rng.normal(size=3), R))
+        assert_same_sagging(*both_sagging(monkeypatch, GEOMETRY, L0, ROPE, guess))
+        measured = solution.tension_at_end + rng.uniform(-1e-4, 1e-4, 12)
+        assert_same_sagging(*both_sagging(monkeypatch, GEOMETRY, L0, ROPE, guess,
+                                          tensions=measured))
+        measured[rng.integers(12)] += 40.0
+        compiled, reference = both_sagging(monkeypatch, GEOMETRY, L0, ROPE, guess,
+                                           tensions=measured)
+        assert compiled.status == "inconsistent"
+        assert_same_sagging(compiled, reference)
+
+
+def test_an_unstable_balance_is_unstable_in_the_kernel_too(monkeypatch):
+    """The soft cord of test_kinematics' tipping case: UNSTABLE by both; the steel rope OK."""
+    p = np.array([0.0, 0.0, 20.0])
+    for axial_stiffness, status in ((1e4, "unstable"), (2.92e6, "ok")):
+        rope = ElasticCatenary(weight_per_length=2.45, axial_stiffness=axial_stiffness)
+        L0, _ = sagging_lengths(GEOMETRY, rope, p, t_min=2000.0)
+        compiled, reference = both_sagging(monkeypatch, GEOMETRY, L0, rope, p)
+        assert compiled.status == status
+        assert_same_sagging(compiled, reference)
+
+
+def test_the_next_solve_starts_from_the_last_catenary(monkeypatch):
+    """The kept catenary only warms the next call up: with and without it the same pose."""
+    p = np.array([4.0, -6.0, 15.0])
+    L0, _ = sagging_lengths(GEOMETRY, ROPE, p)
+    kinematics._ROPE_GUESSES.clear()
+    cold = kinematics.sagging_forward_kinematics(GEOMETRY, L0, ROPE, p + 0.01)
+    warm = kinematics.sagging_forward_kinematics(GEOMETRY, L0, ROPE, p + 0.01)
+    assert kinematics._last_rope_guess(GEOMETRY, ROPE, 12, True) is not None
+    np.testing.assert_allclose(warm.position, cold.position, rtol=0, atol=1e-9)
+    monkeypatch.setattr(kinematics, "ENABLED", False)
+    reference = kinematics.sagging_forward_kinematics(GEOMETRY, L0, ROPE, p + 0.01)
+    np.testing.assert_allclose(reference.position, cold.position, rtol=0, atol=1e-9)

@@ -23,9 +23,11 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.math import RollPitchYaw, RollPitchYaw_, RotationMatrix, RotationMatrix_
 
 from c4drake.errors import InputError
+from c4drake.model import catenary_kernels
 from c4drake.model import kinematics_kernels as kernels
 from c4drake.model.geometry import cyclic_rows
 from c4drake.model.jit import ENABLED
+from c4drake.model.rigid_body import cross_rows, rotation_rows
 from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.wrench import PAPER_MASS, required_wrench
 
@@ -114,8 +116,8 @@ def _guess_pose(guess, anchors, body_points, lengths):
         p, R = guess
         R = np.asarray(R, dtype=float)
         if R.shape == (3,):
-            R = RollPitchYaw(R).ToRotationMatrix().matrix()
-        if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+            R = np.array(rotation_rows(*R.tolist())).reshape(3, 3)
+        if R.shape != (3, 3) or not math.isfinite(R.sum()):
             raise InputError(f"guess rotation = {R.tolist()}: must be 3 × 3 or roll-pitch-yaw (3)")
         return np.asarray(p, dtype=float).reshape(3), R
     p = np.asarray(guess, dtype=float)
@@ -381,21 +383,21 @@ def catenary_wrench(geometry, rope, unstretched_lengths, p, R, guess=None):
     df = -K @ d_start                                                     # (m, 3, 6)
     dM = arm_skew @ df
     dM[:, :, 3:] += skew(f) @ arm_skew
-    wrench = np.concatenate([f.sum(axis=0), np.cross(arms, f).sum(axis=0)])
+    wrench = np.concatenate([f.sum(axis=0), cross_rows(arms, f).sum(axis=0)])
     jacobian = np.concatenate([df.sum(axis=0), dM.sum(axis=0)])
     g = solution.d_tension_at_end_d_start                                 # (m, 3)
-    d_tension = np.concatenate([g, np.cross(arms, g)], axis=1)
+    d_tension = np.concatenate([g, cross_rows(arms, g)], axis=1)
     return wrench, jacobian, solution.tension_at_end, d_tension, solution
 
 
-def _balance_forces(geometry, rope, L0, w, p, R, max_iterations):
+def _balance_forces(geometry, rope, L0, w, p, R, max_iterations, rope_guess=None):
     """Newton's method on the force balance Σ f_k(P) = w_f over P alone, R held: the first stage
     of `sagging_forward_kinematics`, which keeps the full fit from turning the end-effector into
-    another (unstable) balance from a guess far off. Returns (P, the rope's guess)."""
-    rope_guess = None
+    another (unstable) balance from a guess far off. `rope_guess`: a `CatenarySolution` or
+    (H, V) (2 × m) to start the first catenary from. Returns (P, the last catenary)."""
     for _ in range(max_iterations):
         balance, J, _, _, solution = catenary_wrench(geometry, rope, L0, p, R, rope_guess)
-        rope_guess = solution.guess
+        rope_guess = solution
         error = balance[:3] - w[:3]
         step = -np.linalg.solve(J[:3, :3], error)
         length = float(np.linalg.norm(step))
@@ -405,6 +407,37 @@ def _balance_forces(geometry, rope, L0, w, p, R, max_iterations):
         if length < 1e-6:
             break
     return p, rope_guess
+
+
+#: The last sagging forward kinematics' catenary per (geometry, rope) (a `CatenarySolution`, or
+#: a kernel's rows): the next call starts its first catenary from it (a warm start only: the
+#: pose is the same to the catenary's tolerance, ~1e-12 m).
+_ROPE_GUESSES: dict = {}
+_STATUSES = {kernels.POSE_OK: OK, kernels.POSE_INCONSISTENT: INCONSISTENT,
+             kernels.POSE_NOT_CONVERGED: NOT_CONVERGED, kernels.POSE_UNSTABLE: UNSTABLE}
+_NO_ARRAY = np.empty((0, 0))
+
+
+def _last_rope_guess(geometry, rope, m, compiled):
+    """The kept catenary of (geometry, rope) as `compiled` (kernel rows) or numpy (a
+    `CatenarySolution` or (H, V)) wants it; None if there is none for m cables."""
+    kept = _ROPE_GUESSES.get((id(geometry), id(rope)))
+    if kept is None or kept[0] is not geometry or kept[1] is not rope:
+        return None
+    last = kept[2]
+    if isinstance(last, np.ndarray):
+        if last.shape != (catenary_kernels.NUM_ROWS, m):
+            return None
+        return last if compiled else last[[catenary_kernels.ROW_H, catenary_kernels.ROW_V]]
+    if last.horizontal_tension.shape != (m,):
+        return None
+    return last.rows if compiled else last
+
+
+def _keep_rope_guess(geometry, rope, guess):
+    if len(_ROPE_GUESSES) > 64:
+        _ROPE_GUESSES.clear()
+    _ROPE_GUESSES[(id(geometry), id(rope))] = (geometry, rope, guess)
 
 
 def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, wrench=None,
@@ -430,18 +463,24 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
     level (R = I), as the C4's is by design."""
     m = geometry.num_cables
     L0 = np.asarray(unstretched_lengths, dtype=float).reshape(-1)
-    if L0.shape != (m,) or not np.all(np.isfinite(L0)) or L0.min() <= 0.0:
+    if L0.shape != (m,) or not math.isfinite(L0.sum()) or L0.min() <= 0.0:
         raise InputError(f"cable_lengths = {np.round(L0, 6).tolist()}: must be {m} positive, "
                          "finite unstretched lengths (m), in cable order")
     w = required_wrench(PAPER_MASS) if wrench is None else np.asarray(wrench, dtype=float)
     measured = None if tensions is None else np.asarray(tensions, dtype=float).reshape(-1)
-    if measured is not None and (measured.shape != (m,) or not np.all(np.isfinite(measured))):
+    if measured is not None and (measured.shape != (m,) or not math.isfinite(measured.sum())):
         raise InputError(f"tensions = {tensions!r}: must be {m} finite tensions (N)")
     scale = WRENCH_RTOL * max(float(np.linalg.norm(w)), 1.0)
     if guess is None:
         p, R = forward_kinematics(geometry, L0).position, np.eye(3)
     else:
         p, R = _guess_pose(guess, geometry.anchor_points(), geometry.body_points(), L0)
+    rope_guess = _last_rope_guess(geometry, rope, m, ENABLED)
+    if ENABLED:
+        found = _compiled_sagging_pose(geometry, rope, L0, w, p, R, measured,
+                                       tension_tolerance, scale, max_iterations, rope_guess)
+        if found is not None:
+            return found
 
     def fit(p, R, rope_guess):
         balance, J, T, dT, solution = catenary_wrench(geometry, rope, L0, p, R, rope_guess)
@@ -450,9 +489,9 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
             r = np.concatenate([r, (T - measured) / tension_tolerance])
             A = np.vstack([A, dT / tension_tolerance])
         return r, A, np.concatenate([balance - w, [] if measured is None else T - measured]), \
-            solution.guess
+            solution
 
-    p, rope_guess = _balance_forces(geometry, rope, L0, w, p, R, max_iterations)
+    p, rope_guess = _balance_forces(geometry, rope, L0, w, p, R, max_iterations, rope_guess)
     lam, converged = 0.0, False
     r, A, residual, rope_guess = fit(p, R, rope_guess)
     cost = float(r @ r)
@@ -479,8 +518,28 @@ def sagging_forward_kinematics(geometry, unstretched_lengths, rope, guess=None, 
     status = NOT_CONVERGED if not converged else (OK if fits else INCONSISTENT)
     if status == OK and np.linalg.eigvalsh(-(A[:6] + A[:6].T) / 2.0).min() <= 0.0:
         status = UNSTABLE
+    _keep_rope_guess(geometry, rope, rope_guess)
     return ForwardKinematics(p, R, residual, status, iterations, np.zeros(m, dtype=bool),
                              tension_tolerance)
+
+
+def _compiled_sagging_pose(geometry, rope, L0, w, p, R, measured, tension_tolerance, scale,
+                           max_iterations, rope_guess):
+    """`sagging_forward_kinematics`' two stages by `kinematics_kernels.sagging_pose`; None
+    where a catenary fails (the numpy path then raises its error)."""
+    anchors, body, *_, anchors_c, body_c = _arrays(geometry)
+    p, R, residual, code, iterations, last = kernels.sagging_pose(
+        anchors_c, body_c, np.ascontiguousarray(L0), rope.weight_per_length, rope.compliance,
+        np.ascontiguousarray(w, dtype=float), np.array(p, dtype=float),
+        np.ascontiguousarray(R, dtype=float),
+        np.empty(0) if measured is None else np.ascontiguousarray(measured),
+        float(tension_tolerance), scale, int(max_iterations), STEP_TOLERANCE,
+        _NO_ARRAY if rope_guess is None else rope_guess)
+    if code == kernels.CATENARY_FAILED:
+        return None
+    _keep_rope_guess(geometry, rope, last)
+    return ForwardKinematics(p, R, residual, _STATUSES[code], iterations,
+                             np.zeros(len(L0), dtype=bool), tension_tolerance)
 
 
 
