@@ -1,6 +1,5 @@
 """`c4drake bench [--quick] [--out DIR]`: c4drake against peers, measured in the same run."""
 
-import sys
 from pathlib import Path
 
 from c4drake import bench
