@@ -360,8 +360,11 @@ def test_a_point_or_case_whose_certification_raises_is_recorded_and_the_others_g
     out = tmp_path / "cert"
     assert main(["certify", "diagrams/paper_circle_ramp_in.yaml", "--set",
                  "{controller: {period: 0.01, omega_n: 10}}", "--points", "3", "--extent", "10",
-                 "--nonlinear", "1", "--model-error", "1", "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+                 "--nonlinear", "1", "--model-error", "1", "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    printed = captured.out
+    assert "of 1 nonlinear runs, 0 disagree with the linear verdict and 1 could not be run" in (
+        captured.err)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["overall"]["failed_points"] == 1
     assert summary["model_error"]["cases"] == 16 and summary["model_error"]["failed"] == 8

@@ -213,8 +213,14 @@ def _run(args, out, folder) -> int:
             if r.get("failure")])
     print(f"  wrote {out}/ ({', '.join(summary['files'])})")
     if agreement is not None and not agreement[1]:
-        print("c4drake certify: the nonlinear runs disagree with the linear verdict "
-              "(nonlinear.csv); exit status 1", file=sys.stderr)
+        failed = sum(check.verdict == "failed" for _, _, check in agreement[0])
+        disagree = len(agreement[0]) - failed - sum(
+            (verdict == "stable") == (check.verdict == "settles")
+            and (verdict == "unstable") == (check.verdict == "diverges")
+            for _, verdict, check in agreement[0])
+        print(f"c4drake certify: of {len(agreement[0])} nonlinear runs, {disagree} disagree with "
+              f"the linear verdict and {failed} could not be run (nonlinear.csv); exit status 1",
+              file=sys.stderr)
         return 1
     return 0
 
