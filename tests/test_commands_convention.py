@@ -48,7 +48,7 @@ def test_every_parser_has_the_shared_flags(name):
     else:
         first = positionals[0]
         assert first.metavar == "SCENARIO", name            # the first input, everywhere
-        assert "--set" in options or name == "compare", name
+        assert "--set" in options, name
     assert ("--workers" in options) == ("--dask" in options) == (name in PARALLEL), name
     assert ("--no-plots" in options) == (name in PLOTS), name
     assert ("--no-progress" in options) == (name not in QUICK), name

@@ -182,3 +182,17 @@ def test_a_case_that_raises_is_a_failed_row_and_the_others_run(tmp_path, monkeyp
     whole = rows["computed_torque"]["peak_error"] * 1e3
     assert f"peak {whole:.4g} mm over the run (it ends inside the ramp-in)" in printed
     assert "1 failed (RuntimeError 1)" in printed
+
+
+def test_compares_set_goes_on_every_case_after_the_cases_own(tmp_path, capsys):
+    path = DIAGRAMS / "realistic_circle_z3.yaml"
+    scenario = comparison.case_scenario(path, "lqr_scheduled", "catenary",
+                                        overrides="{trajectory: {period: 120}, "
+                                                  "allocator: {t_min: 600}}")
+    assert scenario.trajectory.period == 120.0
+    assert scenario.allocator.t_min == 600.0          # the user's, after the plant's 500 N
+    assert scenario.controller.kind == "lqr_scheduled" and scenario.plant.model == "catenary"
+    assert main(["compare", str(path), "--set", "{controller: {omega_n: -5}}", "--out",
+                 str(tmp_path / "c"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "with --set" in err and "omega_n" in err and len(err.strip().splitlines()) == 1

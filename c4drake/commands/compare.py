@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from c4drake.commands.harness import (Progress, add_executor, add_no_plots, add_no_progress,
-                                      add_out, at_least, csv_columns, in_output_folder,
+                                      add_out, add_set, at_least, csv_columns, in_output_folder,
                                       write_summary)
 from c4drake.errors import InputError
 from c4drake.plots.comparison import plot_comparison
@@ -37,6 +37,8 @@ def add_arguments(parser):
                         help="stop a run whose position error exceeds this, m "
                              "(default: %(default)s)")
     add_out(parser, "output folder (default: %(default)s)", default=Path("results") / "compare")
+    add_set(parser, "YAML overrides merged into every case's scenario after the case's own, "
+                    "e.g. '{trajectory: {period: 120}}'")
     add_executor(parser)
     add_no_plots(parser, "skip the figure")
     add_no_progress(parser)
@@ -61,7 +63,8 @@ def _run(args, folder) -> int:
     start = time.perf_counter()
     with executors.chosen_executor(args.dask, args.workers) as executor:
         study = compare(args.controllers, args.plants, args.paths or None, args.duration,
-                        args.max_error, executor, Progress("cases", not args.no_progress))
+                        args.max_error, executor, Progress("cases", not args.no_progress),
+                        args.overrides)
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(args.out / "comparison.csv"))]
     if not args.no_plots:

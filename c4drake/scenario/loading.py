@@ -9,7 +9,7 @@ import dataclasses
 import typing
 import warnings
 from pathlib import Path
-from typing import Optional, Union
+from typing import Optional, Sequence, Union
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
@@ -178,10 +178,10 @@ def _check_text(text: str, where: str) -> None:
         raise InputError(f"{where}: {e}") from None
 
 
-def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
+def load_scenario(path, text: Optional[str | Sequence[str]] = None, check_motion: bool = True,
                   for_simulation: bool = False, duration: Optional[float] = None) -> Scenario:
-    """Load a scenario from a YAML file, then apply the YAML `text` (overrides) if given, then
-    `duration` (s) if given, before any check.
+    """Load a scenario from a YAML file, then apply the YAML `text` (overrides; several in
+    order if a sequence) if given, then `duration` (s) if given, before any check.
 
     Unknown keys, wrong types and out-of-range values raise one InputError naming the field and
     where it came from — the file, `--set` for `text` (the command line's option), `--duration`
@@ -197,15 +197,16 @@ def load_scenario(path, text: Optional[str] = None, check_motion: bool = True,
         check_duration(duration, "--duration")
     file_text = read_text(path, "scenario file", "YAML")
     _check_text(file_text, str(path))
-    if text:
-        _check_text(text, "--set")
-    given = [option for option, value in (("--set", bool(text)),
+    texts = [t for t in ([text] if isinstance(text, str) else text or ()) if t]
+    for t in texts:
+        _check_text(t, "--set")
+    given = [option for option, value in (("--set", bool(texts)),
                                           ("--duration", duration is not None)) if value]
     where = f"{path}{' with ' + ' and '.join(given) if given else ''}"
     try:
         scenario = yaml_load_typed(schema=Scenario, data=file_text, defaults=Scenario())
-        if text:
-            scenario = yaml_load_typed(schema=Scenario, data=text, defaults=scenario)
+        for t in texts:
+            scenario = yaml_load_typed(schema=Scenario, data=t, defaults=scenario)
     except (RuntimeError, TypeError, ValueError, AssertionError, AttributeError) as e:
         raise InputError(f"{where}: {e}") from None
     if duration is not None:

@@ -97,13 +97,15 @@ def case_overrides(controller: str, plant: str) -> str:
     return json.dumps(text)
 
 
-def case_scenario(path, controller: str, plant: str, duration=None):
-    """The scenario of a case: the file `path` with `case_overrides`."""
+def case_scenario(path, controller: str, plant: str, duration=None, overrides=None):
+    """The scenario of a case: the file `path` with `case_overrides`, then the user's
+    `overrides` (YAML, `--set`)."""
+    return load_scenario(path, text=(case_overrides(controller, plant), overrides),
+                         duration=duration)
 
-    return load_scenario(path, text=case_overrides(controller, plant), duration=duration)
 
-
-def run_case(path, controller: str, plant: str, duration=None, max_error=0.1) -> dict:
+def run_case(path, controller: str, plant: str, duration=None, max_error=0.1,
+             overrides=None) -> dict:
     """One case (runs in a worker): its row (`COLUMNS`)."""
     import warnings
 
@@ -111,7 +113,7 @@ def run_case(path, controller: str, plant: str, duration=None, max_error=0.1) ->
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scenario = case_scenario(path, controller, plant, duration)
+        scenario = case_scenario(path, controller, plant, duration, overrides)
     result = simulate(scenario, max_error=max_error)
     summary = result.summary()
     kinds = {e.kind for e in result.events}
@@ -161,10 +163,10 @@ class Comparison:
 
 
 def compare(controllers=tuple(CONTROLLERS), plants=tuple(PLANTS), paths=None, duration=None,
-            max_error=0.1, executor=None, progress=None) -> Comparison:
+            max_error=0.1, executor=None, progress=None, overrides=None) -> Comparison:
     """Every case of `controllers` × `plants` × `paths` (scenario files; default the shipped
     `PATHS`), each `duration` s (default the file's), stopped where the error exceeds
-    `max_error` m, on `executor` (default a `RecyclingProcessPool` over the cores);
+    `max_error` m, with the YAML `overrides` (`--set`) on every case, on `executor` (default a `RecyclingProcessPool` over the cores);
     `progress(done, total)`. Every case's scenario is loaded first (a bad one: InputError
     before any run); a case that raises is a row with its cause (`failed_case`) and the others
     go on."""
@@ -174,12 +176,13 @@ def compare(controllers=tuple(CONTROLLERS), plants=tuple(PLANTS), paths=None, du
         paths = [folder / name for name in PATHS]
     cases = [(str(p), c, q) for p in paths for q in plants for c in controllers]
     for case in cases:
-        case_scenario(*case, duration)                                # a bad case fails here
+        case_scenario(*case, duration, overrides)                     # a bad case fails here
     own = executor is None
     executor = default_executor() if own else executor
     start = time.perf_counter()
     try:
-        futures = [executor.submit(recorded, run_case, *case, duration, max_error)
+        futures = [executor.submit(recorded, run_case, *case, duration, max_error,
+                                   overrides)
                    for case in cases]
         rows = []
         for k, (case, future) in enumerate(zip(cases, futures)):
