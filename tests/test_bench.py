@@ -21,13 +21,19 @@ from c4drake.model.tensions import TensionQP
 T_MAX = 10_000.0
 
 
+#: The quick run's workloads: all but W11 (whole commands in their own processes, timed in
+#: `test_w11_times_whole_commands_and_the_first_run` on a smaller job).
+QUICK_RUN = tuple(w for w in bench.WORKLOADS if w != "W11")
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     """One `c4drake bench --quick --json FILE`: the printed table and the JSON report."""
     path = tmp_path_factory.mktemp("bench") / "bench.json"
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        code = command.run(_parser().parse_args(["--quick", "--json", str(path)]))
+        code = command.run(_parser().parse_args(["--quick", "--json", str(path), "--only",
+                                                 ",".join(QUICK_RUN)]))
     assert code == 0
     return out.getvalue(), json.loads(path.read_text())
 
@@ -45,7 +51,7 @@ def _workload(report, key):
 def test_report_has_every_workload_and_the_machine(quick_run):
     text, report = quick_run
     assert report["quick"] is True
-    assert [w["key"] for w in report["workloads"]] == list(bench.WORKLOADS)
+    assert [w["key"] for w in report["workloads"]] == list(QUICK_RUN)
     machine = report["machine"]
     for field in ("cpu", "cores", "memory_gb", "python", "numpy", "drake", "OPENBLAS_CORETYPE"):
         assert field in machine
@@ -225,3 +231,34 @@ def test_the_scenarios_are_package_data_equal_to_diagrams():
     declared = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"][
         "package-data"]["c4drake.bench"]
     assert all(any(Path(n).match(Path(g).name) for g in declared) for n in files)
+
+
+def test_w10_compiled_kernels_agree_with_the_numpy_reference(quick_run):
+    w10 = _workload(quick_run[1], "W10")
+    variants = [r["variant"] for r in w10["rows"]]
+    for key, text, *_ in speed.KERNEL_ROWS:
+        assert f"{text}: compiled" in variants and f"{text}: numpy reference" in variants
+    # forces and tensions (N) to 1e-6, positions (m) to 1e-9, derivatives to 1e-6
+    tolerances = {"catenary": 1e-6, "equilibrium": 1e-6, "fk_sag": 1e-9, "plant": 1e-6}
+    for key, tolerance in tolerances.items():
+        assert w10["checks"][key]["max_difference"] <= tolerance, key
+
+
+def test_w11_times_whole_commands_and_the_first_run(monkeypatch):
+    """W11's plumbing on a small job (the paper's circle, 1 s): a row per mode with the
+    simulated time read from summary.json, the ratio, the target and the first-run rows."""
+    circle = str(speed.SCENARIOS / "paper_circle.yaml")
+    short = ["simulate", circle, "--no-plots", "--no-progress", "--duration", "1"]
+    monkeypatch.setattr(speed, "_jobs", lambda quick: [
+        ("simulate", "paper_circle", short, short, "rtf", 2.0)])
+    monkeypatch.setattr(speed, "_first_run", lambda quick: short)
+    w11 = speed.w11_jobs(quick=True)
+    rows = {r.variant: r for r in w11.rows}
+    for mode in ("compiled", "numpy"):
+        row = rows[f"paper_circle: {mode}"]
+        assert row.count == 1 and row.median == row.total > 0.0   # wall s per simulated s
+    assert set(rows["paper_circle: compiled"].ratios) == {"paper_circle: numpy"}
+    assert w11.targets[0].text == "paper_circle ≥ 2× real time"
+    assert w11.targets[-1].text.startswith("first run")
+    assert {f"first run, {speed.FIRST_RUN}: compile cache {m}"
+            for m in ("cached", "empty")} <= set(rows)

@@ -203,14 +203,14 @@ def _jobs(quick):
          ["simulate", circle, "--no-plots", "--no-progress", "--duration", "2" if quick else "5"],
          "rtf", 2.0),
         ("print_rigid", "house_print.yaml, whole `c4drake print`",
-         ["print", house, "--scenario", rigid, "--no-plots", "--no-progress"]
+         ["print", rigid, house, "--no-plots", "--no-progress"]
          + (["--layers", "1"] if quick else []),
-         ["print", house, "--scenario", rigid, "--no-plots", "--no-progress", "--layers", "1"],
+         ["print", rigid, house, "--no-plots", "--no-progress", "--layers", "1"],
          "rtf", 10.0),
         ("print_realistic", "house_print_realistic.yaml, whole `c4drake print`",
-         ["print", house, "--scenario", real, "--no-plots", "--no-progress"]
+         ["print", real, house, "--no-plots", "--no-progress"]
          + (["--layers", "1"] if quick else []),
-         ["print", house, "--scenario", real, "--no-plots", "--no-progress", "--layers", "1"],
+         ["print", real, house, "--no-plots", "--no-progress", "--layers", "1"],
          "rtf", 3.0),
         ("montecarlo", f"Monte-Carlo {runs} × 1 s, 2 workers",
          ["montecarlo", circle, "--runs", str(runs), "--duration", "1", "--workers", "2",
@@ -225,6 +225,16 @@ def _jobs(quick):
           "--no-plots"],
          "wall", 180.0),
     ]
+
+
+#: The first-run row's job (the realistic loop, whose kernels are the most).
+FIRST_RUN = "realistic_circle_z3 2 s"
+
+
+def _first_run(quick):
+    """The first-run row's command (`--quick`: 0.2 s of it)."""
+    return ["simulate", str(SCENARIOS / "realistic_circle_z3.yaml"), "--no-plots",
+            "--no-progress", "--duration", "0.2" if quick else "2"]
 
 
 def w11_jobs(quick=False) -> Workload:
@@ -264,19 +274,18 @@ def w11_jobs(quick=False) -> Workload:
             elif not quick:
                 workload.targets.append(Target(f"{text} ≤ {target / 60:g} min", whole <= target,
                                                f"{whole:.0f} s"))
-        circle = str(SCENARIOS / "realistic_circle_z3.yaml")
-        args = ["simulate", circle, "--no-plots", "--no-progress", "--duration", "2"]
+        args = _first_run(quick)
         walls = {}
         for mode, env in (("cached", {}), ("empty", {"NUMBA_CACHE_DIR": str(folder / "cache")})):
             _, walls[mode] = _command(args, folder / f"first_{mode}", env)
         _, walls["cached"] = _command(args, folder / "first_cached2", {})
         extra = walls["empty"] - walls["cached"]
         for mode in ("cached", "empty"):
-            workload.rows.append(Row(f"first run, realistic_circle_z3 2 s: compile cache {mode}",
+            workload.rows.append(Row(f"first run, {FIRST_RUN}: compile cache {mode}",
                                      "run", 1, walls[mode], walls[mode], walls[mode],
                                      float("nan"), baseline=mode == "cached"))
-        workload.compare("first run, realistic_circle_z3 2 s: compile cache empty",
-                         ["first run, realistic_circle_z3 2 s: compile cache cached"])
+        workload.compare(f"first run, {FIRST_RUN}: compile cache empty",
+                         [f"first run, {FIRST_RUN}: compile cache cached"])
         workload.targets.append(Target("first run (compile included) ≤ 15 s more than cached",
                                        extra <= 15.0, f"+{extra:.1f} s"))
     if quick:
