@@ -1,5 +1,6 @@
 """The Drake systems of the closed loop, one per module."""
 
+from c4drake.systems import _templates  # noqa: F401 (first: pydrake's template scope, fast)
 from c4drake.systems.cable_plant import C4CablePlant, CablePlant, ElasticCablePlant
 from c4drake.systems.computed_torque import ComputedTorqueController
 from c4drake.systems.tension_allocator import TensionAllocator
