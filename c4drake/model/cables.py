@@ -31,8 +31,10 @@ import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
 from c4drake.errors import InputError
+from c4drake.model import catenary_kernels
 from c4drake.model.catenary import (CatenaryError, CatenarySolution,  # noqa: F401 (the rope models)
                                     ElasticCatenary)
+from c4drake.model.jit import ENABLED as JIT
 from c4drake.validation import one_of, positive_number, vector
 
 #: A cable carrying less than this (N) counts as slack, so that a cable allocated exactly 0 N is
@@ -326,8 +328,10 @@ class CatenaryWinchCable(ElasticWinchCable):
     waves (`c4drake.model.lumped_mass` is the dynamic reference), bending stiffness, aerodynamic drag
     and the pulley's geometry. Parameters as `ElasticWinchCable`, plus `weight_per_length` w
     (N per unstretched metre). The last solution warm-starts the next solve (it changes Newton's
-    iterations, not the converged answer, to 1e-13 relative); a warm start that fails falls back
-    to the cold start.
+    iterations, not the converged answer, to 1e-13 relative) through its span Jacobian's
+    first-order prediction; a warm start that fails falls back to the cold start. On floats the
+    compiled kernel (`catenary_kernels.warm_solve`) keeps the last catenaries in `kernel_memory`
+    and returns them unsolved when the end points and lengths repeat exactly.
     """
 
     force_vectors = True
@@ -341,6 +345,11 @@ class CatenaryWinchCable(ElasticWinchCable):
                          reel_inertia)
         self.rope = ElasticCatenary(weight_per_length, self.axial_stiffness)
         self._guess = None
+        m = self.unstretched_lengths.size
+        #: The compiled solves' memory (`catenary_kernels.warm_solve`): last solution and
+        #: scratch, its vectors, its inputs.
+        self.kernel_memory = (np.zeros((2 * catenary_kernels.NUM_ROWS, m)),
+                              np.zeros((3, m, 3)), np.zeros(2 + 7 * m))
 
     @property
     def weight_per_length(self) -> float:
@@ -356,6 +365,17 @@ class CatenaryWinchCable(ElasticWinchCable):
 
     def solve(self, attachments, anchors, free_lengths) -> CatenarySolution:
         """The catenaries of the cables with free lengths ℓ_k, warm-started."""
+        if JIT and attachments.dtype == float and free_lengths.dtype == float:
+            work, vectors, cache = self.kernel_memory
+            status = catenary_kernels.warm_solve(
+                np.ascontiguousarray(attachments), np.ascontiguousarray(anchors, dtype=float),
+                np.ascontiguousarray(free_lengths), self.rope.weight_per_length,
+                self.rope.compliance, work, vectors, cache)
+            if status == catenary_kernels.OK:
+                return CatenarySolution._from_kernel(
+                    attachments, anchors, free_lengths, self.rope.weight_per_length,
+                    self.rope.compliance, work[:catenary_kernels.NUM_ROWS].copy(),
+                    vectors.copy())
         guess = self._guess
         try:
             solution = self.rope.solve(attachments, anchors, free_lengths, guess)
@@ -363,7 +383,7 @@ class CatenaryWinchCable(ElasticWinchCable):
             if guess is None:
                 raise
             solution = self.rope.solve(attachments, anchors, free_lengths)
-        self._guess = solution.guess
+        self._guess = solution
         return solution
 
     def forces(self, attachments, anchors, unit, lengths, length_rates, cable_state, command):

@@ -361,3 +361,48 @@ def solve_horizontal_into(start, end, horizontal_tension, w, c, guess, out, vec)
             break
         warm = False
     return NOT_CONVERGED
+
+
+@njit
+def warm_solve(start, end, L0, w, c, work, vec, cache):
+    """`solve_into` warm from the last solution, as a cable that keeps its catenaries does:
+    `work` (2 NUM_ROWS, m) holds the last solution in its first NUM_ROWS rows (the second half
+    is scratch), `vec` its vectors, `cache` (2 + 7 m) whether there is one (cache[0]), whether
+    `vec` and the rows belong to the inputs stored after them (cache[1]) and those inputs
+    (start, end, L0). Inputs equal to the stored ones (exactly) return the stored solution;
+    a warm start that fails is retried cold. Returns a status code; on failure the last
+    solution stays the warm start."""
+    m = L0.size
+    if cache[1] != 0.0:
+        same = True
+        i = 2
+        for k in range(m):
+            for j in range(3):
+                if start[k, j] != cache[i] or end[k, j] != cache[i + 1]:
+                    same = False
+                i += 2
+        for k in range(m):
+            if L0[k] != cache[2 + 6 * m + k]:
+                same = False
+        if same:
+            return OK
+    cache[1] = 0.0
+    last, out = work[:NUM_ROWS], work[NUM_ROWS:]
+    status = NOT_CONVERGED
+    if cache[0] != 0.0:
+        status = solve_into(start, end, L0, w, c, last, out, vec)
+    if status == NOT_CONVERGED:
+        status = solve_into(start, end, L0, w, c, work[:0], out, vec)
+    if status != OK:
+        return status
+    last[:, :] = out
+    i = 2
+    for k in range(m):
+        for j in range(3):
+            cache[i], cache[i + 1] = start[k, j], end[k, j]
+            i += 2
+    for k in range(m):
+        cache[2 + 6 * m + k] = L0[k]
+    cache[0] = 1.0
+    cache[1] = 1.0
+    return OK
