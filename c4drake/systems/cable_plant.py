@@ -18,12 +18,16 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from c4drake.errors import InputError
-from c4drake.model.cables import DEFAULT_ACTUATION, CableModel, ElasticWinchCable, IdealCable
+from c4drake.model import cable_kernels
+from c4drake.model.cables import (DEFAULT_ACTUATION, CableModel, CatenaryWinchCable,
+                                  ElasticWinchCable, IdealCable)
 from c4drake.model.geometry import (C4Geometry, CableRobotGeometry, c4_lower_anchor_points,
                                     cable_wrench_at, cyclic_rows, structure_matrix, unit_vectors)
+from c4drake.model.jit import ENABLED as JIT
 from c4drake.model.rigid_body import (ANGULAR_VELOCITY, NUM_EE_STATES, ORIENTATION, POSITION,
                                       VELOCITY, RigidBodyModel, cross_rows, inertia_matrix,
                                       rigid_body_acceleration, rotation_rows, rpy_rates)
+from c4drake.model.rigid_body_kernels import rigid_body_parameters
 from c4drake.systems.parameters import (PlantProperties, declare_parameter_cache, parameter_value,
                                         rigid_body, rigid_body_vector)
 from c4drake.validation import positive_number, vector3
@@ -110,6 +114,13 @@ def CablePlant_(T):
                 self._fast_model = declare_parameter_cache(
                     self, "rigid_body_model",
                     lambda context: RigidBodyModel(*self.GetRigidBody(context)))
+            self._inertia_inverse = declare_parameter_cache(
+                self, "inertia_inverse", lambda context: (
+                    np.linalg.inv if T is float else inv)(self.GetRigidBody(context)[1]))
+            self._kernel = (_KERNEL_KINDS.get(type(self._cable)) if JIT and T is float
+                            else None)
+            if self._kernel is not None:
+                self._declare_kernel()
 
             num_cable_states = self._cable.num_states(m)
             self._state_index = self.DeclareContinuousState(NUM_EE_STATES + num_cable_states)
@@ -141,6 +152,46 @@ def CablePlant_(T):
                                          prerequisites_of_calc=tension_tickets)
             self.DeclareVectorOutputPort("slack", m, self._calc_slack,
                                          prerequisites_of_calc=tension_tickets)
+
+        def _declare_kernel(self):
+            """The compiled derivative's constant inputs and buffers
+            (`cable_kernels.plant_derivatives`)."""
+            cable, m, kind = self._cable, self._num_cables, self._kernel
+            winch = kind != cable_kernels.IDEAL
+            self._kernel_anchors = self._anchors.copy()
+            self._kernel_winches = (np.stack([cable.unstretched_lengths, cable.damping]) if winch
+                                    else np.zeros((2, m)))
+            scalars = ((1.0, cable.axial_stiffness, cable.reel_radius, cable.reel_inertia,
+                        cable.weight_per_length if kind == cable_kernels.CATENARY else 0.0)
+                       if winch else (cable.command_scale, np.inf, 1.0, 1.0, 0.0))
+            self._kernel_parameters = declare_parameter_cache(
+                self, "kernel_parameters", lambda context: cable_kernels.plant_parameters(
+                    rigid_body_parameters(*self.GetRigidBody(context)), kind, *scalars))
+            self._kernel_memory = (cable.kernel_memory if kind == cable_kernels.CATENARY else
+                                   (np.zeros((1, m)), np.zeros((1, m, 3)), np.zeros(1)))
+            self._kernel_scratch = np.empty(cable_kernels.scratch_size(m))
+            self._kernel_out = np.empty(NUM_EE_STATES + cable.num_states(m))
+
+        def _kernel_derivatives(self, context, derivatives) -> bool:
+            """DoCalcTimeDerivatives by the compiled kernel; False when it declines (a
+            non-finite command, wrench or state, gimbal lock, a failed catenary: the reference
+            path then raises its error or gives its answer)."""
+            x = context.get_continuous_state_vector().CopyToVector()
+            command = self._command_port.Eval(context)
+            wrench = (self._wrench_port.Eval(context) if self._wrench_port.HasValue(context)
+                      else self._zero_wrench)
+            anchors = self._kernel_anchors
+            if self._pulley_heights_port:
+                anchors[:] = self._anchor_points(context)
+            work, vectors, cache = self._kernel_memory
+            status = cable_kernels.plant_derivatives(
+                x, command, wrench, anchors, self._body_points, self._kernel_winches,
+                self._kernel_parameters.Eval(context), work, vectors, cache,
+                self._kernel_scratch, self._kernel_out)
+            if status != cable_kernels.OK:
+                return False
+            derivatives.SetFromVector(self._kernel_out)
+            return True
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._geometry, other._mass, other._inertia, other._cable,
@@ -231,6 +282,9 @@ def CablePlant_(T):
             return rpy, R, unit, arms, tensions
 
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if T is float and self._kernel is not None and self._kernel_derivatives(
+                    context, derivatives):
+                return
             if T is float and self._fast:
                 self._float_derivatives(context, derivatives)
                 return
@@ -243,8 +297,7 @@ def CablePlant_(T):
             omega = x[ANGULAR_VELOCITY]
             mass, inertia, cg_offset = self.GetRigidBody(context)
             a, alpha = rigid_body_acceleration(R, omega, wrench, mass, inertia, cg_offset,
-                                               inertia_inverse=(np.linalg.inv(inertia) if T is float
-                                                                else inv(inertia)))
+                                               inertia_inverse=self._inertia_inverse.Eval(context))
             rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(omega)
             derivatives.get_mutable_vector().SetFromVector(np.concatenate([
                 x[VELOCITY], rpy_dot, a, alpha,
@@ -310,6 +363,10 @@ def CablePlant_(T):
 
     return Impl
 
+
+#: The cable models whose float derivatives the compiled kernel computes.
+_KERNEL_KINDS = {IdealCable: cable_kernels.IDEAL, ElasticWinchCable: cable_kernels.ELASTIC,
+                 CatenaryWinchCable: cable_kernels.CATENARY}
 
 CablePlant = CablePlant_[None]
 
