@@ -405,7 +405,7 @@ def test_linearize_cli_verdicts():
     for at in (["15", "0", "-1"], ["100", "0", "3"]):
         r = run_cli("linearize", path, "--at", *at)
         assert r.returncode == 2 and "Traceback" not in r.stderr
-        assert r.stderr.count("\n") == 1 and f"--at {' '.join(at)}: must lie inside" in r.stderr
+        assert r.stderr.count("\n") == 1 and f"--at {' '.join(at)}: the end-effector centre must lie inside" in r.stderr
     r = run_cli("linearize", path, "--at", "0", "0", "3", "--set", "{allocator: {t_max: 100}}")
     assert r.returncode == 0 and "Traceback" not in r.stderr
     assert "verdict: saturated, no linearisation" in r.stdout
@@ -474,4 +474,4 @@ def test_a_point_the_allocation_cannot_hold_is_a_failed_point_and_the_others_are
     assert [row["failure"].split(":")[0] for row in rows] == ["", "SaturatedPoint",
                                                               "SaturatedPoint"]
     assert "2 points failed (SaturatedPoint 2)" in printed
-    assert "1 points: 1 stable" in printed
+    assert "3 points: 1 stable, 0 unstable, 2 saturated (not linearised)" in printed
