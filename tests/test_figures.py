@@ -1,4 +1,4 @@
-"""The commands' figures (certify, compare, gains, workspace, statics, print, diagram) show the
+"""The commands' figures (certify, compare, gains, workspace, statics, print, diagram, montecarlo) show the
 run: the axes hold the data the command is about, caps and stopped runs are marks, not values,
 legends and colour bars cover no plotted point, nothing is cut off, titles give the conditions.
 Built from small synthetic results (no simulation), except the statics figures (a 30° circle)."""
@@ -383,3 +383,68 @@ def test_diagram_folds_the_loggers_into_one_note():
         if "->" in line:
             a, b = (part.split(":")[0].strip() for part in line.split("->"))
             assert a in nodes and b in nodes                  # no edge to a removed node
+
+
+# --- montecarlo ---------------------------------------------------------------------------
+
+def test_monte_carlo_histogram_counts_the_stopped_runs_and_its_legend_covers_no_bar(
+        tmp_path, monkeypatch):
+    from c4drake.plots import monte_carlo as plots
+    from c4drake.studies.monte_carlo import MonteCarlo
+
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig) or path)
+    rng = np.random.default_rng(3)
+    ended = [{"peak_error_tracking": e, "failure": ""} for e in rng.lognormal(-5.0, 0.4, 60)]
+    stopped = [{"peak_error_tracking": np.inf, "failure": "diverged"},
+               {"peak_error_tracking": np.nan, "failure": "RuntimeError: x"}]
+    study = MonteCarlo(np.zeros((62, 7)), ended + stopped, 1.0, 0)
+    plots.plot_peak_error_histogram(study, tmp_path / "h.png", "realistic_circle_z3.yaml, 1 s")
+    fig = figures[0]
+    _check_layout(fig)
+    ax = fig.axes[0]
+    peaks = np.array([r["peak_error_tracking"] for r in ended]) * 1e3
+    assert _axes_hold(ax, peaks, "x")
+    title = ax.get_title()
+    assert "62 runs" in title and "2 stopped early or failed (not shown)" in title
+    assert "realistic_circle_z3.yaml, 1 s" in title
+    assert sum(p.get_height() for p in ax.patches) == 60
+
+
+def test_workspace_map_and_null_vector_figures(tmp_path, monkeypatch):
+    from c4drake.plots import workspace
+
+    figures = []
+    monkeypatch.setattr(workspace, "save_figure", lambda fig, path: figures.append(fig) or path)
+    u, v = np.meshgrid(np.linspace(-24.0, 24.0, 13), np.linspace(-24.0, 24.0, 13))
+    margin = 800.0 - 2.0 * (u ** 2 + v ** 2)
+    grid = SimpleNamespace(u=u, v=v, u_label="x (m)", v_label="y (m)", title="z = 3 m")
+    wmap = SimpleNamespace(grid=grid, pulley_heights=[np.zeros(4), np.full(4, 15.0)],
+                           tension_margin=np.stack([margin, margin - 300.0]),
+                           feasible=np.stack([margin >= 0, margin >= 300.0]),
+                           t_min=10.0, t_max=10_000.0)
+    workspace.plot_map(wmap, tmp_path / "m.png")
+    fig = figures[-1]
+    renderer = _renderer(fig)
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    bar, = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert bar.get_ylabel() == "tension margin s* (N)"
+    box = bar.get_window_extent(renderer)
+    for ax in panels:                                   # the colour bar beside the maps
+        assert not box.overlaps(ax.get_window_extent(renderer))
+        assert ax.get_xlim() == (-26.0, 26.0) and ax.get_ylim() == (-26.0, 26.0)   # the grid
+    tight, pixel = fig.get_tightbbox(renderer), 1.0 / fig.dpi
+    assert (tight.x0 >= -pixel and tight.y0 >= -pixel and tight.x1 <= fig.bbox_inches.x1 + pixel
+            and tight.y1 <= fig.bbox_inches.y1 + pixel)
+    assert "10 N ≤ T ≤ 10000 N" in fig._suptitle.get_text()
+    assert [ax.get_title().split(":")[0] for ax in fig.axes[:2]] == ["h = 0 m", "h = 15 m"]
+
+    study = SimpleNamespace(z=np.linspace(5.0, 45.0, 9), c_min=[np.linspace(50.0, 400.0, 9)],
+                            c_max=[np.linspace(5000.0, 900.0, 9)], exists=[np.ones(9, bool)])
+    workspace.plot_null_vector_study(study, ["centre"], tmp_path / "n.png",
+                                     "lower pulleys at h = 40 m, 10 N ≤ T ≤ 10000 N")
+    fig = figures[-1]
+    _check_layout(fig)
+    ax = fig.axes[0]
+    assert _axes_hold(ax, np.concatenate([study.c_min[0], study.c_max[0]]))
+    assert "h = 40 m" in ax.get_title()

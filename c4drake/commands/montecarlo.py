@@ -73,8 +73,13 @@ def _run(args, out, folder) -> int:
     wall = time.perf_counter() - start
     files = [study.write_csv(folder.place(out / "runs.csv"))]
     if not args.no_plots:
-
-        files.append(plot_peak_error_histogram(study, folder.staging / "histogram.png"))
+        spread = ModelErrorSpread(encoder_noise=args.encoder_noise)
+        conditions = (f"{Path(args.scenario).name}, {scenario.simulation_duration():g} s each; "
+                      f"mass ±{spread.mass:.0%}, EA ±{spread.axial_stiffness:.0%}, reel inertia "
+                      f"±{spread.reel_inertia:.0%}, CG ±{spread.cg_offset * 100:g} cm, encoder "
+                      f"noise {spread.encoder_noise * 1e6:g} µm")
+        files.append(plot_peak_error_histogram(study, folder.staging / "histogram.png",
+                                               conditions))
     summary = study.summary()
     summary.update(scenario=str(args.scenario), duration_s=scenario.simulation_duration(),
                    wall_time_s=round(wall, 1),
