@@ -1,6 +1,7 @@
 """The commands' figures (certify, compare, gains, workspace, statics, print, diagram,
-montecarlo) show the run: the axes hold the data the command is about, caps and stopped runs are marks, not values,
-legends and colour bars cover no plotted point, nothing is cut off, titles give the conditions.
+montecarlo) show the run: the axes hold the data the command is about, caps and stopped runs are
+marks, not values, legends and colour bars cover no plotted point, nothing is cut off, titles give
+the conditions.
 Built from small synthetic results (no simulation), except the statics figures (a 30° circle)."""
 
 import re
