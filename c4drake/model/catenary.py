@@ -15,6 +15,15 @@ its end with −H e_h − (V + w L0) e_z: together, its weight. The two equation
 by Newton's method with backtracking, for all cables at once. It neglects bending stiffness,
 the pulley's own geometry (the cable leaves from a point) and any contact with the floor or the
 part; it is static: the cable's inertia and its transverse and axial waves are neglected.
+
+A distributed load q = (q_x, q_y, q_z) per unstretched metre other than the weight (weight and a
+steady wind together, `ElasticCatenary(load_per_length=…)`) makes the same equations hold in the
+plane of the chord and q, with q's direction as "down" and |q| as w: an element's equilibrium,
+dT/ds = −q, and Hooke's law are unchanged by a rotation, so a rotation R taking −q̂ to e_z maps
+the loaded cable onto a hanging one of weight |q| (the derivation of Irvine 1981, ch. 2, uses only
+that the load per unstretched metre is constant). `LoadedCatenarySolution` solves it there and
+turns the results back. (A drag load is constant along the cable only for a straight cable in a
+uniform wind; `c4drake.model.wind.cable_wind_loads` gives the chord's average.)
 """
 
 from __future__ import annotations
@@ -199,6 +208,11 @@ def _num_derivatives(*arrays) -> int:
     return n
 
 
+def _column(w):
+    """w as a column for (m, n) arrays: the float itself, or an (m,) array as (m, 1)."""
+    return w if np.ndim(w) == 0 else np.reshape(w, (-1, 1))
+
+
 def _autodiff(value, gradient):
     shape = value.shape
     return InitializeAutoDiff(value.reshape(-1, 1), gradient.reshape(value.size, -1)).reshape(
@@ -349,10 +363,11 @@ class CatenarySolution:
         dHV = dHV_dd @ gd + dHV_dL[..., None] * gL[:, None, :]
         gF = dF_dd @ gd + dF_dL[..., None] * gL[:, None, :]
         gF_end = -gF
-        gF_end[:, 2, :] -= w * gL
+        gF_end[:, 2, :] -= _column(w) * gL
         TA, TB = self.tension_at_start, self.tension_at_end
         gTA = (H[:, None] * dHV[:, 0] + V[:, None] * dHV[:, 1]) / TA[:, None]
-        gTB = (H[:, None] * dHV[:, 0] + VB[:, None] * (dHV[:, 1] + w * gL)) / TB[:, None]
+        gTB = (H[:, None] * dHV[:, 0]
+               + VB[:, None] * (dHV[:, 1] + _column(w) * gL)) / TB[:, None]
         self.force_on_start = _autodiff(self.force_on_start, gF)
         self.force_on_end = _autodiff(self.force_on_end, gF_end)
         self.tension_at_start = _autodiff(TA, gTA)
@@ -362,7 +377,7 @@ class CatenarySolution:
         """(x, y) in the cable's plane at unstretched arc lengths s (m, n) from the start."""
         H = self.horizontal_tension[:, None]
         V = self.vertical_force[:, None]
-        w, c = self.weight_per_length, self.compliance
+        w, c = _column(self.weight_per_length), self.compliance
         Vs = V + w * s
         TA = np.sqrt(H * H + V * V)
         Ts = np.sqrt(H * H + Vs * Vs)
@@ -398,13 +413,119 @@ class CatenarySolution:
         return np.maximum(slope * x[:, 0] - y[:, 0], 0.0)
 
 
+def load_rotations(load) -> np.ndarray:
+    """R (k, 3, 3), world → load frame, for loads q (k, 3): a rotation taking "up", −q̂, to e_z.
+    Rodrigues' formula for the smallest such rotation, R = I + [v]× + [v]×² / (1 + c) with
+    v = u × e_z, c = u_z (u = −q̂), preceded by a half-turn about x when c < 0 (so that 1 + c
+    stays ≥ 1). Any R with R(−q̂) = e_z gives the same cable: the hanging catenary depends on its
+    end points only through their distances along and across "down" (module docstring)."""
+    up = -load / np.linalg.norm(load, axis=1)[:, None]
+    flip = up[:, 2] < 0.0
+    half_turn = np.where(flip[:, None, None], np.diag([1.0, -1.0, -1.0]), np.eye(3))
+    u = (half_turn @ up[:, :, None])[:, :, 0]
+    v = np.cross(u, _EZ)
+    cross = np.zeros((u.shape[0], 3, 3))
+    cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    cross -= np.swapaxes(cross, 1, 2)
+    R = np.eye(3) + cross + cross @ cross / (1.0 + u[:, 2])[:, None, None]
+    return R @ half_turn
+
+
+class LoadedCatenarySolution:
+    """The elastic catenaries of m cables under a distributed load q per unstretched metre off
+    −e_z (`ElasticCatenary(load_per_length=q)`), with the fields of `CatenarySolution` in world
+    coordinates: each cable is `local`, the hanging catenary of weight |q| solved in its load
+    frame (R q = −|q| e_z, `load_rotations`), turned back by Rᵀ.
+
+    `horizontal_tension` and `vertical_force` (and `guess`, `span_jacobian`, `d_hv_d_length`) are
+    the load frame's: the components across and against q. `sag` is measured along q, from the
+    chord in the plane of the chord and q; `lowest_height` is the lowest world z of the cable."""
+
+    def __init__(self, local: CatenarySolution, rotations, start, end, load_per_length):
+        self.local, self._R = local, rotations
+        self.start, self.end = start, end
+        self.load_per_length = load_per_length
+        self.unstretched_length = local.unstretched_length
+        self.weight_per_length, self.compliance = local.weight_per_length, local.compliance
+        self.horizontal_tension, self.vertical_force = (local.horizontal_tension,
+                                                        local.vertical_force)
+        self.force_on_start = self._world(local.force_on_start)
+        self.force_on_end = self._world(local.force_on_end)
+        self.tension_at_start, self.tension_at_end = local.tension_at_start, local.tension_at_end
+
+    def _world(self, vectors):
+        """Load-frame vectors (m, 3) in world coordinates, Rᵀ v (float or AutoDiffXd)."""
+        return (vectors[:, None, :] @ self._R)[:, 0, :]
+
+    @property
+    def guess(self) -> np.ndarray:
+        return self.local.guess
+
+    @property
+    def span_jacobian(self):
+        return self.local.span_jacobian
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """K = −∂ force_on_start / ∂ start (m, 3, 3), N/m, world: Rᵀ K_local R."""
+        return np.swapaxes(self._R, 1, 2) @ self.local.stiffness @ self._R
+
+    @property
+    def d_force_d_length(self) -> np.ndarray:
+        return self._world(self.local.d_force_d_length)
+
+    @property
+    def d_hv_d_length(self) -> np.ndarray:
+        return self.local.d_hv_d_length
+
+    @property
+    def d_tension_at_end_d_start(self) -> np.ndarray:
+        return self._world(self.local.d_tension_at_end_d_start)
+
+    @property
+    def d_tension_at_end_d_length(self) -> np.ndarray:
+        return self.local.d_tension_at_end_d_length
+
+    @property
+    def sag(self) -> np.ndarray:
+        return self.local.sag
+
+    def points(self, n: int = 50) -> np.ndarray:
+        """n points along each cable from start to end, equally spaced in unstretched length,
+        (m, n, 3), world."""
+        return self.local.points(n) @ self._R
+
+    @property
+    def lowest_height(self) -> np.ndarray:
+        """The lowest world z of each cable (m): at an end or where the tangent, along
+        (H, V + |q| s) in the load frame, is horizontal in the world, H a + (V + |q| s) b = 0
+        (a, b the world z of the load frame's e_h and e_z)."""
+        local, R = self.local, self._R
+        H, V, w = local.horizontal_tension, local.vertical_force, local.weight_per_length
+        a = np.broadcast_to((R[:, :, 2] * local._e_h).sum(axis=1), H.shape)
+        b = np.broadcast_to(R[:, 2, 2], H.shape)
+        level = b != 0.0
+        s = -(H * a / np.where(level, b, 1.0) + V) / w
+        s = np.where(level, np.clip(s, 0.0, local.unstretched_length), 0.0)
+        x, y = local._coordinates(s[:, None])
+        turn = self.start[:, 2] + a * x[:, 0] + b * y[:, 0]
+        return np.minimum(turn, np.minimum(self.start[:, 2], self.end[:, 2]))
+
+
 class ElasticCatenary:
     """A rope with weight `weight_per_length` w (N per unstretched metre) and axial stiffness
     `axial_stiffness` EA (N; `np.inf` for an inextensible cable), as an elastic catenary (Irvine
     1981; module docstring). It reduces to the paper's straight cable (eq. 4) as w → 0 and to the
-    inextensible catenary y = a cosh(x / a) + c as EA → ∞."""
+    inextensible catenary y = a cosh(x / a) + c as EA → ∞.
 
-    def __init__(self, weight_per_length: float, axial_stiffness: float = np.inf):
+    `load_per_length` q = (q_x, q_y, q_z), N per unstretched metre, one row (3,) for every cable
+    or one per cable (m, 3), is the whole distributed load (weight and steady wind together); it
+    replaces (0, 0, −w) in the statics, and w stays the rope's own weight. A load along −z of one
+    size takes the vertical path (the compiled kernel) with w = −q_z; any other load is solved in
+    each cable's load frame (`LoadedCatenarySolution`) by the numpy path, not the kernel."""
+
+    def __init__(self, weight_per_length: float, axial_stiffness: float = np.inf,
+                 load_per_length=None):
         self.weight_per_length = positive_number(weight_per_length, "weight_per_length", "N/m")
         if not (isinstance(axial_stiffness, (int, float, np.floating)) and not isinstance(
                 axial_stiffness, bool) and axial_stiffness > 0.0):
@@ -412,10 +533,49 @@ class ElasticCatenary:
                              "(N), or inf for an inextensible cable")
         self.axial_stiffness = float(axial_stiffness)
         self.compliance = 1.0 / self.axial_stiffness
+        self.load_per_length = None if load_per_length is None else _load(load_per_length)
+        self._vertical = self._frames = None
+        if self.load_per_length is not None:
+            rows = self.load_per_length.reshape(-1, 3)
+            if (rows[:, :2] == 0.0).all() and (rows[:, 2] == rows[0, 2]).all() \
+                    and rows[0, 2] < 0.0:
+                if -rows[0, 2] != self.weight_per_length:
+                    self._vertical = ElasticCatenary(-rows[0, 2], axial_stiffness)
+            else:
+                size = np.linalg.norm(rows, axis=1)
+                self._frames = (load_rotations(rows), _LoadFrame(
+                    size[0] if self.load_per_length.ndim == 1 else size, self.axial_stiffness))
 
     def __repr__(self):
+        load = "" if self.load_per_length is None else \
+            f", load_per_length={self.load_per_length.tolist()!r}"
         return (f"ElasticCatenary(weight_per_length={self.weight_per_length!r}, "
-                f"axial_stiffness={self.axial_stiffness!r})")
+                f"axial_stiffness={self.axial_stiffness!r}{load})")
+
+    def _rotations(self, m):
+        """The load frames' rotations for m cables (`load_rotations`)."""
+        R = self._frames[0]
+        if R.shape[0] not in (1, m):
+            raise InputError(f"load_per_length: {R.shape[0]} rows for {m} cables; must be one "
+                             "row (q_x, q_y, q_z) for every cable or one per cable (N/m)")
+        return R
+
+    def _solve_loaded(self, start, end, lengths, guess) -> LoadedCatenarySolution:
+        """`solve` under a load off −z: the hanging catenary in each cable's load frame."""
+        p, q, L0 = self._inputs(start, end, lengths)
+        m = L0.shape[0]
+        R = self._rotations(m)
+        if any(np.asarray(x).dtype == object for x in (start, end, lengths)):
+            p = np.broadcast_to(np.asarray(start).reshape(-1, 3), (m, 3))
+            q = np.broadcast_to(np.asarray(end).reshape(-1, 3), (m, 3))
+            L0 = np.broadcast_to(np.asarray(lengths).reshape(-1), (m,))
+        if isinstance(guess, LoadedCatenarySolution):
+            guess = guess.local
+        elif isinstance(guess, CatenarySolution):
+            guess = None
+        local = self._frames[1].solve((R @ p[:, :, None])[:, :, 0], (R @ q[:, :, None])[:, :, 0],
+                                      L0, guess)
+        return LoadedCatenarySolution(local, R, p, q, self.load_per_length)
 
     def _inputs(self, start, end, unstretched_length):
         if (type(start) is np.ndarray and type(end) is np.ndarray
@@ -453,7 +613,12 @@ class ElasticCatenary:
         (its pulley) with unstretched length L0 (m,). `guess`: a previous solution (its
         derivatives predict the new one) or its `guess` (H, V).
         AutoDiffXd inputs give AutoDiffXd forces and tensions (by the implicit-function theorem on
-        Irvine's equations). Float inputs take the compiled kernel (`catenary_kernels`)."""
+        Irvine's equations). Float inputs take the compiled kernel (`catenary_kernels`); under a
+        load off −z (`load_per_length`) it is a `LoadedCatenarySolution` of the numpy path."""
+        if self._vertical is not None:
+            return self._vertical.solve(start, end, unstretched_length, guess)
+        if self._frames is not None:
+            return self._solve_loaded(start, end, unstretched_length, guess)
         if JIT:
             solution = self._solve_compiled(start, end, unstretched_length, guess)
             if solution is not None:
@@ -596,7 +761,18 @@ class ElasticCatenary:
         (m,): Irvine's two equations solved for (V, L0) instead of (H, V). One cable between two
         points has exactly one catenary for each H > 0 (the family from hanging, H → 0, to
         stretched straight, H → ∞). `guess`: (V, L0) of a previous call, (2, m). Float arrays
-        take the compiled kernel (`catenary_kernels`)."""
+        take the compiled kernel (`catenary_kernels`). Under a load off −z, H is the tension's
+        component across the load (`LoadedCatenarySolution`)."""
+        if self._vertical is not None:
+            return self._vertical.solve_for_horizontal_tension(start, end, horizontal_tension,
+                                                               guess)
+        if self._frames is not None:
+            p, q, _ = self._inputs(start, end, 1.0)
+            R = self._rotations(p.shape[0])
+            local = self._frames[1].solve_for_horizontal_tension(
+                (R @ p[:, :, None])[:, :, 0], (R @ q[:, :, None])[:, :, 0], horizontal_tension,
+                guess)
+            return LoadedCatenarySolution(local, R, p, q, self.load_per_length)
         if JIT:
             solution = self._horizontal_compiled(start, end, horizontal_tension, guess)
             if solution is not None:
@@ -663,6 +839,38 @@ class ElasticCatenary:
             raise CatenaryError(f"the catenary of cables {bad.tolist()} for horizontal tension "
                                 f"{H[bad].tolist()} N did not converge")
         return None
+
+
+class _LoadFrame(ElasticCatenary):
+    """The hanging catenary of weight |q| (a float or one per cable, (m,)) in the load frames:
+    the numpy path only (the kernel takes one float w)."""
+
+    def __init__(self, weight_per_length, axial_stiffness):
+        self.weight_per_length = weight_per_length
+        self.axial_stiffness = axial_stiffness
+        self.compliance = 1.0 / axial_stiffness
+        self.load_per_length = self._vertical = self._frames = None
+
+    def _solve_compiled(self, start, end, lengths, guess):
+        return None
+
+    def _horizontal_compiled(self, start, end, H, guess):
+        return None
+
+
+def _load(value) -> np.ndarray:
+    """`load_per_length` as a float (3,) or (m, 3) array of finite rows, none zero."""
+    try:
+        q = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        q = np.empty(0)
+    if isinstance(value, bool) or q.ndim not in (1, 2) or q.shape[-1] != 3 or q.size == 0 \
+            or not np.all(np.isfinite(q)) or not np.all(np.any(q.reshape(-1, 3) != 0.0, axis=1)):
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        raise InputError(f"load_per_length = {shown!r}: must be 3 finite numbers (q_x, q_y, q_z), "
+                         "or one such row per cable, none all zero (N per unstretched metre)")
+    q.flags.writeable = False
+    return q
 
 
 def family_derivatives(solution: CatenarySolution):
