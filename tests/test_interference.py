@@ -201,9 +201,9 @@ def test_workspace_map():
             r = interference(geometry, frame, [x[ix], y[iy], 5.0])
             assert result.cable_distance[iy, ix] == r.least_cable_distance
             assert result.free[iy, ix] == bool(r.clear(0.3))
-    # near the end-effector the cables converge on the 1 m cube: no two (without a shared end)
-    # come closer than ~0.45 m there, so a 0.3 m clearance is met wherever they do not cross
-    assert result.free.any() and result.cable_distance.max() < 0.6
+    # the cables converge on the 1 m cube: beside it some two (without a shared end) are at
+    # most 0.5 m apart at every position, so a clearance is a statement about crossings
+    assert result.free.any() and result.cable_distance.max() <= 0.5 + 1e-12
 
 
 def test_pruning_keeps_the_least_segment_pair():
