@@ -184,9 +184,10 @@ def test_along_a_trajectory_and_with_sagging_cables():
         return rope.solve(a, b, 1.0005 * np.linalg.norm(b - a, axis=1)).points(30)
 
     sag = interference(geometry, frame, positions[:3], cables=sagging)
-    direct = cable_interference(sagging(positions[1], None), [[[25, 25, 0], [25, 25, 50]],
-                                [[-25, 25, 0], [-25, 25, 50]], [[-25, -25, 0], [-25, -25, 50]],
-                                [[25, -25, 0], [25, -25, 50]]], [0, 0, 1, 1, 2, 2, 3, 3, 0, 1, 2, 3])
+    towers = [[[25, 25, 0], [25, 25, 50]], [[-25, 25, 0], [-25, 25, 50]],
+              [[-25, -25, 0], [-25, -25, 50]], [[25, -25, 0], [25, -25, 50]]]
+    direct = cable_interference(sagging(positions[1], None), towers,
+                                [0, 0, 1, 1, 2, 2, 3, 3, 0, 1, 2, 3])
     np.testing.assert_array_equal(sag.cable_distance[1], direct.cable_distance)
     assert np.all(np.abs(sag.least_cable_distance - stack.least_cable_distance[:3]) < 0.5)
 

@@ -170,7 +170,8 @@ def test_periodogram_matches_the_spectrum_within_its_sampling_error(records):
 def test_variance_is_i_u_squared_within_its_sampling_error(records):
     """A record's variance is Σ |C_k|² / 2 (the mean is exactly 0: no bin at f = 0), expected
     σ² = (I U)² (× 0.8², 0.5² for v, w), with variance Σ v_k² (+ v_N² for the real Nyquist bin):
-    the mean over the seeds within 4.5 standard errors, and each record's σ within 4.5 of its own."""
+    the mean over the seeds within 4.5 standard errors, and each record's within 4.5 of its
+    own."""
     bins = target_bins()
     spread = np.sqrt((bins ** 2).sum(axis=1) + bins[:, -1] ** 2)    # std of one record's var
     sigma2 = (0.15 * 12.0 * np.array([1.0, 0.8, 0.5])) ** 2

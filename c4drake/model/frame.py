@@ -20,8 +20,9 @@ at their pulleys (`FrameConfig`, a scenario-style section).
 Neglected: the members joining the tower tops and the crossbars (the real frame is stiffer: a
 tower tied at its top deflects less), the towers' torsion and shear deformation, the moment of a
 pulley's offset from the tower axis (an upper pulley sits 0.7 m off it: its vertical pull F_z's
-moment adds 2 % × F_z / F_h to the top's deflection), second-order (P–Δ) effects (the default tower's Euler load
-π² EI / (4 L²) ≈ 2.6 MN is far above the cables' kilonewtons) and the foundation's compliance.
+moment adds 2 % × F_z / F_h to the top's deflection), second-order (P–Δ) effects (the default
+tower's Euler load π² EI / (4 L²) ≈ 2.6 MN is far above the cables' kilonewtons) and the
+foundation's compliance.
 """
 
 import dataclasses
