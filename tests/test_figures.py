@@ -449,3 +449,13 @@ def test_workspace_map_and_null_vector_figures(tmp_path, monkeypatch):
     ax = fig.axes[0]
     assert _axes_hold(ax, np.concatenate([study.c_min[0], study.c_max[0]]))
     assert "h = 40 m" in ax.get_title()
+
+
+def test_a_map_of_one_value_has_one_tick_that_names_it():
+    c = _certification(1)
+    held = c.held
+    c.spectral_radius[held] = 0.9573396 + 1e-12 * np.arange(held.sum())
+    fig = certify.certification_figure(c, "spectral_radius", "spectral radius", None, "max |z|")
+    bar, = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert [t.get_text() for t in bar.get_yticklabels()] == ["0.9573396"]
+    assert bar.get_ylabel() == "max |z| (every point 0.9573396)"

@@ -50,6 +50,18 @@ def counts_text(certification, mask) -> str:
                                                      if n or what == "stable")
 
 
+#: Values this close (relative) are one value on a colour bar: 7 digits show no difference.
+EQUAL = 1e-7
+
+
+def _one_value(values):
+    """The value of finite `values` that agree to `EQUAL` (their mean), or None."""
+    finite = values[np.isfinite(values)]
+    if finite.size and np.ptp(finite) <= EQUAL * max(np.abs(finite).max(), 1e-300):
+        return float(finite.mean())
+    return None
+
+
 def _norm(values, column):
     """The colour scale of the finite values: whole samples as discrete colours."""
     finite = values[np.isfinite(values)]
@@ -57,7 +69,10 @@ def _norm(values, column):
     if column == "delay_margin_samples":
         edges = np.arange(np.floor(lo), np.floor(hi) + 2.0) - 0.5
         return BoundaryNorm(edges, 256)
-    return Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-6)
+    if hi - lo <= EQUAL * max(abs(lo), abs(hi), 1e-300):      # one value: one colour, mid-scale
+        pad = max(abs(lo), 1.0) * 1e-3
+        return Normalize(lo - pad, hi + pad)
+    return Normalize(lo, hi)
 
 
 def certification_figure(certification, column, label, nonlinear=None, bar_label=None):
@@ -121,6 +136,10 @@ def certification_figure(certification, column, label, nonlinear=None, bar_label
         lo, hi = np.ceil(norm.vmin), np.floor(norm.vmax)
         bar.set_ticks(np.arange(lo, hi + 1, max(1.0, np.ceil((hi - lo + 1) / 11))))
     bar.formatter = FormatStrFormatter("%.7g")     # never an offset
+    single = None if column == "delay_margin_samples" else _one_value(values[held])
+    if single is not None:                         # one tick, not seven equal labels
+        bar.set_ticks([single])
+        bar.set_label(f"{bar_label or label} (every point {single:.7g})")
     bar.update_ticks()
     disagree = [k for k, verdict, check in (nonlinear or [])
                 if (verdict == "stable") != (check.verdict == "settles")]
