@@ -424,8 +424,8 @@ def sagging_exit_points(geometry, pulleys: PulleyConfig, attachments, rope: Elas
     catenary from b to c (`ElasticCatenary.solve`, warm-started from the last) gives the cable's
     tangent t at c; the sheave turns to hold t (e ∝ t − (t·n) n) and the exit point moves to
     where the sheave's tangent is t (ĉ = (t·n, −t·e)); until no exit point moves by more than
-    `tolerance` (m). A step shrinks the change by about r / (the free span), below 1e-2 at the
-    C4's scale: from the straight exits' 0.1–50 mm, 4 to 6 catenaries reach 1e-10 m. The
+    `tolerance` (m). A step shrinks the change by about r / (the free span), 1e-3 to 2e-2 at the
+    C4's scale: from the straight exits, 1–40 mm off, 4 or 5 catenaries reach 1e-10 m. The
     catenary returned ends at the exit points returned. `CatenaryError` if `max_iterations` do
     not reach `tolerance`; InputError where the arc takes all of a cable."""
     m = geometry.num_cables
