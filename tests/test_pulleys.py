@@ -272,3 +272,19 @@ def test_counts_and_poses_that_do_not_fit_are_refused():
     with pytest.raises(InputError, match="tensions"):
         sagging_lengths_with_pulleys(g, PulleyConfig(radius=0.1), b,
                                      steel_wire_rope(8.0).catenary(), -1.0)
+
+
+def test_an_attachment_on_the_swivel_axis_keeps_the_reference_plane():
+    """Where b lies on the axis the swivel angle is undefined: the sheave stays at its
+    reference direction, and the length is the limit of the lengths beside the axis (the
+    sheave's symmetry about its axis: to first order in the offset, 1e-9 m here)."""
+    g = C4Geometry()
+    config = PulleyConfig(radius=0.2)
+    b = g.attachment_points([0.0, 0.0, 5.0])
+    b[0] = g.anchor_points()[0] - [0.0, 0.0, 30.0]
+    exits = pulley_exit_points(g, config, b)
+    assert exits.swivel_angles[0] == 0.0 and np.all(np.isfinite(exits.lengths))
+    beside = b.copy()
+    beside[0] += [1e-9, -1e-9, 0.0]
+    np.testing.assert_allclose(pulley_exit_points(g, config, beside).lengths, exits.lengths,
+                               rtol=0, atol=1e-9)

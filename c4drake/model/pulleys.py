@@ -198,13 +198,26 @@ def _dot(a, b):
     return (a * b).sum(axis=-1)
 
 
+_ARRAYS: dict = {}
+
+
 def _pulley_arrays(geometry, pulleys: PulleyConfig):
-    """(anchors, n, reference directions, radii) of the geometry's pulleys."""
+    """(anchors, n, reference directions, radii) of the geometry's pulleys, kept while the
+    geometry's anchor array is the same object and the config's values the same."""
     if not isinstance(pulleys, PulleyConfig):
         raise InputError(f"pulleys = {pulleys!r}: must be a PulleyConfig")
     anchors = geometry.anchor_points()
-    axes = pulleys.axes(geometry)
-    return anchors, axes, reference_directions(anchors, axes), pulleys.radii(len(anchors))
+    key = (id(anchors), repr(pulleys.radius), repr(pulleys.swivel_axis),
+           tuple(geometry.cable_names))
+    kept = _ARRAYS.get(key)
+    if kept is None or kept[0] is not anchors:
+        axes = pulleys.axes(geometry)
+        kept = (anchors, axes, reference_directions(anchors, axes),
+                pulleys.radii(len(anchors)))
+        if len(_ARRAYS) > 64:
+            _ARRAYS.clear()
+        _ARRAYS[key] = kept
+    return kept
 
 
 def _swivel(w, axes, refs):
