@@ -10,8 +10,9 @@ import pytest
 from scipy.linalg import eigh
 
 from c4drake.errors import InputError
-from c4drake.model.frame import (FrameConfig, first_bending_frequency, pulley_displacements,
-                                 pulley_towers, tower_segments)
+from c4drake.model.frame import (FrameConfig, displaced_geometry, first_bending_frequency,
+                                 pulley_displacements, pulley_towers, straight_pulley_forces,
+                                 tower_segments)
 from c4drake.model.geometry import C4Geometry, CableRobotGeometry
 
 FRAMES = {"square": FrameConfig(),
@@ -143,3 +144,40 @@ def test_bad_frame_is_one_input_error(field, value, message):
     assert str(error.value).startswith(message)
     with pytest.raises(InputError, match=r"cable_forces_at_pulleys: must be 12 finite"):
         pulley_displacements(C4Geometry(), FrameConfig(), np.ones((11, 3)))
+
+
+def test_straight_cables_pull_their_pulleys_towards_the_robot_and_down_the_tower():
+    g = C4Geometry()
+    p = np.array([3.0, -2.0, 12.0])
+    T = np.linspace(100.0, 1200.0, 12)
+    F = straight_pulley_forces(g.anchor_points(), g.attachment_points(p), T)
+    unit = g.unit_vectors(p)                                   # attachment → pulley
+    np.testing.assert_allclose(F, -T[:, None] * unit - np.outer(T, [0.0, 0.0, 1.0]), rtol=1e-15,
+                               atol=1e-12)
+
+
+def test_displaced_geometry_is_the_fixed_point_of_the_forces():
+    g = C4Geometry()
+    p = np.array([5.0, 3.0, 10.0])
+    T = np.full(12, 900.0)
+
+    def forces(current):
+        # tensions that follow the cables' directions, so that the fixed point is not one step
+        return straight_pulley_forces(current.anchor_points(), current.attachment_points(p),
+                                      T * current.cable_lengths(p) / g.cable_lengths(p))
+
+    moved, steps = displaced_geometry(g, FrameConfig(), forces)
+    assert isinstance(moved, CableRobotGeometry) and moved.cable_names == g.cable_names
+    assert np.array_equal(moved.body_points(), g.body_points())
+    np.testing.assert_allclose(moved.anchor_points(),
+                               pulley_displacements(g, FrameConfig(), forces(moved)),
+                               rtol=0, atol=1e-9)
+    assert 2 <= steps <= 5
+    shift = np.abs(moved.anchor_points() - g.anchor_points()).max()
+    assert 1e-3 < shift < 0.1                                    # millimetres to centimetres
+    rigid, none = displaced_geometry(g, FrameConfig(modulus=np.inf), forces)
+    assert rigid is g and none == 0
+    with pytest.raises(InputError, match=r"frame: the pulleys' displacement did not settle in 1 "):
+        displaced_geometry(g, FrameConfig(), forces, max_iterations=1)
+    with pytest.raises(InputError, match=r"frame.tower_height = 20.0: the pulleys' heights"):
+        displaced_geometry(g, FrameConfig(tower_height=20.0), forces)

@@ -9,8 +9,9 @@ from scipy.integrate import quad
 
 from c4drake.errors import InputError
 from c4drake.model import wind as wind_model
-from c4drake.model.wind import (WindConfig, cable_drag_per_length, cable_wind_loads, gust_bins,
-                                gusts, platform_wind_force, standard_air_density)
+from c4drake.model.wind import (GustSeries, WindConfig, cable_drag_per_length,
+                                cable_loads_per_length, cable_wind_loads, gust_bins, gusts,
+                                platform_wind_force, standard_air_density)
 
 RHO, CD, AREA, D = 1.225, 1.2, 1.0, 0.008
 
@@ -98,6 +99,49 @@ def test_cable_loads_average_the_profile_along_the_chord():
         exact = [quad(load, 0.0, 1.0, args=(j,), points=points, epsabs=0, epsrel=1e-13)[0]
                  for j in range(3)]
         np.testing.assert_allclose(q[k], exact, rtol=0, atol=1e-9 * np.abs(exact).max())
+
+
+@pytest.mark.parametrize("profile", ["power", "log", "uniform"])
+def test_cable_loads_per_length_are_weight_plus_the_chords_drag(profile):
+    # against a direct computation: the drag ½ ρ C_d d |v_n| v_n of the profile's speed at 20 001
+    # heights along the chord, averaged by the midpoint rule (error ~ (1/n)², the z_min kink
+    # ~1/n: 2e-6 relative), plus the weight straight down
+    wind = WindConfig(mean_speed=14.0, direction=-35.0, profile=profile)
+    starts = np.array([[0.5, 0.5, 0.5], [-0.5, 0.5, 1.5], [0.5, -0.5, 10.0], [1.0, 2.0, 7.0]])
+    ends = np.array([[24.3, 25.7, 50.0], [-25.0, 25.0, 3.0], [24.3, -25.7, 50.0],
+                     [-25.0, -25.0, 7.0]])
+    q = cable_loads_per_length(wind, starts, ends, 2.4)
+    n = 20001
+    s = (np.arange(n) + 0.5) / n
+    for k in range(len(starts)):
+        chord = ends[k] - starts[k]
+        v = wind.velocity(starts[k, 2] + s * chord[2])
+        t = chord / np.linalg.norm(chord)
+        normal = v - (v @ t)[:, None] * t
+        drag = 0.5 * RHO * CD * D * np.linalg.norm(normal, axis=1)[:, None] * normal
+        expected = drag.mean(axis=0) + [0.0, 0.0, -2.4]
+        np.testing.assert_allclose(q[k], expected, rtol=0, atol=2e-6 * np.abs(expected).max())
+    # a uniform wind: the drag at mid-height exactly
+    if profile == "uniform":
+        middle = cable_drag_per_length(RHO, CD, D, wind.velocity(0.5 * (starts[:, 2] + ends[:, 2])),
+                                       ends - starts)
+        np.testing.assert_allclose(q + [0.0, 0.0, 2.4], middle, rtol=0, atol=1e-12)
+    # still air: the weight alone, bit for bit the load ElasticCatenary takes for weight_per_length
+    assert np.array_equal(cable_loads_per_length(WindConfig(), starts, ends, 2.4),
+                          np.tile([0.0, 0.0, -2.4], (4, 1)))
+
+
+def test_gust_series_interpolates_the_samples_and_repeats():
+    wind = WindConfig(mean_speed=12.0, turbulence_intensity=0.2, gust_time_step=0.05, seed=4)
+    series = GustSeries(wind, 30.0, height=8.0)
+    t, g = gusts(wind, 30.0, 0.05, height=8.0)
+    assert series.period == 30.0
+    for k in (0, 1, 17, 599):
+        np.testing.assert_array_equal(series.at(t[k]), g[k])
+        mid = 0.5 * (g[k] + g[(k + 1) % 600])
+        np.testing.assert_allclose(series.at(t[k] + 0.025), mid, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(series.at(30.0 + 1.234), series.at(1.234), rtol=0, atol=1e-12)
+    assert np.all(GustSeries(WindConfig(), 5.0).at(2.0) == 0.0)
 
 
 def kaimal(f, U, sigma, L):
@@ -197,6 +241,7 @@ def test_gusts_are_reproducible_and_vanish_without_wind():
     ("roughness_length", 0.0, "wind.roughness_length = 0.0: must be a positive number (m)"),
     ("seed", -3, "wind.seed = -3: must be an integer ≥ 0"),
     ("cable_diameter", float("nan"), "wind.cable_diameter = nan: must be a finite number ≥ 0"),
+    ("gust_time_step", 0.0, "wind.gust_time_step = 0.0: must be a positive number (s)"),
 ])
 def test_bad_wind_is_one_input_error(field, value, message):
     with pytest.raises(InputError) as error:

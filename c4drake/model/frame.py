@@ -26,12 +26,12 @@ foundation's compliance.
 """
 
 import dataclasses
-from typing import List, Optional
+from typing import Optional
 
 import numpy as np
 
 from c4drake.errors import InputError
-from c4drake.model.geometry import C4Geometry
+from c4drake.model.geometry import C4Geometry, CableRobotGeometry
 from c4drake.validation import finite_number, one_of, positive_number
 
 #: The towers' cross-sections: a hollow square (side `outer_size`) or a tube (diameter).
@@ -58,7 +58,7 @@ class FrameConfig:
     modulus: float = STEEL_MODULUS
     density: float = STEEL_DENSITY
     tip_mass: float = 0.0
-    tower_positions: Optional[List[List[float]]] = None
+    tower_positions: Optional[list[list[float]]] = None
     tower_height: Optional[float] = None
 
     def __post_init__(self):
@@ -205,6 +205,53 @@ def pulley_displacements(geometry, frame: FrameConfig, cable_forces_at_pulleys) 
     bending = np.where(same, cantilever_compliance(z, frame.bending_stiffness), 0.0)
     axial = np.where(same, np.minimum(z[:, None], z[None, :]), 0.0) / (frame.modulus * frame.area)
     return anchors + np.column_stack([bending @ F[:, 0], bending @ F[:, 1], axial @ F[:, 2]])
+
+
+def straight_pulley_forces(anchors, attachments, tensions) -> np.ndarray:
+    """What straight cables of `tensions` T (m,), N, exert on their pulleys at `anchors` (m, 3):
+    the robot-side run's pull T (b − a) / |b − a| towards its attachment point b (`attachments`,
+    m, 3) plus the winch-side run's (0, 0, −T), the run taken down the tower to a winch at its
+    foot (vertical: it shortens the tower, it does not bend it)."""
+    a, b = np.asarray(anchors, dtype=float), np.asarray(attachments, dtype=float)
+    T = np.asarray(tensions, dtype=float)
+    chord = b - a
+    F = T[:, None] * chord / np.linalg.norm(chord, axis=1)[:, None]
+    F[:, 2] -= T
+    return F
+
+
+def check_pulleys_on_towers(geometry, frame: FrameConfig) -> None:
+    """InputError unless every pulley lies on a tower, 0 ≤ z ≤ the towers' height."""
+    z = geometry.anchor_points()[:, 2]
+    top = tower_height(geometry, frame)
+    if z.min() < 0.0 or z.max() > top:
+        raise InputError(f"frame.tower_height = {top!r}: the pulleys' heights "
+                         f"[{z.min():g}, {z.max():g}] m must lie on the towers, in [0, {top:g}]")
+
+
+def displaced_geometry(geometry, frame: FrameConfig, pulley_forces, tolerance: float = 1e-9,
+                       max_iterations: int = 20):
+    """The robot with its pulleys where the cables' forces bend the towers, and the iterations
+    taken: the fixed point a = a₀ + δ(F(a)) of `pulley_displacements` (a₀ the nominal pulleys)
+    and `pulley_forces(geometry)` (m, 3), the forces on the pulleys of a robot whose anchors are
+    those of `geometry`, by successive substitution until no pulley moves by more than
+    `tolerance` (m). A displacement of δ turns a cable of length L by δ / L, so each step
+    shrinks the change by about |δ| / L (≈ 3e-4 for the default towers at 1 kN): 3 to 4 steps.
+    A rigid frame returns `geometry` itself and 0. The result is a `CableRobotGeometry` with
+    `geometry`'s attachment points and cable names (InputError if it does not converge)."""
+    if frame.rigid:
+        return geometry, 0
+    check_pulleys_on_towers(geometry, frame)
+    current, change = geometry, np.inf
+    for k in range(1, max_iterations + 1):
+        anchors = pulley_displacements(geometry, frame, pulley_forces(current))
+        change = float(np.max(np.abs(anchors - current.anchor_points())))
+        current = CableRobotGeometry(anchors, geometry.body_points(), geometry.cable_names)
+        if change <= tolerance:
+            return current, k
+    raise InputError(f"frame: the pulleys' displacement did not settle in {max_iterations} "
+                     f"iterations (last change {change:.3g} m > {tolerance:g} m); the towers "
+                     "are too soft for the cables' forces")
 
 
 def _frequency_equation(lam, ratio):

@@ -72,11 +72,13 @@ class WindConfig:
     to), the `profile` ("power" with `power_exponent` α, "log" with `roughness_length` z₀ (m),
     or "uniform"), `minimum_height` z_min (m), `turbulence_intensity` I = σ₁ / U,
     `air_density` ρ (kg/m³), the end-effector's `ee_drag_coefficient` and projected `ee_area`
-    (m²), the cables' `cable_drag_coefficient` and `cable_diameter` (m), and the gusts' `seed`.
-    Defaults: no wind; IEC 61400-1's α = 0.2, EN 1991-1-4's category II (z₀ = 0.05 m,
+    (m²), the cables' `cable_drag_coefficient` and `cable_diameter` (m), and the gusts' `seed`
+    and `gust_time_step` Δt (s, the series' sampling: it resolves the spectrum up to 1/(2 Δt)).
+    Defaults: no wind (`mean_speed` 0: nothing is added to a plant or a study); IEC 61400-1's α = 0.2, EN 1991-1-4's category II (z₀ = 0.05 m,
     z_min = 2 m), I = 0.15 (between IEC 61400-1's classes B and A at 15 m/s), C_d = 1.2 for
     the 1 m cube's face (Hoerner 1965: 1.05 for a cube face-on, more with its edges and nozzle)
-    and for the 8 mm rope (a circular cylinder below the drag crisis, Re < 2·10⁵)."""
+    and for the 8 mm rope (a circular cylinder below the drag crisis, Re < 2·10⁵); Δt = 0.1 s
+    (10 Hz, above the platform-on-cables modes the Kaimal spectrum still drives)."""
 
     mean_speed: float = 0.0
     direction: float = 0.0
@@ -92,6 +94,7 @@ class WindConfig:
     cable_drag_coefficient: float = 1.2
     cable_diameter: float = 0.008
     seed: int = 0
+    gust_time_step: float = 0.1
 
     def __post_init__(self):
         self.validate()
@@ -118,6 +121,12 @@ class WindConfig:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
                 or self.seed < 0:
             raise InputError(f"wind.seed = {self.seed!r}: must be an integer ≥ 0")
+        positive_number(self.gust_time_step, "wind.gust_time_step", "s")
+
+    @property
+    def calm(self) -> bool:
+        """True without wind (`mean_speed` 0, so no gusts either): today's still air."""
+        return self.mean_speed == 0.0
 
     @property
     def unit_direction(self) -> np.ndarray:
@@ -193,6 +202,19 @@ def cable_wind_loads(wind: WindConfig, starts, ends, gust=None, nodes: int = 24)
     return (ws[..., None] * q).sum(axis=1)
 
 
+def cable_loads_per_length(wind: WindConfig, starts, ends, weight_per_length, gust=None,
+                           nodes: int = 24) -> np.ndarray:
+    """Each straight cable's distributed load q (m, 3), N/m, for `ElasticCatenary(
+    load_per_length=q)`: its weight (0, 0, −w) (`weight_per_length` w, N per unstretched metre)
+    plus the wind's drag per metre averaged over the chord from `starts` to `ends` (m, 3)
+    (`cable_wind_loads`: the normal component of U(z) ê + `gust` at each height of the chord, the
+    profile included; for the uniform profile the drag at mid-height)."""
+    w = positive_number(weight_per_length, "weight_per_length", "N/m")
+    q = cable_wind_loads(wind, starts, ends, gust, nodes)
+    q[:, 2] -= w
+    return q
+
+
 def kaimal_spectrum(frequency, mean_speed, sigma, length_scale) -> np.ndarray:
     """S(f), (m/s)²/Hz, one-sided: f S / σ² = 4 f L / U / (1 + 6 f L / U)^{5/3}
     (IEC 61400-1:2019 Annex C); ∫₀^∞ S df = σ²."""
@@ -249,6 +271,25 @@ def gusts(wind: WindConfig, duration: float, time_step: float, height=None, seed
     e = wind.unit_direction
     axes = np.array([e, [-e[1], e[0], 0.0], [0.0, 0.0, 1.0]])
     return np.arange(n) * dt, series.T @ axes
+
+
+class GustSeries:
+    """The gusts of `gusts` as a function of time: `at(t)` (3,), m/s, linear between the samples
+    n Δt and periodic with the series' period N Δt (so any t ≥ 0 has a value, the series
+    repeating after it)."""
+
+    def __init__(self, wind: WindConfig, duration: float, height=None, seed=None):
+        self.time_step = float(wind.gust_time_step)
+        times, values = gusts(wind, duration, self.time_step, height, seed)
+        self.period = times.size * self.time_step
+        self.values = np.vstack([values, values[:1]])      # the first sample closes the period
+
+    def at(self, t) -> np.ndarray:
+        """The gust velocity (3,) at time t (s)."""
+        s = (float(t) % self.period) / self.time_step
+        k = min(int(s), self.values.shape[0] - 2)
+        f = s - k
+        return (1.0 - f) * self.values[k] + f * self.values[k + 1]
 
 
 def _samples(num_samples) -> int:
