@@ -15,6 +15,12 @@ import numpy as np
 
 from c4drake.model.cables import CABLE_MODELS
 from c4drake.control.control_law import ControllerGains
+from c4drake.errors import InputError
+from c4drake.model.frame import displaced_geometry, straight_pulley_forces
+from c4drake.model.sagging import sagging_equilibrium
+from c4drake.model.tensions import limits_text
+from c4drake.model.wind import platform_wind_force
+from c4drake.model.wrench import required_wrench
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +84,10 @@ class Resolved:
     torque's gains; `schedule`: the scheduled LQR's gains (designed before the build,
     `c4drake.design.design_controller`; None for the other controllers). `duration`,
     `log_period`: the run's (s). `hold`: the fixed position a regulating loop holds (None: the
-    path; a regulator sets it and `reference_position` to its point)."""
+    path; a regulator sets it and `reference_position` to its point). `plant_geometry`: the true
+    plant's robot, its pulleys displaced by a frame that bends (`start_pulleys`; the scenario's
+    geometry itself for a rigid frame, and what every controller-side step keeps), and
+    `frame_iterations`, the fixed-point steps that took (0 for a rigid frame)."""
 
     scenario: object
     plant: Side
@@ -95,6 +104,8 @@ class Resolved:
     log_period: float
     schedule: object = None
     hold: object = None
+    plant_geometry: object = None
+    frame_iterations: int = 0
 
     @property
     def geometry(self):
@@ -105,11 +116,60 @@ class Resolved:
         return self.scenario.geometry.num_cables
 
 
+def static_wrench(scenario, position) -> np.ndarray:
+    """The wrench the true plant's cables hold at rest at `position` (eq. 3): the end-effector's
+    weight and the mean wind's drag on it at rest (`wind`; none in still air)."""
+    plant = scenario.plant
+    if scenario.wind.calm:
+        return required_wrench(plant.mass, plant.cg_offset)
+    drag = platform_wind_force(scenario.wind, position)
+    return required_wrench(plant.mass, plant.cg_offset, np.concatenate([drag, np.zeros(3)]))
+
+
+def start_pulleys(scenario, position):
+    """(the true plant's geometry, the iterations) with the frame (`frame`) bent by the cables'
+    forces at rest at `position` (`c4drake.model.frame.displaced_geometry`): the cables holding
+    `static_wrench` on the displaced pulleys, by the scenario's allocator method on straight
+    cables (`straight_pulley_forces`), or as the true plant's catenaries where its cables sag
+    (`sagging_equilibrium` within the allocator's bounds: each cable's `force_on_end` plus the
+    winch-side run's (0, 0, −T) at its pulley tension). The scenario's geometry itself and 0
+    for a rigid frame."""
+    geometry, frame = scenario.geometry, scenario.frame
+    if frame is None or frame.rigid:
+        return geometry, 0
+    p = np.asarray(position, dtype=float)
+    w = static_wrench(scenario, p)
+    m = geometry.num_cables
+    t_min, t_max = scenario.allocator.bounds(m)
+    if CABLE_MODELS[scenario.plant.model].sags:
+        rope = scenario.plant.cable.catenary()
+
+        def forces(current):
+            equilibrium = sagging_equilibrium(current, p, rope, w, t_min, t_max)
+            if not equilibrium.ok:
+                raise InputError(f"frame: the sagging cables have no static equilibrium at the "
+                                 f"start {p.tolist()} within {limits_text(t_min, t_max)} "
+                                 f"({equilibrium.status}) to load the towers with")
+            F = np.array(equilibrium.catenary.force_on_end, dtype=float)
+            F[:, 2] -= equilibrium.pulley_tensions
+            return F
+    else:
+        method = scenario.allocator.make_method(m)
+
+        def forces(current):
+            tensions = np.maximum(method.solve(current.jacobian(p), w).tensions, 0.0)
+            return straight_pulley_forces(current.anchor_points(),
+                                          current.attachment_points(p), tensions)
+    return displaced_geometry(geometry, frame, forces)
+
+
 def resolve(scenario, schedule=None) -> Resolved:
     """The `Resolved` record of a validated `scenario` (with the LQR's `schedule`, if designed)."""
     start = scenario.start_position()
     t_min, t_max = scenario.allocator.bounds(scenario.geometry.num_cables)
+    plant_geometry, iterations = start_pulleys(scenario, start)
     return Resolved(scenario, _side(scenario), _side(scenario.controller_view()), t_min, t_max,
                     scenario.allocator.method, start, start, scenario.controller.period,
                     scenario.sensors.encoders.period, scenario.controller.gains(),
-                    scenario.simulation_duration(), scenario.log_period, schedule)
+                    scenario.simulation_duration(), scenario.log_period, schedule,
+                    plant_geometry=plant_geometry, frame_iterations=iterations)

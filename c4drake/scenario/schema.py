@@ -27,6 +27,7 @@ from c4drake.model.catenary import ElasticCatenary
 from c4drake.control.registry import CONTROLLERS
 from c4drake.control.control_law import ControllerGains
 from c4drake.errors import InputError
+from c4drake.model.frame import FrameConfig, check_pulleys_on_towers
 from c4drake.model.geometry import C4Geometry
 from c4drake.printing import PrintConfig
 from c4drake.model.rigid_body import inertia_matrix
@@ -41,6 +42,7 @@ from c4drake.model.tensions import METHODS, SpecifiedValues, get_method, method_
 from c4drake.printing.time_scaling import PrintTrajectory
 from c4drake.model.trajectories import (CircleTrajectory, ContourWallTrajectory, OrientationProfile,
                                   WaypointTrajectory)
+from c4drake.model.wind import WindConfig
 from c4drake.validation import finite_number, one_of, positive_number, vector, vector3
 
 #: The longest run, s: 11.6 days of simulated time, about 4 days of computing for the paper's
@@ -533,7 +535,14 @@ class Scenario:
     `sensors`: what the robot measures (`SensorsConfig`); `estimator`: whether the controller sees
     the true state or the estimate (`EstimatorConfig`; default the true state). `printing`: how
     `c4drake print` prints a G-code toolpath (`c4drake.printing.PrintConfig`; its trajectory
-    replaces `trajectory`).
+    replaces `trajectory`). `wind`: the wind on the end-effector (`c4drake.model.wind.WindConfig`:
+    mean speed and direction, height profile, Kaimal gusts with a seed, drag coefficients and
+    areas; default `mean_speed: 0`, still air, today's results): the true plant's disturbance, an
+    unknown one to the controllers, and the statics' steady load (`c4drake workspace`).
+    `frame`: towers that bend (`c4drake.model.frame.FrameConfig`, e.g. `frame: {}` for the
+    default steel towers; None, the default, or `modulus: .inf`: the rigid frame): the true
+    plant's pulleys sit where the cables' forces at the start pose move them, the controllers
+    keep the nominal ones (`c4drake.scenario.resolve`).
     """
 
     geometry: Geometry = dataclasses.field(default_factory=C4Geometry)
@@ -550,6 +559,8 @@ class Scenario:
     sensors: SensorsConfig = dataclasses.field(default_factory=SensorsConfig)
     estimator: EstimatorConfig = dataclasses.field(default_factory=EstimatorConfig)
     printing: PrintConfig = dataclasses.field(default_factory=PrintConfig)
+    wind: WindConfig = dataclasses.field(default_factory=WindConfig)
+    frame: Optional[FrameConfig] = None
 
     def validate(self) -> None:
         """Raise InputError naming the first field that is out of range."""
@@ -589,7 +600,27 @@ class Scenario:
                                  "OrientationProfile (times, rpy)")
             self.orientation.validate()
         self._validate_sensing()
+        self._validate_outdoors()
         check_controller(self)
+
+    def _validate_outdoors(self) -> None:
+        if not isinstance(self.wind, WindConfig):
+            raise InputError(f"wind = {self.wind!r}: must be a WindConfig (mean_speed, "
+                             "direction, …)")
+        self.wind.validate()
+        if self.frame is None:
+            return
+        if not isinstance(self.frame, FrameConfig):
+            raise InputError(f"frame = {self.frame!r}: must be a FrameConfig (section, "
+                             "outer_size, wall, modulus, …) or left out (a rigid frame)")
+        self.frame.validate()
+        if not self.frame.rigid:
+            check_pulleys_on_towers(self.geometry, self.frame)
+
+    def frame_or_rigid(self) -> FrameConfig:
+        """`frame`, or the rigid frame's towers (`modulus` inf) when it is left out: where the
+        towers stand, for the cable–frame distances."""
+        return self.frame if self.frame is not None else FrameConfig(modulus=np.inf)
 
     def _validate_sensing(self) -> None:
         for name, kind in (("sensors", SensorsConfig), ("estimator", EstimatorConfig)):
