@@ -9,7 +9,11 @@ a flat list of steps, each taking the builder, its section of the scenario and t
 record and finding the parts added before it by name (as Drake's examples/hardware_sim):
 `add_plant`, `add_controller` (the step registered for `controller.kind`,
 `c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`,
-`add_trajectory`, `add_sensors`, `add_logging`, `add_visualizer`.
+`add_trajectory`, `add_wind`, `add_sensors`, `add_logging`, `add_visualizer`.
+
+Outdoors (`wind`, `frame`): the wind's drag on the end-effector enters the plant's
+`external_wrench` beside the print's loads (`add_wind`); a frame that bends moves the true
+plant's pulleys (`Resolved.plant_geometry`), the controller's side keeps the nominal ones.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from c4drake.systems.tension_allocator import TensionAllocator
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
+from c4drake.systems.wind_load import WindLoad
 from c4drake.model.tensions import limits_text
 
 
@@ -65,17 +70,23 @@ def _part(builder, name):
     return builder.GetMutableSubsystemByName(name) if builder.HasSubsystemNamed(name) else None
 
 
+def plant_geometry(r: Resolved):
+    """The true plant's robot: its pulleys displaced by the frame (`Resolved.plant_geometry`),
+    the scenario's geometry for a rigid one."""
+    return r.geometry if r.plant_geometry is None else r.plant_geometry
+
+
 def make_plant(loop, reference_position=None):
     """The true plant (`Resolved.plant`): its end-effector on the cables of `plant.model`
     (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
     end-effector at `reference_position` (default the record's, the start) where the cable model
-    needs one. `loop`: a scenario or its resolved record."""
+    needs one, on the pulleys of `plant_geometry`. `loop`: a scenario or its resolved record."""
     r = resolved(loop)
     side = r.plant
     cable = side.cable(r.reference_position if reference_position is None
                        else reference_position)
     plant = LumpedMassPlant if isinstance(cable, LumpedMassCable) else CablePlant
-    return plant(r.geometry, side.mass, side.inertia, cable, side.cg_offset)
+    return plant(plant_geometry(r), side.mass, side.inertia, cable, side.cg_offset)
 
 
 def add_plant(builder, config, r: Resolved):
@@ -233,7 +244,7 @@ def make_faults(loop) -> CableFaults:
     winch's rope: `plant.cable`)."""
     r = resolved(loop)
     side, names = r.plant, r.geometry.cable_names
-    return CableFaults(r.geometry, [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
+    return CableFaults(plant_geometry(r), [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
                                     for f in r.scenario.faults],
                        side.reel_radius, side.axial_stiffness, side.damping_ratio, side.mass)
 
@@ -313,10 +324,46 @@ def add_trajectory(builder, trajectory, r: Resolved):
             builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     if hasattr(trajectory, "external_wrench"):
         loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(trajectory))
-        builder.Connect(loads.get_output_port(),
-                        builder.GetMutableSubsystemByName("plant").GetInputPort(
-                            "external_wrench"))
+        connect_external_wrench(builder, loads.get_output_port())
     return source
+
+
+def connect_external_wrench(builder, port) -> None:
+    """`port` (6, [F ; M] about P in {B}) into the plant's `external_wrench`; where another
+    wrench feeds it already, the two summed by an `Adder` ("external_wrenches")."""
+    plant = builder.GetMutableSubsystemByName("plant")
+    target = plant.GetInputPort("external_wrench")
+    for (system, index), (source, output) in builder.connection_map().items():
+        if system is plant and index == target.get_index():
+            other = source.get_output_port(output)
+            builder.Disconnect(other, target)
+            adder = builder.AddNamedSystem("external_wrenches", Adder(2, 6))
+            builder.Connect(other, adder.get_input_port(0))
+            builder.Connect(port, adder.get_input_port(1))
+            builder.Connect(adder.get_output_port(), target)
+            return
+    builder.Connect(port, target)
+
+
+def make_wind(loop) -> WindLoad:
+    """The `WindLoad` of the `wind` section for the run (its gusts over the duration, at the
+    start's height)."""
+    r = resolved(loop)
+    return WindLoad(r.scenario.wind, r.duration, float(r.start_position[2]))
+
+
+def add_wind(builder, config, r: Resolved):
+    """The wind's drag on the end-effector ("wind_load", `make_wind`) of the `wind` section
+    `config`, from the plant's `ee_state` into its `external_wrench` beside the print's loads
+    (`connect_external_wrench`); the controllers do not read it. Nothing in still air
+    (`WindConfig.calm`). Returns the system, or None."""
+    if config.calm:
+        return None
+    plant = builder.GetMutableSubsystemByName("plant")
+    wind = builder.AddNamedSystem("wind_load", make_wind(r))
+    builder.Connect(plant.GetOutputPort("ee_state"), wind.GetInputPort("ee_state"))
+    connect_external_wrench(builder, wind.GetOutputPort("wind_wrench"))
+    return wind
 
 
 def motor_ports(builder, plant) -> dict:
@@ -403,8 +450,9 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     """The Diagram of `scenario`: trajectory → controller → allocation → plant, the flat list
     of steps of the module docstring on the scenario resolved once (`resolve`).
 
-    The plant is `plant.model`'s; the controller's side is built from the controller's model
-    (`controller.model`; default the plant's, the exact model). With `controller.period` > 0
+    The plant is `plant.model`'s, on the pulleys a bending `frame` displaces, under the `wind`;
+    the controller's side is built from the controller's model (`controller.model`; default the
+    plant's, the exact model) and the nominal pulleys, and knows no wind. With `controller.period` > 0
     the allocator samples its inputs — and so the controller, which is direct-feedthrough —
     every period and holds its outputs (zero-order hold). `visualize` adds the Meshcat
     visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
@@ -417,6 +465,7 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     builder = DiagramBuilder()
     plant, controller, allocator = add_control_loop(builder, r)
     source = add_trajectory(builder, scenario.trajectory, r)
+    add_wind(builder, scenario.wind, r)
     sensors = add_sensors(builder, scenario.sensors, r)
     loggers = add_logging(builder, scenario.log_period, r, sensors)
     visualizer = (add_visualizer(builder, visualizer_config, r, meshcat) if visualize
