@@ -449,3 +449,32 @@ def test_workspace_map_and_null_vector_figures(tmp_path, monkeypatch):
     ax = fig.axes[0]
     assert _axes_hold(ax, np.concatenate([study.c_min[0], study.c_max[0]]))
     assert "h = 40 m" in ax.get_title()
+
+
+def test_workspace_interference_figure(tmp_path, monkeypatch):
+    from c4drake.plots import workspace
+
+    figures = []
+    monkeypatch.setattr(workspace, "save_figure", lambda fig, path: figures.append(fig) or path)
+    u, v = np.meshgrid(np.linspace(-24.0, 24.0, 13), np.linspace(-24.0, 24.0, 13))
+    distance = 0.02 + 0.01 * np.hypot(u, v)
+    grid = SimpleNamespace(u=u, v=v, u_label="x (m)", v_label="y (m)", title="z = 5 m")
+    workspace.plot_interference(grid, [3.0, 20.0], np.stack([distance, distance + 0.1]), 0.05,
+                                tmp_path / "i.png", "straight cables")
+    fig = figures[-1]
+    renderer = _renderer(fig)
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    bar, = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert bar.get_ylabel() == "least cable–cable or cable–tower distance (m)"
+    box = bar.get_window_extent(renderer)
+    for ax in panels:                                   # the colour bar beside the maps
+        assert not box.overlaps(ax.get_window_extent(renderer))
+        assert ax.get_xlim() == (-26.0, 26.0) and ax.get_ylim() == (-26.0, 26.0)
+    tight, pixel = fig.get_tightbbox(renderer), 1.0 / fig.dpi
+    assert (tight.x0 >= -pixel and tight.y0 >= -pixel and tight.x1 <= fig.bbox_inches.x1 + pixel
+            and tight.y1 <= fig.bbox_inches.y1 + pixel)
+    title = fig._suptitle.get_text()
+    assert "z = 5 m" in title and "≥ 0.05 m" in title and "straight cables" in title
+    free = (distance >= 0.05).mean()
+    assert panels[0].get_title() == f"h = 3 m: free {free:.1%}, least 0.02 m"
+    assert panels[1].get_title().startswith("h = 20 m: free 100.0%")

@@ -19,6 +19,7 @@ from c4drake.run.print_simulation import (layer_errors, nozzle_error, print_clea
                                           replay_print, simulate_print)
 from c4drake.run.results import write_result
 from c4drake.scenario import load_scenario
+from c4drake.studies import interference as cables
 
 HELP = ("Print a G-code toolpath: plan the lower-pulley height of each layer (every cable clear "
         "of the part printed so far), time-scale it (feed rate with blended corners, travel "
@@ -40,7 +41,7 @@ UNITS = {**RESULT_UNITS, "path_length": "m", "print_length": "m", "extrusion_len
          "clearance_position": "m", "tension_margin": "N", "corner_deviation": "m",
          "peak_nozzle_error": "m", "rms_nozzle_error": "m", "peak_tension": "N",
          "min_tension": "N", "peak_tension_printing": "N", "peak_tension_travel": "N",
-         "warnings": "", "e_decreases_lines": ""}
+         "warnings": "", "e_decreases_lines": "", **cables.UNITS}
 #: Units of trajectory.csv's and cable_lengths.csv's columns.
 COLUMNS = {"t": "s", "x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
            "tip_x": "m", "tip_y": "m", "tip_z": "m", "E": "m", "E_rate": "m/s", "layer": "",
@@ -166,13 +167,30 @@ def _headers(folder) -> dict:
     return out
 
 
+def sample_times(trajectory, rate):
+    """The times of the plan's files: every 1 / `rate` s and the end (s)."""
+    import numpy as np
+
+    t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
+    return np.append(t, trajectory.duration()) if t[-1] < trajectory.duration() else t
+
+
+def plan_interference(plan, scenario, rate) -> dict:
+    """The least cable–cable and cable–frame distances along the planned path at the files'
+    samples (`sample_times`), each layer's lower-pulley height, straight cables, the
+    end-effector level (`c4drake.studies.interference`), with the pair, time and pose of each."""
+    t = sample_times(plan.trajectory, rate)
+    p = plan.trajectory.evaluate(t)[0]
+    result = cables.path_interference(scenario.geometry, scenario.frame_or_rigid(), p,
+                                      plan.pulley_heights(t))
+    return cables.least_distances(result, scenario.geometry, p, t)
+
+
 def _write_plan(plan, scenario, folder, rate, rope=None):
     import numpy as np
 
-
     trajectory = plan.trajectory
-    t = np.arange(0.0, trajectory.duration(), 1.0 / rate)
-    t = np.append(t, trajectory.duration()) if t[-1] < trajectory.duration() else t
+    t = sample_times(trajectory, rate)
     p, v, _ = trajectory.evaluate(t)
     e, e_rate = trajectory.extrusion(t)
     tip = p + np.asarray(scenario.printing.nozzle_offset, float)
@@ -263,6 +281,8 @@ def run(args) -> int:
                                  scenario.printing.bead_width).write_html(
                                      folder.place(args.html))
         summary = report(plan, toolpath, errors, result)
+        if plan.failure is None:
+            summary["interference"] = plan_interference(plan, scenario, args.rate)
         write_text(folder.staging / "report.json", summary_text(summary, UNITS))
         files = folder.written() + ["summary.json"]
         columns = {**result_columns(folder.staging), **{
@@ -283,6 +303,8 @@ def run(args) -> int:
     print(f"{args.toolpath}: {len(plan.layers)} layers, print time {summary['print_time']:.1f} s"
           f" (printing {summary['printing_time']:.1f} s, {travel}), smallest cable clearance "
           f"{summary['min_clearance']:.3f} m")
+    print(f"  along the path ({summary['interference']['poses']} poses, straight cables): "
+          + cables.distance_text(summary["interference"]))
     for row in summary["layers"]:
         line = (f"  layer {row['layer']}: Z = {row['z']:.3f} m, pulleys at "
                 f"{row['pulley_height']:.2f} m, {row['print_time']:.1f} s (printing "

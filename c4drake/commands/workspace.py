@@ -11,10 +11,12 @@ from c4drake.commands.harness import (Progress, add_no_plots, add_no_progress, a
                                       in_frame, locked, summary_text, typed)
 from c4drake.errors import InputError
 from c4drake.io import write_text
+from c4drake.model.frame import FrameConfig
+from c4drake.model.interference import interference
 from c4drake.model.robots import GenericRobot
 from c4drake.model.wrench import required_wrench
 from c4drake.scenario import load_scenario
-from c4drake.studies import robot_workspace as rw, workspace as ws
+from c4drake.studies import interference as cables, robot_workspace as rw, workspace as ws
 
 HELP = ("Wrench-feasible workspace of a scenario's robot and load: horizontal and vertical maps "
         "for several lower-pulley heights, feasible height limits, the paper's uniform null vector "
@@ -63,6 +65,10 @@ def add_arguments(parser):
                              "(default: %(default)s)")
     parser.add_argument("--capacity", action="store_true",
                         help="also map the force capacity margin (about 10× slower)")
+    parser.add_argument("--cable-clearance", default=0.05, type=float, metavar="M",
+                        help="C4: the least distance between cables, and from a cable to a "
+                             "tower, that counts as interference-free, m (default: "
+                             "%(default)s)")
     add_no_plots(parser, "skip the PNG figures (the numbers are still computed and written)")
     add_no_progress(parser)
 
@@ -73,7 +79,8 @@ UNITS = {"wrench": "N, N m", "pulley_heights": "m", "maps": "", "feasible_fracti
          "paths": "", "c_min": "N", "c_max": "N", "exists": "", "pulley_height_range": "",
          "margin": "N", "kind": "", "robot": "", "box": "m", "tilt_deg": "deg",
          "level_fraction": "", "total_orientation_fraction": "", "largest_tilt": "",
-         "max_tilt_deg": "deg", "median_deg": "deg"}
+         "max_tilt_deg": "deg", "median_deg": "deg", "wind": "", "mean_speed": "m/s",
+         "direction": "deg", "profile": "", "reference_height": "m", **cables.UNITS}
 
 
 def _report(out: Path, summary: dict, written: list) -> dict:
@@ -108,25 +115,47 @@ def _number(v):
     return v if np.isfinite(v) else None
 
 
+def wind_text(wind) -> str:
+    """The wind in a figure's conditions: "" in still air."""
+    if wind is None or wind.calm:
+        return ""
+    return (f"wind {wind.mean_speed:g} m/s at {wind.reference_height:g} m towards "
+            f"{wind.direction:g}° ({wind.profile} profile)")
+
+
+def _wind_entry(wind) -> dict:
+    calm = wind is None or wind.calm
+    return {"mean_speed": 0.0 if calm else wind.mean_speed,
+            "direction": None if calm else wind.direction,
+            "reference_height": None if calm else wind.reference_height,
+            "profile": None if calm else wind.profile}
+
+
 def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slices=(5.0,),
                  azimuths=(0.0,), pulley_heights=(3.0, 40.0), xy_points=((0.0, 0.0),),
                  margin=100.0, margin_kind="tension", capacity=False, plots=True,
-                 progress=None) -> dict:
+                 progress=None, wind=None, frame=None, cable_clearance=0.05) -> dict:
     """Compute everything, write the figures (with `plots`), `workspace.json` and
     `summary.json` into `out`; return the summary (its `files` relative to `out`).
 
     `outline` (N, 3): the layer the pulley-height range is computed for (None: skipped).
     `progress(done, total)`: called after each map, the height limits, the null vector and the
-    pulley-height range.
+    pulley-height range. `wind` (`WindConfig`): its steady drag on the end-effector added to
+    the load of the maps, height limits and pulley-height range (not the null vector's, one
+    wrench for a path). `frame` (`FrameConfig`, default the rigid frame's towers): the towers
+    for the cable–frame distances over each map (`c4drake.studies.interference`, straight
+    cables), its interference-free region at least `cable_clearance` (m).
     """
     from c4drake.plots import workspace as figures
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     progress = progress or (lambda done, total: None)
+    frame = FrameConfig(modulus=np.inf) if frame is None else frame
     heights = [float(h) for h in pulley_heights]
     summary = {"t_min": t_min, "t_max": _number(t_max), "wrench": list(map(float, wrench)),
-               "pulley_heights": heights, "maps": [], "height_limits": []}
+               "pulley_heights": heights, "wind": _wind_entry(wind), "maps": [],
+               "height_limits": []}
     written = []
     steps = len(z_slices) + len(azimuths) + 2 + (outline is not None)
     with flag_names({"geometry.lower_pulley_heights": typed("--heights", heights)}):
@@ -139,20 +168,37 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
         with flag_names({"grid": typed("--azimuth", float(a))}):
             grids.append(ws.vertical_grid(geometry, n, azimuth_deg=a))
     names = [f"slice_z{z:g}" for z in z_slices] + [f"section_az{a:g}" for a in azimuths]
+    windy = wind_text(wind)
+    found = []
     for k, (name, grid) in enumerate(zip(names, grids)):
-        wmap = ws.feasible_map(geometry, grid, heights, wrench, t_min, t_max, capacity=capacity)
+        wmap = ws.feasible_map(geometry, grid, heights, wrench, t_min, t_max, capacity=capacity,
+                               wind=wind)
         written.append(_figure(plots, figures.plot_map, wmap, out / f"{name}.png"))
         if capacity:
             written.append(_figure(plots, figures.plot_map, wmap, out / f"{name}_capacity.png",
                                    "capacity_margin"))
+        entries, least = [], []
+        for g in geometries:
+            result = interference(g, frame, grid.positions)
+            entry = cables.least_distances(result, g, grid.positions)
+            entry["free_fraction"] = float(result.clear(cable_clearance).mean())
+            entries.append(entry)
+            least.append(np.minimum(result.least_cable_distance, result.least_tower_distance))
+        found += entries
+        written.append(_figure(plots, figures.plot_interference, grid, heights, least,
+                               cable_clearance, out / f"{name}_interference.png",
+                               cables.CABLES))
         summary["maps"].append({"name": name, "title": grid.title,
-                                "feasible_fraction": wmap.feasible_fraction().tolist()})
+                                "feasible_fraction": wmap.feasible_fraction().tolist(),
+                                "interference": entries})
         progress(k + 1, steps)
+    summary["interference"] = {"clearance_m": cable_clearance, **cables.least_of(found)}
 
     limits = {}
     for x, y in xy_points:
         for limit in (t_max, np.inf) if np.isfinite(t_max) else (t_max,):
-            rows = [ws.height_limit(g, (x, y), wrench, t_min, limit) for g in geometries]
+            rows = [ws.height_limit(g, (x, y), wrench, t_min, limit, wind=wind)
+                    for g in geometries]
             label = f"({x:g}, {y:g}), t_max = {limit:g} N" if np.isfinite(limit) else \
                 f"({x:g}, {y:g}), t_max = ∞"
             limits[label] = rows
@@ -160,7 +206,7 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
                 {"xy": [x, y], "t_max": _number(limit),
                  "intervals": [[list(iv) for iv in r.intervals] for r in rows]})
     conditions = (f"{t_min:g} N ≤ T ≤ " + (f"{t_max:g} N" if np.isfinite(t_max) else "∞")
-                  + f", load {np.linalg.norm(wrench[:3]):.4g} N")
+                  + f", load {np.linalg.norm(wrench[:3]):.4g} N" + (f", {windy}" if windy else ""))
     written.append(_figure(plots, figures.plot_height_limits, heights, limits,
                            out / "height_limits.png", conditions))
     progress(len(grids) + 1, steps)
@@ -187,12 +233,13 @@ def write_report(geometry, wrench, t_min, t_max, out, outline=None, n=50, z_slic
     if outline is not None:
         outline = np.asarray(outline, dtype=float)
         result = ws.pulley_height_range(geometry, outline, None, margin, margin_kind, wrench,
-                                        t_min, t_max)
+                                        t_min, t_max, wind=wind)
         summary["pulley_height_range"] = {"margin": margin, "kind": margin_kind,
                                           "intervals": [list(iv) for iv in result.intervals]}
         written.append(_figure(
             plots, figures.plot_pulley_height_range, result, out / "pulley_range.png",
-            f"layer outline ({len(outline)} points), {margin_kind} margin ≥ {margin:g} N"))
+            f"layer outline ({len(outline)} points), {margin_kind} margin ≥ {margin:g} N"
+            + (f", {windy}" if windy else "")))
         progress(steps, steps)
     return _report(out, summary, [p for p in written if p is not None])
 
@@ -274,6 +321,9 @@ def _run_robot(args, scenario) -> int:
                              "degrees")
     if args.heights is not None:
         raise InputError("--heights: a generic robot has no lower pulleys to move")
+    if not scenario.wind.calm:
+        raise InputError(f"wind.mean_speed = {scenario.wind.mean_speed!r}: a generic robot's "
+                         "workspace takes no wind (the C4's does); leave wind out")
     robot, box = scenario.geometry.robot(), scenario.geometry.workspace_box()
     centre = 0.5 * (box[0] + box[1])
     z = args.z or [float(scenario.start_position()[2]), float(centre[2])]
@@ -311,6 +361,9 @@ def _run(args) -> int:
         raise InputError(f"--outline-samples = {args.outline_samples!r}: must be at least 2")
     if not (np.isfinite(args.margin) and args.margin >= 0):
         raise InputError(f"--margin = {args.margin!r}: must be a number ≥ 0 (N)")
+    if not (np.isfinite(args.cable_clearance) and args.cable_clearance >= 0):
+        raise InputError(f"--cable-clearance = {args.cable_clearance!r}: must be a number ≥ 0 "
+                         "(m)")
     scenario = load_scenario(args.scenario, args.overrides, check_motion=False)
     if isinstance(scenario.geometry, GenericRobot):
         return _run_robot(args, scenario)
@@ -333,11 +386,20 @@ def _run(args) -> int:
     summary = write_report(scenario.geometry, wrench, t_min, t_max, args.out, outline, args.n,
                            args.z, args.azimuth, args.heights, xy, args.margin,
                            args.margin_kind, args.capacity, not args.no_plots,
-                           Progress("steps", not args.no_progress))
+                           Progress("steps", not args.no_progress), scenario.wind,
+                           scenario.frame_or_rigid(), args.cable_clearance)
     for entry in summary["maps"]:
         fractions = ", ".join(f"h={h:g}: {f:.1%}" for h, f in
                               zip(summary["pulley_heights"], entry["feasible_fraction"]))
         print(f"{entry['title']:<32} feasible {fractions}")
+    wind = wind_text(scenario.wind)
+    if wind:
+        print(f"under {wind}: its steady drag on the end-effector added to the load")
+    for entry in summary["maps"]:
+        free = ", ".join(f"h={h:g}: {e['free_fraction']:.1%}" for h, e in
+                         zip(summary["pulley_heights"], entry["interference"]))
+        print(f"{entry['title']:<32} cables ≥ {args.cable_clearance:g} m apart {free}; "
+              + cables.distance_text(cables.least_of(entry["interference"])))
     for entry in summary["height_limits"]:
         t_max = "∞" if entry["t_max"] is None else f"{entry['t_max']:g} N"
         highest = ", ".join(f"h={h:g}: " + (f"{iv[-1][1]:.3f} m" if iv else "none")

@@ -178,3 +178,37 @@ def plot_tilt_map(grid, tilts_deg, max_tilt_deg, path):
            title=f"largest feasible tilt, {grid.title} (grey: not even level)")
     fig.colorbar(image, ax=ax, label=f"tilt (degrees, searched up to {max_tilt_deg:g})")
     return save_figure(fig, path)
+
+
+def plot_interference(grid, pulley_heights, distances, clearance, path, conditions=""):
+    """One panel per lower-pulley setting: the least distance between two cables or a cable and a
+    tower (m) over `grid` (`distances` (n_heights, n_v, n_u)), the interference-free region (at
+    least `clearance` m) outlined in black, its share in each panel's title; `conditions` (the
+    cables' model) in the figure's."""
+    n = len(pulley_heights)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.8, 4.6), squeeze=False,
+                             layout="constrained")
+    values = np.asarray(distances, dtype=float)
+    finite = values[np.isfinite(values)]
+    vmax = max(float(np.max(finite, initial=0.0)), 2.0 * clearance, 1e-3)
+    image = None
+    for ax, h, v in zip(axes[0], pulley_heights, values):
+        free = v >= clearance
+        image = ax.pcolormesh(grid.u, grid.v, np.minimum(v, vmax), cmap="viridis", vmin=0.0,
+                              vmax=vmax, shading="nearest")
+        if 0 < free.sum() < free.size:
+            ax.contour(grid.u, grid.v, free.astype(float), levels=[0.5], colors="k",
+                       linewidths=1.0)
+        least = float(np.min(v)) if np.isfinite(v).any() else np.inf
+        ax.set_title(f"{_heights_label(np.atleast_1d(h))}: free {free.mean():.1%}, least "
+                     f"{least:.3g} m",
+                     fontsize="medium")
+        ax.set_xlabel(grid.u_label)
+        ax.set_ylabel(grid.v_label)
+        ax.set_aspect("equal")
+    fig.suptitle(f"Cable interference, {grid.title}: free where every cable is ≥ {clearance:g} m "
+                 "from the others and the towers (black line)"
+                 + (f"\n{conditions}" if conditions else ""), fontsize="medium")
+    fig.colorbar(image, ax=axes[0].tolist(), label="least cable–cable or cable–tower distance (m)",
+                 shrink=0.9)
+    return save_figure(fig, path)

@@ -4,7 +4,10 @@ uniform null-space vector (eq. 6, `uniform_null_vector_study`) and the lower-pul
 keep a layer outline feasible (`pulley_height_range`).
 
 Every `t_min`, `t_max` here is one value for every cable or one per cable of the geometry
-(`c4drake.model.feasibility.check_tension_limits`).
+(`c4drake.model.feasibility.check_tension_limits`). A `wind` (`c4drake.model.wind.WindConfig`)
+adds its steady drag on the end-effector at rest at each position to the load (`wind_wrenches`:
+the mean speed at its height, no gusts); the cables are straight, so their own drag is not in
+these maps (it bends them, `c4drake.model.catenary.ElasticCatenary(load_per_length=…)`).
 """
 
 from __future__ import annotations
@@ -18,16 +21,36 @@ from c4drake.errors import InputError
 from c4drake.model.feasibility import (DEFAULT_MARGIN_CAP, capacity_margin, check_positions,
                                        check_tension_limits, check_wrench, shared_lp)
 from c4drake.model.tensions import min_uniform_null_vector
+from c4drake.model.wind import platform_wind_force
+
+
+def wind_wrenches(wrench, positions, wind=None):
+    """The wrench the cables must supply at each of N positions (N, 3), (N, 6): `wrench` w with
+    the mean wind's drag F on the end-effector at rest there taken up, w − [F ; 0]
+    (`platform_wind_force`: ½ ρ C_d A U(z)² along the wind); None without wind (`wind` None or
+    calm: w everywhere)."""
+    if wind is None or wind.calm:
+        return None
+    drag = platform_wind_force(wind, np.asarray(positions, dtype=float).reshape(-1, 3))
+    return np.asarray(wrench, dtype=float) - np.hstack([drag, np.zeros_like(drag)])
 
 
 def tension_margins(geometry, positions, wrench=None, t_min=0.0, t_max=10_000.0,
-                    margin_cap=DEFAULT_MARGIN_CAP) -> np.ndarray:
-    """s* of `FeasibilityLP` at each of N positions (N, 3): feasible where ≥ 0 (N)."""
+                    margin_cap=DEFAULT_MARGIN_CAP, wind=None) -> np.ndarray:
+    """s* of `FeasibilityLP` at each of N positions (N, 3): feasible where ≥ 0 (N); with
+    `wind`, its drag at each position added to the load (`wind_wrenches`)."""
     t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
     p = check_positions(geometry, positions, "positions")
     lp = shared_lp(geometry.num_cables, t_min, t_max, margin_cap)
-    return np.array([lp.solve(J, w).margin for J in geometry.jacobians(p)])
+    return _margins(lp, geometry.jacobians(p), w, wind_wrenches(w, p, wind))
+
+
+def _margins(lp, Js, w, windy=None) -> np.ndarray:
+    """s* at each J of `Js` for w, or for the rows of `windy` (one per J)."""
+    if windy is None:
+        return np.array([lp.solve(J, w).margin for J in Js])
+    return np.array([lp.solve(J, wk).margin for J, wk in zip(Js, windy)])
 
 
 @dataclasses.dataclass
@@ -124,11 +147,13 @@ class WorkspaceMap:
 
 
 def feasible_map(geometry, grid: Grid, pulley_heights=None, wrench=None, t_min=0.0,
-                 t_max=10_000.0, capacity=False, margin_cap=DEFAULT_MARGIN_CAP) -> WorkspaceMap:
+                 t_max=10_000.0, capacity=False, margin_cap=DEFAULT_MARGIN_CAP,
+                 wind=None) -> WorkspaceMap:
     """Wrench-feasibility over `grid` for each lower-pulley setting (default: the geometry's).
 
     J is built for the whole grid at once; the LP is reused for every point. `capacity` adds the
-    force capacity margin (about 10× the cost of the LP).
+    force capacity margin (about 10× the cost of the LP). `wind`: its drag at each point added
+    to the load (`wind_wrenches`).
     """
     if not isinstance(grid, Grid):
         raise InputError("grid: must be a workspace.Grid (horizontal_grid or vertical_grid)")
@@ -140,11 +165,14 @@ def feasible_map(geometry, grid: Grid, pulley_heights=None, wrench=None, t_min=0
     shape = (len(heights),) + grid.positions.shape[:-1]
     margin = np.empty(shape)
     rho = np.empty(shape) if capacity else None
+    windy = wind_wrenches(w, P, wind)
+    loads = [w] * int(np.prod(shape[1:])) if windy is None else windy
     for i, h in enumerate(heights):
         Js = geometry.with_lower_pulley_heights(h).jacobians(P)
-        margin[i] = np.array([lp.solve(J, w).margin for J in Js]).reshape(shape[1:])
+        margin[i] = _margins(lp, Js, w, windy).reshape(shape[1:])
         if capacity:
-            rho[i] = np.array([capacity_margin(J, w, t_min, t_max) for J in Js]).reshape(shape[1:])
+            rho[i] = np.array([capacity_margin(J, wk, t_min, t_max)
+                               for J, wk in zip(Js, loads)]).reshape(shape[1:])
     return WorkspaceMap(grid, heights, margin, rho, t_min, t_max)
 
 
@@ -199,12 +227,12 @@ class HeightLimits:
 
 
 def height_limit(geometry, xy, wrench=None, t_min=0.0, t_max=10_000.0, tol=1e-3, step=0.25,
-                 z_range=None) -> HeightLimits:
+                 z_range=None, wind=None) -> HeightLimits:
     """The highest (and lowest) wrench-feasible centre height above `xy`, to `tol` (m).
 
     Scans z over `z_range` (default s/2 … H − s/2) every `step` m with the LP of `FeasibilityLP`,
     then bisects each feasible/infeasible transition to `tol`; an interval reaching an end of
-    z_range ends there.
+    z_range ends there. `wind`: its drag at each height added to the load (`wind_wrenches`).
     """
     t_min, t_max = check_tension_limits(t_min, t_max, geometry.num_cables)
     w = check_wrench(wrench)
@@ -220,7 +248,9 @@ def height_limit(geometry, xy, wrench=None, t_min=0.0, t_max=10_000.0, tol=1e-3,
     lp = shared_lp(geometry.num_cables, t_min, t_max, DEFAULT_MARGIN_CAP)
 
     def feasible_at(z):
-        return lp.solve(geometry.jacobian(np.array([xy[0], xy[1], z])), w).margin >= 0.0
+        p = np.array([xy[0], xy[1], z])
+        windy = wind_wrenches(w, p, wind)
+        return lp.solve(geometry.jacobian(p), w if windy is None else windy[0]).margin >= 0.0
 
     z = _scan(lo, hi, step)
     ok = np.array([feasible_at(v) for v in z])
@@ -279,13 +309,14 @@ class PulleyHeightRange:
 
 def pulley_height_range(geometry, outline, z=None, margin=0.0, kind="tension", wrench=None,
                         t_min=0.0, t_max=10_000.0, tol=1e-3, step=0.5,
-                        h_range=None) -> PulleyHeightRange:
+                        h_range=None, wind=None) -> PulleyHeightRange:
     """The setting a C4 operator chooses during a build: the lower-pulley heights for a layer.
 
     `outline` is (N, 2) points (x, y) of the layer at height `z`, or (N, 3) positions with z None.
     All four lower pulleys are at one height h (default range 0 … H). A height is accepted when at
     every outline point the tension margin s* (`kind="tension"`, N) or the force capacity margin ρ
-    (`kind="capacity"`, N) is at least `margin`.
+    (`kind="capacity"`, N) is at least `margin`; `wind`: its drag at each point added to the
+    load (`wind_wrenches`).
     """
     if kind not in ("tension", "capacity"):
         raise InputError(f"kind = {kind!r}: must be 'tension' or 'capacity'")
@@ -306,12 +337,14 @@ def pulley_height_range(geometry, outline, z=None, margin=0.0, kind="tension", w
     lo, hi = (0.0, geometry.frame_height) if h_range is None else map(float, h_range)
     _pulley_height_list(geometry, [lo, hi])
     lp = shared_lp(geometry.num_cables, t_min, t_max, max(DEFAULT_MARGIN_CAP, 2 * margin))
+    windy = wind_wrenches(w, pts, wind)
+    loads = [w] * len(pts) if windy is None else windy
 
     def worst(h):
         Js = geometry.with_lower_pulley_heights(h).jacobians(pts)
         if kind == "tension":
-            return min(lp.solve(J, w).margin for J in Js)
-        return min(capacity_margin(J, w, t_min, t_max) for J in Js)
+            return min(_margins(lp, Js, w, windy))
+        return min(capacity_margin(J, wk, t_min, t_max) for J, wk in zip(Js, loads))
 
     heights = _scan(lo, hi, step)
     scan = np.array([worst(h) for h in heights])
