@@ -244,8 +244,9 @@ def make_faults(loop) -> CableFaults:
     winch's rope: `plant.cable`)."""
     r = resolved(loop)
     side, names = r.plant, r.geometry.cable_names
-    return CableFaults(plant_geometry(r), [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
-                                    for f in r.scenario.faults],
+    return CableFaults(plant_geometry(r),
+                       [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
+                        for f in r.scenario.faults],
                        side.reel_radius, side.axial_stiffness, side.damping_ratio, side.mass)
 
 
@@ -452,10 +453,10 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
 
     The plant is `plant.model`'s, on the pulleys a bending `frame` displaces, under the `wind`;
     the controller's side is built from the controller's model (`controller.model`; default the
-    plant's, the exact model) and the nominal pulleys, and knows no wind. With `controller.period` > 0
-    the allocator samples its inputs — and so the controller, which is direct-feedthrough —
-    every period and holds its outputs (zero-order hold). `visualize` adds the Meshcat
-    visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
+    plant's, the exact model) and the nominal pulleys, and knows no wind. With
+    `controller.period` > 0 the allocator samples its inputs — and so the controller, which is
+    direct-feedthrough — every period and holds its outputs (zero-order hold). `visualize` adds
+    the Meshcat visualiser (on `meshcat`, or a new one); without it nothing of Meshcat is built.
     `schedule`: the scheduled LQR's gains (`c4drake.design.design_controller`). The scenario
     must pass `validate` and `validate_motion` (InputError otherwise).
     """

@@ -74,11 +74,12 @@ class WindConfig:
     `air_density` ρ (kg/m³), the end-effector's `ee_drag_coefficient` and projected `ee_area`
     (m²), the cables' `cable_drag_coefficient` and `cable_diameter` (m), and the gusts' `seed`
     and `gust_time_step` Δt (s, the series' sampling: it resolves the spectrum up to 1/(2 Δt)).
-    Defaults: no wind (`mean_speed` 0: nothing is added to a plant or a study); IEC 61400-1's α = 0.2, EN 1991-1-4's category II (z₀ = 0.05 m,
-    z_min = 2 m), I = 0.15 (between IEC 61400-1's classes B and A at 15 m/s), C_d = 1.2 for
-    the 1 m cube's face (Hoerner 1965: 1.05 for a cube face-on, more with its edges and nozzle)
-    and for the 8 mm rope (a circular cylinder below the drag crisis, Re < 2·10⁵); Δt = 0.1 s
-    (10 Hz, above the platform-on-cables modes the Kaimal spectrum still drives)."""
+    Defaults: no wind (`mean_speed` 0: nothing is added to a plant or a study); IEC 61400-1's
+    α = 0.2, EN 1991-1-4's category II (z₀ = 0.05 m, z_min = 2 m), I = 0.15 (between IEC
+    61400-1's classes B and A at 15 m/s), C_d = 1.2 for the 1 m cube's face (Hoerner 1965: 1.05
+    for a cube face-on, more with its edges and nozzle) and for the 8 mm rope (a circular
+    cylinder below the drag crisis, Re < 2·10⁵); Δt = 0.1 s (Nyquist 5 Hz: 3.7 % of the Kaimal
+    u variance at 12 m/s and 10 m lies above it, `gust_bins` puts it back into the band)."""
 
     mean_speed: float = 0.0
     direction: float = 0.0
