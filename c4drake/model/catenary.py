@@ -47,6 +47,12 @@ VERTICAL_CHORD = kernels.VERTICAL_CHORD
 _NO_GUESS = np.empty((0, 0))
 
 
+def _writable(array: np.ndarray) -> np.ndarray:
+    """`array`, or a copy of it if it is read-only: numba compiles a kernel again for read-only
+    arrays (another type), seconds of a first run's compile."""
+    return array if array.flags.writeable else array.copy()
+
+
 class CatenaryError(RuntimeError):
     """The catenary equations did not converge (the message names the cables and why)."""
 
@@ -670,6 +676,7 @@ class ElasticCatenary:
             if any(np.asarray(x).dtype == object for x in (start, end, lengths)):
                 return None
             p, q, L0 = self._inputs(start, end, lengths)
+        p, q, L0 = _writable(p), _writable(q), _writable(L0)
         m = L0.shape[0]
         if isinstance(guess, CatenarySolution) and guess.start.shape == p.shape:
             previous = guess.rows
@@ -823,6 +830,7 @@ class ElasticCatenary:
                 and H.shape == start.shape[:1] and start.flags.c_contiguous
                 and end.flags.c_contiguous and H.flags.c_contiguous):
             return None
+        start, end, H = _writable(start), _writable(end), _writable(H)
         m = H.shape[0]
         previous = (np.ascontiguousarray(guess, dtype=float)
                     if guess is not None and np.shape(guess) == (2, m) else _NO_GUESS)
