@@ -151,54 +151,59 @@ def _taut_limits(rope, start, end, fraction=TAUT_FRACTION, guess=None, rtol=1e-9
     chord = np.linalg.norm(d, axis=1)
     target = fraction * chord / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9 * chord)
 
-    def excess(x):
-        """dT/dH − target and T at H = exp(x), x (k, m): one solve for the k × m catenaries."""
+    def excess(x, guess=None):
+        """dT/dH − target and T at H = exp(x), x (k, m): one solve for the k × m catenaries
+        (from `guess`, their (V, L0), if given); the catenaries' (V, L0) (2, k, m); the
+        solution."""
         k = x.shape[0]
         s = rope.solve_for_horizontal_tension(np.tile(start, (k, 1)), np.tile(end, (k, 1)),
-                                              np.exp(x).reshape(-1))
+                                              np.exp(x).reshape(-1), guess)
         slope = family_derivatives(s)[1].reshape(k, m)
-        return slope - target, s.tension_at_end.reshape(k, m)
+        return slope - target, s.tension_at_end.reshape(k, m), np.stack(
+            [s.vertical_force, s.unstretched_length]).reshape(2, k, m), s
 
+    cols = np.arange(m)
     if guess is None:
         grid = np.log(rope.weight_per_length * chord) + np.linspace(np.log(0.02), np.log(20.0),
                                                                     12)[:, None]
-        f, T = excess(grid)
+        f, T, family, s = excess(grid)
         above = f >= 0.0
         j = np.clip(np.argmax(above, axis=0), 1, grid.shape[0] - 1)
         j = np.where(above.any(axis=0), j, grid.shape[0] - 1)
-        cols = np.arange(m)
         x0, x1, f0, f1 = grid[j - 1, cols], grid[j, cols], f[j - 1, cols], f[j, cols]
-        T1 = T[j, cols]
+        T1, last = T[j, cols], family[:, j, cols]
     else:
         x1 = np.log(np.asarray(guess, dtype=float))
         x0 = x1 + 0.02
-        f, T = excess(np.stack([x1, x0]))
-        f1, f0, T1 = f[0], f[1], T[0]
-    for _ in range(iterations):
+        f, T, family, s = excess(np.stack([x1, x0]))
+        f1, f0, T1, last = f[0], f[1], T[0], family[:, 0]
+        j = 0
+    for _ in range(iterations):  # each catenary from the last iterate's
         if np.all(np.abs(f1) <= rtol * target):
             break
         step = f1 * (x1 - x0) / np.where(f1 != f0, f1 - f0, 1.0)
         x0, f0 = x1, f1
         x1 = x1 - np.clip(step, -1.0, 1.0)
-        f, T = excess(x1[None, :])
-        f1, T1 = f[0], T[0]
+        f, T, family, s = excess(x1[None, :], last)
+        f1, T1, last, j = f[0], T[0], family[:, 0], 0
     slope_limit = np.exp(x1)
     if floor is None:
         return slope_limit, T1, slope_limit
-    H, T = _above_floor(rope, start, end, x1, T1, floor, floor_guess)
+    # the catenaries at exp(x1) are the last solve's (row j of its k × m)
+    heights = s.lowest_height.reshape(-1, m)[j, cols]
+    H, T = _above_floor(rope, start, end, x1, T1, heights, floor, floor_guess)
     return H, T, slope_limit
 
 
-def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations=40):
-    """Raise each H = exp(x) until its cable's lowest point is at least at `floor` (m): secant
-    iterations on log H for the cables that hang below it (the lowest point rises with H),
-    from `guess` (a previous raised H) where it is above exp(x)."""
+def _above_floor(rope, start, end, x, T, heights, floor, guess=None, tol=1e-9, iterations=40):
+    """Raise each H = exp(x) until its cable's lowest point (at exp(x): `heights`, m) is at
+    least at `floor` (m): secant iterations on log H for the cables that hang below it (the
+    lowest point rises with H), from `guess` (a previous raised H) where it is above exp(x)."""
     # A cable whose end is at (or below) the floor reaches it there: it may not dip more than
     # 1e-3 of its chord below that end (a floor of its own, so that the limit stays unique).
     chord = np.linalg.norm(end - start, axis=1)
     floor = np.minimum(floor, np.minimum(start[:, 2], end[:, 2]) - 1e-3 * chord)
-    s = rope.solve_for_horizontal_tension(start, end, np.exp(x))
-    gap = s.lowest_height - floor
+    gap = heights - floor
     low = gap < 0.0
     if not low.any():
         return np.exp(x), T
@@ -214,15 +219,17 @@ def _above_floor(rope, start, end, x, T, floor, guess=None, tol=1e-9, iterations
     floor = floor[low]
     g = both.lowest_height - np.concatenate([floor, floor])
     g0, g1 = g[:k], g[k:]
+    last = np.stack([both.vertical_force[k:], both.unstretched_length[k:]])
     sol = None
-    for _ in range(iterations):
+    for _ in range(iterations):  # each catenary from the last iterate's
         if sol is not None and np.all(np.abs(g1) <= tol):
             break
         step = g1 * (x1 - x0) / np.where(g1 != g0, g1 - g0, 1.0)
         x0, g0 = x1, g1
         x1 = x1 - np.clip(step, -1.0, 1.0)
-        sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1))
+        sol = rope.solve_for_horizontal_tension(a, b, np.exp(x1), last)
         g1 = sol.lowest_height - floor
+        last = np.stack([sol.vertical_force, sol.unstretched_length])
     x = x.copy()
     x[low] = x1
     T[low] = sol.tension_at_end
