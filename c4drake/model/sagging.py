@@ -7,10 +7,15 @@ is met by catenary end forces instead of straight-cable tensions (J T = w with s
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
-from c4drake.model.catenary import family_derivatives
+from c4drake.errors import InputError
+from c4drake.model import catenary_kernels
+from c4drake.model import sagging_kernels as kernels
+from c4drake.model.catenary import CatenarySolution, family_derivatives
+from c4drake.model.jit import ENABLED
 from c4drake.model.rigid_body import cross_rows
 from c4drake.model.tensions import TensionQP, check_bounds
 from c4drake.model.wrench import PAPER_MASS, required_wrench
@@ -43,10 +48,17 @@ class SaggingEquilibrium:
     least_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
     active_set: np.ndarray = dataclasses.field(repr=False, default=None)
     multipliers: np.ndarray = dataclasses.field(repr=False, default=None)
+    #: The pulley tensions T_f,k at the taut limits (N; what `limits_from` reuses).
+    floor_tensions: np.ndarray = dataclasses.field(repr=False, default=None)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def limits(self):
+        """(H_f, T_f, the slope limits) (m,) each: what `limits_from` reuses."""
+        return self.taut_limits, self.floor_tensions, self.slope_limits
 
 
 class _BoxLeastSquares:
@@ -252,6 +264,19 @@ def tension_imbalance(geometry, position, rope, tensions, wrench=None, rotation=
 
 
 _PROGRAMS: dict = {}
+_BOUNDS: dict = {}
+
+
+def _bounds(t_min, t_max, m):
+    """`check_bounds`, kept for bounds given as one number each (the arrays are only read)."""
+    if not (type(t_min) in (float, int) and type(t_max) in (float, int)):
+        return check_bounds(t_min, t_max, m)
+    key = (t_min, t_max, m)
+    if key not in _BOUNDS:
+        if len(_BOUNDS) >= 16:
+            _BOUNDS.clear()
+        _BOUNDS[key] = check_bounds(t_min, t_max, m)
+    return _BOUNDS[key]
 
 
 def _programs(m, t_min, t_max):
@@ -267,7 +292,7 @@ def _programs(m, t_min, t_max):
 
 def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=10_000.0,
                         rotation=None, warm_start=None, floor=0.0, tolerance=1e-10,
-                        max_iterations=50, t_ref=None):
+                        max_iterations=50, t_ref=None, limits_from=None):
     """Eq. 3 with cables that sag: the unstretched lengths for which m elastic catenaries
     (`rope`, a `c4drake.model.catenary.ElasticCatenary`) hold the end-effector at `position` (and
     `rotation`, default identity) against `wrench` w (default: the paper's 1000 N weight,
@@ -287,13 +312,16 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     the wrench linearised in T_k, the QP with the Lagrangian's Hessian (the curvature of each
     cable's force along its family, by a forward difference in H) and the bounds, solved by active-set
     iterations; steps kept within H_k / 2 … 2 H_k. It starts from the massless QP's tensions,
-    or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path)."""
+    or from `warm_start` (a previous `SaggingEquilibrium`, e.g. the last point of a path).
+    `limits_from`: a `SaggingEquilibrium` at this same position and rotation with this rope and
+    floor (e.g. an earlier pass over the same path), or its `limits`, whose taut limits are
+    taken instead of recomputed."""
     position = vector3(position, "position")
     R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
     w = required_wrench(PAPER_MASS) if wrench is None else vector(
         wrench, "wrench", 6, "N and N·m", broadcast=False)
     m = geometry.num_cables
-    t_min, t_max = check_bounds(t_min, t_max, m)
+    t_min, t_max = _bounds(t_min, t_max, m)
     reference = t_min if t_ref is None else vector(t_ref, "t_ref", m, "N")
     straight_qp, subproblem = _programs(m, t_min, t_max)
     attach = geometry.attachment_points(position, R)
@@ -301,16 +329,32 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     pulleys = geometry.anchor_points()
     warm = warm_start if isinstance(warm_start, SaggingEquilibrium) and \
         warm_start.horizontal_tensions.shape == (m,) else None
-    H_floor, T_floor, H_slope = _taut_limits(
-        rope, attach, pulleys, floor=floor,
-        guess=None if warm is None else warm.slope_limits,
-        floor_guess=None if warm is None else warm.taut_limits)
+    same = limits_from.limits if isinstance(limits_from, SaggingEquilibrium) else limits_from
+    if same is not None:
+        try:
+            same = tuple(np.asarray(v, dtype=float) for v in same)
+        except (TypeError, ValueError):
+            same = ()
+        if len(same) != 3 or any(v.shape != (m,) for v in same):
+            raise InputError(f"limits_from = {limits_from!r}: must be a SaggingEquilibrium at "
+                             f"this position, or its `limits` (three arrays of {m} values, N)")
+    if ENABLED and (floor is None or np.ndim(floor) == 0):
+        found = _compiled_equilibrium(geometry, position, R, rope, w, t_min, t_max, reference,
+                                      straight_qp, attach, arms, pulleys, warm, same, floor,
+                                      tolerance, max_iterations)
+        if found is not None:
+            return found
+    if same is not None:
+        H_floor, T_floor, H_slope = same
+    else:
+        H_floor, T_floor, H_slope = _taut_limits(
+            rope, attach, pulleys, floor=floor,
+            guess=None if warm is None else warm.slope_limits,
+            floor_guess=None if warm is None else warm.taut_limits)
     lower = np.maximum(t_min, T_floor)
     if warm is None:
-        d = pulleys - attach
-        horizontal = np.maximum(np.hypot(d[:, 0], d[:, 1]) / np.linalg.norm(d, axis=1), 1e-6)
-        straight = straight_qp.solve(geometry.jacobian(position, R), w)
-        H = np.maximum(straight.tensions * horizontal, H_floor)
+        H = np.maximum(_massless_horizontal(geometry, position, R, w, straight_qp, attach,
+                                            pulleys), H_floor)
         subproblem.side = np.zeros(m, dtype=np.int8)
         guess, nu = None, np.zeros(6)
     else:
@@ -374,4 +418,58 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         attachment_tensions=s.tension_at_start, sag=s.sag, residual=W - w, status=status,
         iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
         slope_limits=H_slope,
-        least_tensions=lower, active_set=side, multipliers=nu)
+        least_tensions=lower, active_set=side, multipliers=nu, floor_tensions=T_floor)
+
+
+def _massless_horizontal(geometry, position, R, w, straight_qp, attach, pulleys):
+    """The massless QP's tensions' horizontal components (N): the cold start's H."""
+    d = pulleys - attach
+    horizontal = np.maximum(np.hypot(d[:, 0], d[:, 1]) / np.linalg.norm(d, axis=1), 1e-6)
+    return straight_qp.solve(geometry.jacobian(position, R), w).tensions * horizontal
+
+
+_NONE = np.empty(0)
+_NO_GUESS = np.empty((0, 0))
+_STATUS = {kernels.OK: "ok", kernels.INFEASIBLE: "infeasible",
+           kernels.NOT_CONVERGED: "not converged"}
+
+
+def _compiled_equilibrium(geometry, position, R, rope, w, t_min, t_max, reference, straight_qp,
+                          attach, arms, pulleys, warm, same, floor, tolerance, max_iterations):
+    """`sagging_equilibrium` by `sagging_kernels` (the taut limits, then the Newton–SQP loop);
+    None where the reference must run (a catenary fails, or the active-set iterations do,
+    where it turns to Clarabel)."""
+    rw, rc = rope.weight_per_length, rope.compliance
+    attach, pulleys = np.ascontiguousarray(attach), np.ascontiguousarray(pulleys)
+    if same is not None:
+        H_floor, T_floor, H_slope = same
+    else:
+        code, H_floor, T_floor, H_slope = kernels.taut_limits(
+            attach, pulleys, rw, rc, TAUT_FRACTION,
+            _NONE if warm is None else warm.slope_limits, 1e-9, 30,
+            math.nan if floor is None else float(floor),
+            _NONE if warm is None else warm.taut_limits)
+        if code != catenary_kernels.OK:
+            return None
+    lower = np.maximum(t_min, T_floor)
+    if warm is None:
+        H = np.maximum(_massless_horizontal(geometry, position, R, w, straight_qp, attach,
+                                            pulleys), H_floor)
+        nu, side, guess = np.zeros(6), np.zeros(len(attach)), _NO_GUESS
+    else:
+        H, nu = np.maximum(warm.horizontal_tensions, H_floor), warm.multipliers
+        side = warm.active_set.astype(float)
+        guess = warm.catenary.rows[catenary_kernels.ROW_V:catenary_kernels.ROW_L0 + 1]
+    code, iteration, H, _, F, T, residual, side, nu, rows, vectors, sag = kernels.equilibrium(
+        attach, pulleys, np.ascontiguousarray(arms), w, t_min, t_max, reference, rw, rc, H, nu,
+        guess, side, H_floor, lower, float(tolerance), int(max_iterations))
+    if code == kernels.FALLBACK:
+        return None
+    s = CatenarySolution._from_kernel(attach, pulleys, rows[catenary_kernels.ROW_L0], rw, rc,
+                                      rows, vectors)
+    return SaggingEquilibrium(
+        unstretched_lengths=s.unstretched_length, forces=F, pulley_tensions=T,
+        attachment_tensions=s.tension_at_start, sag=sag, residual=residual,
+        status=_STATUS[code], iterations=iteration, catenary=s, horizontal_tensions=H,
+        taut_limits=H_floor, slope_limits=H_slope, least_tensions=lower,
+        active_set=side.astype(np.int8), multipliers=nu, floor_tensions=T_floor)
