@@ -5,11 +5,12 @@ same statuses, iterations and active sets, and unstretched lengths and pulley te
 catenary solve stops, 1e-13 of the length, measured ≤ 2e-13), along the bench's circle, on a
 warm path out to the workspace's edges and from cold starts across it (bounds active,
 infeasible requests, iterations cut short); its parts (taut limits, active-set QP) on their
-own; and the taut limits reused by `limits_from`."""
+own; and the taut limits reused by `limits_from` and by the set-points' second pass."""
 
 import numpy as np
 import pytest
 
+from c4drake.control import cascade
 from c4drake.errors import InputError
 from c4drake.model import catenary, sagging
 from c4drake.model import sagging_kernels as kernels
@@ -17,7 +18,8 @@ from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.jit import ENABLED
 
-pytestmark = pytest.mark.skipif(not ENABLED, reason="compiled kernels off (C4DRAKE_JIT=0)")
+#: On the tests that compare the kernels with the reference.
+compiled = pytest.mark.skipif(not ENABLED, reason="compiled kernels off (C4DRAKE_JIT=0)")
 
 GEOMETRY = C4Geometry()
 #: An 8 mm steel wire rope: 0.25 kg/m, EA ≈ 2.9 MN.
@@ -57,6 +59,7 @@ def assert_same(compiled, reference):
                                atol=1e-9)
 
 
+@compiled
 def test_along_the_circle_warm_matches_the_reference(monkeypatch):
     """The bench's path (the paper's circle at z = 5 m, 1° steps), each point warm-started
     from the previous (each path's own)."""
@@ -70,6 +73,7 @@ def test_along_the_circle_warm_matches_the_reference(monkeypatch):
         assert compiled.ok
 
 
+@compiled
 def test_a_warm_path_to_the_edges_matches_the_reference(monkeypatch):
     """A jittered path from the middle up to a top corner, down to a bottom corner and back,
     0.4 t within [100, 3000] N, each point warm-started from the previous (each path's own):
@@ -94,6 +98,7 @@ def test_a_warm_path_to_the_edges_matches_the_reference(monkeypatch):
 @pytest.mark.parametrize("limits", [dict(), dict(t_min=500.0, t_max=8000.0),
                                     dict(t_min=200.0, t_max=3000.0, t_ref=900.0),
                                     dict(t_min=1500.0, t_max=2500.0), dict(floor=None)])
+@compiled
 def test_cold_starts_across_the_workspace_match_the_reference(monkeypatch, limits):
     """Cold starts out to the corners and up to the pulleys; with a band of tensions too
     narrow for much of the workspace."""
@@ -108,6 +113,7 @@ def test_cold_starts_across_the_workspace_match_the_reference(monkeypatch, limit
         assert "infeasible" in statuses
 
 
+@compiled
 def test_an_infeasible_request_has_the_references_answer(monkeypatch):
     """t_max too low for the load: the active-set iterations fail, the reference (Clarabel)
     decides: the same infeasible answer."""
@@ -116,6 +122,7 @@ def test_an_infeasible_request_has_the_references_answer(monkeypatch):
     np.testing.assert_allclose(compiled.pulley_tensions, expected.pulley_tensions, rtol=RTOL)
 
 
+@compiled
 def test_iterations_cut_short_match_the_reference(monkeypatch):
     for p in ([3.0, -4.0, 6.0], [18.0, 18.0, 2.0]):
         compiled, expected = both(monkeypatch, GEOMETRY, p, ROPE, max_iterations=2)
@@ -123,6 +130,7 @@ def test_iterations_cut_short_match_the_reference(monkeypatch):
         assert_same(compiled, expected)
 
 
+@compiled
 @pytest.mark.parametrize("floor", [0.0, None])
 def test_taut_limits_kernel_matches_the_reference(monkeypatch, floor):
     """Along a path (each from the last one's limits) that reaches down to the floor."""
@@ -146,6 +154,7 @@ def test_taut_limits_kernel_matches_the_reference(monkeypatch, floor):
         guess = ref
 
 
+@compiled
 def test_active_set_qp_matches_the_reference():
     rng = np.random.default_rng(32)
     box = sagging._BoxLeastSquares(12)
@@ -217,3 +226,24 @@ def test_limits_from_of_the_wrong_shape_is_refused():
     with pytest.raises(InputError, match="limits_from"):
         sagging.sagging_equilibrium(GEOMETRY, [3.0, -4.0, 6.0], ROPE,
                                     limits_from=(np.ones(12), np.ones(12)))
+
+
+def test_a_second_pass_of_the_setpoints_reuses_the_first_passes_limits(monkeypatch):
+    solve = cascade.sagging_setpoints(GEOMETRY, ROPE, 500.0, 8000.0)
+    given = []
+    original = cascade.sagging_equilibrium
+
+    def spy(*args, limits_from=None, **kwargs):
+        given.append(limits_from)
+        return original(*args, limits_from=limits_from, **kwargs)
+
+    monkeypatch.setattr(cascade, "sagging_equilibrium", spy)
+    points = [np.array([1.0, 2.0, 5.0]), np.array([1.2, 2.0, 5.0])]
+    w = np.array([0.0, 0.0, 9810.0, 0.0, 0.0, 0.0])
+    for _ in range(2):
+        warm = None
+        for p in points:
+            *_, ok, warm = solve(p, w, warm)
+            assert ok
+    assert given[:2] == [None, None]
+    assert all(isinstance(limits, tuple) for limits in given[2:]) and len(given) == 4

@@ -145,12 +145,18 @@ SETPOINT_TOLERANCE = 1e-8
 def sagging_setpoints(geometry, rope, t_min=0.0, t_max=10_000.0, t_ref=None):
     """The set-point solver for elastic catenaries of `rope`: solve(q, w, warm) → (ℓ, T, ok,
     warm) by `sagging_equilibrium` (`kinematics.sagging_inverse_kinematics`: the pulley tensions
-    within [t_min, t_max], nearest `t_ref`), to `SETPOINT_TOLERANCE`."""
+    within [t_min, t_max], nearest `t_ref`), to `SETPOINT_TOLERANCE`. A position solved before
+    (in an earlier pass of `joint_reference`, or by the previous sample of a path that holds
+    still) reuses that solve's taut limits (`limits_from`), which depend on the position alone."""
+    solved = {}
 
     def solve(position, wrench, warm):
+        key = np.asarray(position, dtype=float).tobytes()
         equilibrium = sagging_equilibrium(geometry, position, rope, wrench, t_min, t_max,
                                           warm_start=warm, t_ref=t_ref,
-                                          tolerance=SETPOINT_TOLERANCE)
+                                          tolerance=SETPOINT_TOLERANCE,
+                                          limits_from=solved.pop(key, None))
+        solved[key] = equilibrium.limits
         # the bounds hold to the solver's tolerance (≈ 1e-7 N): clipped onto them
         return (equilibrium.unstretched_lengths,
                 np.clip(equilibrium.pulley_tensions, t_min, t_max), equilibrium.ok,
