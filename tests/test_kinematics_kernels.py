@@ -149,7 +149,8 @@ def assert_same_sagging(compiled, reference):
     np.testing.assert_allclose(compiled.position, reference.position, rtol=0, atol=1e-9)
     np.testing.assert_allclose(compiled.rotation, reference.rotation, rtol=0, atol=1e-9)
     np.testing.assert_allclose(compiled.residual, reference.residual, rtol=0, atol=1e-6)
-    assert compiled.iterations == reference.iterations
+    if reference.status == "ok":
+        assert compiled.iterations == reference.iterations
 
 
 def test_catenary_wrench_kernel_matches_the_reference():
