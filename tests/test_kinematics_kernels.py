@@ -114,6 +114,8 @@ def test_solve_small_matches_numpy():
             b = rng.normal(size=n)
             np.testing.assert_allclose(kernels.solve_small(A, b), np.linalg.solve(A, b),
                                        rtol=1e-10, atol=1e-10)
+    # a singular matrix (numpy raises LinAlgError): NaN, not numba's ZeroDivisionError
+    assert np.isnan(kernels.solve_small(np.ones((6, 6)), np.ones(6))).all()
 
 
 def test_the_kernel_rejects_non_finite_lengths_before_solving():

@@ -19,7 +19,8 @@ from c4drake.model.jit import njit
 def solve_small(A, b):
     """x of A x = b for a small dense A (n × n), by Gaussian elimination with partial pivoting
     (the algorithm of LAPACK's unblocked `getf2`/`getrs`); A and b are not modified. A zero pivot
-    gives non-finite entries (the callers treat them as a failed step)."""
+    gives NaN entries (the callers treat them as a failed step; numba would raise on the
+    division)."""
     n = b.shape[0]
     M = A.copy()
     x = b.copy()
@@ -34,6 +35,9 @@ def solve_small(A, b):
                 M[j, c], M[k, c] = M[k, c], M[j, c]
             x[j], x[k] = x[k], x[j]
         pivot = M[j, j]
+        if pivot == 0.0:
+            x[:] = np.nan
+            return x
         for i in range(j + 1, n):
             f = M[i, j] / pivot
             for c in range(j + 1, n):
