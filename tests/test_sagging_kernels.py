@@ -35,10 +35,19 @@ def reference(monkeypatch, *args, **kwargs):
         return sagging.sagging_equilibrium(*args, **kwargs)
 
 
+def kernel(monkeypatch, *args, **kwargs):
+    """`sagging_equilibrium(*args, **kwargs)` by the kernels (the reference's loop not run)."""
+    def unused(*_):
+        raise AssertionError("the numpy reference ran")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(sagging, "family_derivatives", unused)
+        return sagging.sagging_equilibrium(*args, **kwargs)
+
+
 def both(monkeypatch, *args, **kwargs):
     """`sagging_equilibrium(*args, **kwargs)` by the kernels and by the numpy reference."""
-    return sagging.sagging_equilibrium(*args, **kwargs), reference(monkeypatch, *args,
-                                                                   **kwargs)
+    return kernel(monkeypatch, *args, **kwargs), reference(monkeypatch, *args, **kwargs)
 
 
 def assert_same(compiled, reference):
@@ -67,7 +76,7 @@ def test_along_the_circle_warm_matches_the_reference(monkeypatch):
     poses = np.stack([15 * np.cos(theta), 15 * np.sin(theta), np.full(theta.size, 5.0)], 1)
     compiled = expected = None
     for p in poses:
-        compiled = sagging.sagging_equilibrium(GEOMETRY, p, ROPE, warm_start=compiled)
+        compiled = kernel(monkeypatch, GEOMETRY, p, ROPE, warm_start=compiled)
         expected = reference(monkeypatch, GEOMETRY, p, ROPE, warm_start=expected)
         assert_same(compiled, expected)
         assert compiled.ok
@@ -86,8 +95,8 @@ def test_a_warm_path_to_the_edges_matches_the_reference(monkeypatch):
     compiled = expected = None
     seen = set()
     for p in path:
-        compiled = sagging.sagging_equilibrium(GEOMETRY, p, ROPE, w, 100.0, 3000.0,
-                                               warm_start=compiled)
+        compiled = kernel(monkeypatch, GEOMETRY, p, ROPE, w, 100.0, 3000.0,
+                          warm_start=compiled)
         expected = reference(monkeypatch, GEOMETRY, p, ROPE, w, 100.0, 3000.0,
                              warm_start=expected)
         assert_same(compiled, expected)
@@ -115,11 +124,17 @@ def test_cold_starts_across_the_workspace_match_the_reference(monkeypatch, limit
 
 @compiled
 def test_an_infeasible_request_has_the_references_answer(monkeypatch):
-    """t_max too low for the load: the active-set iterations fail, the reference (Clarabel)
-    decides: the same infeasible answer."""
-    compiled, expected = both(monkeypatch, GEOMETRY, [0.0, 0.0, 20.0], ROPE, t_max=60.0)
+    """t_max too low for the load: the active-set iterations fail, each step's QP is the
+    reference's (Clarabel, then the closest tensions): the same infeasible answer."""
+    steps = []
+    original = sagging._qp_step
+    monkeypatch.setattr(sagging, "_qp_step", lambda *a: steps.append(1) or original(*a))
+    compiled = kernel(monkeypatch, GEOMETRY, [0.0, 0.0, 20.0], ROPE, t_max=60.0)
+    kernel_steps = len(steps)
+    expected = reference(monkeypatch, GEOMETRY, [0.0, 0.0, 20.0], ROPE, t_max=60.0)
     assert compiled.status == expected.status == "infeasible"
-    np.testing.assert_allclose(compiled.pulley_tensions, expected.pulley_tensions, rtol=RTOL)
+    assert kernel_steps > 0
+    assert_same(compiled, expected)
 
 
 @compiled
@@ -177,6 +192,12 @@ def test_active_set_qp_matches_the_reference():
             np.testing.assert_allclose(A[:, free].T @ nu, q[free] * (x[free] - r[free]),
                                        atol=1e-8)
     assert found > 10
+    # a singular system (a zero pivot): not found, as numpy's LinAlgError makes it
+    ones = np.ones(12)
+    assert not kernels.box_least_squares(np.ones((6, 12)), np.ones(6), ones, ones, 0 * ones,
+                                         ones, 0 * ones, 12)[0]
+    assert box._pdas(np.ones((6, 12)), np.ones(6), ones, ones, 0 * ones, ones,
+                     np.zeros(12, dtype=np.int8)) is None
 
 
 def test_limits_from_reuses_the_taut_limits(monkeypatch):
@@ -222,10 +243,12 @@ def test_limits_from_along_a_path_gives_the_fresh_answer():
                                        err_msg=name)
 
 
-def test_limits_from_of_the_wrong_shape_is_refused():
+def test_limits_from_of_the_wrong_shape_and_no_iterations_are_refused():
     with pytest.raises(InputError, match="limits_from"):
         sagging.sagging_equilibrium(GEOMETRY, [3.0, -4.0, 6.0], ROPE,
                                     limits_from=(np.ones(12), np.ones(12)))
+    with pytest.raises(InputError, match="max_iterations = 0"):
+        sagging.sagging_equilibrium(GEOMETRY, [3.0, -4.0, 6.0], ROPE, max_iterations=0)
 
 
 def test_a_second_pass_of_the_setpoints_reuses_the_first_passes_limits(monkeypatch):

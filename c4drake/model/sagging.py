@@ -320,6 +320,9 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
     R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
     w = required_wrench(PAPER_MASS) if wrench is None else vector(
         wrench, "wrench", 6, "N and N·m", broadcast=False)
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+            or max_iterations < 1:
+        raise InputError(f"max_iterations = {max_iterations!r}: must be a whole number ≥ 1")
     m = geometry.num_cables
     t_min, t_max = _bounds(t_min, t_max, m)
     reference = t_min if t_ref is None else vector(t_ref, "t_ref", m, "N")
@@ -340,8 +343,8 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
                              f"this position, or its `limits` (three arrays of {m} values, N)")
     if ENABLED and (floor is None or np.ndim(floor) == 0):
         found = _compiled_equilibrium(geometry, position, R, rope, w, t_min, t_max, reference,
-                                      straight_qp, attach, arms, pulleys, warm, same, floor,
-                                      tolerance, max_iterations)
+                                      straight_qp, subproblem, attach, arms, pulleys, warm,
+                                      same, floor, tolerance, max_iterations)
         if found is not None:
             return found
     if same is not None:
@@ -362,7 +365,7 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         guess = np.stack([warm.catenary.vertical_force, warm.catenary.unstretched_length])
         subproblem.side = warm.active_set.copy()
     scale = max(1.0, float(np.linalg.norm(w)))
-    status, side, relaxed = "not converged", subproblem.side, []
+    side, relaxed = subproblem.side, []
     both_attach, both_pulleys = np.vstack([attach, attach]), np.vstack([pulleys, pulleys])
     tangent = np.zeros((2, m))
     for iteration in range(1, max_iterations + 1):
@@ -385,31 +388,13 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         q = np.maximum(1.0 - curvature.T @ nu, 0.1)
         target = T - (T - reference) / q
         b = w - W + A @ T
-        answer = subproblem.solve(A, b, q, target, lower, t_max)
-        if answer is None:
-            # no tensions within the bounds meet the linearised request: step towards the
-            # closest; infeasible once those steps stall short of w
-            u = subproblem.closest(A, b, q, target, lower, t_max)
-            shortfall = float(np.linalg.norm(W - w))
-            relaxed.append(shortfall)
-            stalled = len(relaxed) > 5 and shortfall > 0.99 * min(relaxed[:-5])
-            if u is None or stalled or np.all(np.abs(u - T) <= 1e-6 * np.maximum(T, 1.0)):
-                status = "infeasible"
-                break
-            nu = np.zeros(6)
-        else:
-            u, side = answer
-            free = side == 0
-            nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]),
-                                 rcond=None)[0]
-        step = u - T
-        if answer is not None and np.linalg.norm(W - w) <= tolerance * scale and np.all(
-                np.abs(step) <= tolerance * np.maximum(T, 1.0)):
-            status = "ok"
+        status, u, side, nu = _qp_step(subproblem, A, b, q, target, lower, t_max, T, W, w,
+                                       side, nu, relaxed, tolerance, scale)
+        if status is not None:
             break
-        H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
-        guess = guess + tangent * (H_next - H)
-        H = H_next
+        H, guess = _next_horizontal(H, u - T, g, H_floor, guess, tangent)
+    else:
+        status = "not converged"
     s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
     if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or np.any(T > t_max + 1e-9 * scale)):
         status = "infeasible"
@@ -419,6 +404,38 @@ def sagging_equilibrium(geometry, position, rope, wrench=None, t_min=0.0, t_max=
         iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
         slope_limits=H_slope,
         least_tensions=lower, active_set=side, multipliers=nu, floor_tensions=T_floor)
+
+
+def _qp_step(subproblem, A, b, q, target, lower, t_max, T, W, w, side, nu, relaxed, tolerance,
+             scale):
+    """One Newton–SQP step's QP (`_BoxLeastSquares`) from its linearisation: (status, u, side,
+    ν), status "ok" (converged), "infeasible" (no step left) or None (step to u); `relaxed`
+    the wrench shortfalls of the steps so far taken towards the closest tensions."""
+    answer = subproblem.solve(A, b, q, target, lower, t_max)
+    if answer is None:
+        # no tensions within the bounds meet the linearised request: step towards the
+        # closest; infeasible once those steps stall short of w
+        u = subproblem.closest(A, b, q, target, lower, t_max)
+        shortfall = float(np.linalg.norm(W - w))
+        relaxed.append(shortfall)
+        stalled = len(relaxed) > 5 and shortfall > 0.99 * min(relaxed[:-5])
+        if u is None or stalled or np.all(np.abs(u - T) <= 1e-6 * np.maximum(T, 1.0)):
+            return "infeasible", u, side, nu
+        return None, u, side, np.zeros(6)
+    u, side = answer
+    free = side == 0
+    nu = np.linalg.lstsq(A[:, free].T, q[free] * (u[free] - target[free]), rcond=None)[0]
+    if np.linalg.norm(W - w) <= tolerance * scale and np.all(
+            np.abs(u - T) <= tolerance * np.maximum(T, 1.0)):
+        return "ok", u, side, nu
+    return None, u, side, nu
+
+
+def _next_horizontal(H, step, g, H_floor, guess, tangent):
+    """The Newton step in H for the step in T (dT/dH = g), within H / 2 … 2 H and above
+    0.9 H_f, and the catenaries' (V, L0) predicted there along their family."""
+    H_next = np.clip(H + step / g, np.maximum(0.5 * H, 0.9 * H_floor), 2.0 * H)
+    return H_next, guess + tangent * (H_next - H)
 
 
 def _massless_horizontal(geometry, position, R, w, straight_qp, attach, pulleys):
@@ -435,12 +452,16 @@ _STATUS = {kernels.OK: "ok", kernels.INFEASIBLE: "infeasible",
 
 
 def _compiled_equilibrium(geometry, position, R, rope, w, t_min, t_max, reference, straight_qp,
-                          attach, arms, pulleys, warm, same, floor, tolerance, max_iterations):
-    """`sagging_equilibrium` by `sagging_kernels` (the taut limits, then the Newton–SQP loop);
-    None where the reference must run (a catenary fails, or the active-set iterations do,
-    where it turns to Clarabel)."""
+                          subproblem, attach, arms, pulleys, warm, same, floor, tolerance,
+                          max_iterations):
+    """`sagging_equilibrium` by `sagging_kernels` (the taut limits, then the Newton–SQP
+    iterations), the steps whose QP needs more than the active-set iterations taken here as
+    the reference takes them (`_qp_step`); None where a catenary fails (the reference runs)."""
     rw, rc = rope.weight_per_length, rope.compliance
-    attach, pulleys = np.ascontiguousarray(attach), np.ascontiguousarray(pulleys)
+    # writable copies: the kernels are compiled for writable arrays (a read-only one, as the
+    # geometry's anchor points are, would compile them all again)
+    attach, pulleys = np.array(attach, dtype=float), np.array(pulleys, dtype=float)
+    m = len(attach)
     if same is not None:
         H_floor, T_floor, H_slope = same
     else:
@@ -455,21 +476,46 @@ def _compiled_equilibrium(geometry, position, R, rope, w, t_min, t_max, referenc
     if warm is None:
         H = np.maximum(_massless_horizontal(geometry, position, R, w, straight_qp, attach,
                                             pulleys), H_floor)
-        nu, side, guess = np.zeros(6), np.zeros(len(attach)), _NO_GUESS
+        nu, side, guess = np.zeros(6), np.zeros(m), _NO_GUESS
     else:
         H, nu = np.maximum(warm.horizontal_tensions, H_floor), warm.multipliers
         side = warm.active_set.astype(float)
         guess = warm.catenary.rows[catenary_kernels.ROW_V:catenary_kernels.ROW_L0 + 1]
-    code, iteration, H, _, F, T, residual, side, nu, rows, vectors, sag = kernels.equilibrium(
-        attach, pulleys, np.ascontiguousarray(arms), w, t_min, t_max, reference, rw, rc, H, nu,
-        guess, side, H_floor, lower, float(tolerance), int(max_iterations))
+    arms = np.ascontiguousarray(arms)
+    tangent, first, relaxed, status = np.zeros((2, m)), 1, [], None
+    scale = max(1.0, float(np.linalg.norm(w)))
+    while True:
+        (code, iteration, H, guess, tangent, side, nu, F, T, W, g, A, b, q, target, rows,
+         vectors, sag) = kernels.equilibrium(
+            attach, pulleys, arms, w, t_min, t_max, reference, rw, rc, H, nu, guess, tangent,
+            side, H_floor, lower, float(tolerance), first, int(max_iterations))
+        if code != kernels.QP:
+            break
+        subproblem.side = side.astype(np.int8)
+        status, u, side, nu = _qp_step(subproblem, A, b, q, target, lower, t_max, T, W, w,
+                                       subproblem.side, nu, relaxed, tolerance, scale)
+        if status is not None:
+            break
+        H, guess = _next_horizontal(H, u - T, g, H_floor, guess, tangent)
+        if iteration == max_iterations:
+            status = "not converged"
+            break
+        first, side = iteration + 1, side.astype(float)
     if code == kernels.FALLBACK:
         return None
-    s = CatenarySolution._from_kernel(attach, pulleys, rows[catenary_kernels.ROW_L0], rw, rc,
-                                      rows, vectors)
+    if code == kernels.QP:  # the reference's step ended it
+        s = rope.solve_for_horizontal_tension(attach, pulleys, H, guess)
+        sag = s.sag
+        if status == "ok" and (np.any(T < t_min - 1e-9 * scale) or
+                               np.any(T > t_max + 1e-9 * scale)):
+            status = "infeasible"
+    else:
+        s = CatenarySolution._from_kernel(attach, pulleys, rows[catenary_kernels.ROW_L0], rw,
+                                          rc, rows, vectors)
+        status = _STATUS[code]
     return SaggingEquilibrium(
         unstretched_lengths=s.unstretched_length, forces=F, pulley_tensions=T,
-        attachment_tensions=s.tension_at_start, sag=sag, residual=residual,
-        status=_STATUS[code], iterations=iteration, catenary=s, horizontal_tensions=H,
-        taut_limits=H_floor, slope_limits=H_slope, least_tensions=lower,
-        active_set=side.astype(np.int8), multipliers=nu, floor_tensions=T_floor)
+        attachment_tensions=s.tension_at_start, sag=sag, residual=W - w, status=status,
+        iterations=iteration, catenary=s, horizontal_tensions=H, taut_limits=H_floor,
+        slope_limits=H_slope, least_tensions=lower, active_set=side.astype(np.int8),
+        multipliers=nu, floor_tensions=T_floor)

@@ -3,9 +3,10 @@
 (`_BoxLeastSquares._pdas`), on the catenary kernel's `solve_horizontal_into`.
 
 The same equations, batches of catenaries and decisions as the numpy reference; where the
-reference would turn to Clarabel (the active-set iterations fail, or no tensions within the
-bounds meet the linearised request) the kernel stops with `FALLBACK` and the caller runs the
-reference. Called only when `c4drake.model.jit.ENABLED`."""
+reference turns to Clarabel (the active-set iterations fail on a step's QP) the kernel hands
+that step back (`QP`) and the caller takes it as the reference does, then resumes the kernel;
+where a catenary fails (`FALLBACK`) the caller runs the reference. Called only when
+`c4drake.model.jit.ENABLED`."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from c4drake.model.jit import njit
 from c4drake.model.kinematics_kernels import solve_small
 
 #: `equilibrium`'s status codes.
-OK, INFEASIBLE, NOT_CONVERGED, FALLBACK = 0, 1, 2, 3
+OK, INFEASIBLE, NOT_CONVERGED, QP, FALLBACK = 0, 1, 2, 3, 4
 
 
 @njit
@@ -96,6 +97,8 @@ def taut_limits(start, end, w, c, fraction, guess, rtol, iterations, floor, floo
     for k in range(m):
         d0, d1, d2 = end[k, 0] - start[k, 0], end[k, 1] - start[k, 1], end[k, 2] - start[k, 2]
         chord[k] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not chord[k] > 0.0:
+            return cat.COINCIDENT, chord, chord, chord
         target[k] = fraction * chord[k] / max(np.hypot(d0, d1), 1e-9 * chord[k])
     cold = guess.shape[0] != m
     # the first solve: a grid of 12 H per cable (cold), or the guess and 2 % above it
@@ -116,7 +119,8 @@ def taut_limits(start, end, w, c, fraction, guess, rtol, iterations, floor, floo
     a, b, H = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     for i in range(rows_k):
         for k in range(m):
-            a[i * m + k], b[i * m + k] = start[k], end[k]
+            for j in range(3):
+                a[i * m + k, j], b[i * m + k, j] = start[k, j], end[k, j]
             H[i * m + k] = math.exp(x[i, k])
     rows, vec = np.empty((cat.NUM_ROWS, n)), np.empty((3, n, 3))
     dV, dT, dL = np.empty(n), np.empty(n), np.empty(n)
@@ -159,8 +163,11 @@ def taut_limits(start, end, w, c, fraction, guess, rtol, iterations, floor, floo
                          T1, family1)
         if status != cat.OK:
             return status, x1, T1, x1
-        last[:] = family1
-    slope_limit = np.exp(x1)
+        for k in range(m):
+            last[0, k], last[1, k] = family1[0, k], family1[1, k]
+    slope_limit = np.empty(m)
+    for k in range(m):
+        slope_limit[k] = math.exp(x1[k])
     if math.isnan(floor):
         return cat.OK, slope_limit, T1, slope_limit
     status, H_f = _above_floor(start, end, x1, T1, last, floor, floor_guess, w, c, 1e-9, 40)
@@ -169,6 +176,7 @@ def taut_limits(start, end, w, c, fraction, guess, rtol, iterations, floor, floo
 
 @njit
 def _lowest(start, rows, w, c, floor, g):
+    """g = each cable's lowest height (`lowest_height`) − floor."""
     for k in range(start.shape[0]):
         g[k] = lowest_height(start[k, 2], rows[cat.ROW_H, k], rows[cat.ROW_V, k],
                              rows[cat.ROW_L0, k], w, c) - floor[k]
@@ -179,43 +187,43 @@ def _above_floor(start, end, x, T, family, floor, guess, w, c, tol, iterations):
     """`sagging._above_floor`: raises exp(x) where a cable hangs below `floor`, from the
     catenaries at exp(x) (`family`, their (V, L0)); T (m,) is updated in place. (status, H)."""
     m = start.shape[0]
-    floors, gap = np.empty(m), np.empty(m)
+    floors, low, H = np.empty(m), np.empty(m, dtype=np.int64), np.empty(m)
     n = 0
     for k in range(m):
         d0, d1, d2 = end[k, 0] - start[k, 0], end[k, 1] - start[k, 1], end[k, 2] - start[k, 2]
         chord = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         floors[k] = min(floor, min(start[k, 2], end[k, 2]) - 1e-3 * chord)
-        gap[k] = lowest_height(start[k, 2], math.exp(x[k]), family[0, k], family[1, k], w,
-                               c) - floors[k]
-        if gap[k] < 0.0:
+        H[k] = math.exp(x[k])
+        if lowest_height(start[k, 2], H[k], family[0, k], family[1, k], w, c) < floors[k]:
+            low[n] = k
             n += 1
     if n == 0:
-        return cat.OK, np.exp(x)
-    low = np.flatnonzero(gap < 0.0)
-    a, b = np.empty((n, 3)), np.empty((n, 3))
-    x0, x1, fl = np.empty(n), np.empty(n), np.empty(n)
+        return cat.OK, H
+    # the n low cables twice (at x0 and 2 % above), then each secant iterate's
+    aa, bb = np.empty((2 * n, 3)), np.empty((2 * n, 3))
+    x0, x1, fl2, HH = np.empty(n), np.empty(n), np.empty(2 * n), np.empty(2 * n)
     for i in range(n):
         k = low[i]
-        a[i], b[i], fl[i] = start[k], end[k], floors[k]
         x0[i] = x[k]
         if guess.shape[0] == m:
             x0[i] = max(x0[i], math.log(guess[k]))
         x1[i] = x0[i] + 0.02
-    aa, bb, HH = np.empty((2 * n, 3)), np.empty((2 * n, 3)), np.empty(2 * n)
-    for i in range(n):
-        aa[i], aa[n + i], bb[i], bb[n + i] = a[i], a[i], b[i], b[i]
+        for j in range(3):
+            aa[i, j], aa[n + i, j], bb[i, j], bb[n + i, j] = start[k, j], start[k, j], \
+                end[k, j], end[k, j]
+        fl2[i], fl2[n + i] = floors[k], floors[k]
         HH[i], HH[n + i] = math.exp(x0[i]), math.exp(x1[i])
     rows2, vec2 = np.empty((cat.NUM_ROWS, 2 * n)), np.empty((3, 2 * n, 3))
     status = cat.solve_horizontal_into(aa, bb, HH, w, c, np.empty((0, 0)), rows2, vec2)
     if status != cat.OK:
-        return status, x
-    fl2 = np.empty(2 * n)
-    fl2[:n], fl2[n:] = fl, fl
+        return status, H
     g = np.empty(2 * n)
     _lowest(aa, rows2, w, c, fl2, g)
-    g0, g1 = g[:n].copy(), g[n:].copy()
-    last = np.empty((2, n))
-    last[0], last[1] = rows2[cat.ROW_V, n:], rows2[cat.ROW_L0, n:]
+    a, b, fl = aa[:n], bb[:n], fl2[:n]
+    g0, g1, last = np.empty(n), np.empty(n), np.empty((2, n))
+    for i in range(n):
+        g0[i], g1[i] = g[i], g[n + i]
+        last[0, i], last[1, i] = rows2[cat.ROW_V, n + i], rows2[cat.ROW_L0, n + i]
     rows, vec = np.empty((cat.NUM_ROWS, n)), np.empty((3, n, 3))
     Hn = np.empty(n)
     solved = False
@@ -234,15 +242,15 @@ def _above_floor(start, end, x, T, family, floor, guess, w, c, tol, iterations):
             Hn[i] = math.exp(x1[i])
         status = cat.solve_horizontal_into(a, b, Hn, w, c, last, rows, vec)
         if status != cat.OK:
-            return status, x
+            return status, H
         solved = True
         _lowest(a, rows, w, c, fl, g1)
-        last[0], last[1] = rows[cat.ROW_V], rows[cat.ROW_L0]
-    out = x.copy()
+        for i in range(n):
+            last[0, i], last[1, i] = rows[cat.ROW_V, i], rows[cat.ROW_L0, i]
     for i in range(n):
-        out[low[i]] = x1[i]
+        H[low[i]] = Hn[i]
         T[low[i]] = rows[cat.ROW_TB, i]
-    return cat.OK, np.exp(out)
+    return cat.OK, H
 
 
 @njit
@@ -302,7 +310,8 @@ def box_least_squares(A, b, q, r, lo, hi, side, max_iterations):
                 error += s * s
                 size += b[i] * b[i]
             return math.sqrt(error) <= 1e-9 * max(1.0, math.sqrt(size)), x, side, nu
-        side[:] = new
+        for k in range(m):
+            side[k] = new[k]
     return False, x0, side, rhs
 
 
@@ -321,39 +330,46 @@ def _moments(arms, v, out, row, scale):
 
 @njit
 def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, H, nu, guess,
-                side, H_floor, lower, tolerance, max_iterations):
-    """`sagging_equilibrium`'s Newton–SQP loop from (H, ν, the catenaries' (V, L0) `guess`
-    (2 × m, or empty), the active set `side`), H already ≥ the taut limits H_floor, `lower`
-    the tensions' lower bounds. Returns (status: `OK`, `INFEASIBLE` (converged with a tension
-    beyond [t_min, t_max] by more than 1e-9 |w|), `NOT_CONVERGED` or `FALLBACK`; iterations, H,
-    guess, F, T, W − w, side, ν, and the catenaries at the final H: their rows, vectors and
-    sags)."""
+                tangent, side, H_floor, lower, tolerance, first, max_iterations):
+    """`sagging_equilibrium`'s Newton–SQP iterations `first` … `max_iterations` from the state
+    (H, ν, the catenaries' (V, L0) `guess` (2 × m, or empty: cold) and their rate along the
+    family `tangent` (2 × m), the active set `side`), H already ≥ the taut limits H_floor,
+    `lower` the tensions' lower bounds.
+
+    Returns (status, the iteration, the state (H, guess, tangent, side, ν), the last
+    linearisation (F, T, W, dT/dH, A, b, q, the QP's target), the catenaries at the final H
+    (rows, vectors, sags)). status: `OK`, `INFEASIBLE` (converged with a tension beyond
+    [t_min, t_max] by more than 1e-9 |w|), `NOT_CONVERGED`; `QP` where the active-set
+    iterations fail on that iteration's QP (the state and linearisation are that iteration's,
+    for the caller to take the step), `FALLBACK` where a catenary fails."""
     m = attach.shape[0]
     wn = 0.0
     for i in range(6):
         wn += w_target[i] * w_target[i]
     scale = max(1.0, math.sqrt(wn))
-    H = H.copy()
-    nu = nu.copy()
-    side = side.copy()
+    H, nu, side, tangent = H.copy(), nu.copy(), side.copy(), tangent.copy()
     warm = guess.shape[0] == 2 and guess.shape[1] == m
     g2 = np.empty((2, m))
-    if warm:
-        g2[:] = guess
     both_a, both_b = np.empty((2 * m, 3)), np.empty((2 * m, 3))
-    both_a[:m], both_a[m:], both_b[:m], both_b[m:] = attach, attach, pulleys, pulleys
+    for k in range(m):
+        if warm:
+            g2[0, k], g2[1, k] = guess[0, k], guess[1, k]
+        for j in range(3):
+            both_a[k, j], both_a[m + k, j] = attach[k, j], attach[k, j]
+            both_b[k, j], both_b[m + k, j] = pulleys[k, j], pulleys[k, j]
     pair = np.empty((2, 2 * m))
     HH = np.empty(2 * m)
     rows, vec = np.empty((cat.NUM_ROWS, 2 * m)), np.empty((3, 2 * m, 3))
     dV2, dT2, dL2 = np.empty(2 * m), np.empty(2 * m), np.empty(2 * m)
-    tangent = np.zeros((2, m))
     F, T, W = np.empty((m, 3)), np.empty(m), np.empty(6)
     dF, d2F, second = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
     A, curvature = np.empty((6, m)), np.empty((6, m))
     g, q, target, b, h = np.empty(m), np.empty(m), np.empty(m), np.empty(6), np.empty(m)
+    final, vec_f, sag = np.empty((cat.NUM_ROWS, m)), np.empty((3, m, 3)), np.empty(m)
     none = np.empty((0, 0))
-    status, iteration = NOT_CONVERGED, 0
-    for iteration in range(1, max_iterations + 1):
+    status, iteration = NOT_CONVERGED, first - 1
+    for iteration in range(first, max_iterations + 1):
+        # the catenaries at H and at H + h (for the curvature), in one solve
         for k in range(m):
             h[k] = 1e-5 * H[k]
             HH[k], HH[m + k] = H[k], H[k] + h[k]
@@ -364,7 +380,8 @@ def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, 
         st = cat.solve_horizontal_into(both_a, both_b, HH, w, c, pair if warm else none, rows,
                                        vec)
         if st != cat.OK:
-            return FALLBACK, iteration, H, g2, F, T, W, side, nu, rows, vec, h
+            return (FALLBACK, iteration, H, g2, tangent, side, nu, F, T, W, g, A, b, q, target,
+                    final, vec_f, sag)
         _family(rows, w, dV2, dT2, dL2)
         for i in range(6):
             W[i] = 0.0
@@ -405,7 +422,8 @@ def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, 
         found, u, side_new, nu_new = box_least_squares(A, b, q, target, lower, t_max, side,
                                                        12)
         if not found:
-            return FALLBACK, iteration, H, g2, F, T, W, side, nu, rows, vec, h
+            return (QP, iteration, H, g2, tangent, side, nu, F, T, W, g, A, b, q, target,
+                    final, vec_f, sag)
         side, nu = side_new, nu_new
         shortfall, small = 0.0, True
         for i in range(6):
@@ -423,16 +441,15 @@ def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, 
             g2[1, k] += tangent[1, k] * (H_next - H[k])
             H[k] = H_next
         warm = True
-    for i in range(6):
-        W[i] -= w_target[i]
     if status == OK:
         for k in range(m):
             if T[k] < t_min[k] - 1e-9 * scale or T[k] > t_max[k] + 1e-9 * scale:
                 status = INFEASIBLE
-    final, vec_f, sag = np.empty((cat.NUM_ROWS, m)), np.empty((3, m, 3)), np.empty(m)
     if cat.solve_horizontal_into(attach, pulleys, H, w, c, g2, final, vec_f) != cat.OK:
-        return FALLBACK, iteration, H, g2, F, T, W, side, nu, final, vec_f, sag
+        return (FALLBACK, iteration, H, g2, tangent, side, nu, F, T, W, g, A, b, q, target,
+                final, vec_f, sag)
     for k in range(m):
         sag[k] = sag_of(attach[k, 2], pulleys[k, 2], final[cat.ROW_L, k], final[cat.ROW_H, k],
                         final[cat.ROW_V, k], final[cat.ROW_L0, k], w, c)
-    return status, iteration, H, g2, F, T, W, side, nu, final, vec_f, sag
+    return (status, iteration, H, g2, tangent, side, nu, F, T, W, g, A, b, q, target, final,
+            vec_f, sag)
