@@ -17,6 +17,7 @@ from c4drake.model import sagging_kernels as kernels
 from c4drake.model.cables import ElasticCatenary
 from c4drake.model.geometry import C4Geometry
 from c4drake.model.jit import ENABLED
+from c4drake.model.robots import make_robot
 
 #: On the tests that compare the kernels with the reference.
 compiled = pytest.mark.skipif(not ENABLED, reason="compiled kernels off (C4DRAKE_JIT=0)")
@@ -123,6 +124,25 @@ def test_cold_starts_across_the_workspace_match_the_reference(monkeypatch, limit
 
 
 @compiled
+def test_an_eight_cable_robot_matches_the_reference(monkeypatch):
+    """8 cables from the corners of a 20 × 20 × 10 m box to a platform's corners, the top ones
+    turned by 0.4 rad about z and the bottom ones back (so that they hold a moment about z)."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    c, s = np.cos(0.4), np.sin(0.4)
+    turn = np.where(corners[:, 2:] > 0, 1.0, -1.0) * s
+    attachments = np.column_stack([c * corners[:, 0] - turn[:, 0] * corners[:, 1],
+                                   turn[:, 0] * corners[:, 0] + c * corners[:, 1],
+                                   corners[:, 2]])
+    geometry = make_robot(corners * [10, 10, 5] + [0, 0, 5], 0.25 * attachments, 100.0,
+                          [0, 0, 0], [1, 1, 1], [10.0], [5000.0]).geometry
+    w = np.array([0.0, 0.0, 981.0, 0.0, 0.0, 0.0])
+    for p in ([-5.87, 1.5, 4.01], [6.2, 2.32, 2.07]):
+        compiled, expected = both(monkeypatch, geometry, p, ROPE, w, 10.0, 5000.0)
+        assert compiled.ok
+        assert_same(compiled, expected)
+
+
+@compiled
 def test_an_infeasible_request_has_the_references_answer(monkeypatch):
     """t_max too low for the load: the active-set iterations fail, each step's QP is the
     reference's (Clarabel, then the closest tensions): the same infeasible answer."""
@@ -191,7 +211,14 @@ def test_active_set_qp_matches_the_reference():
             free = side_k == 0
             np.testing.assert_allclose(A[:, free].T @ nu, q[free] * (x[free] - r[free]),
                                        atol=1e-8)
+            expected = np.linalg.lstsq(A[:, free].T, q[free] * (x[free] - r[free]),
+                                       rcond=None)[0]
+            np.testing.assert_allclose(kernels.multipliers(A, side_k, q, x, r), expected,
+                                       rtol=1e-10, atol=1e-12)
     assert found > 10
+    # dependent columns: ν not unique, left to the reference (lstsq's minimum norm)
+    A[:, 3] = A[:, 0]
+    assert np.isnan(kernels.multipliers(A[:, :6], np.zeros(6), q[:6], x[:6], r[:6])).all()
     # a singular system (a zero pivot): not found, as numpy's LinAlgError makes it
     ones = np.ones(12)
     assert not kernels.box_least_squares(np.ones((6, 12)), np.ones(6), ones, ones, 0 * ones,

@@ -18,6 +18,9 @@ from c4drake.model import catenary_kernels as cat
 from c4drake.model.jit import njit
 from c4drake.model.kinematics_kernels import solve_small
 
+#: `multipliers` leaves ν to the reference where the QR's diagonal falls below this fraction
+#: of its largest entry (a condition number above ~1e8).
+RANK_TOLERANCE = 1e-8
 #: `equilibrium`'s status codes.
 OK, INFEASIBLE, NOT_CONVERGED, QP, FALLBACK = 0, 1, 2, 3, 4
 
@@ -316,6 +319,66 @@ def box_least_squares(A, b, q, r, lo, hi, side, max_iterations):
 
 
 @njit
+def multipliers(A, side, q, u, target):
+    """ν of q_k (u_k − target_k) = (Aᵀ ν)_k on the free cables (side 0), in the least-squares
+    sense, as the reference's `np.linalg.lstsq` takes it: Householder QR of the free cables'
+    rows of Aᵀ (n_free × 6), not the normal equations, whose condition is the square of it.
+    NaN where those rows are (nearly) dependent, |R_jj| < `RANK_TOLERANCE` max |R_ii|: there
+    ν is not unique and lstsq's minimum-norm one is left to the reference."""
+    n, m = A.shape
+    B, y = np.empty((m, n)), np.empty(m)
+    rows = 0
+    for k in range(m):
+        if side[k] == 0.0:
+            for i in range(n):
+                B[rows, i] = A[i, k]
+            y[rows] = q[k] * (u[k] - target[k])
+            rows += 1
+    nu = np.empty(n)
+    for j in range(n):
+        norm = 0.0
+        for i in range(j, rows):
+            norm += B[i, j] * B[i, j]
+        norm = math.sqrt(norm)
+        if not norm > 0.0:
+            nu[:] = np.nan
+            return nu
+        alpha = -norm if B[j, j] > 0.0 else norm
+        v0 = B[j, j] - alpha
+        vv = v0 * v0 + norm * norm - B[j, j] * B[j, j]
+        # reflect columns j … n − 1 and y by I − 2 v vᵀ / vᵀv, v = (B[j, j] − α, B[j+1:, j])
+        for c in range(j + 1, n):
+            d = v0 * B[j, c]
+            for i in range(j + 1, rows):
+                d += B[i, j] * B[i, c]
+            f = 2.0 * d / vv
+            B[j, c] -= f * v0
+            for i in range(j + 1, rows):
+                B[i, c] -= f * B[i, j]
+        d = v0 * y[j]
+        for i in range(j + 1, rows):
+            d += B[i, j] * y[i]
+        f = 2.0 * d / vv
+        y[j] -= f * v0
+        for i in range(j + 1, rows):
+            y[i] -= f * B[i, j]
+        B[j, j] = alpha
+    big = 0.0
+    for j in range(n):
+        big = max(big, abs(B[j, j]))
+    for j in range(n):
+        if not abs(B[j, j]) >= RANK_TOLERANCE * big:
+            nu[:] = np.nan
+            return nu
+    for j in range(n - 1, -1, -1):
+        d = y[j]
+        for c in range(j + 1, n):
+            d -= B[j, c] * nu[c]
+        nu[j] = d / B[j, j]
+    return nu
+
+
+@njit
 def _moments(arms, v, out, row, scale):
     """out[3:6, :] = (arms × v)ᵀ / scale (v (m, 3)); out[0:3] = vᵀ / scale."""
     for k in range(arms.shape[0]):
@@ -340,8 +403,9 @@ def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, 
     linearisation (F, T, W, dT/dH, A, b, q, the QP's target), the catenaries at the final H
     (rows, vectors, sags)). status: `OK`, `INFEASIBLE` (converged with a tension beyond
     [t_min, t_max] by more than 1e-9 |w|), `NOT_CONVERGED`; `QP` where the active-set
-    iterations fail on that iteration's QP (the state and linearisation are that iteration's,
-    for the caller to take the step), `FALLBACK` where a catenary fails."""
+    iterations (or the multipliers) fail on that iteration's QP (the state and linearisation
+    are that iteration's, for the caller to take the step), `FALLBACK` where a catenary
+    fails."""
     m = attach.shape[0]
     wn = 0.0
     for i in range(6):
@@ -419,9 +483,9 @@ def equilibrium(attach, pulleys, arms, w_target, t_min, t_max, reference, w, c, 
             for k in range(m):
                 s += A[i, k] * T[k]
             b[i] = w_target[i] - W[i] + s
-        found, u, side_new, nu_new = box_least_squares(A, b, q, target, lower, t_max, side,
-                                                       12)
-        if not found:
+        found, u, side_new, _ = box_least_squares(A, b, q, target, lower, t_max, side, 12)
+        nu_new = multipliers(A, side_new, q, u, target) if found else nu
+        if not (found and np.all(np.isfinite(nu_new))):
             return (QP, iteration, H, g2, tangent, side, nu, F, T, W, g, A, b, q, target,
                     final, vec_f, sag)
         side, nu = side_new, nu_new
