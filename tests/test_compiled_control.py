@@ -17,7 +17,7 @@ import c4drake.systems.tension_allocator as tension_allocator
 from c4drake.control.computed_torque_compiled import computed_torque_kernel, pack_model
 from c4drake.control.control_law import computed_torque_floats
 from c4drake.control.lqr import GainSchedule, lqr_wrench
-from c4drake.control.lqr_compiled import lqr_feedback
+from c4drake.control.lqr_compiled import FEEDBACK_SCRATCH, lqr_feedback
 from c4drake.model.geometry import C4Geometry, cyclic_rows
 from c4drake.model.rigid_body import RigidBodyModel, rotation_matrix
 from c4drake.model.tensions import TensionQP
@@ -112,12 +112,12 @@ def test_lqr_feedback_equals_the_interpolated_schedule(rng, shape):
     axes = [np.sort(rng.uniform(-20, 20, n)) if n > 1 else np.array([5.0]) for n in shape]
     n = 36
     schedule = GainSchedule(axes, rng.normal(size=shape + (6, n)) * 100.0)
-    out = np.zeros(6)
+    out, scratch = np.zeros(6), np.zeros(FEEDBACK_SCRATCH * n)
     for _ in range(100):
         p = rng.uniform(-25, 25, 3)
         state, desired, ff = rng.normal(size=n), rng.normal(size=n), rng.normal(size=6) * 1e3
         lqr_feedback(np.ascontiguousarray(schedule.gains), *schedule.axes, p, state, desired,
-                     ff, out)
+                     ff, scratch, out)
         np.testing.assert_allclose(out, lqr_wrench(ff, schedule.gain(p), state, desired),
                                    rtol=1e-12, atol=1e-9)
 

@@ -1,8 +1,8 @@
 """Compiled scheduled-LQR feedback for the controller's float path (`c4drake.model.jit`):
 `GainSchedule.gain` (multilinear in the position, axis by axis — x, then y, then z — with the
 same operations per entry) and `lqr_wrench`, w = w_ff − K (x − x_d), in one numba call without
-forming the interpolated slabs. The numpy code in `c4drake.control.lqr` stays the definition and
-the reference."""
+forming the interpolated slabs (one row of K(p) at a time, in scratch rows). The numpy code in
+`c4drake.control.lqr` stays the definition and the reference."""
 
 from __future__ import annotations
 
@@ -25,35 +25,56 @@ def _cell(axis, value):
 
 
 @njit
-def _x(gains, i, sx, j, l, a, b):
+def _lerp(a, s, b, out):
+    """out = (1 − s) a + s b, entry by entry (`out` may be `a`)."""
+    for k in range(out.shape[0]):
+        out[k] = (1.0 - s) * a[k] + s * b[k]
+
+
+@njit
+def _x_row(gains, i, sx, j, l, a, out):
+    """Row a of the gains at y node j, z node l, interpolated in x."""
     if i < 0:
-        return gains[0, j, l, a, b]
-    return (1.0 - sx) * gains[i, j, l, a, b] + sx * gains[i + 1, j, l, a, b]
+        out[:] = gains[0, j, l, a]
+    else:
+        _lerp(gains[i, j, l, a], sx, gains[i + 1, j, l, a], out)
 
 
 @njit
-def _xy(gains, i, sx, j, sy, l, a, b):
+def _xy_row(gains, i, sx, j, sy, l, a, out, scratch):
+    """Row a of the gains at z node l, interpolated in x, then in y."""
     if j < 0:
-        return _x(gains, i, sx, 0, l, a, b)
-    return (1.0 - sy) * _x(gains, i, sx, j, l, a, b) + sy * _x(gains, i, sx, j + 1, l, a, b)
+        _x_row(gains, i, sx, 0, l, a, out)
+    else:
+        _x_row(gains, i, sx, j, l, a, out)
+        _x_row(gains, i, sx, j + 1, l, a, scratch)
+        _lerp(out, sy, scratch, out)
+
+
+#: Length of `lqr_feedback`'s scratch per state.
+FEEDBACK_SCRATCH = 5
 
 
 @njit
-def _xyz(gains, i, sx, j, sy, l, sz, a, b):
-    if l < 0:
-        return _xy(gains, i, sx, j, sy, 0, a, b)
-    return (1.0 - sz) * _xy(gains, i, sx, j, sy, l, a, b) \
-        + sz * _xy(gains, i, sx, j, sy, l + 1, a, b)
-
-
-@njit
-def lqr_feedback(gains, xs, ys, zs, position, state, desired_state, feedforward, out):
-    """`out` (6) = w_ff − K(p) (x − x_d), K(p) = `GainSchedule((xs, ys, zs), gains).gain(p)`."""
+def lqr_feedback(gains, xs, ys, zs, position, state, desired_state, feedforward, scratch, out):
+    """`out` (6) = w_ff − K(p) (x − x_d), K(p) = `GainSchedule((xs, ys, zs), gains).gain(p)`,
+    row by row; `scratch`: `FEEDBACK_SCRATCH` n floats."""
     i, sx = _cell(xs, position[0])
     j, sy = _cell(ys, position[1])
     l, sz = _cell(zs, position[2])
+    n = gains.shape[4]
+    error, row, row_y = scratch[:n], scratch[n:2 * n], scratch[2 * n:3 * n]
+    row_z, row_zy = scratch[3 * n:4 * n], scratch[4 * n:5 * n]
+    for b in range(n):
+        error[b] = state[b] - desired_state[b]
     for a in range(6):
+        if l < 0:
+            _xy_row(gains, i, sx, j, sy, 0, a, row, row_y)
+        else:
+            _xy_row(gains, i, sx, j, sy, l, a, row, row_y)
+            _xy_row(gains, i, sx, j, sy, l + 1, a, row_z, row_zy)
+            _lerp(row, sz, row_z, row)
         total = 0.0
-        for b in range(gains.shape[4]):
-            total += _xyz(gains, i, sx, j, sy, l, sz, a, b) * (state[b] - desired_state[b])
+        for b in range(n):
+            total += row[b] * error[b]
         out[a] = feedforward[a] - total

@@ -14,7 +14,7 @@ from c4drake.control.computed_torque_compiled import computed_torque_kernel, pac
 from c4drake.control.control_law import computed_torque
 from c4drake.control.lqr import (GainSchedule, desired_cable_state, desired_ee_state, length_rates,
                                  lqr_wrench)
-from c4drake.control.lqr_compiled import lqr_feedback
+from c4drake.control.lqr_compiled import FEEDBACK_SCRATCH, lqr_feedback
 from c4drake.errors import InputError
 from c4drake.model.allocation import Allocator
 from c4drake.model.geometry import cyclic_rows, unit_vectors
@@ -111,7 +111,7 @@ def ScheduledLqrController_(T):
                     1.0 / tension_method.weights)
             self._no_guess = np.zeros(0)
             self._buffers = (np.zeros(6), np.zeros(6), np.zeros(geometry.num_cables + 1),
-                             np.zeros(6))
+                             np.zeros(6), np.zeros(FEEDBACK_SCRATCH * self._schedule.num_states))
 
         @property
         def schedule(self) -> GainSchedule:
@@ -141,7 +141,7 @@ def ScheduledLqrController_(T):
             x_ee = desired_ee_state(p_d, v_d)
             if not self._cable.state_names:
                 return x_ee
-            w, _, sampled, _ = self._buffers
+            w, _, sampled, _, _ = self._buffers
             computed_torque_kernel(self._packed_model, p_d, v_d, a_d, x_ee, w)
             if self._qp is not None and qp_at_pose(self._qp, x_ee, w, self._no_guess, 8,
                                                    sampled):
@@ -157,11 +157,11 @@ def ScheduledLqrController_(T):
             """The float path with the compiled kernels: w_ff (`computed_torque_kernel`),
             x_d (`_fast_desired_state`) and w_ff − K(p_d) (x − x_d) (`lqr_feedback`)."""
             p_d, v_d, a_d, x = values[:4]
-            _, wrench, _, feedforward = self._buffers
+            _, wrench, _, feedforward, scratch = self._buffers
             computed_torque_kernel(self._packed_model, p_d, v_d, a_d, x, feedforward)
             state = np.concatenate(values[3:]) if len(values) > 4 else x
             lqr_feedback(self._gains, *self._axes, p_d, state,
-                         self._fast_desired_state(p_d, v_d, a_d), feedforward, wrench)
+                         self._fast_desired_state(p_d, v_d, a_d), feedforward, scratch, wrench)
             output.SetFromVector(wrench)
 
         def _calc_desired_wrench(self, context, output):
