@@ -18,9 +18,12 @@ from c4drake.control.computed_torque_compiled import computed_torque_kernel, pac
 from c4drake.control.control_law import computed_torque_floats
 from c4drake.control.lqr import GainSchedule, lqr_wrench
 from c4drake.control.lqr_compiled import FEEDBACK_SCRATCH, lqr_feedback
+from c4drake.control.lqr_compiled import lqr_update as scheduled_lqr_update
+from c4drake.errors import InputError
+from c4drake.model.cables import ElasticWinchCable, IdealCable
 from c4drake.model.geometry import C4Geometry, cyclic_rows
 from c4drake.model.rigid_body import RigidBodyModel, rotation_matrix
-from c4drake.model.tensions import TensionQP
+from c4drake.model.tensions import TensionQP, get_method
 from c4drake.model.tensions.compiled import pack_parameters, qp_at_pose
 from c4drake.printing.gcode import parse_gcode
 from c4drake.printing.planning import plan_print
@@ -120,6 +123,76 @@ def test_lqr_feedback_equals_the_interpolated_schedule(rng, shape):
                      ff, scratch, out)
         np.testing.assert_allclose(out, lqr_wrench(ff, schedule.gain(p), state, desired),
                                    rtol=1e-12, atol=1e-9)
+
+
+def _controllers(monkeypatch, cable, method):
+    """The scheduled LQR built with the compiled path and with the numpy reference, each with
+    its context."""
+    n = 12 + cable.num_states(12)
+    schedule = GainSchedule([[-4.0, 0.0, 4.0], [-3.0, 3.0], [6.0]],
+                            np.random.default_rng(7).normal(size=(3, 2, 1, 6, n)) * 1e3)
+    pair = []
+    for enabled in (True, False):
+        monkeypatch.setattr(scheduled_lqr, "JIT_ENABLED", enabled)
+        system = scheduled_lqr.ScheduledLqrController(
+            GEOMETRY, schedule, cable, method, "scale", 101.9, [20.0, 25.0, 30.0],
+            [0.0, 0.0, -0.2])
+        assert system._compiled == enabled
+        pair.append((system, system.CreateDefaultContext()))
+    return pair
+
+
+def _wrench(system, context, inputs):
+    for port, value in zip(system._inputs, inputs):
+        port.FixValue(context, value)
+    return system.get_output_port().Eval(context)
+
+
+@pytest.mark.parametrize("cable, method", [
+    ("elastic", TensionQP(100.0, 10_000.0, 12)), ("elastic", TensionQP(100.0, 1_500.0, 12)),
+    ("elastic", "particular"), ("rigid", TensionQP(100.0, 10_000.0, 12))])
+def test_the_lqr_period_in_one_call_equals_the_reference(monkeypatch, rng, cable, method):
+    """`ScheduledLqrController`'s compiled period (`lqr_update`: x_d with its allocation warm
+    started from the last period, w_ff, the interpolated gains and the feedback) against the
+    numpy reference along a random walk of desired states with jumps, for elastic cables on
+    winches and for cables without state; the QP answered in the kernel and, where it does not
+    (tight bounds saturate, a method other than the QP), by the reference allocation: wrench
+    within 1e-12 of its largest entry, the same error for a non-finite input."""
+    lengths = GEOMETRY.cable_lengths(np.array([0.0, 0.0, 6.0]))
+    model = (ElasticWinchCable(lengths * 0.999, 1.45e6, 0.0, 0.1, 0.2) if cable == "elastic"
+             else IdealCable(0.1))
+    if isinstance(method, str):
+        method = get_method(method, t_min=100.0, t_max=10_000.0, num_cables=12)
+    codes = []
+    monkeypatch.setattr(scheduled_lqr, "lqr_update",
+                        lambda *a: codes.append(scheduled_lqr_update(*a)) or codes[-1])
+    (fast, fast_context), (reference, reference_context) = _controllers(monkeypatch, model,
+                                                                        method)
+    p = np.array([0.0, 0.0, 6.0])
+    for k in range(300):
+        p = p + rng.normal(size=3) * 0.002 if k % 50 else rng.uniform([-5, -4, 3], [5, 4, 9])
+        v, a = rng.normal(size=3) * 0.5, rng.normal(size=3) * 2.0
+        x = np.concatenate([p + rng.normal(size=3) * 0.01, rng.normal(size=3) * 0.01,
+                            v + rng.normal(size=3) * 0.01, rng.normal(size=3) * 0.05])
+        inputs = [p, v, a, x]
+        if model.state_names:
+            inputs.append(rng.normal(size=24) * 0.01)
+        expected = _wrench(reference, reference_context, inputs)
+        np.testing.assert_allclose(_wrench(fast, fast_context, inputs), expected, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(expected).max()))
+    fallbacks = codes.count(2)
+    assert codes.count(0) == 300
+    if not model.state_names:
+        assert fallbacks == 0
+    elif method.name != "qp":
+        assert fallbacks == 300
+    else:
+        assert 0 < fallbacks < 100 if method.t_max.max() < 5_000.0 else fallbacks < 100
+    bad = [p, v, a, x.copy()] + inputs[4:]
+    bad[3][4] = np.nan
+    for system, context in ((fast, fast_context), (reference, reference_context)):
+        with pytest.raises(InputError, match=r"ee_state = \[.*nan.*\]: must be finite"):
+            _wrench(system, context, bad)
 
 
 @pytest.fixture(scope="module")

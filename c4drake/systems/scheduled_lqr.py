@@ -3,25 +3,26 @@
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from c4drake.control.computed_torque_compiled import computed_torque_kernel, pack_model
+from c4drake.control.computed_torque_compiled import pack_model
 from c4drake.control.control_law import computed_torque
 from c4drake.control.lqr import (GainSchedule, desired_cable_state, desired_ee_state, length_rates,
                                  lqr_wrench)
-from c4drake.control.lqr_compiled import FEEDBACK_SCRATCH, lqr_feedback
+from c4drake.control.lqr_compiled import (desired_wrench_slice, lqr_update, tensions_slice,
+                                          work_buffer)
 from c4drake.errors import InputError
 from c4drake.model.allocation import Allocator
-from c4drake.model.geometry import cyclic_rows, unit_vectors
+from c4drake.model.cables import ElasticWinchCable
+from c4drake.model.geometry import cyclic_rows
 from c4drake.model.jit import ENABLED as JIT_ENABLED
 from c4drake.model.rigid_body import RigidBodyModel
 from c4drake.model.tensions import TensionQP
-from c4drake.model.tensions.compiled import pack_parameters, qp_at_pose
+from c4drake.model.tensions.compiled import pack_parameters
 from c4drake.validation import positive_number, vector3
 
 _NO_GAINS = np.zeros(6)
@@ -54,7 +55,9 @@ def ScheduledLqrController_(T):
         allocator's, for the tensions x_d carries; `mass`, `inertia`, `cg_offset`: the
         controller's model of the end-effector (w_ff is eq. 24 with k_p = k_v = 0). x_d and K
         depend on the desired inputs only (their values: a linearisation differentiates the
-        law with respect to the state).
+        law with respect to the state). On floats with the kernels (`c4drake.model.jit`) a period
+        is one compiled call (`lqr_update`) for cables without state and `ElasticWinchCable`;
+        the numpy code (`desired_state`, `lqr_wrench`) is the reference and the AutoDiffXd path.
         """
 
         def _construct(self, geometry, schedule, cable, tension_method, saturation, mass,
@@ -84,34 +87,42 @@ def ScheduledLqrController_(T):
                     cable.state_port, cable.num_states(geometry.num_cables)))
             self.DeclareVectorOutputPort("desired_wrench", 6, self._calc_desired_wrench,
                                          prerequisites_of_calc={self.all_input_ports_ticket()})
-            self._compiled = T is float and JIT_ENABLED
-            if self._compiled:
-                self._setup_compiled(tension_method)
+            self._compiled = T is float and JIT_ENABLED and self._setup_compiled(tension_method)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
         def _setup_compiled(self, tension_method):
-            """The constants of the compiled path (`_fast_wrench`): the packed rigid-body model
-            with zero gains (w_ff), the schedule's arrays and, for the QP, its packed
-            parameters at the level pose (`qp_at_pose`)."""
+            """The constants of the compiled path (`lqr_update`): the packed rigid-body model
+            with zero gains (w_ff), the cable's [EA, r, ℓ0], the schedule's arrays, the
+            geometry's points and, for the QP, its packed parameters (`qp_at_pose`); False for
+            a cable model with state other than `ElasticWinchCable` (the reference path)."""
+            cable, geometry = self._cable, self._geometry
+            m = geometry.num_cables
+            if not cable.state_names:
+                cable_params = np.zeros(0)
+            elif type(cable) is ElasticWinchCable:
+                cable_params = np.concatenate([[cable.axial_stiffness, cable.reel_radius],
+                                               cable.unstretched_lengths])
+            else:
+                return False
             inertia = np.diag(self._inertia) if self._inertia.ndim == 1 else self._inertia
             model = RigidBodyModel(self._mass, inertia, self._cg_offset)
-            self._packed_model = pack_model(model, [0.0] * 6, [0.0] * 6)
-            self._gains = np.ascontiguousarray(self._schedule.gains)
-            self._axes = tuple(np.ascontiguousarray(a) for a in self._schedule.axes)
-            geometry = self._geometry
-            self._anchors = np.asarray(geometry.anchor_points(), dtype=float)
-            self._body = np.asarray(geometry.body_points(), dtype=float)
-            self._qp = None
+            anchors = np.asarray(geometry.anchor_points(), dtype=float)
+            body = np.asarray(geometry.body_points(), dtype=float)
+            qp = np.zeros((0, m))
             if type(tension_method) is TensionQP and tension_method.shortcuts:
-                self._qp = pack_parameters(
-                    cyclic_rows(self._anchors), np.ascontiguousarray(self._body.T),
-                    tension_method.t_min, tension_method.t_max, tension_method.t_ref,
-                    1.0 / tension_method.weights)
-            self._no_guess = np.zeros(0)
-            self._buffers = (np.zeros(6), np.zeros(6), np.zeros(geometry.num_cables + 1),
-                             np.zeros(6), np.zeros(FEEDBACK_SCRATCH * self._schedule.num_states))
+                qp = pack_parameters(
+                    cyclic_rows(anchors), np.ascontiguousarray(body.T), tension_method.t_min,
+                    tension_method.t_max, tension_method.t_ref, 1.0 / tension_method.weights)
+            self._constants = (pack_model(model, [0.0] * 6, [0.0] * 6), cable_params, qp,
+                               np.ascontiguousarray(np.concatenate([anchors.T, body.T])),
+                               np.ascontiguousarray(self._schedule.gains),
+                               *(np.ascontiguousarray(a) for a in self._schedule.axes))
+            self._no_reel = [] if cable.state_names else [np.zeros(0)]
+            self._work = work_buffer(m, self._schedule.num_states)
+            self._wrench = np.zeros(6)
+            return True
 
         @property
         def schedule(self) -> GainSchedule:
@@ -135,44 +146,26 @@ def ScheduledLqrController_(T):
             return np.concatenate([x_ee, desired_cable_state(
                 self._cable, lengths, length_rates(unit, v_d), tensions)])
 
-        def _fast_desired_state(self, p_d, v_d, a_d) -> np.ndarray:
-            """`desired_state` with the compiled feed-forward and, for the QP, the compiled
-            allocation where it answers (the reference `Allocator.allocate` otherwise)."""
-            x_ee = desired_ee_state(p_d, v_d)
-            if not self._cable.state_names:
-                return x_ee
-            w, _, sampled, _, _ = self._buffers
-            computed_torque_kernel(self._packed_model, p_d, v_d, a_d, x_ee, w)
-            if self._qp is not None and qp_at_pose(self._qp, x_ee, w, self._no_guess, 8,
-                                                   sampled):
-                tensions = np.maximum(sampled[:-1], 0.0)
-            else:
-                tensions = np.maximum(self._allocator.allocate(
-                    self._geometry.jacobian(p_d), w.copy()).tensions, 0.0)
-            unit, lengths = unit_vectors(self._anchors, np.asarray(p_d)[None, :] + self._body)
-            return np.concatenate([x_ee, desired_cable_state(
-                self._cable, lengths, length_rates(unit, v_d), tensions)])
-
-        def _fast_wrench(self, context, output, values):
-            """The float path with the compiled kernels: w_ff (`computed_torque_kernel`),
-            x_d (`_fast_desired_state`) and w_ff − K(p_d) (x − x_d) (`lqr_feedback`)."""
-            p_d, v_d, a_d, x = values[:4]
-            _, wrench, _, feedforward, scratch = self._buffers
-            computed_torque_kernel(self._packed_model, p_d, v_d, a_d, x, feedforward)
-            state = np.concatenate(values[3:]) if len(values) > 4 else x
-            lqr_feedback(self._gains, *self._axes, p_d, state,
-                         self._fast_desired_state(p_d, v_d, a_d), feedforward, scratch, wrench)
-            output.SetFromVector(wrench)
+        def _fast_wrench(self, values, output) -> bool:
+            """The period in one compiled call (`lqr_update`), with the reference allocation
+            where the QP kernel does not answer; False (nothing done) for a non-finite input.
+            x_d's QP starts from the last call's tensions (kept in the work buffer): the
+            optimum is unique, so the start changes the iterations only."""
+            inputs = (*self._constants, *values, *self._no_reel)
+            code = lqr_update(*inputs, False, self._work, self._wrench)
+            if code == 2:
+                w = self._work[desired_wrench_slice()].copy()
+                self._work[tensions_slice(self._geometry.num_cables)] = self._allocator.allocate(
+                    self._geometry.jacobian(values[0]), w).tensions
+                code = lqr_update(*inputs, True, self._work, self._wrench)
+            if code:
+                return False
+            output.SetFromVector(self._wrench)
+            return True
 
         def _calc_desired_wrench(self, context, output):
             values = [port.Eval(context) for port in self._inputs]
-            if self._compiled:
-                if not math.isfinite(math.fsum(v.sum() for v in values)):
-                    for port, value in zip(self._inputs, values):
-                        if not np.all(np.isfinite(value)):
-                            raise InputError(f"{port.get_name()} = {value.tolist()}: must be "
-                                             "finite")
-                self._fast_wrench(context, output, values)
+            if self._compiled and self._fast_wrench(values, output):
                 return
             p_d, v_d, a_d = (_values(v) for v in values[:3])
             for port, value in zip(self._inputs, values):
