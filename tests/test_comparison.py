@@ -148,12 +148,13 @@ def test_compare_runs_the_cases_on_a_pool_and_the_command_writes_one_set(tmp_pat
 _RUN_CASE = comparison.run_case
 
 
-def _raises_for_the_cascade(path, controller, plant, duration=None, max_error=0.1):
+def _raises_for_the_cascade(path, controller, plant, duration=None, max_error=0.1,
+                            overrides=None):
     """`run_case`, but the cascade's case raises (module level: a spawned worker unpickles
     it)."""
     if controller == "cascade":
         raise RuntimeError("the cascade's set-points could not be built\nsecond line")
-    return _RUN_CASE(path, controller, plant, duration, max_error)
+    return _RUN_CASE(path, controller, plant, duration, max_error, overrides)
 
 
 def test_a_case_that_raises_is_a_failed_row_and_the_others_run(tmp_path, monkeypatch, capsys):
@@ -179,8 +180,8 @@ def test_a_case_that_raises_is_a_failed_row_and_the_others_run(tmp_path, monkeyp
     table = {row["controller"]: row for row in csv.DictReader((out / "comparison.csv").open())}
     assert table["cascade"]["message"] == rows["cascade"]["message"]
     assert "nan" not in printed
-    whole = rows["computed_torque"]["peak_error"] * 1e3
-    assert f"peak {whole:.4g} mm over the run (it ends inside the ramp-in)" in printed
+    whole = rows["computed_torque"]["peak_error"]            # in the files' unit and words
+    assert f"peak_error {whole:.4g} m (over the run; it ends inside the ramp-in)" in printed
     assert "1 failed (RuntimeError 1)" in printed
 
 

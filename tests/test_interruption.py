@@ -194,7 +194,7 @@ COMMANDS = {  # command line without the destination, the function that does the
     "workspace": (["workspace", str(RAMP), "--out"], "c4drake.studies.workspace.feasible_map"),
     "gains": (["gains", str(RAMP), "--out"], "c4drake.studies.gain_sweep.gain_sweep"),
     "certify": (["certify", str(RAMP), "--out"], "c4drake.studies.certify.certify"),
-    "diagram": (["diagram", str(RAMP), "-o"], "c4drake.build.build_closed_loop"),
+    "diagram": (["diagram", str(RAMP), "--out"], "c4drake.build.build_closed_loop"),
 }
 
 
@@ -211,13 +211,10 @@ def test_a_bad_destination_is_one_line_before_any_work(name, where, tmp_path, mo
     folder.mkdir()
     if where == "a file":
         target = plain
-        if name == "diagram":
-            target = tmp_path / "folder.svg"
-            target.mkdir()
     elif where == "under a file":
-        target = plain / "sub" / ("x.svg" if name == "diagram" else "out")
+        target = plain / "sub" / "out"
     else:
-        target = folder / ("x.svg" if name == "diagram" else "out")
+        target = folder / "out"
         real = os.access
         monkeypatch.setattr(io.os, "access", lambda p, mode: real(p, mode)
                             and Path(p) != folder)             # as if not root

@@ -35,4 +35,5 @@ def test_the_folder_is_under_numba_cache_dir_or_the_users_cache(tmp_path, monkey
 
 @pytest.mark.skipif(jit.numba is None, reason="numba not installed")
 def test_numba_caches_there():
-    assert jit.numba.config.CACHE_DIR == str(jit.kernel_cache_dir())
+    assert jit.numba.config.CACHE_DIR == str(jit.CACHE_DIR)
+    assert jit.CACHE_DIR.parent == jit.kernel_cache_dir().parent

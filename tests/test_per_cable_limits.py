@@ -1093,6 +1093,8 @@ NOT_CHECKED = {
     "c4drake.paper.statics_report.HeightStudy": "a record of height_study's answer",
     "c4drake.paper.statics_report.MethodComparison": "a record of compare_methods' answer",
     "c4drake.bench.workloads.allocation_sets": "W1's data sets: its t_max is not used",
+    "c4drake.model.tensions.compiled.pack_parameters": "packs the allocator's checked bounds "
+                                                       "for its kernel",
 }
 
 

@@ -315,8 +315,8 @@ def test_gains_on_waypoints_of_a_generic_robot_and_a_saturated_grid(tmp_path, ca
     assert "3 points: 3 stable" in capsys.readouterr().out
     run = subprocess.run([sys.executable, "-m", "c4drake.cli", "gains",
                           str(ROBOTS.parent / "paper_circle.yaml"), "--grid", "1", "1",
-                          "--omega-n", "10", "--workers", "1", "--no-plots", "--set",
-                          "{allocator: {t_max: 20.0}}", "--out", str(tmp_path / "bad")],
+                          "--omega-n", "10", "--workers", "1", "--no-plots", "--no-progress",
+                          "--set", "{allocator: {t_max: 20.0}}", "--out", str(tmp_path / "bad")],
                          capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.strip().count("\n") == 0

@@ -46,8 +46,10 @@ def kernel_cache_dir(package: Path = PACKAGE) -> Path:
     return Path(base) / f"numba-{version}-{kernels_digest(package)}"
 
 
+#: This process's kernel cache (`kernel_cache_dir` at import).
+CACHE_DIR = kernel_cache_dir()
 if numba is not None:
-    numba.config.CACHE_DIR = str(kernel_cache_dir())
+    numba.config.CACHE_DIR = str(CACHE_DIR)
 
 
 def njit(function=None, **options):
