@@ -99,7 +99,7 @@ class CascadeController(LeafSystem):
         self._constants = np.array([float(values[name]) for name in CONSTANTS])
         self._cables = np.ascontiguousarray(np.column_stack(
             [geometry.anchor_points(), geometry.body_points(), self._unstretched]), dtype=float)
-        self._scratch = np.empty(5 * m + 6)
+        self._scratch = np.zeros(5 * m + 6)
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("desired_position", 3), ("desired_velocity", 3), ("desired_acceleration", 3),
             ("ee_state", 12))}
