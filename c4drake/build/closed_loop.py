@@ -8,7 +8,7 @@
 a flat list of steps, each taking the builder, its section of the scenario and the resolved
 record and finding the parts added before it by name (as Drake's examples/hardware_sim):
 `add_plant`, `add_controller` (the step registered for `controller.kind`,
-`c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`,
+`c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`, `add_drums`,
 `add_trajectory`, `add_sensors`, `add_logging`, `add_visualizer`.
 """
 
@@ -18,7 +18,8 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink, ZeroOrderHold
+from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, VectorLogSink,
+                                        ZeroOrderHold)
 
 from c4drake.build.controllers import CONTROLLER_STEPS, controller_rope, resolved
 from c4drake.model.cables import ElasticCatenary, LumpedMassCable
@@ -66,7 +67,8 @@ def _part(builder, name):
 
 
 def make_plant(loop, reference_position=None):
-    """The true plant (`Resolved.plant`): its end-effector on the cables of `plant.model`
+    """The true plant (`Resolved.plant`, with its geometry): its end-effector on the cables of
+    `plant.model`
     (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
     end-effector at `reference_position` (default the record's, the start) where the cable model
     needs one. `loop`: a scenario or its resolved record."""
@@ -75,7 +77,7 @@ def make_plant(loop, reference_position=None):
     cable = side.cable(r.reference_position if reference_position is None
                        else reference_position)
     plant = LumpedMassPlant if isinstance(cable, LumpedMassCable) else CablePlant
-    return plant(r.geometry, side.mass, side.inertia, cable, side.cg_offset)
+    return plant(side.geometry, side.mass, side.inertia, cable, side.cg_offset)
 
 
 def add_plant(builder, config, r: Resolved):
@@ -132,15 +134,28 @@ def add_allocator(builder, config, r: Resolved):
 def make_encoders(loop, period=None, reference_position=None, home=None) -> WinchEncoders:
     """The `WinchEncoders` (`sensors.encoders`), zeroed at `home` (m; default the straight
     cable lengths of `reference_position`, default the record's), read every `period` s
-    (default the record's `encoder_period`; 0 continuously, without noise)."""
+    (default the record's `encoder_period`; 0 continuously, without noise). On a true robot
+    with deviations (`plant.deviations`: anchors, attachment points, drums, encoder offsets)
+    the count is zero at `home` on the true plant (default its straight lengths there), while
+    the readings start from the model's lengths there (the nominal geometry's) with the drums'
+    and the offsets' errors (`drum_readings`)."""
     r = resolved(loop)
-    config = r.scenario.sensors.encoders
-    p = r.reference_position if reference_position is None else reference_position
+    config, deviations = r.scenario.sensors.encoders, r.scenario.plant.deviations
+    p = np.asarray(r.reference_position if reference_position is None else reference_position,
+                   dtype=float)
     period = r.encoder_period if period is None else float(period)
-    if home is None:
-        home = r.geometry.cable_lengths(np.asarray(p, dtype=float))
-    return WinchEncoders(home, r.plant.reel_radius, config.counts_per_turn, period,
-                         config.noise if period > 0.0 else 0.0, config.seed)
+    noise = config.noise if period > 0.0 else 0.0
+    if deviations.geometry_is_nominal() and deviations.drums_are_nominal() \
+            and deviations.encoder_offsets_are_nominal():
+        if home is None:
+            home = r.geometry.cable_lengths(p)
+        return WinchEncoders(home, r.plant.reel_radius, config.counts_per_turn, period, noise,
+                             config.seed)
+    m = r.num_cables
+    return WinchEncoders(r.geometry.cable_lengths(p), r.plant.reel_radius,
+                         config.counts_per_turn, period, noise, config.seed,
+                         deviations.drum_scales(m), deviations.encoder_offset_values(m),
+                         r.plant.geometry.cable_lengths(p) if home is None else home)
 
 
 def make_estimator(loop, sample_period=None, rope=None) -> StateEstimator:
@@ -233,7 +248,7 @@ def make_faults(loop) -> CableFaults:
     winch's rope: `plant.cable`)."""
     r = resolved(loop)
     side, names = r.plant, r.geometry.cable_names
-    return CableFaults(r.geometry, [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
+    return CableFaults(side.geometry, [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
                                     for f in r.scenario.faults],
                        side.reel_radius, side.axial_stiffness, side.damping_ratio, side.mass)
 
@@ -295,7 +310,39 @@ def add_control_loop(builder, loop):
     allocator = add_allocator(builder, scenario.allocator, r)
     add_estimator(builder, scenario.estimator, r)
     add_faults(builder, scenario.faults, r)
+    add_drums(builder, scenario.plant.deviations, r)
     return plant, controller, controller if allocator is None else allocator
+
+
+def add_drums(builder, config, r: Resolved):
+    """Drums of the true radii r_k = s_k r (`plant.deviations.drum_radius_scales` in `config`)
+    on a plant driven by torques: "drums", a `Gain` of r / r_k between the motors' torques and
+    the plant's `actuator_torques`, so that the plant's reels of radius r pull τ / r_k, as a
+    drum of radius r_k does (and reel in r θ' = r_k θ). The reel's inertia seen by the cable
+    (J / r², here J / r_k² (r_k / r)²) and its angle in `reel_state` (θ' = s θ) are off by s²
+    and s: 0.4 % and 0.2 % for s = 1.002. None (and nothing added) for nominal drums, for
+    tension commands and where nothing drives `actuator_torques`."""
+    plant = builder.GetMutableSubsystemByName("plant")
+    if config.drums_are_nominal() or not plant.HasInputPort("actuator_torques"):
+        return None
+    torques = plant.GetInputPort("actuator_torques")
+    source = _source_of(builder, torques)
+    if source is None:
+        return None
+    drums = builder.AddNamedSystem("drums", Gain(1.0 / config.drum_scales(r.num_cables)))
+    builder.Disconnect(source, torques)
+    builder.Connect(source, drums.get_input_port())
+    builder.Connect(drums.get_output_port(), torques)
+    return drums
+
+
+def _source_of(builder, input_port):
+    """The output port connected to `input_port` in `builder`, or None."""
+    key = (input_port.get_system(), input_port.get_index())
+    for (system, port), (source, output) in builder.connection_map().items():
+        if (system, port) == key:
+            return source.get_output_port(output)
+    return None
 
 
 def add_trajectory(builder, trajectory, r: Resolved):
@@ -321,15 +368,17 @@ def add_trajectory(builder, trajectory, r: Resolved):
 
 def motor_ports(builder, plant) -> dict:
     """On a plant with winches, the output ports of the motors' torques ("motor_torques": the
-    port that drives the plant's `actuator_torques`) and of its "reel_state"; else none."""
+    port that drives the plant's `actuator_torques`, or the "drums" of `add_drums`) and of its
+    "reel_state"; else none."""
     if not (plant.HasOutputPort("reel_state") and plant.HasInputPort("actuator_torques")):
         return {}
-    index = plant.GetInputPort("actuator_torques").get_index()
-    for (system, port), (source, output) in builder.connection_map().items():
-        if system is plant and port == index:
-            return {"motor_torques": source.get_output_port(output),
-                    "reel_state": plant.GetOutputPort("reel_state")}
-    return {}
+    source = _source_of(builder, plant.GetInputPort("actuator_torques"))
+    if source is None:
+        return {}
+    drums = _part(builder, "drums")
+    if drums is not None and source.get_system() is drums:
+        source = _source_of(builder, drums.get_input_port())
+    return {"motor_torques": source, "reel_state": plant.GetOutputPort("reel_state")}
 
 
 def add_sensors(builder, config, r: Resolved) -> dict:
@@ -480,9 +529,10 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
 
 
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
-    """At rest at the start position, the cables holding the static wrench (eq. 3); the
-    estimator, if any, starts from that state (the robot homed there)."""
-    config = scenario.plant
+    """At rest at the start position, the cables holding the static wrench (eq. 3) of the true
+    end-effector (`plant.deviations`' mass and CG); the estimator, if any, starts from that
+    state (the robot homed there)."""
+    config = scenario.plant.deviations.plant(scenario.plant, scenario.geometry.ee_side)
     plant_context = loop.plant.GetMyMutableContextFromRoot(context)
     set_rest_state(loop.plant, loop.allocator, plant_context, scenario.start_position(),
                    required_wrench(config.mass, config.cg_offset))

@@ -47,6 +47,23 @@ def quantized_lengths(lengths, home_lengths, resolution):
     return lengths + (read - ExtractValue(lengths).reshape(lengths.shape))
 
 
+def drum_readings(lengths, zero_lengths, home_lengths, resolution, scales, offsets):
+    """What encoders on drums of the true radii s_k r read when homed on the true robot: the
+    drum has turned by (ℓ − ℓ_0) / (s r) from where its count is zero, at the true lengths
+    `zero_lengths` ℓ_0, and the controller takes r per radian from the model's home
+    `home_lengths` ℓ_h, with the homing's error `offsets` o (m):
+    ℓ̃ = ℓ_h + o + Δ round((ℓ − ℓ_0) / (s Δ)). With s = 1, o = 0 and ℓ_0 = ℓ_h it is
+    `quantized_lengths`. For AutoDiffXd lengths the value is quantised and the derivative 1/s
+    kept (as `quantized_lengths`)."""
+    lengths = np.asarray(lengths)
+    drum = (lengths - zero_lengths) / scales
+    values = drum if lengths.dtype != object else ExtractValue(drum).reshape(drum.shape)
+    counted = resolution * np.round(values / resolution)
+    if lengths.dtype != object:
+        return home_lengths + offsets + counted
+    return home_lengths + offsets + drum + (counted - values)
+
+
 def sample_noise(seed: int, index: int, std, size: int) -> np.ndarray:
     """Zero-mean Gaussian noise of standard deviation `std` (1 or `size` values) for sample
     `index` of a sensor seeded `seed`: a pure function of (seed, index), so a run repeats

@@ -1,6 +1,8 @@
 """A scenario resolved once into what its closed loop is built from (`resolve`): two sides —
-the true plant, with its deviations, and the controller's model of it, built from
-`controller.model` alone (`Scenario.controller_view`) — and the loop's common settings. The
+the true plant, with its deviations (`plant.deviations`, applied here and nowhere else:
+`c4drake.scenario.deviations.true_scenario`), and the controller's model of it, built from
+`controller.model` and the nominal plant alone (`Scenario.controller_view`) — and the loop's
+common settings. The
 build steps (`c4drake.build`) read this record, not the scenario's sections' defaults; an
 override is `dataclasses.replace` on it (or on the scenario before resolving).
 
@@ -15,6 +17,7 @@ import numpy as np
 
 from c4drake.model.cables import CABLE_MODELS
 from c4drake.control.control_law import ControllerGains
+from c4drake.scenario.deviations import true_scenario
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,8 +27,9 @@ class Side:
     `damping_ratio` ζ_c and `weight_per_length` w (N/m); the reels' `reel_radius` r (m) and
     `reel_inertia` J_r (kg·m²); `cable_model`, the registered class of `plant.model` (its
     capabilities: `on_winches`, `sags`, `has_state`, `takes_faults`, `straight_twin`); and
-    `scenario`, the scenario this side's cable models are built from (`cable`): the scenario
-    itself for the true plant, its `controller_view` for the controller's model."""
+    `scenario`, the scenario this side's cable models are built from (`cable`): the true
+    robot's (`true_scenario`: the scenario itself unless it has deviations) for the true plant,
+    its `controller_view` for the controller's model."""
 
     scenario: object
     cable_model: type
@@ -41,6 +45,11 @@ class Side:
     def weight_per_length(self) -> float:
         """w of the ropes (N per unstretched metre, `CableConfig.weight`)."""
         return self.scenario.plant.cable.weight()
+
+    @property
+    def geometry(self):
+        """This side's geometry (the true one, with its anchors moved, for the plant)."""
+        return self.scenario.geometry
 
     @property
     def model(self) -> str:
@@ -98,6 +107,7 @@ class Resolved:
 
     @property
     def geometry(self):
+        """The nominal geometry, the controller's (the true plant's: `plant.geometry`)."""
         return self.scenario.geometry
 
     @property
@@ -109,7 +119,8 @@ def resolve(scenario, schedule=None) -> Resolved:
     """The `Resolved` record of a validated `scenario` (with the LQR's `schedule`, if designed)."""
     start = scenario.start_position()
     t_min, t_max = scenario.allocator.bounds(scenario.geometry.num_cables)
-    return Resolved(scenario, _side(scenario), _side(scenario.controller_view()), t_min, t_max,
-                    scenario.allocator.method, start, start, scenario.controller.period,
+    return Resolved(scenario, _side(true_scenario(scenario)), _side(scenario.controller_view()),
+                    t_min, t_max, scenario.allocator.method, start, start,
+                    scenario.controller.period,
                     scenario.sensors.encoders.period, scenario.controller.gains(),
                     scenario.simulation_duration(), scenario.log_period, schedule)

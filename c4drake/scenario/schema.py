@@ -34,6 +34,7 @@ from c4drake.model.robots import GenericRobot
 from c4drake.scenario.checks import (check_controller, check_fault_plant, check_log_size,
                                      check_motion, check_robot_values,
                                      tension_limit_warnings)
+from c4drake.scenario.deviations import DeviationsConfig
 from c4drake.scenario.sensing import EstimatorConfig, FaultConfig, SensorsConfig
 from c4drake.model.sensing import encoder_resolution
 from c4drake.model.wrench import PAPER_MASS
@@ -143,7 +144,8 @@ class PlantConfig:
     cables on reels driven by the torques, `ElasticCablePlant`, with `cable`'s rope and reels),
     "catenary" (elastic catenaries with weight on those reels, quasi-static,
     `c4drake.model.cables.CatenaryWinchCable`) or "lumped_mass" (chains of point masses on those
-    reels, `LumpedMassPlant`)."""
+    reels, `LumpedMassPlant`). `deviations`: how the true robot differs from this nominal
+    model (`DeviationsConfig`; the plant side only, `c4drake.scenario.deviations`)."""
 
     mass: float = PAPER_MASS
     inertia: Optional[list[float]] = None
@@ -154,6 +156,7 @@ class PlantConfig:
     cable: CableConfig = dataclasses.field(default_factory=CableConfig)
     #: Segments per cable of the lumped-mass plant (`plant.model: lumped_mass`).
     num_segments: int = 10
+    deviations: DeviationsConfig = dataclasses.field(default_factory=DeviationsConfig)
 
     def validate(self) -> None:
         positive_number(self.mass, "plant.mass", "kg")
@@ -176,6 +179,9 @@ class PlantConfig:
         if not isinstance(self.cable, CableConfig):
             raise InputError(f"plant.cable = {self.cable!r}: must be a CableConfig")
         self.cable.validate()
+        if not isinstance(self.deviations, DeviationsConfig):
+            raise InputError(f"plant.deviations = {self.deviations!r}: must be a "
+                             "DeviationsConfig")
 
     def inertia_moments(self, ee_side: float) -> np.ndarray:
         """The principal moments, the solid cube's m s²/6 unless given."""
@@ -589,6 +595,7 @@ class Scenario:
                                  "OrientationProfile (times, rpy)")
             self.orientation.validate()
         self._validate_sensing()
+        self.plant.deviations.validate(self.geometry.num_cables)
         check_controller(self)
 
     def _validate_sensing(self) -> None:
