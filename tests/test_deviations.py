@@ -18,7 +18,6 @@ from c4drake.scenario import load_scenario
 from c4drake.scenario.deviations import (DeviationsConfig, DeviationSpread, draw_deviations,
                                          true_scenario)
 from c4drake.scenario.resolve import resolve
-from c4drake.systems.winch_encoders import WinchEncoders
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 OFFSET = [0.01, -0.02, 0.005]

@@ -3,22 +3,23 @@
 
 from c4drake.build.closed_loop import (ClosedLoop, add_allocator, add_composite_torques,
                                        add_control_loop, add_controller, add_drums,
-                                       add_estimator, add_faults, add_logging, add_plant,
-                                       add_sensors, add_state_estimator, add_trajectory,
-                                       add_visualizer,
+                                       add_estimator, add_external_sensors, add_faults,
+                                       add_logging, add_plant, add_sensors,
+                                       add_state_estimator, add_trajectory, add_visualizer,
                                        build_closed_loop, make_allocator, make_encoders,
-                                       make_estimator, make_faults, make_plant, motor_ports,
-                                       set_rest_state, set_sagging_rest_state, set_start_state)
+                                       make_estimator, make_external_sensors, make_faults,
+                                       make_plant, motor_ports, set_rest_state,
+                                       set_sagging_rest_state, set_start_state)
 from c4drake.build.controllers import (CONTROLLER_STEPS, STRAIGHT_ROPE_WEIGHT, controller_rope,
                                        controller_step, make_cascade, make_composite_controller,
                                        make_controller, make_joint_reference, resolved)
 
 __all__ = ["CONTROLLER_STEPS", "STRAIGHT_ROPE_WEIGHT", "ClosedLoop", "add_allocator",
            "add_composite_torques", "add_control_loop", "add_controller", "add_drums",
-           "add_estimator", "add_faults", "add_logging", "add_plant", "add_sensors",
-           "add_state_estimator", "add_trajectory", "add_visualizer", "build_closed_loop",
-           "controller_rope",
-           "controller_step", "make_allocator", "make_cascade", "make_composite_controller",
-           "make_controller", "make_encoders", "make_estimator", "make_faults",
-           "make_joint_reference", "make_plant", "motor_ports", "resolved", "set_rest_state",
-           "set_sagging_rest_state", "set_start_state"]
+           "add_estimator", "add_external_sensors", "add_faults", "add_logging", "add_plant",
+           "add_sensors", "add_state_estimator", "add_trajectory", "add_visualizer",
+           "build_closed_loop", "controller_rope", "controller_step", "make_allocator",
+           "make_cascade", "make_composite_controller", "make_controller", "make_encoders",
+           "make_estimator", "make_external_sensors", "make_faults", "make_joint_reference",
+           "make_plant", "motor_ports", "resolved", "set_rest_state", "set_sagging_rest_state",
+           "set_start_state"]

@@ -9,7 +9,7 @@ a flat list of steps, each taking the builder, its section of the scenario and t
 record and finding the parts added before it by name (as Drake's examples/hardware_sim):
 `add_plant`, `add_controller` (the step registered for `controller.kind`,
 `c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`, `add_drums`,
-`add_trajectory`, `add_sensors`, `add_logging`, `add_visualizer`.
+`add_trajectory`, `add_sensors`, `add_external_sensors`, `add_logging`, `add_visualizer`.
 """
 
 from __future__ import annotations
@@ -18,11 +18,13 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, VectorLogSink,
-                                        ZeroOrderHold)
+from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, Multiplexer,
+                                        VectorLogSink, ZeroOrderHold)
 
 from c4drake.build.controllers import CONTROLLER_STEPS, controller_rope, resolved
 from c4drake.model.cables import ElasticCatenary, LumpedMassCable
+from c4drake.model.external_sensing import ImuSensor, Occluders, SphericalInstrument
+from c4drake.model.ropes import rope as catalogue_rope
 from c4drake.control.registry import CONTROLLERS
 from c4drake.errors import InputError
 from c4drake.model.lumped_mass import chain_equilibrium_lengths
@@ -34,12 +36,15 @@ from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
 from c4drake.systems.external_wrench import ExternalWrenchSource
+from c4drake.systems.imu import Imu
+from c4drake.systems.laser_tracker import LaserTracker
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.pose_sensor import PoseSensor
 from c4drake.systems.sagging_allocator import SaggingAllocator
 from c4drake.systems.state_estimator import StateEstimator
 from c4drake.systems.tension_allocator import TensionAllocator
+from c4drake.systems.total_station import TotalStation
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
@@ -404,6 +409,69 @@ def add_sensors(builder, config, r: Resolved) -> dict:
     return ports
 
 
+def cable_radius(r: Resolved) -> float:
+    """The true plant's rope radius (m: its catalogue rope's, or `plant.cable.diameter` / 2)."""
+    cable = r.plant.scenario.plant.cable
+    return 0.5 * (catalogue_rope(cable.rope).diameter if cable.rope is not None
+                  else float(cable.diameter))
+
+
+def make_external_sensors(loop, config, part=None) -> dict:
+    """The enabled external sensors of the `sensors` section `config` on the true plant, by
+    name: "total_station_<i>" and "laser_tracker_<i>" (`TotalStation`, `LaserTracker`, one per
+    position, their lines of sight blocked by the true robot's cables — within the rope's
+    radius plus the instrument's `margin` — and by the `part`'s boxes, a print plan's `Boxes`
+    or None, within `margin`), and "imu" (`Imu`)."""
+    r = resolved(loop)
+    systems = {}
+    for kind, cls, target, transverse in (("total_station", TotalStation, "prism_offset", False),
+                                          ("laser_tracker", LaserTracker, "reflector_offset",
+                                           True)):
+        c = getattr(config, kind)
+        if not c.enabled:
+            continue
+        occluders = Occluders.of(r.plant.geometry, cable_radius(r) + c.margin, part, c.margin)
+        for i, station in enumerate(c.positions):
+            instrument = SphericalInstrument(
+                np.asarray(station, dtype=float), np.asarray(getattr(c, target), dtype=float),
+                c.range_noise, c.range_ppm, c.angle_noise,
+                c.transverse_noise if transverse else 0.0, np.asarray(c.bias, dtype=float),
+                0.0 if transverse else c.prism_error, c.dropout_probability, occluders,
+                c.seed + i)
+            systems[f"{kind}_{i}"] = cls(instrument, c.period, c.latency)
+    imu = config.imu
+    if imu.enabled:
+        systems["imu"] = Imu(ImuSensor(
+            imu.period, imu.accelerometer_density, imu.gyro_density,
+            np.asarray(imu.accelerometer_bias, dtype=float), np.asarray(imu.gyro_bias,
+                                                                        dtype=float),
+            imu.accelerometer_stability, imu.gyro_stability, imu.bias_time,
+            imu.dropout_probability, imu.seed), imu.latency)
+    return systems
+
+
+def add_external_sensors(builder, config, r: Resolved, part=None) -> dict:
+    """The external sensors of the `sensors` section `config` (`make_external_sensors`) on the
+    plant's `ee_state`; none unless enabled. Returns the ports to log by name: "total_station",
+    "laser_tracker" and "imu", each instrument's [measurement, valid, time stamp] side by side
+    (`Multiplexer`)."""
+    plant = builder.GetMutableSubsystemByName("plant")
+    groups = {}
+    for name, system in make_external_sensors(r, config, part).items():
+        builder.AddNamedSystem(name, system)
+        builder.Connect(plant.GetOutputPort("ee_state"), system.GetInputPort("ee_state"))
+        groups.setdefault(name.rpartition("_")[0] if name != "imu" else name, []).append(system)
+    ports = {}
+    for kind, systems in groups.items():
+        outputs = [s.GetOutputPort(n) for s in systems
+                   for n in ("measurement", "valid", "time_stamp")]
+        mux = builder.AddNamedSystem(f"{kind}_log", Multiplexer([p.size() for p in outputs]))
+        for k, port in enumerate(outputs):
+            builder.Connect(port, mux.get_input_port(k))
+        ports[kind] = mux.get_output_port()
+    return ports
+
+
 def add_logging(builder, log_period, r: Resolved, sensor_ports=None) -> dict:
     """A `VectorLogSink` ("log_<name>", every `log_period` s) on each signal of the loop: the
     plant's state and tensions, the path, the wrench, the allocator's command and status, the
@@ -467,6 +535,7 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     plant, controller, allocator = add_control_loop(builder, r)
     source = add_trajectory(builder, scenario.trajectory, r)
     sensors = add_sensors(builder, scenario.sensors, r)
+    sensors.update(add_external_sensors(builder, scenario.sensors, r))
     loggers = add_logging(builder, scenario.log_period, r, sensors)
     visualizer = (add_visualizer(builder, visualizer_config, r, meshcat) if visualize
                   else None)

@@ -49,8 +49,11 @@ class Event:
 #: Signals of the sensors and the estimator (`SimulationResult.signals`, not written to the
 #: result files): the estimator's state x̂ (12) and the encoders' lengths (m) with
 #: `estimator.source` "estimate"; the load cells' readings (m) and the external pose (6) when
-#: enabled.
-SENSING_SIGNALS = ("estimated_state", "measured_lengths", "load_cell_tensions", "external_pose")
+#: enabled; the external sensors' readings when enabled, each instrument's [measurement,
+#: valid, time stamp] side by side (`c4drake.build.add_external_sensors`): "total_station"
+#: and "laser_tracker" 5 columns per instrument ([d, Hz, V], m and rad), "imu" 8 ([f, ω]).
+SENSING_SIGNALS = ("estimated_state", "measured_lengths", "load_cell_tensions", "external_pose",
+                   "total_station", "laser_tracker", "imu")
 
 
 def ramp_in_time(trajectory) -> float:
