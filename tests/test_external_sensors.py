@@ -20,7 +20,9 @@ from c4drake.model.external_sensing import (ARCSECOND, ImuSensor, Occluders,
                                             instrument_std, latency_split, prism_error_offset,
                                             segment_box_distance, spherical_measurement,
                                             spherical_point)
+from c4drake.model import sight_kernels
 from c4drake.model.geometry import C4Geometry
+from c4drake.model.interference import segment_distance
 from c4drake.printing.planning import Boxes
 from c4drake.printing.planning import segment_box_distance as golden_section_distance
 from c4drake.run.simulation import simulate
@@ -114,6 +116,27 @@ def test_the_exact_segment_box_distance_is_the_planners_golden_section():
                                                        [[1, 0]], [[1, 1, 1]]), [0.0])
     np.testing.assert_allclose(segment_box_distance([-3, 0, 1.3], [3, 0, 1.3], [[0, 0, 0]],
                                                     [[1, 0]], [[1, 1, 1]]), [0.3], atol=1e-15)
+
+
+def test_the_compiled_sight_test_is_the_reference():
+    """The kernel (or its Python form without numba) against `segment_distance` on random
+    segments, nearly parallel ones, segments sharing an end and points: to 1e-12 m (the
+    segments are up to 100 m long; both are closed forms, only rounding differs)."""
+    rng = np.random.default_rng(8)
+    for case in range(200):
+        start, end = rng.uniform(-50.0, 50.0, (2, 3))
+        q0, q1 = rng.uniform(-50.0, 50.0, (2, 12, 3))
+        if case % 4 == 1:                               # nearly parallel to the sight
+            q1 = q0 + (end - start) * rng.uniform(0.2, 2.0) + rng.normal(0, 1e-9, (12, 3))
+        elif case % 4 == 2:                             # sharing the sight's end
+            q0[:3] = end
+        elif case % 4 == 3:                             # a point of a cable
+            q1[:2] = q0[:2]
+        out = np.empty(12)
+        least = sight_kernels.cable_distances(start, end, q0, q1, out)
+        reference = segment_distance(start, end, q0, q1)[0]
+        np.testing.assert_allclose(out, reference, rtol=0, atol=1e-12)
+        assert least == out.min()
 
 
 def _segment_distances(p0, p1, q0, q1):

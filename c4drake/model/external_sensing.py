@@ -45,8 +45,10 @@ import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
 from c4drake.errors import InputError
+from c4drake.model import sight_kernels
 from c4drake.model.interference import segment_distance
-from c4drake.model.rigid_body import rotation_matrix
+from c4drake.model.jit import ENABLED as JIT
+from c4drake.model.rigid_body import rotation_matrix, rotation_rows
 from c4drake.model.sensing import sample_noise
 from c4drake.model.wrench import gravity_vector
 
@@ -65,6 +67,10 @@ def spherical_measurement(station, target) -> np.ndarray:
     """[d, Hz, V] of `target` (..., 3) seen from `station` (3,) (module docstring); float or
     AutoDiffXd."""
     delta = np.asarray(target) - np.asarray(station, dtype=float)
+    if delta.shape == (3,) and delta.dtype == float:          # one point: the same, in math
+        x, y, z = delta.tolist()
+        return np.array([math.sqrt(x * x + y * y + z * z), math.atan2(y, x),
+                         math.atan2(math.sqrt(x * x + y * y), z)])
     x, y, z = delta[..., 0], delta[..., 1], delta[..., 2]
     horizontal = np.sqrt(x * x + y * y)
     return np.stack([np.sqrt(x * x + y * y + z * z), np.arctan2(y, x),
@@ -226,15 +232,20 @@ class Occluders:
                    np.array(boxes.half, dtype=float).reshape(-1, 3), float(box_clearance))
 
     def cable_distances(self, start, end, position, R) -> np.ndarray:
-        """The distance (m) from the segment start–end to each cable, (m,)."""
+        """The distance (m) from the segment start–end to each cable, (m,) (the compiled
+        `sight_kernels.cable_distances` when `jit.ENABLED`)."""
         attachments = np.asarray(position, dtype=float) + self.body_points @ np.asarray(R).T
-        return segment_distance(np.asarray(start, dtype=float), np.asarray(end, dtype=float),
-                                attachments, self.anchors)[0]
+        start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+        if JIT:
+            out = np.empty(len(self.anchors))
+            sight_kernels.cable_distances(start, end, attachments, self.anchors, out)
+            return out
+        return segment_distance(start, end, attachments, self.anchors)[0]
 
     def blocked(self, start, end, position, R) -> bool:
         """Whether the segment start–end passes within its clearance of a cable (at the
         end-effector pose (`position`, R)) or of a box of the part."""
-        if np.any(self.cable_distances(start, end, position, R) < self.cable_clearance):
+        if self.cable_distances(start, end, position, R).min() < self.cable_clearance:
             return True
         return bool(len(self.box_centres)) and bool(np.any(segment_box_distance(
             start, end, self.box_centres, self.box_axes, self.box_half) < self.box_clearance))
@@ -265,7 +276,8 @@ class SphericalInstrument:
         `ee_state` (12; float or AutoDiffXd: the noise and the validity from its values)."""
         x = np.asarray(ee_state)
         values = _values(x)
-        R = rotation_matrix(x[3:6])
+        R = (np.array(rotation_rows(*values[3:6].tolist())).reshape(3, 3) if x.dtype != object
+             else rotation_matrix(x[3:6]))
         target = x[:3] + R @ self.offset
         target_values = _values(target)
         apparent = target + prism_error_offset(self.station, target_values, values[5],
