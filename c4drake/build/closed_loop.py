@@ -72,11 +72,10 @@ def _part(builder, name):
 
 
 def make_plant(loop, reference_position=None):
-    """The true plant (`Resolved.plant`, with its geometry): its end-effector on the cables of
-    `plant.model`
-    (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
-    end-effector at `reference_position` (default the record's, the start) where the cable model
-    needs one. `loop`: a scenario or its resolved record."""
+    """The true plant (`Resolved.plant`, its geometry included): its end-effector on the cables
+    of `plant.model` (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass
+    cables), built for the end-effector at `reference_position` (default the record's, the
+    start) where the cable model needs one. `loop`: a scenario or its resolved record."""
     r = resolved(loop)
     side = r.plant
     cable = side.cable(r.reference_position if reference_position is None
@@ -253,9 +252,10 @@ def make_faults(loop) -> CableFaults:
     winch's rope: `plant.cable`)."""
     r = resolved(loop)
     side, names = r.plant, r.geometry.cable_names
-    return CableFaults(side.geometry, [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
-                                    for f in r.scenario.faults],
-                       side.reel_radius, side.axial_stiffness, side.damping_ratio, side.mass)
+    faults = [(f.kind, names.index(str(f.cable)), f.time, f.offset, f.rate)
+              for f in r.scenario.faults]
+    return CableFaults(side.geometry, faults, side.reel_radius, side.axial_stiffness,
+                       side.damping_ratio, side.mass)
 
 
 def add_faults(builder, config, r: Resolved):
@@ -323,10 +323,10 @@ def add_drums(builder, config, r: Resolved):
     """Drums of the true radii r_k = s_k r (`plant.deviations.drum_radius_scales` in `config`)
     on a plant driven by torques: "drums", a `Gain` of r / r_k between the motors' torques and
     the plant's `actuator_torques`, so that the plant's reels of radius r pull τ / r_k, as a
-    drum of radius r_k does (and reel in r θ' = r_k θ). The reel's inertia seen by the cable
-    (J / r², here J / r_k² (r_k / r)²) and its angle in `reel_state` (θ' = s θ) are off by s²
-    and s: 0.4 % and 0.2 % for s = 1.002. None (and nothing added) for nominal drums, for
-    tension commands and where nothing drives `actuator_torques`."""
+    drum of radius r_k does (and reel in r θ' = r_k θ, θ' = s θ). Off by s² and s: the reel's
+    inertia as the cable feels it (J / r² on the plant's reel, J / r_k² on the true drum: 0.4 %
+    for s = 1.002) and the angle in `reel_state` (θ', not θ: 0.2 %). None (and nothing added)
+    for nominal drums, for tension commands and where nothing drives `actuator_torques`."""
     plant = builder.GetMutableSubsystemByName("plant")
     if config.drums_are_nominal() or not plant.HasInputPort("actuator_torques"):
         return None
@@ -441,10 +441,10 @@ def make_external_sensors(loop, config, part=None) -> dict:
             systems[f"{kind}_{i}"] = cls(instrument, c.period, c.latency)
     imu = config.imu
     if imu.enabled:
+        biases = (np.asarray(imu.accelerometer_bias, dtype=float),
+                  np.asarray(imu.gyro_bias, dtype=float))
         systems["imu"] = Imu(ImuSensor(
-            imu.period, imu.accelerometer_density, imu.gyro_density,
-            np.asarray(imu.accelerometer_bias, dtype=float), np.asarray(imu.gyro_bias,
-                                                                        dtype=float),
+            imu.period, imu.accelerometer_density, imu.gyro_density, *biases,
             imu.accelerometer_stability, imu.gyro_stability, imu.bias_time,
             imu.dropout_probability, imu.seed), imu.latency)
     return systems
