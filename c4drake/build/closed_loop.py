@@ -8,8 +8,9 @@
 a flat list of steps, each taking the builder, its section of the scenario and the resolved
 record and finding the parts added before it by name (as Drake's examples/hardware_sim):
 `add_plant`, `add_controller` (the step registered for `controller.kind`,
-`c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`,
-`add_trajectory`, `add_wind`, `add_sensors`, `add_logging`, `add_visualizer`.
+`c4drake.build.controllers`), `add_allocator`, `add_estimator`, `add_faults`, `add_drums`,
+`add_trajectory`, `add_wind`, `add_sensors`, `add_external_sensors`, `add_logging`,
+`add_visualizer`.
 
 Outdoors (`wind`, `frame`): the wind's drag on the end-effector enters the plant's
 `external_wrench` beside the print's loads (`add_wind`); a frame that bends moves the true
@@ -22,10 +23,13 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink, ZeroOrderHold
+from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, Multiplexer,
+                                        VectorLogSink, ZeroOrderHold)
 
 from c4drake.build.controllers import CONTROLLER_STEPS, controller_rope, resolved
 from c4drake.model.cables import ElasticCatenary, LumpedMassCable
+from c4drake.model.external_sensing import ImuSensor, Occluders, SphericalInstrument
+from c4drake.model.ropes import rope as catalogue_rope
 from c4drake.control.registry import CONTROLLERS
 from c4drake.errors import InputError
 from c4drake.model.lumped_mass import chain_equilibrium_lengths
@@ -37,12 +41,15 @@ from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
 from c4drake.systems.external_wrench import ExternalWrenchSource
+from c4drake.systems.imu import Imu
+from c4drake.systems.laser_tracker import LaserTracker
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.pose_sensor import PoseSensor
 from c4drake.systems.sagging_allocator import SaggingAllocator
 from c4drake.systems.state_estimator import StateEstimator
 from c4drake.systems.tension_allocator import TensionAllocator
+from c4drake.systems.total_station import TotalStation
 from c4drake.systems.trajectory_source import (ORIENTATION_PORTS, make_orientation_source,
                                                make_trajectory_source)
 from c4drake.systems.winch_encoders import WinchEncoders
@@ -71,16 +78,17 @@ def _part(builder, name):
 
 
 def plant_geometry(r: Resolved):
-    """The true plant's robot: its pulleys displaced by the frame (`Resolved.plant_geometry`),
-    the scenario's geometry for a rigid one."""
-    return r.geometry if r.plant_geometry is None else r.plant_geometry
+    """The true plant's robot (its deviations included): its pulleys displaced by the frame
+    (`Resolved.plant_geometry`), the true geometry itself for a rigid one."""
+    return r.plant.geometry if r.plant_geometry is None else r.plant_geometry
 
 
 def make_plant(loop, reference_position=None):
-    """The true plant (`Resolved.plant`): its end-effector on the cables of `plant.model`
-    (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for lumped-mass cables), built for the
-    end-effector at `reference_position` (default the record's, the start) where the cable model
-    needs one, on the pulleys of `plant_geometry`. `loop`: a scenario or its resolved record."""
+    """The true plant (`Resolved.plant`, its deviations included): its end-effector on the
+    cables of `plant.model` (`c4drake.model.cables.CABLE_MODELS`; a `LumpedMassPlant` for
+    lumped-mass cables), built for the end-effector at `reference_position` (default the
+    record's, the start) where the cable model needs one, on the pulleys of `plant_geometry`.
+    `loop`: a scenario or its resolved record."""
     r = resolved(loop)
     side = r.plant
     cable = side.cable(r.reference_position if reference_position is None
@@ -143,15 +151,28 @@ def add_allocator(builder, config, r: Resolved):
 def make_encoders(loop, period=None, reference_position=None, home=None) -> WinchEncoders:
     """The `WinchEncoders` (`sensors.encoders`), zeroed at `home` (m; default the straight
     cable lengths of `reference_position`, default the record's), read every `period` s
-    (default the record's `encoder_period`; 0 continuously, without noise)."""
+    (default the record's `encoder_period`; 0 continuously, without noise). On a true robot
+    with deviations (`plant.deviations`: anchors, attachment points, drums, encoder offsets)
+    the count is zero at `home` on the true plant (default its straight lengths there), while
+    the readings start from the model's lengths there (the nominal geometry's) with the drums'
+    and the offsets' errors (`drum_readings`)."""
     r = resolved(loop)
-    config = r.scenario.sensors.encoders
-    p = r.reference_position if reference_position is None else reference_position
+    config, deviations = r.scenario.sensors.encoders, r.scenario.plant.deviations
+    p = np.asarray(r.reference_position if reference_position is None else reference_position,
+                   dtype=float)
     period = r.encoder_period if period is None else float(period)
-    if home is None:
-        home = r.geometry.cable_lengths(np.asarray(p, dtype=float))
-    return WinchEncoders(home, r.plant.reel_radius, config.counts_per_turn, period,
-                         config.noise if period > 0.0 else 0.0, config.seed)
+    noise = config.noise if period > 0.0 else 0.0
+    if deviations.geometry_is_nominal() and deviations.drums_are_nominal() \
+            and deviations.encoder_offsets_are_nominal():
+        if home is None:
+            home = r.geometry.cable_lengths(p)
+        return WinchEncoders(home, r.plant.reel_radius, config.counts_per_turn, period, noise,
+                             config.seed)
+    m = r.num_cables
+    return WinchEncoders(r.geometry.cable_lengths(p), r.plant.reel_radius,
+                         config.counts_per_turn, period, noise, config.seed,
+                         deviations.drum_scales(m), deviations.encoder_offset_values(m),
+                         r.plant.geometry.cable_lengths(p) if home is None else home)
 
 
 def make_estimator(loop, sample_period=None, rope=None) -> StateEstimator:
@@ -307,7 +328,39 @@ def add_control_loop(builder, loop):
     allocator = add_allocator(builder, scenario.allocator, r)
     add_estimator(builder, scenario.estimator, r)
     add_faults(builder, scenario.faults, r)
+    add_drums(builder, scenario.plant.deviations, r)
     return plant, controller, controller if allocator is None else allocator
+
+
+def add_drums(builder, config, r: Resolved):
+    """Drums of the true radii r_k = s_k r (`plant.deviations.drum_radius_scales` in `config`)
+    on a plant driven by torques: "drums", a `Gain` of r / r_k between the motors' torques and
+    the plant's `actuator_torques`, so that the plant's reels of radius r pull τ / r_k, as a
+    drum of radius r_k does (and reel in r θ' = r_k θ, θ' = s θ). Off by s² and s: the reel's
+    inertia as the cable feels it (J / r² on the plant's reel, J / r_k² on the true drum: 0.4 %
+    for s = 1.002) and the angle in `reel_state` (θ', not θ: 0.2 %). None (and nothing added)
+    for nominal drums, for tension commands and where nothing drives `actuator_torques`."""
+    plant = builder.GetMutableSubsystemByName("plant")
+    if config.drums_are_nominal() or not plant.HasInputPort("actuator_torques"):
+        return None
+    torques = plant.GetInputPort("actuator_torques")
+    source = _source_of(builder, torques)
+    if source is None:
+        return None
+    drums = builder.AddNamedSystem("drums", Gain(1.0 / config.drum_scales(r.num_cables)))
+    builder.Disconnect(source, torques)
+    builder.Connect(source, drums.get_input_port())
+    builder.Connect(drums.get_output_port(), torques)
+    return drums
+
+
+def _source_of(builder, input_port):
+    """The output port connected to `input_port` in `builder`, or None."""
+    key = (input_port.get_system(), input_port.get_index())
+    for (system, port), (source, output) in builder.connection_map().items():
+        if (system, port) == key:
+            return source.get_output_port(output)
+    return None
 
 
 def add_trajectory(builder, trajectory, r: Resolved):
@@ -369,15 +422,17 @@ def add_wind(builder, config, r: Resolved):
 
 def motor_ports(builder, plant) -> dict:
     """On a plant with winches, the output ports of the motors' torques ("motor_torques": the
-    port that drives the plant's `actuator_torques`) and of its "reel_state"; else none."""
+    port that drives the plant's `actuator_torques`, or the "drums" of `add_drums`) and of its
+    "reel_state"; else none."""
     if not (plant.HasOutputPort("reel_state") and plant.HasInputPort("actuator_torques")):
         return {}
-    index = plant.GetInputPort("actuator_torques").get_index()
-    for (system, port), (source, output) in builder.connection_map().items():
-        if system is plant and port == index:
-            return {"motor_torques": source.get_output_port(output),
-                    "reel_state": plant.GetOutputPort("reel_state")}
-    return {}
+    source = _source_of(builder, plant.GetInputPort("actuator_torques"))
+    if source is None:
+        return {}
+    drums = _part(builder, "drums")
+    if drums is not None and source.get_system() is drums:
+        source = _source_of(builder, drums.get_input_port())
+    return {"motor_torques": source, "reel_state": plant.GetOutputPort("reel_state")}
 
 
 def add_sensors(builder, config, r: Resolved) -> dict:
@@ -400,6 +455,69 @@ def add_sensors(builder, config, r: Resolved) -> dict:
             tracker.period, tracker.position_noise, tracker.orientation_noise, tracker.seed))
         builder.Connect(plant.GetOutputPort("ee_state"), sensor.GetInputPort("ee_state"))
         ports["external_pose"] = sensor.GetOutputPort("measured_pose")
+    return ports
+
+
+def cable_radius(r: Resolved) -> float:
+    """The true plant's rope radius (m: its catalogue rope's, or `plant.cable.diameter` / 2)."""
+    cable = r.plant.scenario.plant.cable
+    return 0.5 * (catalogue_rope(cable.rope).diameter if cable.rope is not None
+                  else float(cable.diameter))
+
+
+def make_external_sensors(loop, config, part=None) -> dict:
+    """The enabled external sensors of the `sensors` section `config` on the true plant, by
+    name: "total_station_<i>" and "laser_tracker_<i>" (`TotalStation`, `LaserTracker`, one per
+    position, their lines of sight blocked by the true robot's cables — within the rope's
+    radius plus the instrument's `margin` — and by the `part`'s boxes, a print plan's `Boxes`
+    or None, within `margin`), and "imu" (`Imu`)."""
+    r = resolved(loop)
+    systems = {}
+    for kind, cls, target, transverse in (("total_station", TotalStation, "prism_offset", False),
+                                          ("laser_tracker", LaserTracker, "reflector_offset",
+                                           True)):
+        c = getattr(config, kind)
+        if not c.enabled:
+            continue
+        occluders = Occluders.of(r.plant.geometry, cable_radius(r) + c.margin, part, c.margin)
+        for i, station in enumerate(c.positions):
+            instrument = SphericalInstrument(
+                np.asarray(station, dtype=float), np.asarray(getattr(c, target), dtype=float),
+                c.range_noise, c.range_ppm, c.angle_noise,
+                c.transverse_noise if transverse else 0.0, np.asarray(c.bias, dtype=float),
+                0.0 if transverse else c.prism_error, c.dropout_probability, occluders,
+                c.seed + i)
+            systems[f"{kind}_{i}"] = cls(instrument, c.period, c.latency)
+    imu = config.imu
+    if imu.enabled:
+        biases = (np.asarray(imu.accelerometer_bias, dtype=float),
+                  np.asarray(imu.gyro_bias, dtype=float))
+        systems["imu"] = Imu(ImuSensor(
+            imu.period, imu.accelerometer_density, imu.gyro_density, *biases,
+            imu.accelerometer_stability, imu.gyro_stability, imu.bias_time,
+            imu.dropout_probability, imu.seed), imu.latency)
+    return systems
+
+
+def add_external_sensors(builder, config, r: Resolved, part=None) -> dict:
+    """The external sensors of the `sensors` section `config` (`make_external_sensors`) on the
+    plant's `ee_state`; none unless enabled. Returns the ports to log by name: "total_station",
+    "laser_tracker" and "imu", each instrument's [measurement, valid, time stamp] side by side
+    (`Multiplexer`)."""
+    plant = builder.GetMutableSubsystemByName("plant")
+    groups = {}
+    for name, system in make_external_sensors(r, config, part).items():
+        builder.AddNamedSystem(name, system)
+        builder.Connect(plant.GetOutputPort("ee_state"), system.GetInputPort("ee_state"))
+        groups.setdefault(name.rpartition("_")[0] if name != "imu" else name, []).append(system)
+    ports = {}
+    for kind, systems in groups.items():
+        outputs = [s.GetOutputPort(n) for s in systems
+                   for n in ("measurement", "valid", "time_stamp")]
+        mux = builder.AddNamedSystem(f"{kind}_log", Multiplexer([p.size() for p in outputs]))
+        for k, port in enumerate(outputs):
+            builder.Connect(port, mux.get_input_port(k))
+        ports[kind] = mux.get_output_port()
     return ports
 
 
@@ -468,6 +586,7 @@ def build_closed_loop(scenario: Scenario, visualize: bool = False, meshcat=None,
     source = add_trajectory(builder, scenario.trajectory, r)
     add_wind(builder, scenario.wind, r)
     sensors = add_sensors(builder, scenario.sensors, r)
+    sensors.update(add_external_sensors(builder, scenario.sensors, r))
     loggers = add_logging(builder, scenario.log_period, r, sensors)
     visualizer = (add_visualizer(builder, visualizer_config, r, meshcat) if visualize
                   else None)
@@ -530,9 +649,10 @@ def set_sagging_rest_state(plant, plant_context, p, wrench, t_min=0.0, t_max=10_
 
 
 def set_start_state(loop: ClosedLoop, scenario: Scenario, context) -> None:
-    """At rest at the start position, the cables holding the static wrench (eq. 3); the
-    estimator, if any, starts from that state (the robot homed there)."""
-    config = scenario.plant
+    """At rest at the start position, the cables holding the static wrench (eq. 3) of the true
+    end-effector (`plant.deviations`' mass and CG); the estimator, if any, starts from that
+    state (the robot homed there)."""
+    config = scenario.plant.deviations.plant(scenario.plant, scenario.geometry.ee_side)
     plant_context = loop.plant.GetMyMutableContextFromRoot(context)
     set_rest_state(loop.plant, loop.allocator, plant_context, scenario.start_position(),
                    required_wrench(config.mass, config.cg_offset))

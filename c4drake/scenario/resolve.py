@@ -1,6 +1,8 @@
 """A scenario resolved once into what its closed loop is built from (`resolve`): two sides —
-the true plant, with its deviations, and the controller's model of it, built from
-`controller.model` alone (`Scenario.controller_view`) — and the loop's common settings. The
+the true plant, with its deviations (`plant.deviations`, applied here and nowhere else:
+`c4drake.scenario.deviations.true_scenario`), and the controller's model of it, built from
+`controller.model` and the nominal plant alone (`Scenario.controller_view`) — and the loop's
+common settings. The
 build steps (`c4drake.build`) read this record, not the scenario's sections' defaults; an
 override is `dataclasses.replace` on it (or on the scenario before resolving).
 
@@ -21,6 +23,7 @@ from c4drake.model.sagging import sagging_equilibrium
 from c4drake.model.tensions import limits_text
 from c4drake.model.wind import platform_wind_force
 from c4drake.model.wrench import required_wrench
+from c4drake.scenario.deviations import true_scenario
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,8 +33,9 @@ class Side:
     `damping_ratio` ζ_c and `weight_per_length` w (N/m); the reels' `reel_radius` r (m) and
     `reel_inertia` J_r (kg·m²); `cable_model`, the registered class of `plant.model` (its
     capabilities: `on_winches`, `sags`, `has_state`, `takes_faults`, `straight_twin`); and
-    `scenario`, the scenario this side's cable models are built from (`cable`): the scenario
-    itself for the true plant, its `controller_view` for the controller's model."""
+    `scenario`, the scenario this side's cable models are built from (`cable`): the true
+    robot's (`true_scenario`: the scenario itself unless it has deviations) for the true plant,
+    its `controller_view` for the controller's model."""
 
     scenario: object
     cable_model: type
@@ -47,6 +51,11 @@ class Side:
     def weight_per_length(self) -> float:
         """w of the ropes (N per unstretched metre, `CableConfig.weight`)."""
         return self.scenario.plant.cable.weight()
+
+    @property
+    def geometry(self):
+        """This side's geometry (the true one, with its anchors moved, for the plant)."""
+        return self.scenario.geometry
 
     @property
     def model(self) -> str:
@@ -109,6 +118,7 @@ class Resolved:
 
     @property
     def geometry(self):
+        """The nominal geometry, the controller's (the true plant's: `plant.geometry`)."""
         return self.scenario.geometry
 
     @property
@@ -167,8 +177,9 @@ def resolve(scenario, schedule=None) -> Resolved:
     """The `Resolved` record of a validated `scenario` (with the LQR's `schedule`, if designed)."""
     start = scenario.start_position()
     t_min, t_max = scenario.allocator.bounds(scenario.geometry.num_cables)
-    plant_geometry, iterations = start_pulleys(scenario, start)
-    return Resolved(scenario, _side(scenario), _side(scenario.controller_view()), t_min, t_max,
+    true = true_scenario(scenario)
+    plant_geometry, iterations = start_pulleys(true, start)
+    return Resolved(scenario, _side(true), _side(scenario.controller_view()), t_min, t_max,
                     scenario.allocator.method, start, start, scenario.controller.period,
                     scenario.sensors.encoders.period, scenario.controller.gains(),
                     scenario.simulation_duration(), scenario.log_period, schedule,
