@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.framework import EventStatus
+from pydrake.systems.primitives import Integrator
 
 from c4drake.commands import diagram as diagram_command
 from c4drake.commands import simulate as simulate_command
@@ -24,7 +26,7 @@ from c4drake.model.trajectories import CircleTrajectory
 from c4drake.plots.simulation import save_plots
 from c4drake.run.results import slack_events, write_result
 from c4drake.scenario import ControllerConfig, Scenario, load_scenario
-from c4drake.run.simulation import _ProgressBar, simulate
+from c4drake.run.simulation import _Monitor, _ProgressBar, simulate
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 HEIGHTS = [(0.0, 3.0), (15.0, 18.0), (30.0, 33.0)]   # the paper's (h, z)
@@ -300,6 +302,23 @@ def test_progress_moves_for_a_huge_duration():
         shown = [part for part in stream.getvalue().replace("\r", "\n").splitlines() if part]
         assert len(shown) == expected and len(set(shown)) == expected, shown
         assert shown[-1].endswith("t = 9.9e+07 / 1e+12 s") == tty
+
+
+@pytest.mark.parametrize("x, entries", [
+    ([1e308, 1e308, -1.0], None),                # the sum overflows; every entry is finite
+    ([0.0, np.nan, 0.0], [1]), ([np.inf, -np.inf, 2.0], [0, 1]), ([1.0, 2.0, -np.inf], [2])])
+def test_the_monitor_stops_at_the_first_non_finite_state_only(x, entries):
+    """The monitor's finite test (a sum, then the entries where the sum is not finite) stops
+    the run exactly where an entry is NaN or ±∞, naming those entries."""
+    system = Integrator(3)
+    context = system.CreateDefaultContext()
+    context.SetContinuousState(x)
+    monitor = _Monitor(system)
+    status = monitor(context)
+    stopped = status.severity() == EventStatus.Severity.kReachedTermination
+    assert stopped == (entries is not None)
+    assert monitor.failure == ("" if entries is None else
+                               f"the state is not finite at t = 0 s (entries {entries})")
 
 
 def test_meshcat_stays_open_after_the_run_until_sigterm(tmp_path):

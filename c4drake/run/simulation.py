@@ -4,6 +4,7 @@ runs it with Drake's `Simulator` under a progress monitor, and returns a `Simula
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -62,6 +63,10 @@ class _ProgressBar:
             self._stream.flush()
 
 
+#: The monitor's answer for a step that may go on (one object, returned by value every step).
+_SUCCEEDED = EventStatus.Succeeded()
+
+
 class _Monitor:
     """The simulator's per-step monitor: stops the run (ReachedTermination) at the first
     non-finite state, draws the progress bar, calls an extra callback (`simulate`'s `monitor`,
@@ -75,8 +80,10 @@ class _Monitor:
         self.failure, self.kind = "", "integrator_failure"
 
     def __call__(self, root_context):
-        x = root_context.get_continuous_state_vector().CopyToVector()
-        if not np.all(np.isfinite(x)):
+        x = root_context.get_continuous_state().CopyToVector()
+        # A sum is finite only if every entry is; one that is not (also an overflow of finite
+        # entries) is settled entry by entry.
+        if not math.isfinite(sum(x.tolist())) and not np.isfinite(x).all():
             self.failure = (f"the state is not finite at t = {root_context.get_time():.6g} s "
                             f"(entries {np.flatnonzero(~np.isfinite(x)).tolist()})")
             return EventStatus.ReachedTermination(self._diagram, self.failure)
@@ -89,9 +96,9 @@ class _Monitor:
             self._bar(root_context)
         if self._extra is not None:
             self._extra(root_context)
-        if root_context.get_time() < self._t_end and pending_interrupt() is not None:
+        if pending_interrupt() is not None and root_context.get_time() < self._t_end:
             raise Interrupted(take_interrupt())
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
 
 def simulate(scenario: Scenario, progress: bool = False, meshcat=None, html=None,
