@@ -176,7 +176,7 @@ def CablePlant_(T):
             """DoCalcTimeDerivatives by the compiled kernel; False when it declines (a
             non-finite command, wrench or state, gimbal lock, a failed catenary: the reference
             path then raises its error or gives its answer)."""
-            x = context.get_continuous_state_vector().CopyToVector()
+            x = context.get_continuous_state().CopyToVector()
             command = self._command_port.Eval(context)
             wrench = (self._wrench_port.Eval(context) if self._wrench_port.HasValue(context)
                       else self._zero_wrench)
@@ -307,7 +307,7 @@ def CablePlant_(T):
             """The float fast path of DoCalcTimeDerivatives for ideal cables: the same
             equations (eq. 4, 9, 12) on Python floats and whole-row numpy calls
             (`cable_wrench_at`, `RigidBodyModel`), results equal to round-off."""
-            x = context.get_continuous_state_vector().CopyToVector()
+            x = context.get_continuous_state().CopyToVector()
             px, py, pz, roll, pitch, yaw, vx, vy, vz, wx, wy, wz = x.tolist()
             R = rotation_rows(roll, pitch, yaw)
             anchors5 = (self._anchors5 if not self._pulley_heights_port
