@@ -1,17 +1,22 @@
 """The compiled per-period kernels of the control loop (`c4drake.model.jit`) against the numpy /
 float reference they compile: the allocator's QP at a pose (`qp_at_pose` vs `TensionQP.solve`,
 within 1e-6 N, active bounds included), computed torque, the scheduled LQR's feedback, a planned
-print's q_d and load wrench, and whole short prints with the kernels on and off (positions within
-1e-9 m, tensions within 1e-6 N)."""
+print's q_d and load wrench (also as the piecewise polynomial Drake's `TrajectorySource`
+evaluates), and whole short prints with the kernels on and off (positions within 1e-9 m,
+tensions within 1e-6 N)."""
 
+import bisect
 import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.polynomial.polynomial import polyval
+from pydrake.systems.primitives import TrajectorySource
 
 import c4drake.printing.time_scaling as time_scaling
 import c4drake.systems.computed_torque as computed_torque_system
+import c4drake.systems.external_wrench as external_wrench
 import c4drake.systems.scheduled_lqr as scheduled_lqr
 import c4drake.systems.tension_allocator as tension_allocator
 from c4drake.control.computed_torque_compiled import computed_torque_kernel, pack_model
@@ -155,8 +160,66 @@ def test_compiled_print_trajectory_equals_the_scalar_pieces(planned, rng):
                                    atol=1e-9)
 
 
+def _flow(pieces, tau):
+    """φ at τ of `flow_polynomials`' pieces (0 before the first)."""
+    starts = [start for start, _ in pieces]
+    k = bisect.bisect_right(starts, tau) - 1
+    return 0.0 if k < 0 else float(polyval(tau - starts[k], pieces[k][1]))
+
+
+def test_the_flow_polynomials_are_the_ramps_flow(planned):
+    """`flow_polynomials` against ṡ / v of the ramps (`ChainPiece.progress_scalar`) over a
+    chain and around it: as planned, with ramps longer than the constant-rate part (they
+    overlap) and with no ramps (a step); within 1e-12."""
+    chain = next(p for p in planned[1].trajectory.pieces if p.kind == "chain" and p.prints)
+    delay = chain.length / chain.rate
+    for piece in (chain, dataclasses.replace(chain, ramp=1.7 * delay),
+                  dataclasses.replace(chain, ramp=0.0)):
+        pieces = time_scaling.flow_polynomials(piece)
+        for tau in np.linspace(-0.5, piece.duration + 0.5, 4001).tolist() + [
+                0.0, piece.ramp, delay, piece.duration]:
+            assert _flow(pieces, tau) == pytest.approx(
+                piece.progress_scalar(tau)[1] / piece.rate, abs=1e-12), tau
+
+
+def test_the_load_wrench_polynomial_is_the_load_wrench(planned, rng):
+    """W_R of Drake's `TrajectorySource` (`external_wrench_polynomial`, what the loop uses with
+    the compiled paths on) against `external_wrench(t)` at random times, at the pieces' starts
+    and the ends of their ramps and just before them, before the start and after the end:
+    within 1e-10 N (the two round t − t_k apart, ~1e-16 s · |Ẇ_R|). Without loads it is 0."""
+    trajectory = planned[1].trajectory
+    starts = [trajectory.piece_start(k) for k in range(len(trajectory.pieces) + 1)]
+    marks = np.array(starts + [start + t for start, p in zip(starts, trajectory.pieces)
+                               if p.kind == "chain" for t in (p.ramp, p.length / p.rate)])
+    times = np.concatenate([rng.uniform(-1.0, trajectory.duration() + 1.0, 3000), marks,
+                            np.nextafter(marks, -np.inf), [-5.0, trajectory.duration() + 5.0]])
+    polynomial = trajectory.external_wrench_polynomial()
+    for t in times.tolist():
+        np.testing.assert_allclose(polynomial.value(t)[:, 0], trajectory.external_wrench(t),
+                                   rtol=0, atol=1e-10)
+    unloaded = time_scaling.PrintTrajectory.from_pieces(trajectory.pieces)
+    assert not np.any(unloaded.external_wrench_polynomial().value(3.0))
+
+
+@pytest.mark.parametrize("enabled, kind", [(True, TrajectorySource),
+                                           (False, external_wrench.ExternalWrenchSource)])
+def test_the_load_wrench_source(monkeypatch, planned, enabled, kind):
+    """With the compiled paths Drake's `TrajectorySource` on the polynomial, else the reference
+    `ExternalWrenchSource`; either outputs W_R(t) (within 1e-10 N)."""
+    monkeypatch.setattr(external_wrench, "JIT_ENABLED", enabled)
+    trajectory = planned[1].trajectory
+    source = external_wrench.make_external_wrench_source(trajectory)
+    assert isinstance(source, kind)
+    context = source.CreateDefaultContext()
+    for t in np.linspace(0.0, trajectory.duration(), 57).tolist():
+        context.SetTime(t)
+        np.testing.assert_allclose(source.get_output_port(0).Eval(context),
+                                   trajectory.external_wrench(t), rtol=0, atol=1e-10)
+
+
 def _run(monkeypatch, scenario, enabled):
-    for module in (time_scaling, computed_torque_system, scheduled_lqr, tension_allocator):
+    for module in (time_scaling, computed_torque_system, scheduled_lqr, tension_allocator,
+                   external_wrench):
         monkeypatch.setattr(module, "JIT_ENABLED", enabled)
     return simulate(scenario)
 

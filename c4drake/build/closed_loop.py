@@ -32,7 +32,7 @@ from c4drake.model.wrench import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
-from c4drake.systems.external_wrench import ExternalWrenchSource
+from c4drake.systems.external_wrench import make_external_wrench_source
 from c4drake.systems.load_cells import LoadCells
 from c4drake.systems.lumped_mass_plant import LumpedMassPlant
 from c4drake.systems.pose_sensor import PoseSensor
@@ -312,7 +312,8 @@ def add_trajectory(builder, trajectory, r: Resolved):
         for name in ORIENTATION_PORTS:
             builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     if hasattr(trajectory, "external_wrench"):
-        loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(trajectory))
+        loads = builder.AddNamedSystem("external_wrench",
+                                       make_external_wrench_source(trajectory))
         builder.Connect(loads.get_output_port(),
                         builder.GetMutableSubsystemByName("plant").GetInputPort(
                             "external_wrench"))

@@ -36,6 +36,9 @@ from c4drake.printing.time_scaling_compiled import evaluate_kernel, pack_pieces,
 #: Peaks of the quintic smoothstep σ(x) = 10x³ − 15x⁴ + 6x⁵: max σ' = 15/8, max |σ''| = 10/√3.
 SMOOTHSTEP_PEAK_RATE = 15.0 / 8.0
 SMOOTHSTEP_PEAK_ACCEL = 10.0 / math.sqrt(3.0)
+#: The quintic smoothstep σ(x) = 10x³ − 15x⁴ + 6x⁵ as a polynomial: a ramp's speed fraction ṡ / v
+#: (`ramp_progress_scalar`).
+SMOOTHSTEP = np.polynomial.Polynomial([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
 #: Two directions are tangent (no corner) below this angle (rad).
 TANGENT_ANGLE = 1e-9
 #: The travel LP's bound on |s̈| (m/s²), so that it is always bounded.
@@ -54,6 +57,30 @@ def limited_rate(rate: float, length: float, max_acceleration: float, max_jerk: 
     v ≤ √(8 L a_max / 15) and v ≤ (√3 L² j_max / 10)^(1/3)."""
     return min(rate, math.sqrt(length * max_acceleration / SMOOTHSTEP_PEAK_RATE),
                (length * length * max_jerk / SMOOTHSTEP_PEAK_ACCEL) ** (1.0 / 3.0))
+
+
+def flow_polynomials(piece) -> list:
+    """The flow fraction φ = ṡ / v of a print chain (`ChainPiece`) on its own clock τ as
+    polynomials, [(τ_k, coefficients of φ in τ − τ_k, lowest first)] from τ = 0 on:
+    φ = σ(τ / τ_r) − σ((τ − L / v) / τ_r), σ held at 0 below 0 and at 1 above 1 (the start
+    ramp minus itself delayed, `start_stop_progress`); a step for ramps of no duration."""
+    delay, ramp = piece.length / piece.rate, piece.ramp
+    if ramp <= 0.0:
+        return [(0.0, np.ones(1)), (delay, np.zeros(1))]
+    cuts = sorted({0.0, ramp, delay, delay + ramp})
+    out = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        phi = np.polynomial.Polynomial([0.0])
+        for sign, start in ((1.0, 0.0), (-1.0, delay)):
+            x = (0.5 * (a + b) - start) / ramp
+            if x >= 1.0:
+                phi = phi + sign
+            elif x > 0.0:
+                phi = phi + sign * SMOOTHSTEP(np.polynomial.Polynomial([(a - start) / ramp,
+                                                                        1.0 / ramp]))
+        out.append((a, phi.coef))
+    out.append((delay + ramp, np.zeros(1)))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -534,6 +561,37 @@ class PrintTrajectory:
             if piece.prints else 0.0
         nozzle_wrench, hose_wrench = self._load_wrenches()
         return flow * nozzle_wrench + hose_wrench
+
+    def external_wrench_polynomial(self):
+        """`external_wrench` as a Drake `PiecewisePolynomial` (6 × 1) in t, equal to it to
+        round-off: on each printing chain `flow_polynomials` times the nozzle's wrench plus the
+        hose's, the hose's alone elsewhere, before the start and after the end (Drake holds
+        the end values beyond its breaks). For Drake's `TrajectorySource`, which evaluates it
+        without Python (`c4drake.systems.external_wrench`)."""
+        from pydrake.polynomial import Polynomial
+        from pydrake.trajectories import PiecewisePolynomial
+
+        if self._loads is None:
+            return PiecewisePolynomial(np.zeros((6, 1)))
+        nozzle, hose = self._load_wrenches()
+        end = self.duration()
+        segments = [(-1.0, np.zeros(1))]
+        for j, piece in enumerate(self._pieces):
+            start = self._starts[j]
+            for tau, coefficients in (flow_polynomials(piece) if piece.prints
+                                      else [(0.0, np.zeros(1))]):
+                t = start + tau
+                if t >= end:
+                    break
+                if t <= segments[-1][0]:        # at a break the later piece holds (bisect_right)
+                    segments.pop()
+                segments.append((t, coefficients))
+        segments.append((end, np.zeros(1)))
+        matrices = []
+        for _, c in segments:
+            entries = [Polynomial(n * c + np.eye(1, len(c))[0] * h) for n, h in zip(nozzle, hose)]
+            matrices.append(np.array(entries, dtype=object).reshape(6, 1))
+        return PiecewisePolynomial(matrices, [t for t, _ in segments] + [end + 1.0])
 
     def _load_wrenches(self) -> tuple:
         """(nozzle wrench at the nominal flow, hose wrench): [F_n ; c × F_n], [F_h ; a_h × F_h]."""
