@@ -96,6 +96,7 @@ def test_qp_at_pose_refuses_non_finite_inputs_and_a_held_start():
 
 
 def test_computed_torque_kernel_equals_the_float_law(rng):
+    """The wrench to round-off, and whether it is finite (False for a NaN or ∞ input)."""
     A = rng.normal(size=(3, 3))
     inertia = A @ A.T + 20.0 * np.eye(3)
     for cg in ([0.0, 0.0, 0.0], [0.05, -0.1, -0.2]):
@@ -107,8 +108,13 @@ def test_computed_torque_kernel_equals_the_float_law(rng):
             expected = computed_torque_floats(model, kp, kv, pd.tolist(), vd.tolist(),
                                               ad.tolist(), x.tolist())
             out = np.zeros(6)
-            computed_torque_kernel(pack_model(model, kp, kv), pd, vd, ad, x, out)
+            assert computed_torque_kernel(pack_model(model, kp, kv), pd, vd, ad, x, out)
             np.testing.assert_allclose(out, expected, rtol=1e-14, atol=1e-9)
+            for bad in (np.nan, np.inf):
+                x_bad = x.copy()
+                x_bad[rng.integers(12)] = bad
+                assert not computed_torque_kernel(pack_model(model, kp, kv), pd, vd, ad, x_bad,
+                                                  out)
 
 
 @pytest.mark.parametrize("shape", [(4, 3, 1), (3, 1, 2), (1, 1, 1)])

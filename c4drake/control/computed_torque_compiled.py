@@ -44,7 +44,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit
 def computed_torque_kernel(params, pd, vd, ad, x, out):
     """`out` (6) = `computed_torque_floats(model, kp, kv, pd, vd, ad, x)` for the packed
-    `params` (`pack_model`)."""
+    `params` (`pack_model`); returns whether every entry of `out` is finite (their sum is)."""
     mass, g, has_offset = params[0], params[1], params[2] != 0.0
     kp, kv = params[15:21], params[21:27]
     px, py, pz, roll, pitch, yaw = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -72,7 +72,7 @@ def computed_torque_kernel(params, pd, vd, ad, x, out):
     if not has_offset:
         out[0], out[1], out[2] = mass * (a0 - 0.0), mass * (a1 - 0.0), mass * (a2 + g)
         out[3], out[4], out[5] = ia0 + gy0, ia1 + gy1, ia2 + gy2
-        return
+        return math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])
     cx, cy, cz = _mat_vec(R, 0, params[12], params[13], params[14])
     ac0, ac1, ac2 = _cross(al0, al1, al2, cx, cy, cz)
     t0, t1, t2 = _cross(wx, wy, wz, cx, cy, cz)
@@ -83,3 +83,4 @@ def computed_torque_kernel(params, pd, vd, ad, x, out):
     cf0, cf1, cf2 = _cross(cx, cy, cz, f0, f1, f2)
     out[0], out[1], out[2] = f0, f1, f2
     out[3], out[4], out[5] = ia0 + gy0 + cf0, ia1 + gy1 + cf1, ia2 + gy2 + cf2
+    return math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])

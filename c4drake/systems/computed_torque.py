@@ -161,20 +161,22 @@ def ComputedTorqueController_(T):
             position, velocity, acceleration, ee_state = self._inputs
             if JIT_ENABLED:
                 wrench = self._wrench
-                computed_torque_kernel(packed, position.Eval(context), velocity.Eval(context),
-                                       acceleration.Eval(context), ee_state.Eval(context),
-                                       wrench)
+                finite = computed_torque_kernel(
+                    packed, position.Eval(context), velocity.Eval(context),
+                    acceleration.Eval(context), ee_state.Eval(context), wrench)
             else:
                 wrench = computed_torque_floats(
                     model, kp, kv, position.Eval(context).tolist(),
                     velocity.Eval(context).tolist(), acceleration.Eval(context).tolist(),
                     ee_state.Eval(context).tolist())
-            if not math.isfinite(math.fsum(wrench)):
+                finite = math.isfinite(math.fsum(wrench))
+                wrench = np.asarray(wrench)
+            if not finite:
                 for port in self._inputs:
                     value = port.Eval(context)
                     if not np.all(np.isfinite(value)):
                         raise InputError(f"{port.get_name()} = {value.tolist()}: must be finite")
-            output.SetFromVector(np.asarray(wrench))
+            output.SetFromVector(wrench)
 
     return Impl
 
