@@ -11,6 +11,7 @@ from c4drake.model.geometry import C4Geometry
 from c4drake.model.rigid_body import rotation_matrix
 from c4drake.model.tensions import METHODS, STATUS_CODES, STATUS_NAMES, TensionQP
 from c4drake.model.wrench import PAPER_MASS, required_wrench
+import c4drake.systems.tension_allocator as tension_allocator
 from c4drake.systems.tension_allocator import TensionAllocator
 
 R_REEL = 0.1
@@ -158,10 +159,15 @@ def test_warm_start_does_not_change_the_answer(geometry, rng):
         np.testing.assert_allclose(warm, cold, atol=1e-8)
 
 
-def test_sampled_allocator_holds_its_outputs(geometry):
-    """period > 0: the inputs are sampled every period (and at initialisation), then held."""
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "reference"])
+def test_sampled_allocator_holds_its_outputs(geometry, monkeypatch, compiled):
+    """period > 0: the inputs are sampled every period (and at initialisation), then held; the
+    held tensions, torques τ = r T and status, by the compiled sample and by the reference."""
+    monkeypatch.setattr(tension_allocator, "JIT_ENABLED", compiled)
     period = 0.1
-    allocator = TensionAllocator(geometry, "qp", period=period, saturation="closest")
+    allocator = TensionAllocator(geometry, "qp", reel_radius=R_REEL, period=period,
+                                 saturation="closest")
+    assert (allocator._compiled is not None) == compiled
     simulator = Simulator(allocator)
     context = simulator.get_mutable_context()
     x_port, w_port = allocator.GetInputPort("ee_state"), allocator.GetInputPort("desired_wrench")
@@ -178,9 +184,16 @@ def test_sampled_allocator_holds_its_outputs(geometry):
     simulator.AdvanceTo(0.1)   # the sample at t = 0.1 is taken at the start of the next step
     np.testing.assert_allclose(tensions.Eval(context), T1, atol=1e-9)   # still held
     simulator.AdvanceTo(0.1 + 1e-6)
-    T2, _, _ = outputs(TensionAllocator(geometry, "qp", saturation="closest"), x2, w)
+    T2, tau2, status2 = outputs(TensionAllocator(geometry, "qp", reel_radius=R_REEL,
+                                                 saturation="closest"), x2, w)
     np.testing.assert_allclose(tensions.Eval(context), T2, atol=1e-9)
     assert np.abs(T2 - T1).max() > 1.0
+    held = tensions.Eval(context)
+    np.testing.assert_array_equal(allocator.GetOutputPort("actuator_torques").Eval(context),
+                                  R_REEL * held)
+    np.testing.assert_allclose(allocator.GetOutputPort("actuator_torques").Eval(context), tau2,
+                               atol=1e-10)
+    assert allocator.GetOutputPort("allocation_status").Eval(context)[0] == status2
 
 
 @pytest.mark.parametrize("kwargs, field", [

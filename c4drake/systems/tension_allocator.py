@@ -77,10 +77,13 @@ def TensionAllocator_(T):
         — the inputs (and so the controller feeding `desired_wrench`) are sampled every
         `period` seconds by a periodic discrete update (and once at initialisation); the
         discrete state [T (12), status (1)] is the held output and its active bounds the warm
-        start. Either way the QP optimum is unique, so the warm start changes only the time
-        taken, not the answer. The hold is this system's own discrete state rather than a
-        `ZeroOrderHold` on the tensions: the allocation runs once per sample, not at every
-        integrator stage. Drake's `Linearize` refuses any diagram with both continuous and
+        start (T and τ = r T are also held in groups of their own, which the tension and torque
+        ports output without a Python call). Either way the QP optimum is unique, so the warm
+        start changes only the time taken, not the answer. The hold is this system's own
+        discrete state rather than a `ZeroOrderHold` on the tensions: the allocation runs once
+        per sample, not at every integrator stage; the controller, direct-feedthrough, is
+        evaluated inside this update, at the sample's instant, on the state sampled then (no
+        delay). Drake's `Linearize` refuses any diagram with both continuous and
         discrete state (a `SystemExit`, with or without `ZeroOrderHold`), so a sampled loop is
         linearised from the period = 0 subsystems: the plant's (A, B) discretised over the
         period, Φ = e^{A P}, Γ = ∫₀ᴾ e^{A s} ds B, closed with the allocator's feedthrough.
@@ -143,7 +146,10 @@ def TensionAllocator_(T):
                                                  tension_method.t_min, tension_method.t_max,
                                                  tension_method.t_ref,
                                                  1.0 / tension_method.weights)
-                self._sampled = np.zeros(m + 1)
+                # [T, status, τ = r T] of a sample, and its views that `_hold` writes.
+                self._sampled = np.zeros(2 * m + 1)
+                self._sampled_views = (self._sampled[:m + 1], self._sampled[:m],
+                                       self._sampled[m + 1:])
 
             self._piece = self.DeclareAbstractParameter(AbstractValue.Make(np.zeros(0, np.int8)))
             self._desired_wrench = self.DeclareVectorInputPort("desired_wrench", 6)
@@ -151,8 +157,12 @@ def TensionAllocator_(T):
             self._available = self.DeclareVectorInputPort("cable_available", m)
             if period > 0:
                 self._held = self.DeclareDiscreteState(m + 1)
+                self._held_tensions = self.DeclareDiscreteState(m)
+                self._held_torques = self.DeclareDiscreteState(m)
                 self.DeclareInitializationDiscreteUpdateEvent(self._sample)
                 self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+                self.DeclareStateOutputPort("cable_tensions", self._held_tensions)
+                self.DeclareStateOutputPort("actuator_torques", self._held_torques)
                 source = self.xd_ticket()
                 self._read = self._read_held
             else:
@@ -162,8 +172,9 @@ def TensionAllocator_(T):
                     {self.all_input_ports_ticket()})
                 source = self._cache.ticket()
                 self._read = self._read_cache
-            self.DeclareVectorOutputPort("cable_tensions", m, self._calc_tensions, {source})
-            self.DeclareVectorOutputPort("actuator_torques", m, self._calc_torques, {source})
+                self.DeclareVectorOutputPort("cable_tensions", m, self._calc_tensions, {source})
+                self.DeclareVectorOutputPort("actuator_torques", m, self._calc_torques,
+                                             {source})
             self.DeclareVectorOutputPort("allocation_status", 1, self._calc_status, {source})
 
         def _construct_copy(self, other, converter=None):
@@ -312,8 +323,16 @@ def TensionAllocator_(T):
                 held = ExtractValue(held)[:, 0]
             result = self._allocate_inputs(context, self._method.warm_start_from(held[:-1]),
                                            held[-1] == _INFEASIBLE)
-            discrete_state.set_value(
-                self._held, np.append(result.tensions, float(STATUS_CODES[result.status])))
+            held = np.append(result.tensions, float(STATUS_CODES[result.status]))
+            self._hold(discrete_state, held, held[:-1], self._reel_radius * held[:-1])
+
+        def _hold(self, discrete_state, held, tensions, torques):
+            """The sample `held` = [T, status] into the discrete state, with its tensions and
+            torques τ = r T (eq. 5) in groups of their own: the state output ports, read
+            without Python."""
+            discrete_state.set_value(self._held, held)
+            discrete_state.set_value(self._held_tensions, tensions)
+            discrete_state.set_value(self._held_torques, torques)
 
         def _fast_sample(self, context, discrete_state) -> bool:
             """`_sample` for the QP in one compiled call (`qp_at_pose`): J at the pose and the
@@ -323,10 +342,12 @@ def TensionAllocator_(T):
             held = context.get_discrete_state(self._held).get_value()
             if held[-1] == _INFEASIBLE or self._available.HasValue(context):
                 return False
+            sample, tensions, torques = self._sampled_views
             if not qp_at_pose(self._compiled, self._ee_state.Eval(context),
-                              self._desired_wrench.Eval(context), held, 8, self._sampled):
+                              self._desired_wrench.Eval(context), held, 8, sample):
                 return False
-            discrete_state.set_value(self._held, self._sampled)
+            np.multiply(self._reel_radius, tensions, out=torques)
+            self._hold(discrete_state, sample, tensions, torques)
             return True
 
         def _read_cache(self, context):
