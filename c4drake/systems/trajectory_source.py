@@ -1,7 +1,9 @@
 """A Drake source of the desired trajectory q_d(t) (paper eq. 14) and its first two derivatives.
 
 Output ports `desired_position`, `desired_velocity`, `desired_acceleration` (3 each, base frame
-{B}), as the computed-torque controller (eq. 24) reads them.
+{B}), as the computed-torque controller (eq. 24) reads them: a Diagram of one evaluation per
+time, stacked, and Drake's `Demultiplexer` (`split_source`), so that reading the three costs one
+Python call.
 """
 
 from __future__ import annotations
@@ -10,8 +12,7 @@ import copy
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import DiagramBuilder, LeafSystem_, System, ValueProducer
+from pydrake.systems.framework import DiagramBuilder, LeafSystem_, System
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -30,54 +31,60 @@ ORIENTATION_PORTS = ("desired_orientation", "desired_angular_velocity",
 def AnalyticTrajectorySource_(T):
 
     class Impl(LeafSystem_[T]):
-        """Outputs `config.evaluate(t)`: position, velocity and acceleration (3 each), on the
-        ports `port_names` (default `OUTPUT_PORTS`; an orientation profile's `ORIENTATION_PORTS`).
-
-        The three come from one evaluation per time, kept in a cache entry that depends on time
-        only. For T = AutoDiffXd the outputs are constants (the trajectory does not depend on
-        state or inputs), so the source does not stop a Diagram's scalar conversion.
+        """Outputs `config.evaluate(t)` stacked, [position; velocity; acceleration] (9), on its
+        one port `stacked`: one evaluation per time (the port's value depends on time only),
+        which `split_source` splits into three ports without Python. For T = AutoDiffXd the
+        output is a constant (the trajectory does not depend on state or inputs), so the
+        source does not stop a Diagram's scalar conversion.
         """
 
-        def _construct(self, config, port_names=OUTPUT_PORTS, converter=None):
+        def _construct(self, config, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._port_names = tuple(port_names)
             config.validate()
             self._config = copy.deepcopy(config)
             self._rows = hasattr(config, "evaluate_rows")
             self._into = hasattr(config, "evaluate_into")
-            self._values = self.DeclareCacheEntry(
-                "desired position, velocity and acceleration",
-                ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros((3, 3))),
-                              calc=self._calc_values),
-                {self.time_ticket()})
-            for row, name in enumerate(self._port_names):
-                self.DeclareVectorOutputPort(
-                    name, 3,
-                    lambda context, output, row=row: output.SetFromVector(
-                        self._values.Eval(context)[row]),
-                    {self._values.ticket()})
+            self._values = np.zeros((3, 3))
+            self._stacked = self._values.reshape(9)
+            self.DeclareVectorOutputPort("stacked", 9, self._calc_values, {self.time_ticket()})
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._config, other._port_names, converter)
+            Impl._construct(self, other._config, converter)
 
         def config(self):
             """A copy of the trajectory config this source evaluates."""
             return copy.deepcopy(self._config)
 
-        def _calc_values(self, context, value):
+        def _calc_values(self, context, output):
             t = context.get_time()
-            out = value.get_mutable_value()
             t = t if T is float else t.value()
+            out = self._values
             if self._into:
                 self._config.evaluate_into(t, out)
             else:
                 out[:] = (self._config.evaluate_rows(t) if self._rows
                           else self._config.evaluate(t))
+            output.SetFromVector(self._stacked)
 
     return Impl
 
 
 AnalyticTrajectorySource = AnalyticTrajectorySource_[None]
+
+
+def split_source(source, port_names=OUTPUT_PORTS, name="trajectory_source",
+                 source_name="evaluate") -> System:
+    """A Diagram `name` of `source` (`source_name`; its output port 0 stacked [q; q̇; q̈], 9)
+    split by a `Demultiplexer` into the three ports `port_names`."""
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem(source_name, source)
+    split = builder.AddNamedSystem("split", Demultiplexer([3, 3, 3]))
+    builder.Connect(source.get_output_port(0), split.get_input_port())
+    for row, port in enumerate(port_names):
+        builder.ExportOutput(split.get_output_port(row), port)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
 
 
 def make_waypoint_source(config: WaypointTrajectory) -> System:
@@ -86,23 +93,14 @@ def make_waypoint_source(config: WaypointTrajectory) -> System:
     The derivatives are zero before the first and after the last waypoint time.
     """
     config.validate()
-    builder = DiagramBuilder()
-    source = builder.AddNamedSystem(
-        "waypoints", TrajectorySource(config.piecewise_polynomial(), output_derivative_order=2))
-    demux = builder.AddNamedSystem("split", Demultiplexer([3, 3, 3]))
-    builder.Connect(source.get_output_port(), demux.get_input_port())
-    for row, name in enumerate(OUTPUT_PORTS):
-        builder.ExportOutput(demux.get_output_port(row), name)
-    diagram = builder.Build()
-    diagram.set_name("trajectory_source")
-    return diagram
+    return split_source(TrajectorySource(config.piecewise_polynomial(),
+                                         output_derivative_order=2), source_name="waypoints")
 
 
 def make_orientation_source(profile: OrientationProfile) -> System:
     """The System that outputs an orientation profile's θ_d, ω_d, α_d (`ORIENTATION_PORTS`)."""
-    source = AnalyticTrajectorySource(profile, ORIENTATION_PORTS)
-    source.set_name("orientation_source")
-    return source
+    return split_source(AnalyticTrajectorySource(profile), ORIENTATION_PORTS,
+                        "orientation_source")
 
 
 def make_trajectory_source(config) -> System:
@@ -110,8 +108,6 @@ def make_trajectory_source(config) -> System:
     if isinstance(config, WaypointTrajectory):
         return make_waypoint_source(config)
     if isinstance(config, (CircleTrajectory, ContourWallTrajectory, PrintTrajectory)):
-        source = AnalyticTrajectorySource(config)
-        source.set_name("trajectory_source")
-        return source
+        return split_source(AnalyticTrajectorySource(config))
     raise InputError(f"trajectory = {config!r}: must be a CircleTrajectory, "
                      "ContourWallTrajectory, WaypointTrajectory or PrintTrajectory")
