@@ -40,7 +40,7 @@ from c4drake.model.wrench import required_wrench
 from c4drake.systems.cable_faults import CableFaults
 from c4drake.systems.cable_plant import CablePlant
 from c4drake.systems.cascade_controller import CascadeController
-from c4drake.systems.external_wrench import ExternalWrenchSource
+from c4drake.systems.external_wrench import make_external_wrench_source
 from c4drake.systems.imu import Imu
 from c4drake.systems.laser_tracker import LaserTracker
 from c4drake.systems.load_cells import LoadCells
@@ -377,7 +377,8 @@ def add_trajectory(builder, trajectory, r: Resolved):
         for name in ORIENTATION_PORTS:
             builder.Connect(orientation.GetOutputPort(name), controller.GetInputPort(name))
     if hasattr(trajectory, "external_wrench"):
-        loads = builder.AddNamedSystem("external_wrench", ExternalWrenchSource(trajectory))
+        loads = builder.AddNamedSystem("external_wrench",
+                                       make_external_wrench_source(trajectory))
         connect_external_wrench(builder, loads.get_output_port())
     return source
 
