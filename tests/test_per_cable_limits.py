@@ -1087,6 +1087,8 @@ NOT_CHECKED = {
                                         "(test_bad_per_cable_limits_are_one_line)",
     "c4drake.model.robots.GenericRobot": "the scenario's fields, checked by make_robot",
     "c4drake.model.robots.CableRobot": "a record (make_robot checks its limits)",
+    "c4drake.model.deviations.DeviatedGenericRobot": "a GenericRobot's fields with the true "
+                                                     "robot's deviations (make_robot checks them)",
     "c4drake.scenario.resolve.Resolved": "a record of AllocatorConfig.bounds()'s answer",
     "c4drake.studies.workspace.WorkspaceMap": "a record of feasible_map's answer",
     "c4drake.paper.statics_report.CircleStudy": "a record of path_study's answer",
