@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
+from pydrake.systems.framework import LeafSystem_
 
 from c4drake.model.external_sensing import latency_split
+from c4drake.model.rigid_body import NUM_EE_STATES
 
 
 def as_scalars(T, values) -> np.ndarray:
@@ -93,3 +95,34 @@ class DelayLine:
         for index, part in zip(self._outputs, (oldest[:self._size], oldest[self._size:-1],
                                                oldest[-1:])):
             discrete_state.set_value(index, as_scalars(self._T, part))
+
+
+def spherical_instrument_system(T, doc: str):
+    """The LeafSystem_[T] class of an instrument that measures [d, Hz, V] (m, rad, rad) of a
+    target on the end-effector (`SphericalInstrument`: a total station or a laser tracker) from
+    its `ee_state` input, every `period` s, delivered `latency` s later (`DelayLine`); `doc` is
+    the class's docstring (its @system block)."""
+
+    class Impl(LeafSystem_[T]):
+        __doc__ = doc
+
+        def _construct(self, instrument, period, latency=0.0, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._instrument, self._period, self._latency = instrument, period, latency
+            self._input = self.DeclareVectorInputPort("ee_state", NUM_EE_STATES)
+            self._line = DelayLine(self, T, 3, period, latency, self._measure)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._instrument, other._period, other._latency,
+                            converter=converter)
+
+        @property
+        def instrument(self):
+            """The `SphericalInstrument` this system reads with."""
+            return self._instrument
+
+        def _measure(self, context, index, memory):
+            values, valid = self._instrument.reading(self._input.Eval(context), index)
+            return values, valid, None
+
+    return Impl
